@@ -1,0 +1,11 @@
+"""flexjoint: flexible-joint (elastic-joint) robot arms on Pinocchio.
+
+The link side ``M(q) q̈ + C(q, q̇) q̇ + G(q)`` comes from a URDF through Pinocchio (or from a
+closed-form backend); a spring–motor layer (motor inertia J, damping B, joint stiffness K per
+joint) turns it into the flexible-joint plant of eq. (1) of the paper.
+"""
+
+from .robot import FlexibleJointRobot, TruePlant, load
+
+__all__ = ["FlexibleJointRobot", "TruePlant", "load"]
+__version__ = "0.1.0"

@@ -1,0 +1,659 @@
+"""Link-side backends of the flexible-joint plant, behind one interface.
+
+The link side of eq. (1) of the paper is
+
+    M(q) q̈ + C(q, q̇) q̇ + G(q) = τ_link,        τ_link = K (θ − q) + d1,
+
+and this module computes its pieces (``M``, ``C``, ``G``, inverse and forward dynamics) for
+
+- :class:`PinocchioLinks` — any fixed-base serial arm described by a URDF (Pinocchio: CRBA, RNEA,
+  ABA, ``computeCoriolisMatrix``, ``computeGeneralizedGravity``);
+- :class:`ClosedFormLinks` — two closed-form two-link plants (DESIGN.md §2):
+  ``"paper-printed"`` (Section 4 of the paper, exactly as printed) and ``"two-link-physical"``
+  (the physical double pendulum with point masses at the link tips that
+  ``models/two_link_fj.urdf`` describes).
+
+Every method takes an optional ``mass_scale`` of shape ``(n_bodies,)``: a per-body factor on mass
+and rotational inertia together (the paper's ΔM). The inverse dynamics is linear in it.
+
+Model/data separation follows Pinocchio: a backend holds an immutable description and one
+scratch ``data`` created once; the methods reuse it and return fresh small arrays. A backend is
+therefore not safe to share between threads.
+"""
+
+from __future__ import annotations
+
+import abc
+import os
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "LinkModel",
+    "PinocchioLinks",
+    "ClosedFormLinks",
+    "TABLE1_LINK_PARAMS",
+    "CLOSED_FORM_KINDS",
+    "SUPPORTED_JOINT_TYPES",
+    "parse_urdf",
+    "check_vector",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: Table 1 of the paper, link side: masses [kg], lengths [m], gravity [m/s²].
+TABLE1_LINK_PARAMS: Mapping[str, float] = {"m1": 2.0, "m2": 3.0, "l1": 1.0, "l2": 1.0, "g": 9.8}
+
+#: The closed-form plants :class:`ClosedFormLinks` knows.
+CLOSED_FORM_KINDS: tuple[str, ...] = ("paper-printed", "two-link-physical")
+
+#: Pinocchio joint types with one degree of freedom and nq == nv (1-dof revolute and prismatic).
+SUPPORTED_JOINT_TYPES: frozenset[str] = frozenset(
+    {
+        "JointModelRX",
+        "JointModelRY",
+        "JointModelRZ",
+        "JointModelRevoluteUnaligned",
+        "JointModelPX",
+        "JointModelPY",
+        "JointModelPZ",
+        "JointModelPrismaticUnaligned",
+    }
+)
+
+
+# --------------------------------------------------------------------------------------------
+# input checks shared by the public boundary
+# --------------------------------------------------------------------------------------------
+
+
+def check_vector(name: str, value: ArrayLike, size: int) -> FloatArray:
+    """Return ``value`` as a finite float vector of shape ``(size,)``, or raise ``ValueError``.
+
+    Parameters
+    ----------
+    name
+        Argument name, used in the error message.
+    value
+        Array-like input.
+    size
+        Expected length.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``value`` as ``float64`` of shape ``(size,)`` (no copy when it already is one).
+
+    Raises
+    ------
+    ValueError
+        On a wrong shape or a NaN/inf entry; the message names the argument, the expected shape
+        and what was given.
+    """
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a float array of shape ({size},); got {value!r}") from exc
+    if arr.shape != (size,):
+        raise ValueError(f"{name} must have shape ({size},); got shape {arr.shape}")
+    if not np.isfinite(arr).all():
+        bad = np.flatnonzero(~np.isfinite(arr)).tolist()
+        raise ValueError(f"{name} contains NaN or inf at index {bad}: {arr.tolist()}")
+    return arr
+
+
+def _check_mass_scale(mass_scale: ArrayLike | None, n_bodies: int) -> FloatArray | None:
+    if mass_scale is None:
+        return None
+    s = check_vector("mass_scale", mass_scale, n_bodies)
+    if (s <= 0.0).any():
+        raise ValueError(f"mass_scale must be positive (a factor on each body's mass); got {s.tolist()}")
+    return s
+
+
+# --------------------------------------------------------------------------------------------
+# the interface
+# --------------------------------------------------------------------------------------------
+
+
+class LinkModel(abc.ABC):
+    """Link side of the flexible-joint plant: ``M(q) q̈ + C(q, q̇) q̇ + G(q)`` (eq. 1).
+
+    Attributes
+    ----------
+    n : int
+        Number of joints (= nq = nv).
+    n_bodies : int
+        Number of bodies that ``mass_scale`` acts on.
+    body_masses : numpy.ndarray
+        Nominal body masses [kg], shape ``(n_bodies,)``, read-only.
+    kind : str
+        ``"pinocchio"``, ``"paper-printed"`` or ``"two-link-physical"``.
+    joint_names : tuple of str
+        Joint names in the order of ``q``.
+
+    Notes
+    -----
+    Angles in rad (m for prismatic joints), velocities in rad/s, torques in N·m (N).
+    ``mass_scale`` (shape ``(n_bodies,)``, positive) multiplies each body's mass and rotational
+    inertia together; ``None`` is the nominal model.
+    """
+
+    n: int
+    n_bodies: int
+    body_masses: FloatArray
+    kind: str
+    joint_names: tuple[str, ...]
+
+    @abc.abstractmethod
+    def mass_matrix(self, q: ArrayLike, mass_scale: ArrayLike | None = None) -> FloatArray:
+        """Joint-space inertia ``M(q)`` [kg·m²], shape ``(n, n)``, symmetric positive definite."""
+
+    @abc.abstractmethod
+    def coriolis_matrix(
+        self, q: ArrayLike, v: ArrayLike, mass_scale: ArrayLike | None = None
+    ) -> FloatArray:
+        """Coriolis/centrifugal matrix ``C(q, q̇)`` [kg·m²/s], shape ``(n, n)``."""
+
+    @abc.abstractmethod
+    def gravity(self, q: ArrayLike, mass_scale: ArrayLike | None = None) -> FloatArray:
+        """Generalized gravity ``G(q)`` [N·m], shape ``(n,)``."""
+
+    @abc.abstractmethod
+    def inverse_dynamics(
+        self, q: ArrayLike, v: ArrayLike, a: ArrayLike, mass_scale: ArrayLike | None = None
+    ) -> FloatArray:
+        """``ID(q, q̇, q̈) = M q̈ + C q̇ + G`` [N·m], shape ``(n,)``."""
+
+    @abc.abstractmethod
+    def forward_dynamics(
+        self, q: ArrayLike, v: ArrayLike, tau_link: ArrayLike, mass_scale: ArrayLike | None = None
+    ) -> FloatArray:
+        """Link acceleration ``q̈ = M⁻¹ (τ_link − C q̇ − G)`` [rad/s²], shape ``(n,)``."""
+
+    @abc.abstractmethod
+    def potential_energy(self, q: ArrayLike, mass_scale: ArrayLike | None = None) -> float:
+        """Gravity potential ``V(q)`` [J] with ``∂V/∂q = G(q)``."""
+
+    def kinetic_energy(self, q: ArrayLike, v: ArrayLike, mass_scale: ArrayLike | None = None) -> float:
+        """Link kinetic energy ``½ q̇ᵀ M(q) q̇`` [J]."""
+        v = check_vector("v", v, self.n)
+        return 0.5 * float(v @ self.mass_matrix(q, mass_scale) @ v)
+
+
+# --------------------------------------------------------------------------------------------
+# URDF parsing helpers
+# --------------------------------------------------------------------------------------------
+
+
+def parse_urdf(path: str | os.PathLike[str]) -> ET.Element:
+    """Parse a URDF file with :mod:`xml.etree` and return its ``<robot>`` root element.
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` does not exist.
+    ValueError
+        If the file is not well-formed XML, or its root element is not ``<robot>``.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(
+            f"URDF file not found: '{p}' (resolved to '{p.resolve()}'); pass an existing .urdf path "
+            "or a robot name (see flexjoint.robot.available_robots())"
+        )
+    try:
+        root = ET.parse(p).getroot()
+    except ET.ParseError as exc:
+        hint = ""
+        if "unbound prefix" in str(exc):
+            hint = (
+                "; a prefixed element such as <flexjoint:transmission> needs "
+                'xmlns:flexjoint="urn:flexjoint:urdf:1" on <robot>'
+            )
+        raise ValueError(f"malformed XML in URDF file '{p}': {exc}{hint}") from exc
+    if root.tag != "robot":
+        raise ValueError(f"'{p}' is not a URDF: its root element is <{root.tag}>, expected <robot>")
+    return root
+
+
+def _mimic_joints(root: ET.Element) -> dict[str, str]:
+    """Joints of a URDF that carry a ``<mimic>`` element → the joint they mimic."""
+    out: dict[str, str] = {}
+    for joint in root.findall("joint"):
+        mimic = joint.find("mimic")
+        if mimic is not None:
+            out[joint.get("name", "?")] = mimic.get("joint", "?")
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Pinocchio backend
+# --------------------------------------------------------------------------------------------
+
+
+class PinocchioLinks(LinkModel):
+    """Link side from a Pinocchio model (any fixed-base serial arm from a URDF).
+
+    Parameters
+    ----------
+    model
+        A Pinocchio model whose joints are all 1-dof revolute or prismatic (nq == nv == n). It is
+        copied; the copy is never mutated afterwards.
+    source
+        Where the model came from (a path or a name), for messages only.
+
+    Attributes
+    ----------
+    model : pinocchio.Model
+        The nominal model (reduced when joints were locked). Treat as read-only.
+    data : pinocchio.Data
+        Scratch data for :attr:`model`, created once and reused by every call.
+
+    Notes
+    -----
+    ``M`` from CRBA (upper triangle, symmetrized), ``C`` from ``computeCoriolisMatrix`` (so
+    ``Ṁ − 2C`` is skew-symmetric), ``G`` from ``computeGeneralizedGravity``, inverse dynamics from
+    RNEA and forward dynamics from ABA. ``mass_scale`` acts on ``model.inertias[1:]`` (one body per
+    joint; bodies welded by fixed joints are already merged into their parent joint's inertia). A
+    second model holds the scaled inertias; it is rewritten only when the scale changes.
+    """
+
+    kind = "pinocchio"
+
+    def __init__(self, model: pin.Model, source: str = "<pinocchio model>") -> None:
+        _check_supported_joints(model, source, mimic={})
+        self.model: pin.Model = model.copy()
+        self.data: pin.Data = self.model.createData()
+        self.source = source
+        self.n = int(self.model.nv)
+        self.joint_names = tuple(str(name) for name in list(self.model.names)[1:])
+        self.n_bodies = int(self.model.njoints) - 1
+        masses = np.array([self.model.inertias[j].mass for j in range(1, self.model.njoints)])
+        masses.setflags(write=False)
+        self.body_masses = masses
+        self._nominal_inertias = [pin.Inertia(self.model.inertias[j]) for j in range(self.model.njoints)]
+        self._scaled_model: pin.Model = self.model.copy()
+        self._scaled_data: pin.Data = self._scaled_model.createData()
+        self._last_scale: FloatArray = np.ones(self.n_bodies)
+
+    # -- construction ------------------------------------------------------------------------
+
+    @classmethod
+    def from_urdf(
+        cls,
+        path: str | os.PathLike[str],
+        *,
+        lock: Sequence[str] | Mapping[str, float] = (),
+        gravity: ArrayLike | None = None,
+        source: str | None = None,
+    ) -> "PinocchioLinks":
+        """Build the link side of a fixed-base arm from a URDF file.
+
+        Parameters
+        ----------
+        path
+            URDF file. Parsed with a fixed base (no free-flyer is added).
+        lock
+            Joint names to fix (a reduced model, ``pin.buildReducedModel``), at the neutral
+            configuration; or a mapping ``{name: position}`` [rad or m] for other positions.
+        gravity
+            World gravity [m/s²]: a scalar ``g`` (gravity ``(0, 0, −g)``) or a 3-vector.
+            ``None`` keeps Pinocchio's default ``(0, 0, −9.81)``.
+        source
+            Name used in messages (defaults to the path).
+
+        Raises
+        ------
+        FileNotFoundError
+            Missing file.
+        ValueError
+            Malformed XML; a floating base; joints with nq ≠ nv or of another unsupported type,
+            or mimic joints, that were not locked; unknown names in ``lock``.
+        """
+        root = parse_urdf(path)
+        src = str(path) if source is None else source
+        try:
+            full = pin.buildModelFromUrdf(str(path))
+        except (RuntimeError, ValueError) as exc:
+            raise ValueError(f"Pinocchio could not build a model from URDF '{path}': {exc}") from exc
+        mimic = _mimic_joints(root)
+        lock_names, lock_values = _normalize_lock(lock)
+        names = list(full.names)[1:]
+        unknown = [name for name in lock_names if name not in names]
+        if unknown:
+            raise ValueError(
+                f"lock names joints that '{src}' does not have: {unknown}; its joints are {names}"
+            )
+        remaining_mimic = {j: m for j, m in mimic.items() if j not in lock_names}
+        _check_supported_joints(full, src, mimic=remaining_mimic, skip=set(lock_names))
+        model = full
+        if lock_names:
+            q_ref = pin.neutral(full)
+            for name, value in lock_values.items():
+                jid = full.getJointId(name)
+                jm = full.joints[jid]
+                if jm.nq != 1:
+                    raise ValueError(
+                        f"lock: joint '{name}' has nq = {jm.nq}; give it by name only (locked at "
+                        "its neutral configuration), not with a scalar position"
+                    )
+                q_ref[jm.idx_q] = float(value)
+            ids = [full.getJointId(name) for name in lock_names]
+            model = pin.buildReducedModel(full, ids, q_ref)
+            if model.nv == 0:
+                raise ValueError(f"lock fixes every joint of '{src}'; at least one joint must remain")
+        if model.nv == 0:
+            raise ValueError(f"URDF '{src}' has no movable joints")
+        if gravity is not None:
+            model.gravity = pin.Motion(_gravity_vector(gravity), np.zeros(3))
+        return cls(model, source=src)
+
+    # -- mass scale --------------------------------------------------------------------------
+
+    def _select(self, mass_scale: ArrayLike | None) -> tuple[pin.Model, pin.Data]:
+        s = _check_mass_scale(mass_scale, self.n_bodies)
+        if s is None:
+            return self.model, self.data
+        if not np.array_equal(s, self._last_scale):
+            for j in range(1, self.model.njoints):
+                nom = self._nominal_inertias[j]
+                f = float(s[j - 1])
+                self._scaled_model.inertias[j] = pin.Inertia(nom.mass * f, nom.lever, nom.inertia * f)
+            self._last_scale = s.copy()
+        return self._scaled_model, self._scaled_data
+
+    # -- dynamics ----------------------------------------------------------------------------
+
+    def mass_matrix(self, q: ArrayLike, mass_scale: ArrayLike | None = None) -> FloatArray:
+        """Joint-space inertia ``M(q)`` from CRBA, symmetrized, shape ``(n, n)``.
+
+        Parameters
+        ----------
+        q
+            Link positions [rad], shape ``(n,)``.
+        mass_scale
+            Per-body factor on mass and rotational inertia, shape ``(n_bodies,)``; ``None`` nominal.
+        """
+        q = check_vector("q", q, self.n)
+        model, data = self._select(mass_scale)
+        upper = np.triu(pin.crba(model, data, q))
+        return upper + np.triu(upper, 1).T
+
+    def coriolis_matrix(
+        self, q: ArrayLike, v: ArrayLike, mass_scale: ArrayLike | None = None
+    ) -> FloatArray:
+        """``C(q, q̇)`` from ``pin.computeCoriolisMatrix``; ``Ṁ − 2C`` is skew-symmetric."""
+        q = check_vector("q", q, self.n)
+        v = check_vector("v", v, self.n)
+        model, data = self._select(mass_scale)
+        return np.array(pin.computeCoriolisMatrix(model, data, q, v))
+
+    def gravity(self, q: ArrayLike, mass_scale: ArrayLike | None = None) -> FloatArray:
+        """``G(q)`` [N·m] from ``pin.computeGeneralizedGravity``, shape ``(n,)``."""
+        q = check_vector("q", q, self.n)
+        model, data = self._select(mass_scale)
+        return np.array(pin.computeGeneralizedGravity(model, data, q))
+
+    def inverse_dynamics(
+        self, q: ArrayLike, v: ArrayLike, a: ArrayLike, mass_scale: ArrayLike | None = None
+    ) -> FloatArray:
+        """RNEA: ``M(q) a + C(q, v) v + G(q)`` [N·m], shape ``(n,)``."""
+        q = check_vector("q", q, self.n)
+        v = check_vector("v", v, self.n)
+        a = check_vector("a", a, self.n)
+        model, data = self._select(mass_scale)
+        return np.array(pin.rnea(model, data, q, v, a))
+
+    def forward_dynamics(
+        self, q: ArrayLike, v: ArrayLike, tau_link: ArrayLike, mass_scale: ArrayLike | None = None
+    ) -> FloatArray:
+        """ABA: link acceleration for joint torque ``tau_link`` [N·m], shape ``(n,)``."""
+        q = check_vector("q", q, self.n)
+        v = check_vector("v", v, self.n)
+        tau_link = check_vector("tau_link", tau_link, self.n)
+        model, data = self._select(mass_scale)
+        return np.array(pin.aba(model, data, q, v, tau_link))
+
+    def _forward_dynamics_unchecked(
+        self, q: FloatArray, v: FloatArray, tau_link: FloatArray, mass_scale: FloatArray | None
+    ) -> FloatArray:
+        model, data = self._select(mass_scale)
+        return np.array(pin.aba(model, data, q, v, tau_link))
+
+    def potential_energy(self, q: ArrayLike, mass_scale: ArrayLike | None = None) -> float:
+        """Gravity potential [J] (``pin.computePotentialEnergy``, zero at the base frame's z = 0)."""
+        q = check_vector("q", q, self.n)
+        model, data = self._select(mass_scale)
+        return float(pin.computePotentialEnergy(model, data, q))
+
+    def __repr__(self) -> str:
+        return f"PinocchioLinks(source={self.source!r}, n={self.n}, joints={self.joint_names})"
+
+
+def _normalize_lock(lock: Sequence[str] | Mapping[str, float]) -> tuple[list[str], dict[str, float]]:
+    if isinstance(lock, str):
+        raise ValueError(f"lock must be a sequence of joint names, e.g. lock=({lock!r},); got the string {lock!r}")
+    if isinstance(lock, Mapping):
+        names = [str(k) for k in lock]
+        return names, {str(k): float(v) for k, v in lock.items()}
+    names = [str(k) for k in lock]
+    return names, {}
+
+
+def _gravity_vector(gravity: ArrayLike) -> FloatArray:
+    g = np.asarray(gravity, dtype=np.float64)
+    if g.ndim == 0:
+        g = np.array([0.0, 0.0, -float(g)])
+    if g.shape != (3,) or not np.isfinite(g).all():
+        raise ValueError(
+            f"gravity must be a finite scalar g [m/s²] (meaning (0, 0, -g)) or a 3-vector; got {gravity!r}"
+        )
+    return g
+
+
+def _check_supported_joints(
+    model: pin.Model, source: str, mimic: Mapping[str, str], skip: set[str] | None = None
+) -> None:
+    """Raise ``ValueError`` naming every joint flexjoint cannot model (and not locked)."""
+    skip = skip or set()
+    floating: list[str] = []
+    other: list[str] = []
+    for j in range(1, model.njoints):
+        name = str(model.names[j])
+        if name in skip:
+            continue
+        jm = model.joints[j]
+        kind = jm.shortname()
+        if kind in SUPPORTED_JOINT_TYPES:
+            continue
+        label = f"'{name}' ({kind}, nq={jm.nq}, nv={jm.nv})"
+        if kind == "JointModelFreeFlyer":
+            floating.append(label)
+        else:
+            other.append(label)
+    problems: list[str] = []
+    lockable: list[str] = []
+    if floating:
+        problems.append(
+            "a floating base " + ", ".join(floating) + " (flexjoint models fixed-base arms; remove the "
+            "floating root joint from the URDF)"
+        )
+        lockable += [lab.split("'")[1] for lab in floating]
+    if other:
+        problems.append(
+            "joints that are not 1-dof revolute or prismatic with nq = nv (continuous, spherical, "
+            "planar, ...): " + ", ".join(other)
+        )
+        lockable += [lab.split("'")[1] for lab in other]
+    if mimic:
+        problems.append(
+            "mimic joints (not independent, no spring-motor of their own): "
+            + ", ".join(f"'{j}' mimics '{m}'" for j, m in mimic.items())
+        )
+        lockable += list(mimic)
+    if problems:
+        raise ValueError(
+            f"'{source}' has " + "; and ".join(problems) + f". Lock them: lock={tuple(lockable)!r}"
+        )
+
+
+# --------------------------------------------------------------------------------------------
+# Closed-form backend
+# --------------------------------------------------------------------------------------------
+
+
+class ClosedFormLinks(LinkModel):
+    """Closed-form two-link link side (DESIGN.md §2).
+
+    Parameters
+    ----------
+    kind
+        ``"paper-printed"``: the paper's Section 4 plant exactly as printed,
+
+            M = [[(m1+m2) l1², m1 l1 l2 cos(q1−q2)], [m1 l1 l2 cos(q1−q2), m2 l2²]],
+            C = m2 l1 l2 sin(q2−q1) [[0, −q̇2], [−q̇1, 0]],
+            G = [−(m1+m2) l1², −m2 l2 g sin q2].
+
+        This C is *not* the Christoffel matrix of this M: ``Ṁ − 2C`` is not skew-symmetric and the
+        energy of the unforced plant is not conserved. G1 is a constant (no g).
+
+        ``"two-link-physical"``: point masses at the link tips, relative angles from the
+        horizontal, gravity in the arm's plane (c2 = cos q2, s2 = sin q2, h = −m2 l1 l2 s2),
+
+            M11 = m1 l1² + m2 (l1² + l2² + 2 l1 l2 c2),  M12 = m2 (l2² + l1 l2 c2),  M22 = m2 l2²,
+            C = [[h q̇2, h (q̇1 + q̇2)], [−h q̇1, 0]],
+            G = [(m1+m2) g l1 cos q1 + m2 g l2 cos(q1+q2), m2 g l2 cos(q1+q2)];
+
+        the same plant as ``models/two_link_fj.urdf`` under Pinocchio.
+    params
+        ``{"m1", "m2" [kg], "l1", "l2" [m], "g" [m/s²]}``; e.g. :data:`TABLE1_LINK_PARAMS`.
+
+    Notes
+    -----
+    Two bodies; ``mass_scale = (s1, s2)`` maps m1 → s1 m1, m2 → s2 m2 (ID is linear in (m1, m2)).
+    """
+
+    n = 2
+    n_bodies = 2
+
+    def __init__(self, kind: str, params: Mapping[str, float]) -> None:
+        if kind not in CLOSED_FORM_KINDS:
+            raise ValueError(f"unknown closed-form kind {kind!r}; valid kinds: {list(CLOSED_FORM_KINDS)}")
+        missing = [k for k in ("m1", "m2", "l1", "l2", "g") if k not in params]
+        if missing:
+            raise ValueError(f"ClosedFormLinks params lack {missing}; give m1, m2 [kg], l1, l2 [m], g [m/s²]")
+        extra = [k for k in params if k not in ("m1", "m2", "l1", "l2", "g")]
+        if extra:
+            raise ValueError(f"ClosedFormLinks params: unknown keys {extra}; valid: m1, m2, l1, l2, g")
+        vals = {k: float(params[k]) for k in ("m1", "m2", "l1", "l2", "g")}
+        for k, val in vals.items():
+            if not np.isfinite(val) or (k != "g" and val <= 0.0):
+                raise ValueError(f"ClosedFormLinks param {k} must be finite{' and positive' if k != 'g' else ''}; got {val}")
+        self.kind = kind
+        self.params: Mapping[str, float] = dict(vals)
+        self.joint_names = ("joint1", "joint2")
+        masses = np.array([vals["m1"], vals["m2"]])
+        masses.setflags(write=False)
+        self.body_masses = masses
+
+    def _masses(self, mass_scale: ArrayLike | None) -> tuple[float, float]:
+        s = _check_mass_scale(mass_scale, 2)
+        m1, m2 = self.params["m1"], self.params["m2"]
+        if s is None:
+            return m1, m2
+        return m1 * float(s[0]), m2 * float(s[1])
+
+    def _mass_matrix(self, q: FloatArray, m1: float, m2: float) -> FloatArray:
+        l1, l2 = self.params["l1"], self.params["l2"]
+        if self.kind == "paper-printed":
+            m12 = m1 * l1 * l2 * np.cos(q[0] - q[1])
+            return np.array([[(m1 + m2) * l1 * l1, m12], [m12, m2 * l2 * l2]])
+        c2 = np.cos(q[1])
+        m11 = m1 * l1 * l1 + m2 * (l1 * l1 + l2 * l2 + 2.0 * l1 * l2 * c2)
+        m12 = m2 * (l2 * l2 + l1 * l2 * c2)
+        return np.array([[m11, m12], [m12, m2 * l2 * l2]])
+
+    def _coriolis(self, q: FloatArray, v: FloatArray, m1: float, m2: float) -> FloatArray:
+        l1, l2 = self.params["l1"], self.params["l2"]
+        if self.kind == "paper-printed":
+            c = m2 * l1 * l2 * np.sin(q[1] - q[0])
+            return np.array([[0.0, -c * v[1]], [-c * v[0], 0.0]])
+        h = -m2 * l1 * l2 * np.sin(q[1])
+        return np.array([[h * v[1], h * (v[0] + v[1])], [-h * v[0], 0.0]])
+
+    def _gravity(self, q: FloatArray, m1: float, m2: float) -> FloatArray:
+        l1, l2, g = self.params["l1"], self.params["l2"], self.params["g"]
+        if self.kind == "paper-printed":
+            return np.array([-(m1 + m2) * l1 * l1, -m2 * l2 * g * np.sin(q[1])])
+        c12 = np.cos(q[0] + q[1])
+        return np.array([(m1 + m2) * g * l1 * np.cos(q[0]) + m2 * g * l2 * c12, m2 * g * l2 * c12])
+
+    def mass_matrix(self, q: ArrayLike, mass_scale: ArrayLike | None = None) -> FloatArray:
+        """Closed-form ``M(q)`` [kg·m²], shape ``(2, 2)``, symmetric."""
+        q = check_vector("q", q, 2)
+        return self._mass_matrix(q, *self._masses(mass_scale))
+
+    def coriolis_matrix(
+        self, q: ArrayLike, v: ArrayLike, mass_scale: ArrayLike | None = None
+    ) -> FloatArray:
+        """Closed-form ``C(q, q̇)``, shape ``(2, 2)`` (not Christoffel for ``"paper-printed"``)."""
+        q = check_vector("q", q, 2)
+        v = check_vector("v", v, 2)
+        return self._coriolis(q, v, *self._masses(mass_scale))
+
+    def gravity(self, q: ArrayLike, mass_scale: ArrayLike | None = None) -> FloatArray:
+        """Closed-form ``G(q)`` [N·m], shape ``(2,)``."""
+        q = check_vector("q", q, 2)
+        return self._gravity(q, *self._masses(mass_scale))
+
+    def inverse_dynamics(
+        self, q: ArrayLike, v: ArrayLike, a: ArrayLike, mass_scale: ArrayLike | None = None
+    ) -> FloatArray:
+        """``M(q) a + C(q, v) v + G(q)`` [N·m], shape ``(2,)``."""
+        q = check_vector("q", q, 2)
+        v = check_vector("v", v, 2)
+        a = check_vector("a", a, 2)
+        m1, m2 = self._masses(mass_scale)
+        return self._mass_matrix(q, m1, m2) @ a + self._coriolis(q, v, m1, m2) @ v + self._gravity(q, m1, m2)
+
+    def forward_dynamics(
+        self, q: ArrayLike, v: ArrayLike, tau_link: ArrayLike, mass_scale: ArrayLike | None = None
+    ) -> FloatArray:
+        """``q̈ = M⁻¹ (τ_link − C q̇ − G)`` [rad/s²], shape ``(2,)``."""
+        q = check_vector("q", q, 2)
+        v = check_vector("v", v, 2)
+        tau_link = check_vector("tau_link", tau_link, 2)
+        return self._forward_dynamics_unchecked(q, v, tau_link, _check_mass_scale(mass_scale, 2))
+
+    def _forward_dynamics_unchecked(
+        self, q: FloatArray, v: FloatArray, tau_link: FloatArray, mass_scale: FloatArray | None
+    ) -> FloatArray:
+        m1, m2 = self._masses(mass_scale)
+        M = self._mass_matrix(q, m1, m2)
+        rhs = tau_link - self._coriolis(q, v, m1, m2) @ v - self._gravity(q, m1, m2)
+        det = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
+        return np.array(
+            [(M[1, 1] * rhs[0] - M[0, 1] * rhs[1]) / det, (M[0, 0] * rhs[1] - M[1, 0] * rhs[0]) / det]
+        )
+
+    def potential_energy(self, q: ArrayLike, mass_scale: ArrayLike | None = None) -> float:
+        """Gravity potential [J] with ``∂V/∂q = G``.
+
+        ``"two-link-physical"``: ``(m1+m2) g l1 sin q1 + m2 g l2 sin(q1+q2)`` (zero at the base
+        height). ``"paper-printed"``: ``−(m1+m2) l1² q1 + m2 l2 g cos q2`` — the potential of the
+        printed G, which is not a physical gravity field.
+        """
+        q = check_vector("q", q, 2)
+        m1, m2 = self._masses(mass_scale)
+        l1, l2, g = self.params["l1"], self.params["l2"], self.params["g"]
+        if self.kind == "paper-printed":
+            return float(-(m1 + m2) * l1 * l1 * q[0] + m2 * l2 * g * np.cos(q[1]))
+        return float((m1 + m2) * g * l1 * np.sin(q[0]) + m2 * g * l2 * np.sin(q[0] + q[1]))
+
+    def __repr__(self) -> str:
+        return f"ClosedFormLinks(kind={self.kind!r}, params={dict(self.params)})"
