@@ -249,6 +249,8 @@ class PinocchioLinks(LinkModel):
 
     Attributes
     ----------
+    urdf_path : pathlib.Path or None
+        The URDF file (set by :meth:`from_urdf`).
     model : pinocchio.Model
         The nominal model (reduced when joints were locked). Treat as read-only.
     data : pinocchio.Data
@@ -270,6 +272,7 @@ class PinocchioLinks(LinkModel):
         self.model: pin.Model = model.copy()
         self.data: pin.Data = self.model.createData()
         self.source = source
+        self.urdf_path: Path | None = None
         self.n = int(self.model.nv)
         self.joint_names = tuple(str(name) for name in list(self.model.names)[1:])
         self.n_bodies = int(self.model.njoints) - 1
@@ -351,7 +354,9 @@ class PinocchioLinks(LinkModel):
             raise ValueError(f"URDF '{src}' has no movable joints")
         if gravity is not None:
             model.gravity = pin.Motion(_gravity_vector(gravity), np.zeros(3))
-        return cls(model, source=src)
+        links = cls(model, source=src)
+        links.urdf_path = Path(path).resolve()
+        return links
 
     # -- mass scale --------------------------------------------------------------------------
 
@@ -487,15 +492,17 @@ def _check_supported_joints(
     if other:
         problems.append(
             "joints that are not 1-dof revolute or prismatic with nq = nv (continuous, spherical, "
-            "planar, ...): " + ", ".join(other)
+            "planar, ...): " + ", ".join(other) + " (or declare a continuous joint as "
+            'type="revolute" with limits in the URDF)'
         )
         lockable += [lab.split("'")[1] for lab in other]
     if mimic:
         problems.append(
             "mimic joints (not independent, no spring-motor of their own): "
             + ", ".join(f"'{j}' mimics '{m}'" for j, m in mimic.items())
+            + " (a gripper's fingers: lock the joint they mimic too)"
         )
-        lockable += list(mimic)
+        lockable += [m for m in mimic.values() if m not in lockable and m not in skip] + list(mimic)
     if problems:
         raise ValueError(
             f"'{source}' has " + "; and ".join(problems) + f". Lock them: lock={tuple(lockable)!r}"
@@ -553,7 +560,8 @@ class ClosedFormLinks(LinkModel):
         vals = {k: float(params[k]) for k in ("m1", "m2", "l1", "l2", "g")}
         for k, val in vals.items():
             if not np.isfinite(val) or (k != "g" and val <= 0.0):
-                raise ValueError(f"ClosedFormLinks param {k} must be finite{' and positive' if k != 'g' else ''}; got {val}")
+                need = "finite" if k == "g" else "finite and positive"
+                raise ValueError(f"ClosedFormLinks param {k} must be {need}; got {val}")
         self.kind = kind
         self.params: Mapping[str, float] = dict(vals)
         self.joint_names = ("joint1", "joint2")

@@ -385,6 +385,26 @@ class TruePlant:
         self._motor_inertia = motor_inertia
         self.parameters(0.0)  # fail early on wrong shapes or values
 
+    @property
+    def nominal(self) -> FlexibleJointRobot:
+        """The nominal robot this plant perturbs."""
+        return self.robot
+
+    @property
+    def mass_scale(self) -> ParamSpec:
+        """The true per-body mass scale: ``None`` (1), a constant, or a function of t."""
+        return self._mass_scale
+
+    @property
+    def stiffness(self) -> ParamSpec:
+        """The true stiffness K(t): ``None`` (nominal), a constant, or a function of t."""
+        return self._stiffness
+
+    @property
+    def motor_inertia(self) -> ParamSpec:
+        """The true motor inertia J(t): ``None`` (nominal), a constant, or a function of t."""
+        return self._motor_inertia
+
     @staticmethod
     def _eval(spec: ParamSpec, t: float, name: str, size: int, nominal: FloatArray | None) -> FloatArray | None:
         if spec is None:
@@ -477,7 +497,7 @@ def _looks_like_path(source: str | os.PathLike[str]) -> bool:
     if isinstance(source, os.PathLike):
         return True
     s = str(source)
-    return s.lower().endswith(".urdf") or "/" in s or os.sep in s or Path(s).is_file()
+    return s.lower().endswith(".urdf") or "/" in s or os.sep in s
 
 
 def _resolve_path(source: str | os.PathLike[str]) -> Path:
@@ -549,7 +569,9 @@ def _resolve(
         raise ValueError(f"source must be a URDF path or a robot name; got {type(source).__name__}")
     if isinstance(source, str) and source in ("paper-printed", "two-link-closed-form"):
         if tuple(lock):
-            raise ValueError(f"'{source}' is a closed-form two-link robot: it has no joints to lock (got lock={lock!r})")
+            raise ValueError(
+                f"'{source}' is a closed-form two-link robot: it has no joints to lock (got lock={lock!r})"
+            )
         params = dict(TABLE1_LINK_PARAMS)
         params["g"] = _closed_form_gravity(gravity, params["g"])
         kind = "paper-printed" if source == "paper-printed" else "two-link-physical"
@@ -649,7 +671,7 @@ def load(
     missing: dict[str, list[str]] = {}
     for key in _SPRING_KEYS:
         if given[key] is not None:
-            values[key] = given[key]  # type: ignore[assignment]
+            values[key] = _spring_array(key, given[key], links.joint_names)  # type: ignore[arg-type]
             continue
         lacking = [j for j in links.joint_names if key not in per_joint.get(j, {})]
         if lacking:

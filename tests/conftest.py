@@ -1,0 +1,62 @@
+"""Shared fixtures: the built-in robots and a few example-robot-data arms (session-scoped).
+
+A robot holds one scratch Pinocchio ``data``; tests run in one thread, so sharing is safe.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import flexjoint
+
+#: Spring–motor values for example-robot-data arms, which carry none.
+ERD_SPRING = {"stiffness": 1000.0, "motor_inertia": 0.5, "motor_damping": 1.0}
+PANDA_FINGERS = ("panda_finger_joint1", "panda_finger_joint2")
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    """A seeded generator: every random test state is reproducible."""
+    return np.random.default_rng(20240602)
+
+
+@pytest.fixture(scope="session")
+def two_link() -> flexjoint.FlexibleJointRobot:
+    """The packaged physical two-link arm on Pinocchio (``flexjoint.load()``)."""
+    return flexjoint.load()
+
+
+@pytest.fixture(scope="session")
+def two_link_cf() -> flexjoint.FlexibleJointRobot:
+    """The physical two-link arm in closed form."""
+    return flexjoint.load("two-link-closed-form")
+
+
+@pytest.fixture(scope="session")
+def printed() -> flexjoint.FlexibleJointRobot:
+    """The paper's Section 4 plant exactly as printed."""
+    return flexjoint.load("paper-printed")
+
+
+@pytest.fixture(scope="session")
+def ur5() -> flexjoint.FlexibleJointRobot:
+    return flexjoint.load("ur5", **ERD_SPRING)
+
+
+@pytest.fixture(scope="session")
+def panda() -> flexjoint.FlexibleJointRobot:
+    """Panda with both finger joints locked (7 arm joints)."""
+    return flexjoint.load("panda", lock=PANDA_FINGERS, **ERD_SPRING)
+
+
+@pytest.fixture(scope="session")
+def erd_spring() -> dict[str, float]:
+    """Spring–motor keyword arguments for example-robot-data arms (:data:`ERD_SPRING`)."""
+    return dict(ERD_SPRING)
+
+
+@pytest.fixture(scope="session")
+def panda_fingers() -> tuple[str, str]:
+    """The panda's two finger joints, to lock."""
+    return PANDA_FINGERS

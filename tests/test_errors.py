@@ -1,0 +1,317 @@
+"""Every bad input of issue #2, item 6, raises a clear error naming the problem and the fix."""
+
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import flexjoint
+from flexjoint.links import PinocchioLinks
+from flexjoint.robot import MissingParameterError, TruePlant
+
+
+def write_urdf(tmp_path: Path, joints_xml: str, extra: str = "", name: str = "arm") -> Path:
+    """A URDF with a base link, the given joints (each a child link 'l<i>' with 1 kg at 0.5 m) and extras."""
+    body = textwrap.dedent(joints_xml)
+    links = "".join(
+        f'<link name="l{i}"><inertial><origin xyz="0.5 0 0"/><mass value="1"/>'
+        f'<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>\n'
+        for i in range(1, body.count("<joint") + 1)
+    )
+    text = (
+        f'<?xml version="1.0"?>\n<robot name="{name}" xmlns:flexjoint="urn:flexjoint:urdf:1">\n'
+        f'<link name="base"/>\n{links}{body}{extra}</robot>\n'
+    )
+    path = tmp_path / f"{name}.urdf"
+    path.write_text(text)
+    return path
+
+
+def joint(name: str, kind: str, parent: str, child: str, extra: str = "") -> str:
+    limit = '<limit lower="-3" upper="3" effort="10" velocity="10"/>' if kind in ("revolute", "prismatic") else ""
+    return (
+        f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
+        f'<origin xyz="0.5 0 0"/><axis xyz="0 0 1"/>{limit}{extra}</joint>\n'
+    )
+
+
+SPRING = dict(stiffness=10.0, motor_inertia=1.0, motor_damping=0.1)
+
+
+# ---------------------------------------------------------------------------------------------
+# sources
+# ---------------------------------------------------------------------------------------------
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(FileNotFoundError, match="no_such_arm.urdf"):
+        flexjoint.load(tmp_path / "no_such_arm.urdf", **SPRING)
+    with pytest.raises(FileNotFoundError, match="not found"):
+        flexjoint.load("missing/arm.urdf", **SPRING)
+
+
+def test_malformed_xml(tmp_path):
+    path = tmp_path / "broken.urdf"
+    path.write_text('<robot name="x"><link name="a"></robot>')
+    with pytest.raises(ValueError, match=r"malformed XML in URDF file '.*broken\.urdf'.*line 1"):
+        flexjoint.load(path, **SPRING)
+
+
+def test_flexjoint_prefix_without_namespace_hints_the_xmlns(tmp_path):
+    path = tmp_path / "nons.urdf"
+    path.write_text('<robot name="x"><link name="a"/><flexjoint:gravity value="0 0 -9.8"/></robot>')
+    with pytest.raises(ValueError, match="xmlns:flexjoint"):
+        flexjoint.load(path, **SPRING)
+
+
+def test_not_a_urdf(tmp_path):
+    path = tmp_path / "model.urdf"
+    path.write_text('<mujoco model="x"/>')
+    with pytest.raises(ValueError, match="root element is <mujoco>, expected <robot>"):
+        flexjoint.load(path, **SPRING)
+
+
+def test_unknown_robot_name_lists_the_valid_ones():
+    with pytest.raises(ValueError, match="unknown robot 'ur55'") as info:
+        flexjoint.load("ur55", **SPRING)
+    for name in ("two-link", "paper-printed", "two-link-closed-form", "ur5", "panda", "xarm7"):
+        assert name in str(info.value)
+
+
+def test_erd_robot_without_urdf():
+    with pytest.raises(ValueError, match="cassie.*no URDF"):
+        flexjoint.load("cassie", **SPRING)
+
+
+def test_source_of_wrong_type():
+    with pytest.raises(ValueError, match="source must be a URDF path or a robot name"):
+        flexjoint.load(42)  # type: ignore[arg-type]
+
+
+# ---------------------------------------------------------------------------------------------
+# joints flexjoint cannot model
+# ---------------------------------------------------------------------------------------------
+
+
+def test_floating_base(tmp_path):
+    path = write_urdf(tmp_path, joint("root", "floating", "base", "l1") + joint("j2", "revolute", "l1", "l2"))
+    with pytest.raises(ValueError, match=r"floating base 'root'.*lock=\('root',\)"):
+        flexjoint.load(path, **SPRING)
+
+
+def test_continuous_joints_kinova_names_them_and_suggests_lock():
+    with pytest.raises(ValueError) as info:
+        flexjoint.load("kinova", **SPRING)
+    msg = str(info.value)
+    for name in ("j2s6s200_joint_1", "j2s6s200_joint_4", "j2s6s200_joint_6"):
+        assert name in msg
+    assert "continuous" in msg and "nq=2, nv=1" in msg
+    assert "lock=('j2s6s200_joint_1', 'j2s6s200_joint_4', 'j2s6s200_joint_6')" in msg
+    # ... and the suggestion works
+    locked = flexjoint.load("kinova", lock=("j2s6s200_joint_1", "j2s6s200_joint_4", "j2s6s200_joint_6"), **SPRING)
+    assert locked.n == 3
+
+
+def test_continuous_joint_in_a_urdf(tmp_path):
+    path = write_urdf(tmp_path, joint("spin", "continuous", "base", "l1") + joint("j2", "revolute", "l1", "l2"))
+    with pytest.raises(ValueError, match=r"'spin' \(JointModelRUBZ, nq=2, nv=1\).*lock=\('spin',\)"):
+        flexjoint.load(path, **SPRING)
+
+
+def test_planar_joint(tmp_path):
+    path = write_urdf(tmp_path, joint("slide", "planar", "base", "l1"))
+    with pytest.raises(ValueError, match=r"'slide' \(JointModelPlanar, nq=4, nv=3\)"):
+        flexjoint.load(path, **SPRING)
+
+
+def test_spherical_joint():
+    """URDF has no spherical joint; a Pinocchio model with one is refused by PinocchioLinks."""
+    model = pin.Model()
+    jid = model.addJoint(0, pin.JointModelSpherical(), pin.SE3.Identity(), "ball")
+    model.appendBodyToJoint(jid, pin.Inertia.Random(), pin.SE3.Identity())
+    with pytest.raises(ValueError, match=r"'ball' \(JointModelSpherical, nq=4, nv=3\).*lock=\('ball',\)"):
+        PinocchioLinks(model)
+
+
+def test_mimic_joint_not_locked():
+    with pytest.raises(ValueError, match="'panda_finger_joint2' mimics 'panda_finger_joint1'") as info:
+        flexjoint.load("panda", **SPRING)
+    assert "lock=('panda_finger_joint1', 'panda_finger_joint2')" in str(info.value)
+
+
+def test_lock_unknown_joint():
+    with pytest.raises(ValueError, match=r"lock names joints that 'ur5' does not have: \['wrist_9'\]"):
+        flexjoint.load("ur5", lock=("wrist_9",), **SPRING)
+
+
+def test_lock_given_as_a_string():
+    with pytest.raises(ValueError, match=r"lock=\('joint2',\)"):
+        flexjoint.load(lock="joint2")
+
+
+def test_lock_on_a_closed_form_robot():
+    with pytest.raises(ValueError, match="no joints to lock"):
+        flexjoint.load("paper-printed", lock=("joint2",))
+
+
+def test_lock_everything():
+    with pytest.raises(ValueError, match="at least one joint must remain"):
+        flexjoint.load(lock=("joint1", "joint2"))
+
+
+# ---------------------------------------------------------------------------------------------
+# spring–motor parameters
+# ---------------------------------------------------------------------------------------------
+
+
+def test_missing_spring_motor_data_names_them():
+    with pytest.raises(MissingParameterError) as info:
+        flexjoint.load("ur5")
+    assert isinstance(info.value, ValueError)
+    msg = str(info.value)
+    for key in ("stiffness", "motor_inertia", "motor_damping"):
+        assert key in msg
+    assert info.value.missing["stiffness"][0] == "shoulder_pan_joint"
+
+
+def test_partly_missing_spring_motor_data_names_only_the_missing():
+    with pytest.raises(MissingParameterError) as info:
+        flexjoint.load("ur5", stiffness=1000.0)
+    assert set(info.value.missing) == {"motor_inertia", "motor_damping"}
+    assert "stiffness (" not in str(info.value)
+
+
+def test_urdf_extension_missing_a_joint(tmp_path):
+    extra = '<flexjoint:transmission joint="j1" stiffness="10" motor_inertia="1" motor_damping="0"/>\n'
+    path = write_urdf(tmp_path, joint("j1", "revolute", "base", "l1") + joint("j2", "revolute", "l1", "l2"), extra)
+    with pytest.raises(MissingParameterError, match="joints j2") as info:
+        flexjoint.load(path)
+    assert info.value.missing == {k: ("j2",) for k in ("stiffness", "motor_inertia", "motor_damping")}
+    robot = flexjoint.load(path, lock=("j2",))  # the data cover the joint that remains
+    np.testing.assert_array_equal(robot.K, [10.0])
+
+
+def test_urdf_extension_unknown_joint(tmp_path):
+    extra = '<flexjoint:transmission joint="jX" stiffness="10"/>\n'
+    path = write_urdf(tmp_path, joint("j1", "revolute", "base", "l1"), extra)
+    with pytest.raises(ValueError, match=r"joints not in the URDF: \['jX'\]"):
+        flexjoint.load(path, **SPRING)
+
+
+def test_urdf_extension_not_a_number(tmp_path):
+    extra = '<flexjoint:transmission joint="j1" stiffness="stiff"/>\n'
+    path = write_urdf(tmp_path, joint("j1", "revolute", "base", "l1"), extra)
+    with pytest.raises(ValueError, match='stiffness="stiff" is not a number'):
+        flexjoint.load(path, **SPRING)
+
+
+@pytest.mark.parametrize("value", [0.0, -100.0, [100.0, 0.0]])
+def test_non_positive_stiffness(value):
+    with pytest.raises(ValueError, match=r"stiffness \(K\) must be positive"):
+        flexjoint.load(stiffness=value)
+
+
+@pytest.mark.parametrize("value", [0.0, -1.0])
+def test_non_positive_motor_inertia(value):
+    with pytest.raises(ValueError, match=r"motor_inertia \(J\) must be positive.*'joint1'"):
+        flexjoint.load(motor_inertia=value)
+
+
+def test_negative_motor_damping():
+    with pytest.raises(ValueError, match=r"motor_damping \(B\) must be non-negative.*'joint2' = -0.1"):
+        flexjoint.load(motor_damping=[0.9, -0.1])
+
+
+def test_nan_or_inf_parameter():
+    with pytest.raises(ValueError, match="stiffness.*NaN or inf"):
+        flexjoint.load(stiffness=[100.0, np.nan])
+    with pytest.raises(ValueError, match="motor_inertia.*NaN or inf"):
+        flexjoint.load(motor_inertia=np.inf)
+
+
+def test_wrong_parameter_length():
+    with pytest.raises(ValueError, match=r"stiffness \(K\) must be a scalar or an array of length 2.*got shape \(3,\)"):
+        flexjoint.load(stiffness=[1.0, 2.0, 3.0])
+    with pytest.raises(ValueError, match=r"motor_damping \(B\).*length 6.*shoulder_pan_joint"):
+        flexjoint.load("ur5", stiffness=1.0, motor_inertia=1.0, motor_damping=[1.0, 1.0])
+
+
+def test_gravity_of_wrong_shape():
+    with pytest.raises(ValueError, match="gravity must be"):
+        flexjoint.load(gravity=[0.0, -9.8])
+    with pytest.raises(ValueError, match="gravity for a closed-form robot"):
+        flexjoint.load("paper-printed", gravity=[1.0, 0.0, -9.8])
+
+
+# ---------------------------------------------------------------------------------------------
+# states and inputs
+# ---------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module", params=["two-link", "two-link-closed-form"])
+def robot(request):
+    return flexjoint.load(request.param)
+
+
+def test_wrong_state_length(robot):
+    with pytest.raises(ValueError, match=r"x must have shape \(8,\); got shape \(4,\)"):
+        robot.state_derivative(0.0, np.zeros(4), np.zeros(2))
+
+
+def test_wrong_q_v_tau_lengths(robot):
+    with pytest.raises(ValueError, match=r"q must have shape \(2,\); got shape \(3,\)"):
+        robot.mass_matrix(np.zeros(3))
+    with pytest.raises(ValueError, match=r"v must have shape \(2,\)"):
+        robot.coriolis_matrix(np.zeros(2), np.zeros(1))
+    with pytest.raises(ValueError, match=r"tau must have shape \(2,\)"):
+        robot.state_derivative(0.0, np.zeros(8), np.zeros(3))
+    with pytest.raises(ValueError, match=r"tau_link must have shape \(2,\)"):
+        robot.forward_dynamics(np.zeros(2), np.zeros(2), np.zeros((2, 1)))
+    with pytest.raises(ValueError, match=r"d1 must have shape \(2,\)"):
+        robot.state_derivative(0.0, np.zeros(8), np.zeros(2), d1=np.zeros(4))
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_nan_or_inf_in_q(robot, bad):
+    with pytest.raises(ValueError, match=r"q contains NaN or inf at index \[1\]"):
+        robot.gravity(np.array([0.0, bad]))
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_nan_or_inf_in_v(robot, bad):
+    with pytest.raises(ValueError, match=r"v contains NaN or inf at index \[0\]"):
+        robot.coriolis_matrix(np.zeros(2), np.array([bad, 0.0]))
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_nan_or_inf_in_tau(robot, bad):
+    with pytest.raises(ValueError, match=r"tau contains NaN or inf"):
+        robot.state_derivative(0.0, np.zeros(8), np.array([bad, 0.0]))
+    with pytest.raises(ValueError, match=r"tau_link contains NaN or inf"):
+        robot.forward_dynamics(np.zeros(2), np.zeros(2), np.array([0.0, bad]))
+
+
+def test_nan_in_state(robot):
+    x = np.zeros(8)
+    x[5] = np.nan
+    with pytest.raises(ValueError, match=r"x contains NaN or inf at index \[5\]"):
+        robot.state_derivative(0.0, x, np.zeros(2))
+
+
+def test_bad_mass_scale(robot):
+    with pytest.raises(ValueError, match=r"mass_scale must have shape \(2,\)"):
+        robot.mass_matrix(np.zeros(2), mass_scale=np.ones(3))
+    with pytest.raises(ValueError, match="mass_scale must be positive"):
+        robot.gravity(np.zeros(2), mass_scale=[1.0, 0.0])
+
+
+def test_true_plant_bad_parameters(two_link):
+    with pytest.raises(ValueError, match=r"TruePlant stiffness must give shape \(2,\)"):
+        TruePlant(two_link, stiffness=lambda t: np.ones(3))
+    plant = TruePlant(two_link, motor_inertia=lambda t: 1.0 - t)
+    with pytest.raises(ValueError, match="TruePlant motor_inertia must be finite and positive at t = 2.0"):
+        plant.state_derivative(2.0, np.zeros(8), np.zeros(2))
