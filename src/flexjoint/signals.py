@@ -340,7 +340,7 @@ class Product(Signal):
         self.shape = _broadcast_shapes("Product", self.a.shape, self.b.shape)
 
     def _jets(self, t: np.ndarray, order: int) -> np.ndarray:
-        return jet_mul(self.a._jets(t, order), self.b._jets(t, order))
+        return jet_mul(_lift(self.a._jets(t, order), self.shape), _lift(self.b._jets(t, order), self.shape))
 
 
 class Scaled(Signal):
@@ -361,7 +361,7 @@ class Scaled(Signal):
         self.shape = _broadcast_shapes("Scaled", signal.shape, self.factor.shape)
 
     def _jets(self, t: np.ndarray, order: int) -> np.ndarray:
-        return self.signal._jets(t, order) * self.factor
+        return _lift(self.signal._jets(t, order), self.shape) * self.factor
 
 
 class Sum(Signal):
@@ -382,7 +382,7 @@ class Sum(Signal):
     def _jets(self, t: np.ndarray, order: int) -> np.ndarray:
         out = np.zeros((order + 1, t.size) + self.shape)
         for term in self.terms:
-            out += term._jets(t, order)
+            out += _lift(term._jets(t, order), self.shape)
         return out
 
 
@@ -440,7 +440,7 @@ class Piecewise(Signal):
         for t0, t1, piece in self.windows:
             mask = (t >= t0) & (t < t1)
             if mask.any():
-                out[:, mask] = piece._jets(t[mask], order)
+                out[:, mask] = _lift(piece._jets(t[mask], order), self.shape)
         return out
 
 
@@ -503,6 +503,12 @@ class SmoothPointToPoint(Signal):
             vals = dk(ti)[extra] * delta / self.T**k
             out[k, inside] = vals + (self.q0 if k == 0 else 0.0)
         return out
+
+
+def _lift(jets: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    """Insert unit axes after the (order, time) axes so a jet block broadcasts to ``shape``."""
+    missing = len(shape) - (jets.ndim - 2)
+    return jets.reshape(jets.shape[:2] + (1,) * missing + jets.shape[2:]) if missing > 0 else jets
 
 
 def _broadcast_shapes(who: str, *shapes: tuple[int, ...]) -> tuple[int, ...]:

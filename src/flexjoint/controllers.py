@@ -1,0 +1,500 @@
+r"""Output-feedback tracking laws on GPIO estimates: CSMC (eqs. 12–13), ADRC (eq. 22), SMC, BLSMC.
+
+All built-ins share the form of eq. (13)
+
+.. math::
+
+    τ = α_0^{-1}(τ_{eq} + τ_v), \qquad
+    τ_{eq} = Λ_r^{(4)} + \sum_{i=1}^{3} H_i (Λ_r^{(i)} − \hat Λ_i) + H_0 (Λ_r − Λ_0) − \hat ξ_0 ,
+
+where ``Λ_0 = q`` is the *measured* link position (not ``Λ̂_0``), ``Λ̂_i``, ``ξ̂_0`` come from the
+GPIO (:mod:`flexjoint.observers`) and ``α_0 = M_0(q)⁻¹ K_0 J_0⁻¹`` (n×n). They differ in ``τ_v``:
+
+=========  ==========================================================================  ========
+law        ``τ_v``                                                                     code
+=========  ==========================================================================  ========
+ADRC       0 (eq. 22; with the ESO, m = 1)                                              0
+CSMC       ``τ̇_v = λ sign(S)``, ``S`` of eq. (12) with the applied torque               1
+SMC        ``η sign(σ)``                                                                2
+BLSMC      ``η sat(σ/φ)``                                                               3
+=========  ==========================================================================  ========
+
+with ``σ = Ê_3 + c_2 Ê_2 + c_1 Ê_1 + c_0 E_0`` (``Ê_i = Λ_r^(i) − Λ̂_i``, ``E_0 = Λ_r − q``) and
+``c`` from ``(s + ω_c)^3``. Ignoring estimation errors, ``(D + ω_c) σ = H(D) E_0 = −τ_v`` when
+``H = (s + ω_c)^4``, so ``σ̇ = −ω_c σ − τ_v``: the switching term forces ``σ = 0``, on which the
+error dynamics are ``(s + ω_c)^3`` — the same linear part as CSMC.
+
+CSMC within one sample (the order the compiled loop must follow)
+    1. ``τ = α_0⁻¹(τ_eq + τ_v)`` with the current ``τ_v`` (:func:`law_command`);
+    2. the simulator saturates it, ``τ_a = clip(τ, −τ_max, τ_max)``;
+    3. ``S = Λ_r⁗ − (α_0 τ_a + ξ̂_0) + Σ H_i Ê_i + H_0 E_0 = τ_eq − α_0 τ_a`` (eq. 12, applied
+       torque), then ``τ_v ← τ_v + dt λ sign(S)`` (:func:`law_update`).
+
+    Unsaturated, ``α_0 τ_a = τ_eq + τ_v`` and ``S = −τ_v`` (eq. 14, up to rounding): ``τ_v`` is
+    driven to zero and then chatters by ±λ dt around it (±0.25 rad/s⁴ with the paper's λ = 2500,
+    dt = 1e-4). Saturated, ``S ≠ −τ_v`` and ``τ_v`` winds up. ``anti_windup="clamp"`` is
+    conditional integration: joint j's ``τ_v`` is frozen while ``τ_a,j ≠ τ_j`` and ``sign(S_j)``
+    has the sign of the excess ``τ_j − τ_a,j`` (it would push further into saturation; this uses
+    ``diag(α_0⁻¹) = diag(J_0 K_0⁻¹ M_0) > 0``). The faithful law (``None``) is the default.
+
+Numeric description for the compiled loop
+    ``law_code`` (int, table above; ``LAW_PYTHON = −1`` for a user law), ``params`` float64
+    ``(N_PARAMS, n)`` with rows ``P_H0…P_H3`` = H_0…H_3, ``P_C0…P_C2`` = c_0…c_2, ``P_LAMBDA``,
+    ``P_ANTI_WINDUP`` (0 none, 1 clamp), ``P_ETA``, ``P_PHI`` (unused rows are 0), controller
+    state float64 ``(N_STATE, n)`` (row ``S_TAU_V`` = τ_v), and the observer from
+    :meth:`Controller.make_observer`. :func:`law_command` and :func:`law_update` are numba
+    functions a compiled loop can call directly; the Python methods call the same functions.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numba
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .gains import ControllerGains, ObserverGains, binomial, hurwitz_check
+from .observers import GPIO
+
+__all__ = [
+    "Controller",
+    "ADRC",
+    "CSMC",
+    "SMC",
+    "BLSMC",
+    "chattering_index",
+    "compiled_spec",
+    "law_command",
+    "law_update",
+    "LAW_PYTHON",
+    "LAW_ADRC",
+    "LAW_CSMC",
+    "LAW_SMC",
+    "LAW_BLSMC",
+    "N_PARAMS",
+    "N_STATE",
+]
+
+LAW_PYTHON, LAW_ADRC, LAW_CSMC, LAW_SMC, LAW_BLSMC = -1, 0, 1, 2, 3
+P_H0, P_H1, P_H2, P_H3, P_C0, P_C1, P_C2, P_LAMBDA, P_ANTI_WINDUP, P_ETA, P_PHI = range(11)
+N_PARAMS = 11
+S_TAU_V = 0
+N_STATE = 1
+_ANTI_WINDUP = {None: 0.0, "clamp": 1.0}
+
+
+# --------------------------------------------------------------------------------------------
+# numba kernels (one implementation for the Python API and the compiled loop)
+# --------------------------------------------------------------------------------------------
+
+
+@numba.njit(cache=True)
+def _tau_eq(params, y, ref_jets, z, out):
+    """τ_eq of eq. (13) per joint into ``out`` (n,), rad/s⁴."""
+    for j in range(y.shape[0]):
+        out[j] = (
+            ref_jets[4, j]
+            + params[P_H3, j] * (ref_jets[3, j] - z[j, 3])
+            + params[P_H2, j] * (ref_jets[2, j] - z[j, 2])
+            + params[P_H1, j] * (ref_jets[1, j] - z[j, 1])
+            + params[P_H0, j] * (ref_jets[0, j] - y[j])
+            - z[j, 4]
+        )
+
+
+@numba.njit(cache=True)
+def _sigma(params, j, y, ref_jets, z):
+    """σ_j = Ê_3 + c_2 Ê_2 + c_1 Ê_1 + c_0 E_0 (rad/s³)."""
+    return (
+        (ref_jets[3, j] - z[j, 3])
+        + params[P_C2, j] * (ref_jets[2, j] - z[j, 2])
+        + params[P_C1, j] * (ref_jets[1, j] - z[j, 1])
+        + params[P_C0, j] * (ref_jets[0, j] - y[j])
+    )
+
+
+@numba.njit(cache=True)
+def law_command(code, params, y, ref_jets, z, alpha0, state):
+    """Torque command ``τ = α_0⁻¹(τ_eq + τ_v)`` (N·m, before saturation), numba.
+
+    Parameters
+    ----------
+    code : int
+        ``LAW_ADRC``, ``LAW_CSMC``, ``LAW_SMC`` or ``LAW_BLSMC``.
+    params : float64 (N_PARAMS, n)
+    y : float64 (n,)
+        Measured link positions q (rad).
+    ref_jets : float64 (5, n)
+        ``Λ_r, Λ̇_r, …, Λ_r⁗`` at this sample.
+    z : float64 (n, m+4)
+        GPIO state, row j = joint j's ``(Λ̂_0…Λ̂_3, ξ̂_0, …)``.
+    alpha0 : float64 (n, n)
+        ``α_0(q) = M_0(q)⁻¹ K_0 J_0⁻¹`` (1/(kg·m²)).
+    state : float64 (N_STATE, n)
+        Controller state (row ``S_TAU_V`` = τ_v for CSMC).
+
+    Returns
+    -------
+    float64 (n,)
+    """
+    n = y.shape[0]
+    v = np.empty(n)
+    _tau_eq(params, y, ref_jets, z, v)
+    if code == LAW_CSMC:
+        for j in range(n):
+            v[j] += state[S_TAU_V, j]
+    elif code == LAW_SMC:
+        for j in range(n):
+            v[j] += params[P_ETA, j] * np.sign(_sigma(params, j, y, ref_jets, z))
+    elif code == LAW_BLSMC:
+        for j in range(n):
+            r = _sigma(params, j, y, ref_jets, z) / params[P_PHI, j]
+            v[j] += params[P_ETA, j] * min(1.0, max(-1.0, r))
+    return np.linalg.solve(alpha0, v)
+
+
+@numba.njit(cache=True)
+def law_update(code, params, dt, y, ref_jets, z, alpha0, tau_command, tau_applied, state):
+    """Post-saturation update of the controller state, in place (numba).
+
+    Only CSMC has state: ``S = τ_eq − α_0 τ_applied`` (eq. 12 with the applied torque) and
+    ``τ_v ← τ_v + dt λ sign(S)``, frozen per joint by ``anti_windup = clamp`` while saturated and
+    pushing further (see the module docstring). Other laws: no-op. Arguments as in
+    :func:`law_command`, plus ``dt`` (s), ``tau_command`` and ``tau_applied`` (n,), N·m.
+    """
+    if code != LAW_CSMC:
+        return
+    n = y.shape[0]
+    S = np.empty(n)
+    _tau_eq(params, y, ref_jets, z, S)
+    S -= alpha0 @ tau_applied
+    for j in range(n):
+        sg = np.sign(S[j])
+        if params[P_ANTI_WINDUP, j] != 0.0:
+            excess = tau_command[j] - tau_applied[j]
+            if excess != 0.0 and sg * excess > 0.0:
+                continue
+        state[S_TAU_V, j] += dt * params[P_LAMBDA, j] * sg
+
+
+# --------------------------------------------------------------------------------------------
+# Python API
+# --------------------------------------------------------------------------------------------
+
+
+class Controller(ABC):
+    """A tracking law on GPIO estimates; implement :meth:`compute` (and :meth:`update` if stateful).
+
+    Per sample the simulator calls, in this order::
+
+        tau = ctrl.compute(t, y, ref_jets, z, alpha0, state)      # command, N·m
+        tau_applied = clip(tau, -tau_max, tau_max)                  # simulator
+        state = ctrl.update(t, y, ref_jets, z, alpha0, tau, tau_applied, state, dt)
+
+    Arguments: ``t`` time (s); ``y`` measured q (n,), rad; ``ref_jets`` (5, n) reference
+    derivatives 0…4; ``z`` GPIO state (n, m+4) (row j: Λ̂_0…Λ̂_3, ξ̂_0… of joint j); ``alpha0`` (n, n) nominal
+    ``α_0(q)``; ``state`` the array returned by :meth:`reset` / the last :meth:`update`.
+
+    A user law keeps ``law_code = LAW_PYTHON`` (the simulator then calls it from Python); the
+    built-ins set a code and :attr:`params` for the compiled loop.
+
+    Attributes
+    ----------
+    observer_gains : ObserverGains
+        The GPIO this law needs (``make_observer`` builds it for a sampling period).
+    law_code : int
+    """
+
+    law_code: int = LAW_PYTHON
+    observer_gains: ObserverGains
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return self.observer_gains.n
+
+    def make_observer(self, n: int, dt: float, discretization: str = "matched") -> GPIO:
+        """The GPIO (eq. 6) this law runs on for ``n`` joints, sampling period ``dt`` (s)."""
+        if n != self.n:
+            raise ValueError(f"controller is built for n={self.n} joints, observer asked for n={n}")
+        return GPIO(self.n, self.observer_gains.m, self.observer_gains, dt, discretization)
+
+    def reset(self, n: int) -> np.ndarray:
+        """Initial controller state, float64 (N_STATE, n) (zeros)."""
+        if n != self.n:
+            raise ValueError(f"controller is built for n={self.n} joints, reset asked for n={n}")
+        return np.zeros((N_STATE, n))
+
+    @abstractmethod
+    def compute(
+        self, t: float, y: np.ndarray, ref_jets: np.ndarray, z: np.ndarray, alpha0: np.ndarray, state: np.ndarray
+    ) -> np.ndarray:
+        """Torque command τ (n,), N·m, before saturation."""
+
+    def __call__(self, t, y, ref_jets, z, alpha0, state) -> np.ndarray:
+        """Same as :meth:`compute`."""
+        return self.compute(t, y, ref_jets, z, alpha0, state)
+
+    def update(
+        self,
+        t: float,
+        y: np.ndarray,
+        ref_jets: np.ndarray,
+        z: np.ndarray,
+        alpha0: np.ndarray,
+        tau_command: np.ndarray,
+        tau_applied: np.ndarray,
+        state: np.ndarray,
+        dt: float,
+    ) -> np.ndarray:
+        """New controller state after the applied (saturated) torque is known; default: unchanged."""
+        return state
+
+    @property
+    def params(self) -> np.ndarray:
+        """Numeric parameters for the compiled loop, float64 (N_PARAMS, n) (zeros for a user law)."""
+        return np.zeros((N_PARAMS, self.n))
+
+
+class _EquivalentControl(Controller):
+    """Shared part of the built-ins: eq. (13)'s ``τ_eq`` with gains H on a GPIO with gains L."""
+
+    def __init__(self, H: ControllerGains, L: ObserverGains) -> None:
+        if not isinstance(H, ControllerGains) or not isinstance(L, ObserverGains):
+            raise ValueError("H must be ControllerGains and L ObserverGains (see flexjoint.gains)")
+        if H.n != L.n:
+            raise ValueError(f"H is for n={H.n} joints, L for n={L.n}")
+        self.H = H
+        self.observer_gains = L
+        self._params = np.zeros((N_PARAMS, H.n))
+        self._params[P_H0 : P_H3 + 1] = H.H
+
+    @property
+    def params(self) -> np.ndarray:
+        return self._params.copy()
+
+    def compute(self, t, y, ref_jets, z, alpha0, state):
+        y, ref_jets, z, alpha0, state = _check_args(self.n, y, ref_jets, z, alpha0, state)
+        return law_command(self.law_code, self._params, y, ref_jets, z, alpha0, state)
+
+    def update(self, t, y, ref_jets, z, alpha0, tau_command, tau_applied, state, dt):
+        y, ref_jets, z, alpha0, state = _check_args(self.n, y, ref_jets, z, alpha0, state)
+        state = state.copy()
+        law_update(
+            self.law_code, self._params, float(dt), y, ref_jets, z, alpha0,
+            np.ascontiguousarray(tau_command, dtype=float), np.ascontiguousarray(tau_applied, dtype=float), state,
+        )
+        return state
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(n={self.n}, m={self.observer_gains.m})"
+
+
+class ADRC(_EquivalentControl):
+    """ADRC of eq. (22): ``τ = α_0⁻¹ τ_eq`` (``τ_v = 0``), paper: on the ESO (m = 1).
+
+    Parameters
+    ----------
+    H : ControllerGains
+    L : ObserverGains
+        Any order m; the paper's ADRC uses m = 1, ``(s + 40)^5``.
+    """
+
+    law_code = LAW_ADRC
+
+    @classmethod
+    def from_bandwidth(cls, n: int, omega_c: float = 9.0, omega_o: float = 40.0, m: int = 1) -> "ADRC":
+        """Paper defaults: ω_c = 9, ω_o = 40 rad/s, ESO m = 1."""
+        return cls(ControllerGains.from_bandwidth(omega_c, n), ObserverGains.from_bandwidth(m, omega_o, n))
+
+
+class CSMC(_EquivalentControl):
+    """Continuous sliding-mode control of eqs. (12)–(13) on the GPIO (the paper's proposed law).
+
+    Parameters
+    ----------
+    H : ControllerGains
+    L : ObserverGains
+        Paper: m = 5, ``(s + 40)^9``.
+    lam : float or array_like (n,)
+        ``λ`` (rad/s⁵), > 0; paper 2500.
+    anti_windup : {None, "clamp"}
+        None (faithful, default) or conditional integration of ``τ_v`` under saturation.
+    """
+
+    law_code = LAW_CSMC
+
+    def __init__(self, H: ControllerGains, L: ObserverGains, lam: ArrayLike = 2500.0, anti_windup: str | None = None) -> None:
+        super().__init__(H, L)
+        if anti_windup not in _ANTI_WINDUP:
+            raise ValueError(f"anti_windup must be None or 'clamp', got {anti_windup!r}")
+        self.lam = _positive_per_joint(lam, self.n, "lam (λ)")
+        self.anti_windup = anti_windup
+        self._params[P_LAMBDA] = self.lam
+        self._params[P_ANTI_WINDUP] = _ANTI_WINDUP[anti_windup]
+
+    @classmethod
+    def from_bandwidth(
+        cls, n: int, omega_c: float = 9.0, omega_o: float = 40.0, m: int = 5, lam: ArrayLike = 2500.0,
+        anti_windup: str | None = None,
+    ) -> "CSMC":
+        """Paper defaults: ω_c = 9, ω_o = 40 rad/s, m = 5, λ = 2500."""
+        return cls(ControllerGains.from_bandwidth(omega_c, n), ObserverGains.from_bandwidth(m, omega_o, n), lam, anti_windup)
+
+    def sliding_variable(self, y, ref_jets, z, alpha0, tau_applied) -> np.ndarray:
+        """``S`` of eq. (12) with the applied torque (rad/s⁴), shape (n,)."""
+        y, ref_jets, z, alpha0, _ = _check_args(self.n, y, ref_jets, z, alpha0, np.zeros((N_STATE, self.n)))
+        out = np.empty(self.n)
+        _tau_eq(self._params, y, ref_jets, z, out)
+        return out - alpha0 @ np.asarray(tau_applied, dtype=float)
+
+
+class _SwitchingSMC(_EquivalentControl):
+    def __init__(self, H: ControllerGains, L: ObserverGains, eta: ArrayLike, c: ArrayLike | None) -> None:
+        super().__init__(H, L)
+        if c is None:
+            c = binomial(3, H.H[0] ** 0.25)  # (s + ω_c)^3 with ω_c = H_0^{1/4}
+        self.c = hurwitz_check(np.broadcast_to(np.asarray(c, dtype=float).reshape(3, -1), (3, self.n)), "c")
+        self.eta = _positive_per_joint(eta, self.n, "eta (η)")
+        self._params[P_C0 : P_C2 + 1] = self.c
+        self._params[P_ETA] = self.eta
+
+
+class SMC(_SwitchingSMC):
+    """Conventional (discontinuous) SMC: ``τ_v = η sign(σ)`` on the same GPIO and ``τ_eq``.
+
+    Parameters
+    ----------
+    H : ControllerGains
+    L : ObserverGains
+    eta : float or array_like (n,)
+        Switching gain η (rad/s⁴), > 0. Default 10: it must exceed the residual of the
+        disturbance estimate (``E_ξ0 + Σ H_i E_Λi``), a few rad/s⁴ with the paper's GPIO; on the
+        paper's robot it is ≈ 0.5 N·m of torque (``α_0⁻¹ = J_0 K_0⁻¹ M_0 ≈ 0.05 N·m·s⁴/rad``).
+    c : array_like (3,) or (3, n), optional
+        σ coefficients; default ``(s + ω_c)^3`` with ``ω_c = H_0^{1/4}`` (the factor of a binomial H).
+    """
+
+    law_code = LAW_SMC
+
+    def __init__(self, H: ControllerGains, L: ObserverGains, eta: ArrayLike = 10.0, c: ArrayLike | None = None) -> None:
+        super().__init__(H, L, eta, c)
+
+    @classmethod
+    def from_bandwidth(cls, n: int, omega_c: float = 9.0, omega_o: float = 40.0, m: int = 5, eta: ArrayLike = 10.0) -> "SMC":
+        """ω_c = 9, ω_o = 40 rad/s, m = 5 as the paper's CSMC; η = 10 rad/s⁴."""
+        return cls(ControllerGains.from_bandwidth(omega_c, n), ObserverGains.from_bandwidth(m, omega_o, n), eta)
+
+
+class BLSMC(_SwitchingSMC):
+    """Boundary-layer SMC: ``τ_v = η sat(σ/φ)``; tends to :class:`SMC` as φ → 0.
+
+    Parameters
+    ----------
+    H, L, eta, c
+        As for :class:`SMC`.
+    phi : float or array_like (n,)
+        Boundary-layer width φ (rad/s³), > 0. Default 0.5: inside the layer the law adds the
+        linear gain η/φ = 20 rad/s to the σ-loop, ``σ̇ = −(ω_c + η/φ) σ``, a pole at −29 rad/s that
+        stays below the observer bandwidth ω_o = 40.
+    """
+
+    law_code = LAW_BLSMC
+
+    def __init__(
+        self, H: ControllerGains, L: ObserverGains, eta: ArrayLike = 10.0, phi: ArrayLike = 0.5, c: ArrayLike | None = None
+    ) -> None:
+        super().__init__(H, L, eta, c)
+        self.phi = _positive_per_joint(phi, self.n, "phi (φ)")
+        self._params[P_PHI] = self.phi
+
+    @classmethod
+    def from_bandwidth(
+        cls, n: int, omega_c: float = 9.0, omega_o: float = 40.0, m: int = 5, eta: ArrayLike = 10.0, phi: ArrayLike = 0.5
+    ) -> "BLSMC":
+        """ω_c = 9, ω_o = 40 rad/s, m = 5; η = 10 rad/s⁴, φ = 0.5 rad/s³."""
+        return cls(ControllerGains.from_bandwidth(omega_c, n), ObserverGains.from_bandwidth(m, omega_o, n), eta, phi)
+
+
+def compiled_spec(controller: Controller, n: int) -> dict:
+    """A built-in law as named arrays for a compiled loop (views of :attr:`Controller.params`).
+
+    Returns
+    -------
+    dict
+        ``law`` (int code), ``H`` (4, n), ``csig`` (3, n) σ coefficients c_0…c_2, ``lam``,
+        ``eta``, ``phi`` (n,), ``anti_windup`` (int, 0 none / 1 clamp); float64, contiguous.
+
+    Raises
+    ------
+    ValueError
+        For a user law (``law_code == LAW_PYTHON``) or a joint-count mismatch.
+    """
+    if controller.law_code == LAW_PYTHON:
+        raise ValueError(f"{type(controller).__name__} is a Python law (law_code = LAW_PYTHON): no compiled form")
+    if controller.n != n:
+        raise ValueError(f"controller is built for n={controller.n} joints, not {n}")
+    p = np.ascontiguousarray(controller.params)
+    return {
+        "law": int(controller.law_code),
+        "H": np.ascontiguousarray(p[P_H0 : P_H3 + 1]),
+        "csig": np.ascontiguousarray(p[P_C0 : P_C2 + 1]),
+        "lam": p[P_LAMBDA].copy(),
+        "eta": p[P_ETA].copy(),
+        "phi": p[P_PHI].copy(),
+        "anti_windup": int(p[P_ANTI_WINDUP, 0]),
+    }
+
+
+def chattering_index(t: ArrayLike, tau: ArrayLike) -> np.ndarray:
+    """Total variation of the torque per second, per joint: ``Σ_k |τ_{k+1} − τ_k| / (t_end − t_0)``.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Increasing sample times (s), N ≥ 2.
+    tau : array_like, shape (N, n) or (N,)
+        Applied torques (N·m).
+
+    Returns
+    -------
+    ndarray, shape (n,) (or scalar for 1-D ``tau``), N·m/s.
+    """
+    t = np.asarray(t, dtype=float)
+    tau = np.asarray(tau, dtype=float)
+    if t.ndim != 1 or t.size < 2 or not np.all(np.diff(t) > 0) or not np.all(np.isfinite(t)):
+        raise ValueError(f"t must be 1-D, finite, strictly increasing with ≥ 2 samples, got shape {t.shape}")
+    if tau.shape[:1] != t.shape or tau.ndim > 2 or not np.all(np.isfinite(tau)):
+        raise ValueError(f"tau must be finite with shape (N,) or (N, n), N = {t.size}; got {tau.shape}")
+    return np.sum(np.abs(np.diff(tau, axis=0)), axis=0) / (t[-1] - t[0])
+
+
+def _positive_per_joint(value: ArrayLike, n: int, name: str) -> np.ndarray:
+    v = np.asarray(value, dtype=float)
+    try:
+        v = np.broadcast_to(v, (n,)).copy()
+    except ValueError:
+        raise ValueError(f"{name} must be a scalar or shape ({n},), got shape {v.shape}") from None
+    if not np.all(np.isfinite(v)) or np.any(v <= 0):
+        raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+    return v
+
+
+def _check_args(n, y, ref_jets, z, alpha0, state):
+    y = np.ascontiguousarray(y, dtype=float)
+    ref_jets = np.ascontiguousarray(ref_jets, dtype=float)
+    z = np.ascontiguousarray(z, dtype=float)
+    alpha0 = np.ascontiguousarray(alpha0, dtype=float)
+    state = np.ascontiguousarray(state, dtype=float)
+    if y.shape != (n,):
+        raise ValueError(f"y must have shape ({n},), got {y.shape}")
+    if ref_jets.shape != (5, n):
+        raise ValueError(f"ref_jets must have shape (5, {n}) (Λ_r … Λ_r⁗), got {ref_jets.shape}")
+    if z.ndim != 2 or z.shape[0] != n or z.shape[1] < 5:
+        raise ValueError(f"z (GPIO state) must have shape ({n}, m+4), got {z.shape}")
+    if alpha0.shape != (n, n):
+        raise ValueError(f"alpha0 must have shape ({n}, {n}), got {alpha0.shape}")
+    if state.shape != (N_STATE, n):
+        raise ValueError(f"state must have shape ({N_STATE}, {n}), got {state.shape}")
+    return y, ref_jets, z, alpha0, state

@@ -1,0 +1,136 @@
+"""Signals: exact jets against SymPy and finite differences; composition; validation."""
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from flexjoint.signals import (
+    Constant, PaperBump, Piecewise, Product, Scaled, Signal, Sinusoids, SmoothPointToPoint, Sum,
+    jet_exp, jet_mul, jet_sincos,
+)
+
+T = sp.symbols("t")
+TIMES = np.array([0.0, 0.137, 1.0, 2.71, 23.4])
+
+
+def sympy_jets(expr, order, times):
+    return np.array([[float(sp.diff(expr, T, k).subs(T, x)) for x in times] for k in range(order + 1)])
+
+
+def test_paper_bump_matches_sympy_to_order_8():
+    expr = sp.exp(-sp.sin(10 * T) ** 2) * sp.cos(5 * T) ** 2
+    got = PaperBump().jets(TIMES, 8)
+    want = sympy_jets(expr, 8, TIMES)
+    # rounding grows with the order: the k-th derivative is a sum of terms of size ~20^k
+    scale = np.max(np.abs(want), axis=1, keepdims=True)
+    assert np.all(np.abs(got - want) <= 50 * np.finfo(float).eps * scale)
+
+
+def test_jet_arithmetic_against_sympy():
+    expr = sp.exp(sp.sin(3 * T) * T) * sp.cos(T**2)
+    t = TIMES[:4]
+    u = np.zeros((7, t.size)); u[0], u[1], u[2] = t**2, 2 * t, 2.0
+    v = np.zeros((7, t.size)); v[0], v[1] = 3 * t, 3.0
+    tt = np.zeros((7, t.size)); tt[0], tt[1] = t, 1.0
+    s3, _ = jet_sincos(v)
+    _, cu = jet_sincos(u)
+    got = jet_mul(jet_exp(jet_mul(s3, tt)), cu)
+    want = sympy_jets(expr, 6, t)
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+
+
+def test_sinusoids_paper_reference_closed_form():
+    ref = Sinusoids([[1.0, 0.0], [0.5, 0.5]], [[1.0, 1.5], [1.0, 1.5]])
+    t = TIMES
+    j = ref.jets(t, 4)
+    assert j.shape == (5, t.size, 2)
+    np.testing.assert_allclose(j[0, :, 0], np.sin(t), atol=1e-15)
+    np.testing.assert_allclose(j[4, :, 1], 0.5 * np.sin(t) + 0.5 * 1.5**4 * np.sin(1.5 * t), atol=1e-14)
+    np.testing.assert_allclose(j[3, :, 1], -0.5 * np.cos(t) - 0.5 * 1.5**3 * np.cos(1.5 * t), atol=1e-14)
+    assert ref(0.3).shape == (2,) and ref.jets(0.3, 2).shape == (3, 2)
+
+
+@pytest.mark.parametrize(
+    "sig",
+    [
+        Sinusoids([[1.0, 2.0], [0.3, 0.1]], [[1.0, 1.5], [4.0, 0.2]], [[0.1, 0.0], [1.0, 2.0]], [0.5, -1.0]),
+        Product(PaperBump(), Sinusoids([1.0], [2.0])) + Scaled(PaperBump(), 3.0),
+        SmoothPointToPoint([0.0, 1.0], [1.0, -2.0], 0.2, 1.5),
+    ],
+)
+def test_jets_are_derivatives_of_each_other(sig):
+    """Central differences of jets[k] reproduce jets[k+1] to O(h²) (an independent check)."""
+    h = 1e-4
+    t = np.array([0.4, 0.9, 1.3])
+    j = sig.jets(t, 5)
+    jp, jm = sig.jets(t + h, 5), sig.jets(t - h, 5)
+    fd = (jp[:-1] - jm[:-1]) / (2 * h)
+    bound = h**2 / 6 * np.abs(j[3:]).max() * 10 + 1e-9 * np.abs(j).max()
+    assert np.max(np.abs(fd[:3] - j[1:4])) <= bound
+
+
+def test_composition_shapes_and_values():
+    b = PaperBump()
+    s = Sum(Scaled(b, [1.0, 2.0]), Constant([1.0, 0.0]), b)
+    v = s(np.array([0.1, 0.2]))
+    assert v.shape == (2, 2)
+    np.testing.assert_allclose(v[:, 1], 3 * b(np.array([0.1, 0.2])))
+    np.testing.assert_allclose((b * [1.0, 2.0] - 1.0)(0.1), [b(0.1) - 1, 2 * b(0.1) - 1])
+    assert Constant([1.0, 2.0]).jets([0.0, 1.0], 3)[1:].any() == False  # noqa: E712
+
+
+def test_piecewise_is_the_active_piece_and_zero_elsewhere():
+    b = PaperBump()
+    d1 = Piecewise([(10, 20, [2.0, 2.0]), (20, 30, Scaled(b, [2.0, 2.0]))])
+    t = np.array([5.0, 10.0, 19.999, 20.0, 25.0, 30.0])
+    j = d1.jets(t, 2)
+    np.testing.assert_array_equal(j[0, [0, 5]], 0.0)
+    np.testing.assert_array_equal(j[0, 1:3], 2.0)
+    np.testing.assert_array_equal(j[1:, 1:3], 0.0)  # constant piece: zero derivatives, steps ignored
+    np.testing.assert_allclose(j[:, 3:5, 0], 2 * b.jets(t[3:5], 2))
+    np.testing.assert_allclose(j[:, 3:5, 1], j[:, 3:5, 0])
+
+
+def test_smooth_point_to_point_rest_to_rest():
+    p = SmoothPointToPoint([0.0, 1.0], [1.0, 3.0], 1.0, 2.0)
+    np.testing.assert_array_equal(p.coefficients, [0, 0, 0, 0, 0, 126, -420, 540, -315, 70])
+    poly = np.polynomial.Polynomial(p.coefficients)
+    for k in range(1, 5):  # derivatives 1..4 vanish at both ends
+        assert poly.deriv(k)(0.0) == 0.0 and abs(poly.deriv(k)(1.0)) < 1e-9
+    assert poly(1.0) == 1.0 and abs(poly.deriv(5)(1.0)) > 1.0
+    j = p.jets(np.array([0.0, 1.0, 2.0, 3.0, 4.0]), 6)
+    np.testing.assert_allclose(j[0, [0, 1], :], [[0, 1], [0, 1]])
+    np.testing.assert_allclose(j[0, [3, 4], :], [[1, 3], [1, 3]])
+    np.testing.assert_allclose(j[0, 2], [0.5, 2.0])  # odd symmetry about the midpoint
+    assert np.all(j[1:, [0, 1, 3, 4]] == 0.0)
+    tau = sp.symbols("tau")
+    s = 126 * tau**5 - 420 * tau**6 + 540 * tau**7 - 315 * tau**8 + 70 * tau**9
+    for k in range(7):
+        want = (k == 0) + 2.0 * float(sp.diff(s, tau, k).subs(tau, 0.3)) / 2.0**k
+        assert abs(p.jets(1.6, 6)[k, 1] - want) <= 1e-12 * max(1.0, abs(want))
+    p6 = SmoothPointToPoint(0.0, 1.0, 0.0, 1.0, continuity=6)
+    poly6 = np.polynomial.Polynomial(p6.coefficients)
+    assert len(p6.coefficients) == 14 and all(abs(poly6.deriv(k)(1.0)) < 1e-6 for k in range(1, 7))
+
+
+def test_validation_errors():
+    b = PaperBump()
+    with pytest.raises(ValueError, match="finite"):
+        b(np.array([0.0, np.nan]))
+    with pytest.raises(ValueError, match="1-D"):
+        b(np.zeros((2, 2)))
+    with pytest.raises(ValueError, match="order"):
+        b.jets(0.0, -1)
+    with pytest.raises(ValueError, match="overlap"):
+        Piecewise([(0, 2, 1.0), (1, 3, 1.0)])
+    with pytest.raises(ValueError, match="t0 < t1"):
+        Piecewise([(2, 1, 1.0)])
+    with pytest.raises(ValueError, match="broadcast"):
+        Sum(Constant([1.0, 2.0]), Constant([1.0, 2.0, 3.0]))
+    with pytest.raises(ValueError, match="T must be > 0"):
+        SmoothPointToPoint(0.0, 1.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match="continuity"):
+        SmoothPointToPoint(0.0, 1.0, 0.0, 1.0, continuity=2)
+    with pytest.raises(ValueError, match="finite"):
+        Constant([1.0, np.inf])
+    assert isinstance(b, Signal)
