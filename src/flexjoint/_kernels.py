@@ -387,8 +387,10 @@ def _jsincos(x, s, c):
 def _closed_id_jets(km, qj, sj, grav, out):
     K = qj.shape[0] - 3
     m1, m2, l1, l2, g = km.cf[0], km.cf[1], km.cf[2], km.cf[3], km.cf[4]
+    gc = 1.0  # the printed G1 = −(m1+m2) l1² (no g) belongs to G too
     if not grav:
         g = 0.0
+        gc = 0.0
     L = K + 1
     q1 = qj[:L, 0].copy()
     q2 = qj[:L, 1].copy()
@@ -414,12 +416,12 @@ def _closed_id_jets(km, qj, sj, grav, out):
         for k in range(L):
             A1[k] = l1 * l1 * a1[k] + l1 * l2 * t1[k]
             A2[k] = l1 * l2 * t2[k]
-        A1[0] -= l1 * l1
+        A1[0] -= gc * l1 * l1
         _jmul(v2, v2, t1)
         _jmul(s, t1, t2)  # sin(q1−q2) v2²
         for k in range(L):
             B1[k] = l1 * l1 * a1[k] + l1 * l2 * t2[k]
-        B1[0] -= l1 * l1
+        B1[0] -= gc * l1 * l1
         _jmul(v1, v1, t1)
         _jmul(s, t1, t2)  # sin(q1−q2) v1²
         _jsincos(q2, s, c)

@@ -1,0 +1,422 @@
+"""The exact differential-flatness map of a flexible-joint robot (numeric, O(n) per sample).
+
+With the link position as flat output Λ = q (eq. 3 and the appendix), for the plant of eq. (1)
+``M(q)q̈ + C(q,q̇)q̇ + G(q) = K(θ − q) + d1``, ``Jθ̈ + Bθ̇ + K(θ − q) = τ + d2``::
+
+    w  = ID(q, q̇, q̈) − d1                     (the spring torque K(θ − q))
+    θ  = q + K⁻¹ w,   θ̇ = q̇ + d/dt(K⁻¹ w),   θ̈ = q̈ + d²/dt²(K⁻¹ w)
+    τ  = J θ̈ + B θ̇ + w − d2 = J K⁻¹ M(q) q⁗ + Γ
+
+and ``q⁗ = α τ + ξ`` (eq. 4) with ``α = M⁻¹ K J⁻¹`` (an n×n matrix). The time derivatives of ID
+come exactly from the higher-order Newton–Euler recursion in :mod:`flexjoint._kernels` (no
+finite differences). Parameters may vary in time (K(t), J(t), per-body mass scales s(t)); their
+rates enter through the Leibniz products (the "rate terms" the paper's appendix leaves out).
+
+:func:`forward` maps flat-output jets to the motor state and torque; :func:`reverse` maps the
+full state and torque back to the jets and the true lumped disturbance ξ = q⁗ − α0 τ, where α0
+uses the *nominal* robot (the controller's model).
+"""
+
+from __future__ import annotations
+
+import weakref
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+from . import _kernels as _k
+
+__all__ = ["FlatParameters", "ForwardResult", "ReverseResult", "alpha", "forward", "reverse",
+           "parameters_of"]
+
+
+@dataclass(frozen=True)
+class FlatParameters:
+    """Parameter jets for the flatness map (derivative-form: ``[value, rate, 2nd rate]``).
+
+    Attributes
+    ----------
+    K : (3, n) or (N, 3, n)
+        Joint stiffness and its first two time derivatives [N·m/rad, N·m/(rad·s), …].
+    J : (3, n) or (N, 3, n)
+        Motor inertia [kg·m²] and rates (only the value enters the map of eq. (1)).
+    B : (n,)
+        Motor damping [N·m·s/rad] (constant).
+    s : (3, nb) or (N, 3, nb)
+        Per-body mass scale (mass and rotational inertia together) and rates.
+    """
+
+    K: np.ndarray
+    J: np.ndarray
+    B: np.ndarray
+    s: np.ndarray
+
+
+@dataclass(frozen=True)
+class ForwardResult:
+    """Output of :func:`forward`; each array (n,) or (N, n).
+
+    Attributes
+    ----------
+    theta, dtheta, ddtheta
+        Motor position θ [rad], velocity θ̇ [rad/s], acceleration θ̈ [rad/s²] (eq. 3).
+    tau
+        Motor torque τ [N·m] (eq. 3, appendix).
+    gamma
+        Γ in ``τ = J K⁻¹ M(q) q⁗ + Γ`` [N·m] (τ at q⁗ = 0).
+    """
+
+    theta: np.ndarray
+    dtheta: np.ndarray
+    ddtheta: np.ndarray
+    tau: np.ndarray
+    gamma: np.ndarray
+
+
+@dataclass(frozen=True)
+class ReverseResult:
+    """Output of :func:`reverse`.
+
+    Attributes
+    ----------
+    jets : (5, n) or (N, 5, n)
+        ``q, q̇, q̈, q⃛, q⁗`` of the plant at the given state and torque.
+    xi : (n,) or (N, n)
+        True lumped disturbance ``ξ = q⁗ − α0(q) τ`` (eq. 4) [rad/s⁴], α0 from the nominal robot.
+    """
+
+    jets: np.ndarray
+    xi: np.ndarray
+
+
+def _constant_parameters(robot) -> FlatParameters:
+    n = robot.n
+    nb = robot.links.n_bodies
+    z = np.zeros((2, n))
+    return FlatParameters(
+        K=np.vstack([np.asarray(robot.K, float)[None], z]),
+        J=np.vstack([np.asarray(robot.J, float)[None], z]),
+        B=np.asarray(robot.B, float).copy(),
+        s=np.vstack([np.ones((1, nb)), np.zeros((2, nb))]),
+    )
+
+
+def _signal_jets(sig, t, order, nominal):
+    """Jets (order+1, [N,] *shape) of a parameter signal; ``None`` → constant ``nominal``."""
+    t = np.asarray(t, float)
+    if sig is None:
+        base = np.asarray(nominal, float)
+        shape = (order + 1,) + t.shape + base.shape
+        out = np.zeros(shape)
+        out[0] = base
+        return out
+    if hasattr(sig, "jets"):
+        return np.asarray(sig.jets(t, order), float)
+    if not callable(sig):  # a constant
+        base = np.broadcast_to(np.asarray(sig, float), np.shape(nominal))
+        out = np.zeros((order + 1,) + t.shape + base.shape)
+        out[0] = base
+        return out
+    if order > 0:
+        raise ValueError(
+            "a parameter given as a plain callable has no derivatives; give a flexjoint.signals "
+            "Signal (with .jets) for the rate terms"
+        )
+    return np.asarray(sig(t), float)[None]
+
+
+def parameters_of(plant, t=None) -> FlatParameters:
+    """Parameter jets of a robot (constant) or a :class:`~flexjoint.robot.TruePlant` at time(s) t.
+
+    Parameters
+    ----------
+    plant
+        A :class:`~flexjoint.robot.FlexibleJointRobot` (nominal, constant parameters) or a
+        ``TruePlant`` whose ``mass_scale``, ``stiffness``, ``motor_inertia`` are ``None`` or
+        signals with ``.jets(t, order)``.
+    t : float or (N,) array, optional
+        Time [s]; required for a ``TruePlant``.
+    """
+    if not hasattr(plant, "nominal"):
+        return _constant_parameters(plant)
+    if t is None:
+        raise ValueError("t is required to evaluate a TruePlant's parameters")
+    robot = plant.nominal
+    nb = robot.links.n_bodies
+    K = _signal_jets(plant.stiffness, t, 2, robot.K)
+    J = _signal_jets(plant.motor_inertia, t, 2, robot.J)
+    s = _signal_jets(plant.mass_scale, t, 2, np.ones(nb))
+    if np.ndim(t) == 1:  # (3, N, n) -> (N, 3, n)
+        K, J, s = (np.moveaxis(a, 0, 1) for a in (K, J, s))
+    return FlatParameters(K=K, J=J, B=np.asarray(robot.B, float).copy(), s=s)
+
+
+# ----------------------------------------------------------------------------------------------
+# compiled per-sample maps
+
+
+@njit(cache=True)
+def _forward_one(km, qj, d1j, d2, Kj, Jj, B, sj, out):
+    n = qj.shape[1]
+    ID = _k.id_jets(km, qj, sj, True)  # (3, n)
+    Mq4 = _k.rnea(km, qj[0], np.zeros(n), qj[4], sj[0], False)
+    for i in range(n):
+        w0 = ID[0, i] - d1j[0, i]
+        w1 = ID[1, i] - d1j[1, i]
+        w2 = ID[2, i] - d1j[2, i]
+        K0, K1, K2 = Kj[0, i], Kj[1, i], Kj[2, i]
+        k0 = 1.0 / K0
+        k1 = -K1 * k0 * k0
+        k2 = -K2 * k0 * k0 + 2.0 * K1 * K1 * k0 * k0 * k0
+        th = qj[0, i] + k0 * w0
+        dth = qj[1, i] + k1 * w0 + k0 * w1
+        ddth = qj[2, i] + k2 * w0 + 2.0 * k1 * w1 + k0 * w2
+        tau = Jj[0, i] * ddth + B[i] * dth + w0 - d2[i]
+        out[0, i] = th
+        out[1, i] = dth
+        out[2, i] = ddth
+        out[3, i] = tau
+        out[4, i] = tau - Jj[0, i] * k0 * Mq4[i]
+
+
+@njit(cache=True, inline="always")
+def _ix(a, k):
+    """Row k of a batch whose leading dimension is 1 (broadcast) or N."""
+    return a[k] if a.shape[0] > 1 else a[0]
+
+
+@njit(cache=True, parallel=True)
+def _forward_batch(km, qj, d1j, d2, Kj, Jj, B, sj):
+    N = qj.shape[0]
+    out = np.empty((N, 5, qj.shape[2]))
+    for k in prange(N):
+        _forward_one(km, qj[k], _ix(d1j, k), _ix(d2, k), _ix(Kj, k), _ix(Jj, k), B, _ix(sj, k),
+                     out[k])
+    return out
+
+
+@njit(cache=True)
+def _forward_serial(km, qj, d1j, d2, Kj, Jj, B, sj):
+    N = qj.shape[0]
+    out = np.empty((N, 5, qj.shape[2]))
+    for k in range(N):
+        _forward_one(km, qj[k], _ix(d1j, k), _ix(d2, k), _ix(Kj, k), _ix(Jj, k), B, _ix(sj, k),
+                     out[k])
+    return out
+
+
+#: Batches at least this long run on all cores (numba prange); shorter ones serially.
+PARALLEL_MIN_BATCH = 64
+
+
+@njit(cache=True)
+def _reverse_one(km, km0, x, tau, d1j, d2, Kj, Jj, B, sj, K0, J0, out, xi):
+    n = tau.shape[0]
+    q = x[:n]
+    v = x[n : 2 * n]
+    th = x[2 * n : 3 * n]
+    dth = x[3 * n :]
+    spring = np.empty(n)
+    for i in range(n):
+        spring[i] = Kj[0, i] * (th[i] - q[i]) + d1j[0, i]
+    a = _k.aba(km, q, v, spring, sj[0], True)
+    qj = np.zeros((5, n))
+    qj[0] = q
+    qj[1] = v
+    qj[2] = a
+    b1 = _k.id_jets(km, qj[:4], sj[:2], True)[1]
+    r = np.empty(n)
+    for i in range(n):
+        r[i] = Kj[1, i] * (th[i] - q[i]) + Kj[0, i] * (dth[i] - v[i]) + d1j[1, i] - b1[i]
+    qj[3] = _k.minv_mul(km, q, r, sj[0])
+    b2 = _k.id_jets(km, qj, sj, True)[2]
+    u = np.empty(n)
+    for i in range(n):
+        ddth = (tau[i] + d2[i] - B[i] * dth[i] - Kj[0, i] * (th[i] - q[i])) / Jj[0, i]
+        r[i] = (Kj[2, i] * (th[i] - q[i]) + 2.0 * Kj[1, i] * (dth[i] - v[i])
+                + Kj[0, i] * (ddth - a[i]) + d1j[2, i] - b2[i])
+        u[i] = K0[i] / J0[i] * tau[i]
+    qj[4] = _k.minv_mul(km, q, r, sj[0])
+    out[:, :] = qj
+    ones = np.ones(km0.mass.shape[0])
+    a0tau = _k.minv_mul(km0, q, u, ones)
+    for i in range(n):
+        xi[i] = qj[4, i] - a0tau[i]
+
+
+@njit(cache=True, parallel=True)
+def _reverse_batch(km, km0, x, tau, d1j, d2, Kj, Jj, B, sj, K0, J0):
+    N = x.shape[0]
+    n = tau.shape[1]
+    out = np.empty((N, 5, n))
+    xi = np.empty((N, n))
+    for k in prange(N):
+        _reverse_one(km, km0, x[k], _ix(tau, k), _ix(d1j, k), _ix(d2, k), _ix(Kj, k),
+                     _ix(Jj, k), B, _ix(sj, k), K0, J0, out[k], xi[k])
+    return out, xi
+
+
+# ----------------------------------------------------------------------------------------------
+# public API
+
+
+def _as_batch(name, a, tail, N, single):
+    """Validate ``a`` of shape ``tail`` or ``(N, *tail)``; return (1 or N, *tail) float64."""
+    a = np.asarray(a, dtype=float)
+    if a.shape == tail:
+        a = a.reshape((1,) + tail)
+    elif single or a.shape != (N,) + tail:
+        exp = f"{tail}" if single else f"{tail} or {(N,) + tail}"
+        raise ValueError(f"{name} must have shape {exp}, got {a.shape}")
+    if not np.isfinite(a).all():
+        raise ValueError(f"{name} contains NaN or inf")
+    return np.ascontiguousarray(a)
+
+
+def _nominal_arrays(robot):
+    """Cached (1, …)-shaped constant parameter arrays and zero disturbances of a robot."""
+    cache = _NOMINAL.get(robot)
+    if cache is None:
+        p = _constant_parameters(robot)
+        n = robot.n
+        cache = (p.K[None].copy(), p.J[None].copy(), p.B.copy(), p.s[None].copy(),
+                 np.zeros((1, 3, n)), np.zeros((1, n)))
+        for a in cache:
+            a.setflags(write=False)
+        _NOMINAL[robot] = cache
+    return cache
+
+
+_NOMINAL: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def _prepare(robot, lead_name, lead, lead_tail, d1_jets, d2, params):
+    n = robot.n
+    lead = np.asarray(lead, dtype=float)
+    single = lead.shape == lead_tail
+    if not single and (lead.ndim != len(lead_tail) + 1 or lead.shape[1:] != lead_tail):
+        raise ValueError(
+            f"{lead_name} must have shape {lead_tail} or (N, {', '.join(map(str, lead_tail))}) "
+            f"for robot '{robot.name}' with n = {n}, got {lead.shape}"
+        )
+    N = 1 if single else lead.shape[0]
+    lead = _as_batch(lead_name, lead, lead_tail, N, single)
+    Kc, Jc, Bc, sc, d1c, d2c = _nominal_arrays(robot)
+    d1j = d1c if d1_jets is None else _as_batch("d1_jets", d1_jets, (3, n), N, single)
+    d2a = d2c if d2 is None else _as_batch("d2", d2, (n,), N, single)
+    if params is None:
+        return single, N, lead, d1j, d2a, Kc, Jc, Bc, sc
+    nb = robot.links.n_bodies
+    Kj = _as_batch("params.K", params.K, (3, n), N, single)
+    Jj = _as_batch("params.J", params.J, (3, n), N, single)
+    sj = _as_batch("params.s", params.s, (3, nb), N, single)
+    B = _as_batch("params.B", params.B, (n,), 1, True)[0]
+    if np.any(Kj[:, 0] <= 0) or np.any(Jj[:, 0] <= 0):
+        raise ValueError("params.K and params.J must be positive (value row of the jets)")
+    return single, N, lead, d1j, d2a, Kj, Jj, B, sj
+
+
+def forward(robot, jets, d1_jets=None, d2=None, *, params: FlatParameters | None = None
+            ) -> ForwardResult:
+    """Flat output jets → motor state and torque (eq. 3 and the appendix), exact.
+
+    Parameters
+    ----------
+    robot : FlexibleJointRobot
+        The robot (its link backend: Pinocchio URDF or closed form).
+    jets : (5, n) or (N, 5, n)
+        ``q, q̇, q̈, q⃛, q⁗`` [rad, rad/s, …] (derivative-form).
+    d1_jets : (3, n) or (N, 3, n), optional
+        Link-side disturbance d1 [N·m] and its first two time derivatives.
+    d2 : (n,) or (N, n), optional
+        Motor-side disturbance [N·m].
+    params : FlatParameters, optional
+        Parameter jets (default: the robot's nominal, constant K, J, B and unit mass scale);
+        see :func:`parameters_of` for a ``TruePlant``.
+
+    Returns
+    -------
+    ForwardResult
+        ``theta, dtheta, ddtheta, tau, gamma``, each (n,) or (N, n).
+    """
+    n = robot.n
+    single, N, qj, d1j, d2a, Kj, Jj, B, sj = _prepare(robot, "jets", jets, (5, n), d1_jets, d2,
+                                                      params)
+    kernel = _forward_batch if N >= PARALLEL_MIN_BATCH else _forward_serial
+    out = kernel(robot.kernel_model, qj, d1j, d2a, Kj, Jj, B, sj)
+    if single:
+        out = out[0]
+        return ForwardResult(*(out[k].copy() for k in range(5)))
+    return ForwardResult(*(out[:, k].copy() for k in range(5)))
+
+
+def reverse(robot, x, tau, d1_jets=None, d2=None, *, plant=None, t=None,
+            params: FlatParameters | None = None) -> ReverseResult:
+    """Full state and torque → flat output jets and the true lumped disturbance ξ, exact.
+
+    Parameters
+    ----------
+    robot : FlexibleJointRobot
+        The *nominal* robot: its α0 = M0⁻¹ K0 J0⁻¹ defines ξ = q⁗ − α0 τ (eq. 4).
+    x : (4n,) or (N, 4n)
+        State ``(q, q̇, θ, θ̇)`` of the (true) plant.
+    tau : (n,) or (N, n)
+        Applied motor torque [N·m].
+    d1_jets : (3, n) or (N, 3, n), optional
+        True link-side disturbance and its first two derivatives [N·m, N·m/s, N·m/s²].
+    d2 : (n,) or (N, n), optional
+        True motor-side disturbance [N·m].
+    plant : TruePlant, optional
+        The true plant (time-varying K(t), J(t), mass scales); default: the nominal robot.
+    t : float or (N,) array, optional
+        Time(s) [s] at which ``plant``'s parameters are evaluated.
+    params : FlatParameters, optional
+        Explicit true parameter jets (instead of ``plant`` and ``t``).
+
+    Returns
+    -------
+    ReverseResult
+        ``jets`` (5, n) or (N, 5, n) and ``xi`` (n,) or (N, n).
+    """
+    n = robot.n
+    if params is None and plant is not None:
+        params = parameters_of(plant, t)
+    single, N, xa, d1j, d2a, Kj, Jj, B, sj = _prepare(robot, "x", x, (4 * n,), d1_jets, d2,
+                                                      params)
+    ta = _as_batch("tau", tau, (n,), N, single)
+    km = robot.kernel_model if plant is None else plant.nominal.kernel_model
+    K0 = np.asarray(robot.K, float)
+    J0 = np.asarray(robot.J, float)
+    jets, xi = _reverse_batch(km, robot.kernel_model, xa, ta, d1j, d2a, Kj, Jj, B, sj, K0, J0)
+    if single:
+        return ReverseResult(jets[0], xi[0])
+    return ReverseResult(jets, xi)
+
+
+def alpha(robot, q, mass_scale=None) -> np.ndarray:
+    """``α(q) = M(q)⁻¹ K J⁻¹`` (eq. 4, n-link form), shape (n, n) or (N, n, n).
+
+    Parameters
+    ----------
+    robot : FlexibleJointRobot
+        Uses its nominal K, J (so this is the controller's α0 for the nominal robot).
+    q : (n,) or (N, n)
+        Link position [rad].
+    mass_scale : (nb,), optional
+        Per-body mass scale (default 1).
+    """
+    n = robot.n
+    q = np.asarray(q, float)
+    single = q.shape == (n,)
+    if not single and (q.ndim != 2 or q.shape[1] != n):
+        raise ValueError(f"q must have shape ({n},) or (N, {n}), got {q.shape}")
+    qb = _as_batch("q", q, (n,), 1 if single else q.shape[0], single)
+    s = np.ones(robot.links.n_bodies) if mass_scale is None else np.asarray(mass_scale, float)
+    KJ = np.asarray(robot.K, float) / np.asarray(robot.J, float)
+    out = np.empty((qb.shape[0], n, n))
+    km = robot.kernel_model
+    for k in range(qb.shape[0]):
+        M = _k.crba(km, qb[k], s)
+        out[k] = np.linalg.solve(M, np.diag(KJ))
+    return out[0] if single else out
