@@ -1,0 +1,239 @@
+"""The numeric flatness map against independent computations.
+
+- orders 0 and 1 of the jet RNEA against ``pin.rnea`` and ``pin.computeRNEADerivatives``
+  (d/dt ID = ∂ID/∂q q̇ + ∂ID/∂q̇ q̈ + M q⃛, exact);
+- order 2 against 4th-order central differences of ``pin.rnea`` in time (error ∝ h⁴);
+- the map's θ̇, θ̈ against finite differences of its own θ with time-varying K(t), J(t), s(t)
+  (so the rate terms are in);
+- round trip ``reverse(forward(jets)) = jets`` and ξ = −α0Γ for an exact model without
+  disturbance;
+- the plant driven open loop by ``forward(...).tau`` from the consistent initial state follows
+  the flat trajectory (two-link and ur5).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from scipy.integrate import solve_ivp
+
+import flexjoint
+from flexjoint import _kernels as K
+from flexjoint import flatness
+from flexjoint.signals import Sinusoids
+
+ERD_SPRING = dict(stiffness=200.0, motor_inertia=0.5, motor_damping=1.0)
+
+
+def _trajectory(n, seed=0, amp=0.6):
+    """q(t) = q0 + Σ a sin(ω t + φ) with analytic derivatives to any order."""
+    rng = np.random.default_rng(seed)
+    q0 = rng.uniform(-1, 1, n)
+    a = rng.uniform(0.2, 1.0, (n, 2)) * amp
+    w = rng.uniform(0.5, 2.0, (n, 2))
+    ph = rng.uniform(0, 2 * np.pi, (n, 2))
+    sig = Sinusoids(a, w, ph, offset=q0)
+    return sig
+
+
+@pytest.fixture(scope="module")
+def ur5():
+    return flexjoint.load("ur5", **ERD_SPRING)
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return flexjoint.load("panda", lock=("panda_finger_joint1", "panda_finger_joint2"),
+                          **ERD_SPRING)
+
+
+@pytest.mark.parametrize("name", ["two-link", "ur5", "panda"])
+def test_jets_orders_0_and_1_match_pinocchio(name, ur5, panda):
+    robot = {"two-link": None, "ur5": ur5, "panda": panda}[name] or flexjoint.load()
+    model = robot.links.model
+    data = model.createData()
+    km = robot.kernel_model
+    n = robot.n
+    sig = _trajectory(n, seed=1)
+    sj = np.zeros((3, n))
+    sj[0] = 1.0
+    worst0 = worst1 = 0.0
+    for t in np.linspace(0.0, 3.0, 7):
+        qj = sig.jets(t, 4)
+        ID = K.id_jets(km, qj, sj, True)
+        tau = pin.rnea(model, data, qj[0], qj[1], qj[2])
+        dq, dv, da = pin.computeRNEADerivatives(model, data, qj[0], qj[1], qj[2])
+        da = np.triu(da) + np.triu(da, 1).T
+        d_id = dq @ qj[1] + dv @ qj[2] + da @ qj[3]
+        worst0 = max(worst0, np.abs(ID[0] - tau).max() / (1 + np.abs(tau).max()))
+        worst1 = max(worst1, np.abs(ID[1] - d_id).max() / (1 + np.abs(d_id).max()))
+    # both sides are exact: agreement to a few hundred ulps of the magnitudes
+    assert worst0 < 1e-13
+    assert worst1 < 1e-12
+
+
+@pytest.mark.parametrize("name", ["two-link", "ur5", "panda"])
+def test_jets_order_2_matches_finite_differences_of_rnea(name, ur5, panda):
+    robot = {"two-link": None, "ur5": ur5, "panda": panda}[name] or flexjoint.load()
+    model = robot.links.model
+    data = model.createData()
+    n = robot.n
+    sig = _trajectory(n, seed=2)
+    sj = np.zeros((3, n))
+    sj[0] = 1.0
+
+    def f(t):
+        j = sig.jets(t, 2)
+        return pin.rnea(model, data, j[0], j[1], j[2]).copy()
+
+    for h in (4e-3, 2e-3):
+        t0 = 0.7
+        fs = [f(t0 + k * h) for k in (-2, -1, 0, 1, 2)]
+        d2 = (-fs[0] + 16 * fs[1] - 30 * fs[2] + 16 * fs[3] - fs[4]) / (12 * h * h)
+        ID = K.id_jets(robot.kernel_model, sig.jets(t0, 4), sj, True)
+        err = np.abs(ID[2] - d2).max()
+        scale = np.abs(ID[2]).max() + 1.0
+        # truncation h⁴/90 |ID⁽⁶⁾| (|ID⁽⁶⁾| ≲ 10³·scale for ω ≤ 2 rad/s trajectories) plus
+        # roundoff 16 eps |ID| / h²
+        tol = 1e3 * scale * h**4 / 90 + 64 * np.finfo(float).eps * np.abs(fs[2]).max() / h**2
+        assert err < tol, (h, err, tol)
+
+
+def _time_varying_params(robot):
+    n, nb = robot.n, robot.links.n_bodies
+    Ks = Sinusoids(np.full((n, 1), 5.0), [0.5], [np.pi / 2], offset=robot.K)  # K + 5 cos 0.5t
+    Js = Sinusoids(np.full((n, 1), 0.2), [0.2], offset=robot.J)  # J + 0.2 sin 0.2t
+    ss = Sinusoids(np.full((nb, 1), 0.05), [0.5], offset=np.ones(nb))
+    return Ks, Js, ss
+
+
+def _params_at(robot, t, Ks, Js, ss):
+    return flatness.FlatParameters(K=Ks.jets(t, 2), J=Js.jets(t, 2), B=robot.B, s=ss.jets(t, 2))
+
+
+@pytest.mark.parametrize("name", ["two-link", "paper-printed", "ur5"])
+def test_rate_terms_match_time_derivative_of_theta(name, ur5):
+    """θ̇ and θ̈ of the map equal d/dt θ(t), d²/dt² θ(t) with K(t), J(t), s(t), d1(t) varying."""
+    robot = ur5 if name == "ur5" else flexjoint.load(name)
+    n = robot.n
+    sig = _trajectory(n, seed=3)
+    d1 = Sinusoids(np.full((n, 1), 2.0), [3.0], offset=np.ones(n))
+    Ks, Js, ss = _time_varying_params(robot)
+
+    def th(t):
+        return flatness.forward(robot, sig.jets(t, 4), d1.jets(t, 2),
+                                params=_params_at(robot, t, Ks, Js, ss))
+
+    t0, h = 1.3, 2e-3
+    fs = [th(t0 + k * h).theta for k in (-2, -1, 0, 1, 2)]
+    d1_fd = (fs[0] - 8 * fs[1] + 8 * fs[3] - fs[4]) / (12 * h)
+    d2_fd = (-fs[0] + 16 * fs[1] - 30 * fs[2] + 16 * fs[3] - fs[4]) / (12 * h * h)
+    r = th(t0)
+    scale = 1.0 + np.abs(r.ddtheta).max()
+    assert np.abs(r.dtheta - d1_fd).max() < 1e-6 * scale
+    assert np.abs(r.ddtheta - d2_fd).max() < 1e-4 * scale
+    # and the rates matter: freezing them changes θ̇ by far more than the tolerance
+    frozen = flatness.FlatParameters(K=np.vstack([Ks(t0)[None], np.zeros((2, n))]),
+                                     J=np.vstack([Js(t0)[None], np.zeros((2, n))]), B=robot.B,
+                                     s=np.vstack([ss(t0)[None], np.zeros((2, robot.links.n_bodies))]))
+    rf = flatness.forward(robot, sig.jets(t0, 4), d1.jets(t0, 2), params=frozen)
+    assert np.abs(rf.dtheta - d1_fd).max() > 100 * 1e-6 * scale
+
+
+@pytest.mark.parametrize("name", ["two-link", "paper-printed", "two-link-closed-form", "ur5"])
+def test_round_trip_and_xi_is_minus_alpha_gamma(name, ur5):
+    robot = ur5 if name == "ur5" else flexjoint.load(name)
+    n = robot.n
+    rng = np.random.default_rng(4)
+    jets = rng.normal(size=(20, 5, n))
+    d1 = rng.normal(size=(20, 3, n))
+    d2 = rng.normal(size=(20, n))
+    fw = flatness.forward(robot, jets, d1, d2)
+    x = np.concatenate([jets[:, 0], jets[:, 1], fw.theta, fw.dtheta], axis=1)
+    rv = flatness.reverse(robot, x, fw.tau, d1, d2)
+    # q⁗ = M⁻¹(K(θ̈ − q̈) + … − b₂) cancels terms of the size of α0 τ: the error bound is
+    # eps · cond(M) · (|α0 τ| + |jets|) per sample
+    a = flatness.alpha(robot, jets[:, 0])
+    a_tau = np.abs(np.einsum("kij,kj->ki", a, fw.tau)).max(axis=1)
+    cond = np.array([np.linalg.cond(robot.mass_matrix(q)) for q in jets[:, 0]])
+    tol = 100 * np.finfo(float).eps * cond * (a_tau + np.abs(jets).max(axis=(1, 2)))
+    assert np.all(np.abs(rv.jets - jets).max(axis=(1, 2)) <= tol)
+    # exact model, no disturbance: ξ = q⁗ − α0 τ = −α0 Γ
+    fw0 = flatness.forward(robot, jets)
+    x0 = np.concatenate([jets[:, 0], jets[:, 1], fw0.theta, fw0.dtheta], axis=1)
+    rv0 = flatness.reverse(robot, x0, fw0.tau)
+    expect = -np.einsum("kij,kj->ki", a, fw0.gamma)
+    assert np.abs(rv0.xi - expect).max() <= 1e-9 * np.abs(expect).max()
+    # τ = J K⁻¹ M q⁗ + Γ
+    M = np.array([robot.mass_matrix(q) for q in jets[:, 0]])
+    JK = robot.J / robot.K
+    recon = JK * np.einsum("kij,kj->ki", M, jets[:, 4]) + fw0.gamma
+    assert np.abs(recon - fw0.tau).max() < 1e-10 * (1 + np.abs(fw0.tau).max())
+    # single-sample calls agree with the batch
+    one = flatness.forward(robot, jets[3], d1[3], d2[3])
+    assert np.allclose(one.tau, fw.tau[3], rtol=0, atol=1e-12 * (1 + np.abs(fw.tau).max()))
+
+
+def test_reverse_with_time_varying_true_plant_round_trips():
+    robot = flexjoint.load()
+    n = robot.n
+    Ks, Js, ss = _time_varying_params(robot)
+    plant = flexjoint.TruePlant(robot, mass_scale=ss, stiffness=Ks, motor_inertia=Js)
+    sig = _trajectory(n, seed=5)
+    t = np.linspace(0, 4, 9)
+    jets = np.moveaxis(sig.jets(t, 4), 0, 1)
+    params = flatness.parameters_of(plant, t)
+    fw = flatness.forward(robot, jets, params=params)
+    x = np.concatenate([jets[:, 0], jets[:, 1], fw.theta, fw.dtheta], axis=1)
+    rv = flatness.reverse(robot, x, fw.tau, plant=plant, t=t)
+    assert np.abs(rv.jets - jets).max() < 1e-9
+    # q̈ from the reverse map equals the plant's own (Pinocchio ABA) acceleration
+    for k in range(len(t)):
+        xd = plant.state_derivative(t[k], x[k], fw.tau[k])
+        assert np.allclose(xd[n:2 * n], rv.jets[k, 2], atol=1e-10)
+        assert np.allclose(xd[3 * n:], fw.ddtheta[k], atol=1e-10)
+
+
+@pytest.mark.parametrize("name", ["two-link", "ur5"])
+def test_open_loop_plant_follows_the_flat_trajectory(name, ur5):
+    """Driving eq. (1) with τ(t) = forward(q_r(t)).tau from the consistent state tracks q_r."""
+    robot = ur5 if name == "ur5" else flexjoint.load()
+    n = robot.n
+    a = np.full((n, 2), 0.3)
+    a[:, 1] = 0.15
+    ref = Sinusoids(a, np.tile([1.0, 1.5], (n, 1)), offset=np.linspace(-0.3, 0.3, n))
+    T = 5.0
+
+    def tau(t):
+        return flatness.forward(robot, ref.jets(t, 4)).tau
+
+    j0 = ref.jets(0.0, 4)
+    f0 = flatness.forward(robot, j0)
+    x0 = np.concatenate([j0[0], j0[1], f0.theta, f0.dtheta])
+    sol = solve_ivp(lambda t, x: robot.state_derivative(t, x, tau(t)), (0.0, T), x0,
+                    method="DOP853", rtol=1e-12, atol=1e-12, dense_output=True)
+    assert sol.success
+    ts = np.linspace(0, T, 201)
+    err = np.abs(sol.sol(ts)[:n].T - ref(ts)).max()
+    assert err <= 1e-6, err
+
+
+def test_bad_shapes_and_values_raise():
+    robot = flexjoint.load()
+    with pytest.raises(ValueError, match="jets must have shape"):
+        flatness.forward(robot, np.zeros((4, 2)))
+    with pytest.raises(ValueError, match="NaN or inf"):
+        flatness.forward(robot, np.full((5, 2), np.nan))
+    with pytest.raises(ValueError, match="d1_jets"):
+        flatness.forward(robot, np.zeros((5, 2)), d1_jets=np.zeros((2, 2)))
+    with pytest.raises(ValueError, match="x must have shape"):
+        flatness.reverse(robot, np.zeros(6), np.zeros(2))
+    with pytest.raises(ValueError, match="tau"):
+        flatness.reverse(robot, np.zeros(8), np.zeros(3))
+    with pytest.raises(ValueError, match="q must have shape"):
+        flatness.alpha(robot, np.zeros(3))
+    bad = flatness.FlatParameters(K=np.zeros((3, 2)), J=np.ones((3, 2)), B=robot.B,
+                                  s=np.ones((3, 2)))
+    with pytest.raises(ValueError, match="positive"):
+        flatness.forward(robot, np.zeros((5, 2)), params=bad)
