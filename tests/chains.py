@@ -6,7 +6,10 @@ prismatic joint along (0.6, 0, 0.8) (``JointModelPrismaticUnaligned``); the join
 non-trivial roll-pitch-yaw rotations, the links have off-centre centres of mass and full
 (off-diagonal, physically valid: positive definite, triangle inequality) rotational inertias.
 
-Import it from any test as ``from chains import spatial_3dof_urdf`` (pytest's default "prepend"
+``tree_3dof_model()`` is a small *tree*: ``link1`` (revolute about y) carries two branches,
+``left`` (revolute about the unaligned axis (0.8, 0, 0.6)) and ``right`` (prismatic along z).
+
+Import them from any test as ``from chains import spatial_3dof_urdf`` (pytest's default "prepend"
 import mode puts ``tests/`` on ``sys.path``).
 """
 
@@ -15,7 +18,7 @@ from __future__ import annotations
 import os
 import tempfile
 
-__all__ = ["SPATIAL_3DOF_URDF", "spatial_3dof_urdf", "spatial_3dof_model"]
+__all__ = ["SPATIAL_3DOF_URDF", "TREE_3DOF_URDF", "spatial_3dof_urdf", "spatial_3dof_model", "tree_3dof_model"]
 
 #: Units: m, kg, kg·m². Inertias are about the link's centre of mass, in the link frame.
 SPATIAL_3DOF_URDF = """<?xml version="1.0"?>
@@ -92,3 +95,54 @@ def spatial_3dof_model():
     import pinocchio as pin
 
     return pin.buildModelFromXML(SPATIAL_3DOF_URDF)
+
+
+#: A 3-joint tree: base → link1 (RY) → {left (RevoluteUnaligned), right (PZ)}.
+TREE_3DOF_URDF = """<?xml version="1.0"?>
+<robot name="tree_3dof">
+  <link name="base"/>
+  <link name="link1">
+    <inertial>
+      <origin xyz="0.1 0.0 0.2" rpy="0 0 0"/>
+      <mass value="1.5"/>
+      <inertia ixx="0.02" ixy="0.001" ixz="0" iyy="0.018" iyz="0" izz="0.01"/>
+    </inertial>
+  </link>
+  <link name="left">
+    <inertial>
+      <origin xyz="0.0 0.15 0.05" rpy="0.2 0 0"/>
+      <mass value="0.8"/>
+      <inertia ixx="0.006" ixy="0" ixz="0.0005" iyy="0.003" iyz="0" izz="0.005"/>
+    </inertial>
+  </link>
+  <link name="right">
+    <inertial>
+      <origin xyz="0.02 -0.1 0.0" rpy="0 0.3 0"/>
+      <mass value="0.6"/>
+      <inertia ixx="0.002" ixy="0" ixz="0" iyy="0.003" iyz="0.0002" izz="0.004"/>
+    </inertial>
+  </link>
+  <joint name="t1" type="revolute">
+    <parent link="base"/><child link="link1"/>
+    <origin xyz="0 0 0.1" rpy="0.1 0 0"/><axis xyz="0 1 0"/>
+    <limit lower="-3" upper="3" effort="10" velocity="10"/>
+  </joint>
+  <joint name="t2" type="revolute">
+    <parent link="link1"/><child link="left"/>
+    <origin xyz="0.2 0.05 0.3" rpy="0 0.2 0.1"/><axis xyz="0.8 0 0.6"/>
+    <limit lower="-3" upper="3" effort="10" velocity="10"/>
+  </joint>
+  <joint name="t3" type="prismatic">
+    <parent link="link1"/><child link="right"/>
+    <origin xyz="0.2 -0.05 0.3" rpy="0.3 0 -0.2"/><axis xyz="0 0 1"/>
+    <limit lower="-0.2" upper="0.2" effort="10" velocity="1"/>
+  </joint>
+</robot>
+"""
+
+
+def tree_3dof_model():
+    """:data:`TREE_3DOF_URDF` as a ``pinocchio.Model`` (joint t1 parents both t2 and t3)."""
+    import pinocchio as pin
+
+    return pin.buildModelFromXML(TREE_3DOF_URDF)
