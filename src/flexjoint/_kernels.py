@@ -515,20 +515,34 @@ def rnea(km, q, v, a, s, grav=True):
 
 @njit(cache=True)
 def _spatial_inertia(km, b, scale, out):
-    """6×6 spatial inertia of body b (scaled), (linear, angular) ordering."""
+    """6×6 spatial inertia of body b (scaled), (linear, angular) ordering:
+    ``[[m I, −m ĉ], [m ĉ, I_c − m ĉ ĉ]]``."""
     m = km.mass[b] * scale
-    c = km.lever[b]
+    c0, c1, c2 = km.lever[b, 0], km.lever[b, 1], km.lever[b, 2]
+    I = km.inertia[b]
     out[:, :] = 0.0
-    cx = np.array([[0.0, -c[2], c[1]], [c[2], 0.0, -c[0]], [-c[1], c[0], 0.0]])
+    out[0, 0] = m
+    out[1, 1] = m
+    out[2, 2] = m
+    # m ĉ in the lower-left block, −m ĉ in the upper-right
+    out[3, 1] = -m * c2
+    out[3, 2] = m * c1
+    out[4, 0] = m * c2
+    out[4, 2] = -m * c0
+    out[5, 0] = -m * c1
+    out[5, 1] = m * c0
     for r in range(3):
-        out[r, r] = m
         for k in range(3):
-            out[r, 3 + k] = -m * cx[r, k]
-            out[3 + r, k] = m * cx[r, k]
-            acc = 0.0
-            for j in range(3):
-                acc += cx[r, j] * cx[j, k]
-            out[3 + r, 3 + k] = scale * km.inertia[b, r, k] - m * acc
+            out[k, 3 + r] = out[3 + r, k]
+    # I_c − m ĉĉ = I_c + m (|c|² I − c cᵀ)
+    cc = c0 * c0 + c1 * c1 + c2 * c2
+    cv = (c0, c1, c2)
+    for r in range(3):
+        for k in range(3):
+            val = scale * I[r, k] - m * cv[r] * cv[k]
+            if r == k:
+                val += m * cc
+            out[3 + r, 3 + k] = val
 
 
 @njit(cache=True)
@@ -561,9 +575,11 @@ def _matvec6(A, x, out):
 def _transform_inertia_add(R, p, Ia, out, W):
     """out += X* Ia X⁻¹ for the placement (R, p) (child inertia into the parent frame).
 
-    X* Ia X⁻¹ = Xf Ia Xfᵀ with the force action Xf = [[R, 0], [p̂R, R]]; W is (6, 6) scratch.
+    X* Ia X⁻¹ = Xf Ia Xfᵀ with the force action Xf = [[R, 0], [p̂R, R]]; W is (2, 6, 6) scratch.
     """
-    Xf = np.zeros((6, 6))
+    Xf = W[0]
+    T = W[1]
+    Xf[:, :] = 0.0
     for r in range(3):
         for k in range(3):
             Xf[r, k] = R[r, k]
@@ -578,12 +594,12 @@ def _transform_inertia_add(R, p, Ia, out, W):
             acc = 0.0
             for j in range(6):
                 acc += Xf[r, j] * Ia[j, c]
-            W[r, c] = acc
+            T[r, c] = acc
     for r in range(6):
         for c in range(r, 6):
             acc = 0.0
             for j in range(6):
-                acc += W[r, j] * Xf[c, j]
+                acc += T[r, j] * Xf[c, j]
             out[r, c] += acc
             if c != r:
                 out[c, r] += acc
@@ -598,7 +614,7 @@ def crba(km, q, s):
     Rs = np.empty((n, 3, 3))
     ps = np.empty((n, 3))
     Ic = np.empty((n, 6, 6))
-    W = np.empty((6, 6))
+    W = np.empty((2, 6, 6))
     for i in range(n):
         _joint_placement(km, i, q[i], Rs[i], ps[i])
         _spatial_inertia(km, i, s[i], Ic[i])
@@ -624,8 +640,24 @@ def crba(km, q, s):
 
 
 @njit(cache=True)
+def aba_workspace(n):
+    """Scratch arrays for :func:`aba_into` (allocate once, reuse every call)."""
+    return (np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 6)), np.empty((n, 6)),
+            np.empty((n, 6, 6)), np.empty((n, 6)), np.empty((n, 6)), np.empty(n), np.empty(n),
+            np.empty((n, 6)), np.empty((8, 6)), np.empty((4, 6, 6)))
+
+
+@njit(cache=True)
 def aba(km, q, v, tau, s, grav=True):
     """Link-side forward dynamics q̈ = M⁻¹(τ − C v − G), O(n) for chains (ABA)."""
+    out = np.empty(q.shape[0])
+    aba_into(km, q, v, tau, s, grav, aba_workspace(q.shape[0]), out)
+    return out
+
+
+@njit(cache=True)
+def aba_into(km, q, v, tau, s, grav, ws, qdd):
+    """:func:`aba` into ``qdd`` with the scratch ``ws`` from :func:`aba_workspace`."""
     n = q.shape[0]
     if km.kind != CHAIN:
         M = _closed_mass_matrix(km, q, s)
@@ -633,24 +665,16 @@ def aba(km, q, v, tau, s, grav=True):
         r0 = tau[0] - b[0]
         r1 = tau[1] - b[1]
         det = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
-        out = np.empty(2)
-        out[0] = (M[1, 1] * r0 - M[0, 1] * r1) / det
-        out[1] = (M[0, 0] * r1 - M[1, 0] * r0) / det
-        return out
-    Rs = np.empty((n, 3, 3))
-    ps = np.empty((n, 3))
-    V = np.zeros((n, 6))
-    Cb = np.zeros((n, 6))
-    IA = np.empty((n, 6, 6))
-    pA = np.zeros((n, 6))
-    U = np.empty((n, 6))
-    D = np.empty(n)
-    u = np.empty(n)
-    tmp = np.empty(6)
-    Sq = np.empty(6)
-    Iv = np.empty(6)
-    W = np.empty((6, 6))
-    Ia = np.empty((6, 6))
+        qdd[0] = (M[1, 1] * r0 - M[0, 1] * r1) / det
+        qdd[1] = (M[0, 0] * r1 - M[1, 0] * r0) / det
+        return
+    Rs, ps, V, Cb, IA, pA, U, D, u, A, vec, mats = ws
+    tmp = vec[0]
+    Sq = vec[1]
+    Iv = vec[2]
+    a0 = vec[3]
+    Ia = mats[0]
+    W = mats[1:3]
     for i in range(n):
         _joint_placement(km, i, q[i], Rs[i], ps[i])
         pa = km.parent[i]
@@ -661,6 +685,8 @@ def aba(km, q, v, tau, s, grav=True):
         for c in range(6):
             Sq[c] = km.S[i, c] * v[i]
             V[i, c] = tmp[c] + Sq[c]
+            Cb[i, c] = 0.0
+            pA[i, c] = 0.0
         _cross_motion_add(V[i], Sq, 1.0, Cb[i])
         _spatial_inertia(km, i, s[i], IA[i])
         _matvec6(IA[i], V[i], Iv)
@@ -680,9 +706,7 @@ def aba(km, q, v, tau, s, grav=True):
                 tmp[c] += pA[i, c] + U[i, c] * ud
             _transform_inertia_add(Rs[i], ps[i], Ia, IA[pa], W)
             _act_force_add(Rs[i], ps[i], tmp, pA[pa])
-    A = np.zeros((n, 6))
-    qdd = np.empty(n)
-    a0 = np.zeros(6)
+    a0[:] = 0.0
     if grav:
         a0[0] = -km.gravity[0]
         a0[1] = -km.gravity[1]
@@ -698,7 +722,6 @@ def aba(km, q, v, tau, s, grav=True):
         qdd[i] = (u[i] - _dot6(U[i], tmp)) / D[i]
         for c in range(6):
             A[i, c] = tmp[c] + km.S[i, c] * qdd[i]
-    return qdd
 
 
 @njit(cache=True)

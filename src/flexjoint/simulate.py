@@ -48,15 +48,16 @@ class SimulationDiverged(RuntimeError):
 
 
 @njit(cache=True)
-def _plant_rhs(km, x, tau, Kt, Jt, B, st, d1, d2, out):
+def _plant_rhs(km, x, tau, Kt, Jt, B, st, d1, d2, out, ws, sc):
+    """ẋ of eq. (1) into ``out``; ``ws`` the ABA workspace, ``sc`` (3, n) scratch."""
     n = tau.shape[0]
     q = x[:n]
     v = x[n : 2 * n]
-    spring = np.empty(n)
+    spring, link, a = sc[0], sc[1], sc[2]
     for i in range(n):
         spring[i] = Kt[i] * (x[2 * n + i] - q[i])
-    link = spring + d1
-    a = _k.aba(km, q, v, link, st, True)
+        link[i] = spring[i] + d1[i]
+    _k.aba_into(km, q, v, link, st, True, ws, a)
     for i in range(n):
         out[i] = v[i]
         out[n + i] = a[i]
@@ -65,28 +66,35 @@ def _plant_rhs(km, x, tau, Kt, Jt, B, st, d1, d2, out):
 
 
 @njit(cache=True)
-def _rk4_period(km, x, tau, B, Kg, Jg, sg, d1g, d2g, g0, nsub, h):
-    """Advance x over one period with ``nsub`` RK4 steps; signals on the half-step grid."""
+def _rk4_period(km, x, tau, B, Kg, Jg, sg, d1g, d2g, g0, nsub, h, ws):
+    """Advance x over one period with ``nsub`` RK4 steps; signals on the half-step grid.
+
+    ``ws`` = (ABA workspace, (6, 4n) stage buffers, (3, n) scratch)."""
     m = x.shape[0]
-    k1 = np.empty(m)
-    k2 = np.empty(m)
-    k3 = np.empty(m)
-    k4 = np.empty(m)
-    xt = np.empty(m)
+    aw, st, sc = ws
+    k1, k2, k3, k4, xt = st[0], st[1], st[2], st[3], st[4]
     for j in range(nsub):
-        a = g0 + 2 * j
-        _plant_rhs(km, x, tau, Kg[a], Jg[a], B, sg[a], d1g[a], d2g[a], k1)
+        b = g0 + 2 * j
+        _plant_rhs(km, x, tau, Kg[b], Jg[b], B, sg[b], d1g[b], d2g[b], k1, aw, sc)
         for c in range(m):
             xt[c] = x[c] + 0.5 * h * k1[c]
-        _plant_rhs(km, xt, tau, Kg[a + 1], Jg[a + 1], B, sg[a + 1], d1g[a + 1], d2g[a + 1], k2)
+        _plant_rhs(km, xt, tau, Kg[b + 1], Jg[b + 1], B, sg[b + 1], d1g[b + 1], d2g[b + 1], k2,
+                   aw, sc)
         for c in range(m):
             xt[c] = x[c] + 0.5 * h * k2[c]
-        _plant_rhs(km, xt, tau, Kg[a + 1], Jg[a + 1], B, sg[a + 1], d1g[a + 1], d2g[a + 1], k3)
+        _plant_rhs(km, xt, tau, Kg[b + 1], Jg[b + 1], B, sg[b + 1], d1g[b + 1], d2g[b + 1], k3,
+                   aw, sc)
         for c in range(m):
             xt[c] = x[c] + h * k3[c]
-        _plant_rhs(km, xt, tau, Kg[a + 2], Jg[a + 2], B, sg[a + 2], d1g[a + 2], d2g[a + 2], k4)
+        _plant_rhs(km, xt, tau, Kg[b + 2], Jg[b + 2], B, sg[b + 2], d1g[b + 2], d2g[b + 2], k4,
+                   aw, sc)
         for c in range(m):
             x[c] += h / 6.0 * (k1[c] + 2.0 * k2[c] + 2.0 * k3[c] + k4[c])
+
+
+@njit(cache=True)
+def _rk4_workspace(n):
+    return (_k.aba_workspace(n), np.empty((6, 4 * n)), np.empty((3, n)))
 
 
 @njit(cache=True)
@@ -151,6 +159,7 @@ def _run_chunk(km, km0, K0, J0, B, x, z, cstate, Ad, Bd, code, params, tau_lim, 
     S = np.zeros(n)
     znew = np.empty_like(z)
     ones0 = np.ones(km0.mass.shape[0])
+    ws = _rk4_workspace(n)
     row = log_offset
     for k in range(steps):
         _measure(x, noise[k], quant, y)
@@ -160,7 +169,7 @@ def _run_chunk(km, km0, K0, J0, B, x, z, cstate, Ad, Bd, code, params, tau_lim, 
         alpha_tau = alpha0 @ tau
         if (k0 + k) % log_every == 0:  # state at t_k, torque held over [t_k, t_k + dt)
             _sliding(code, params, y, ref[k], z, alpha_tau, S)
-            L_t[row] = t0 + k * dt
+            L_t[row] = (k0 + k) * dt  # not t0 + k dt: the same times whatever the chunking
             L_x[row] = x
             L_tc[row] = tau_cmd
             L_ta[row] = tau
@@ -171,7 +180,7 @@ def _run_chunk(km, km0, K0, J0, B, x, z, cstate, Ad, Bd, code, params, tau_lim, 
         _ctl.law_update(code, params, dt, y, ref[k], z, alpha0, tau_cmd, tau, cstate)
         _obs.gpio_step(Ad, Bd, z, alpha_tau, y, znew)
         z[:, :] = znew
-        _rk4_period(km, x, tau, B, Kg, Jg, sg, d1g, d2g, 2 * nsub * k, nsub, h)
+        _rk4_period(km, x, tau, B, Kg, Jg, sg, d1g, d2g, 2 * nsub * k, nsub, h, ws)
         status = _check_state(x, bound)
         if status != 0:
             return k + 1, status, row
@@ -188,9 +197,10 @@ def _run_chunk_python(controller, km, km0, K0, J0, B, x, z, cstate, Ad, Bd, tau_
     tau = np.empty(n)
     znew = np.empty_like(z)
     ones0 = np.ones(km0.mass.shape[0])
+    ws = _rk4_workspace(n)
     row = log_offset
     for k in range(ref.shape[0]):
-        t = t0 + k * dt
+        t = (k0 + k) * dt
         _measure(x, noise[k], quant, y)
         alpha0 = _alpha0(km0, K0, J0, y, ones0)
         tau_cmd = np.asarray(controller.compute(t, y.copy(), ref[k], z, alpha0, cstate), float)
@@ -205,10 +215,13 @@ def _run_chunk_python(controller, km, km0, K0, J0, B, x, z, cstate, Ad, Bd, tau_
             L_tv[row] = cstate[0] if cstate.shape[0] else 0.0
             L_z[row] = z
             row += 1
-        controller.update(t, y.copy(), ref[k], z, alpha0, tau_cmd, tau.copy(), cstate, dt)
+        new_state = controller.update(t, y.copy(), ref[k], z, alpha0, tau_cmd, tau.copy(),
+                                      cstate, dt)
+        if new_state is not None and new_state is not cstate:
+            cstate[...] = new_state  # Controller.update returns the new state (built-ins copy)
         _obs.gpio_step(Ad, Bd, z, alpha_tau, y, znew)
         z[:, :] = znew
-        _rk4_period(km, x, tau, B, Kg, Jg, sg, d1g, d2g, 2 * nsub * k, nsub, h)
+        _rk4_period(km, x, tau, B, Kg, Jg, sg, d1g, d2g, 2 * nsub * k, nsub, h, ws)
         status = _check_state(x, bound)
         if status != 0:
             return k + 1, status, row
@@ -455,6 +468,8 @@ def simulate(robot, controller, scenario, *, observer=None, dt: float | None = N
     Bd = np.ascontiguousarray(obs.Bd, float)
     nz = Ad.shape[1]
     steps = int(round(duration / dt))
+    if steps < 1 or abs(steps * dt - duration) > 1e-9 * duration:
+        raise ValueError(f"duration ({duration} s) must be a positive integer multiple of dt ({dt} s)")
     km = robot.kernel_model
     K0 = np.ascontiguousarray(robot.K, float)
     J0 = np.ascontiguousarray(robot.J, float)
@@ -494,9 +509,9 @@ def simulate(robot, controller, scenario, *, observer=None, dt: float | None = N
     while k0 < steps:
         L = min(chunk, steps - k0)
         t0 = k0 * dt
-        tk = t0 + dt * np.arange(L)
+        tk = dt * np.arange(k0, k0 + L)  # exact multiples, independent of the chunk size
         ref = np.ascontiguousarray(np.moveaxis(scenario.reference.jets(tk, 4), 0, 1), float)
-        tg = t0 + (dt / (2 * substeps)) * np.arange(2 * substeps * L + 1)
+        tg = (dt / (2 * substeps)) * np.arange(2 * substeps * k0, 2 * substeps * (k0 + L) + 1)
         if plant is not None:
             Kg = _signal_grid(plant.stiffness, tg, (n,), K0)
             Jg = _signal_grid(plant.motor_inertia, tg, (n,), J0)

@@ -1,0 +1,261 @@
+"""``flexjoint simulate``: run one closed loop, write ``result.npz`` and ``metrics.json``.
+
+Defaults: the built-in physical two-link (``flexjoint.load()``), the paper's CSMC (GPIO m = 5,
+ω_o = 40, ω_c = 9, λ = 2500), the paper scenario (Section 4), 50 s at dt = 0.1 ms, at rest,
+``log_every = 10``. Files in ``--out`` (both written atomically: temp file + ``os.replace``):
+
+``result.npz``
+    :meth:`flexjoint.simulate.SimulationResult.to_npz` (load with ``SimulationResult.from_npz``).
+``metrics.json``
+    :func:`flexjoint.metrics.metrics` of the run (``iae``, ``itae`` per joint over the whole
+    run, ``windows`` — the whole run and, for the paper scenario, Table 2's windows —,
+    ``max_abs_error_last`` over the last second, ``chattering_index``, ``wall_time_s`` of the
+    simulator, …) plus ``wall_time_total_s`` (the whole command), ``argv``, ``settings`` and
+    ``versions``.
+
+Exit codes: 0 ok; 3 the run diverged (a message naming the time and the signal goes to stderr;
+both files are still written with what was computed); 1 bad arguments (from the dispatcher).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+#: Exit code of a run that stopped on divergence.
+EXIT_DIVERGED = 3
+CONTROLLERS = ("csmc", "adrc", "smc", "blsmc")
+
+
+def _floats(text: str) -> float | list[float]:
+    """``"100"`` → 100.0; ``"100,50,20"`` → [100.0, 50.0, 20.0]."""
+    parts = [p for p in text.replace(" ", ",").split(",") if p]
+    try:
+        values = [float(p) for p in parts]
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected a number or comma-separated numbers, got {text!r}") from exc
+    if not values:
+        raise argparse.ArgumentTypeError("expected a number")
+    return values[0] if len(values) == 1 else values
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from exc
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer ≥ 1, got {v}")
+    return v
+
+
+def _windows(text: str) -> list[tuple[float, float]]:
+    """``"0:10,10:30"`` → [(0, 10), (10, 30)]."""
+    out = []
+    for part in text.split(","):
+        try:
+            a, b = part.split(":")
+            out.append((float(a), float(b)))
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(f"windows are t0:t1 pairs separated by commas, got {text!r}") from exc
+    return out
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Register ``simulate`` on the ``flexjoint`` parser."""
+    p = subparsers.add_parser(
+        "simulate",
+        help="run a closed loop, write result.npz and metrics.json",
+        description=(
+            "Simulate the sampled closed loop (plant RK4 + GPIO + control law, ZOH) and write "
+            "DIR/result.npz (all logged signals) and DIR/metrics.json (IAE/ITAE per joint, max |e| "
+            "over the last second, chattering index, wall time). A run that diverges exits with "
+            f"code {EXIT_DIVERGED} after writing what was computed."
+        ),
+    )
+    p.add_argument("--robot", default=None, metavar="R",
+                   help="built-in name (two-link, paper-printed, two-link-closed-form), an example-robot-data "
+                        "name or a URDF path (default: two-link)")
+    p.add_argument("--controller", choices=CONTROLLERS, default="csmc",
+                   help="csmc (paper, eqs. 12-13), adrc (eq. 22 on the ESO), smc, blsmc (default: csmc)")
+    p.add_argument("--scenario", choices=("paper", "none"), default="paper",
+                   help="paper: Section 4 disturbances and parameter variation; none: nominal, no disturbance")
+    p.add_argument("--duration", type=float, default=None, metavar="T", help="simulated time [s] (default 50)")
+    p.add_argument("--dt", type=float, default=1e-4, help="sampling period [s] (default 1e-4)")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="output directory (default: ./simulate-<robot>-<controller>-<scenario>)")
+    p.add_argument("--start", choices=("rest", "reference"), default="rest",
+                   help="initial plant state: at rest at q_r(0), or on the reference (default: rest)")
+    p.add_argument("--log-every", type=_positive_int, default=10, metavar="K",
+                   help="log every K-th control period (default 10)")
+    p.add_argument("--discretization", choices=("matched", "zoh", "euler"), default="matched",
+                   help="GPIO discretization (default: matched)")
+    p.add_argument("--substeps", type=_positive_int, default=1, help="RK4 steps per control period (default 1)")
+    g = p.add_argument_group("robot parameters (required for example-robot-data arms)")
+    g.add_argument("--stiffness", type=_floats, default=None, metavar="K", help="joint stiffness [N·m/rad]: scalar or comma list")
+    g.add_argument("--motor-inertia", type=_floats, default=None, metavar="J", help="motor inertia [kg·m²]: scalar or comma list")
+    g.add_argument("--motor-damping", type=_floats, default=None, metavar="B", help="motor damping [N·m·s/rad]: scalar or comma list")
+    c = p.add_argument_group("controller and observer gains (defaults: the paper's)")
+    c.add_argument("--omega-c", type=float, default=9.0, help="tracking bandwidth ω_c [rad/s], H from (s+ω_c)^4 (default 9)")
+    c.add_argument("--omega-o", type=float, default=40.0, help="observer bandwidth ω_o [rad/s] (default 40)")
+    c.add_argument("--order", type=_positive_int, default=None, metavar="M",
+                   help="GPIO order m (default 5; 1 (the ESO) for adrc)")
+    c.add_argument("--lam", type=float, default=2500.0, help="CSMC gain λ [rad/s⁵] (default 2500)")
+    c.add_argument("--anti-windup", choices=("none", "clamp"), default="none", help="CSMC anti-windup (default none)")
+    c.add_argument("--eta", type=float, default=10.0, help="SMC/BLSMC switching gain η [rad/s⁴] (default 10)")
+    c.add_argument("--phi", type=float, default=0.5, help="BLSMC boundary layer φ [rad/s³] (default 0.5)")
+    c.add_argument("--torque-limit", type=_floats, default=100.0, metavar="TAU",
+                   help="|τ| limit [N·m], scalar or per joint; 0 = unlimited (default 100)")
+    s = p.add_argument_group("scenario and measurement")
+    s.add_argument("--amplitude", type=_floats, default=1.0, help="reference amplitude [rad], scalar or per joint (default 1)")
+    s.add_argument("--disturbance-scale", type=_floats, default=1.0, help="paper scenario: factor on d1, d2 (default 1)")
+    s.add_argument("--variation", choices=("auto", "paper", "relative", "none"), default="auto",
+                   help="paper scenario's parameter variation; auto: 'paper' when it keeps K, J, masses "
+                        "positive, else 'relative' (default auto)")
+    s.add_argument("--noise", type=float, default=0.0, metavar="STD", help="measurement noise std [rad] (default 0)")
+    s.add_argument("--quantization", type=float, default=0.0, metavar="Q", help="measurement quantization [rad] (default 0)")
+    s.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+    s.add_argument("--state-bound", type=float, default=1e6, help="stop when any |state| exceeds this (default 1e6)")
+    s.add_argument("--windows", type=_windows, default=None, metavar="T0:T1,...",
+                   help="IAE/ITAE windows [s] (default: the paper's 0:10,10:30,30:50 for --scenario paper)")
+    s.add_argument("--no-xi", action="store_true", help="skip the post-run true ξ (reverse flatness map)")
+    s.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None, help="progress bar on stderr")
+    p.set_defaults(func=run)
+    return p
+
+
+def _write_json(path: Path, obj) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            json.dump(obj, fh, indent=2, allow_nan=False)
+            fh.write("\n")
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def build(args: argparse.Namespace):
+    """Robot, controller, observer and scenario from the parsed arguments."""
+    from .. import controllers as ctl
+    from .. import scenarios
+    from ..robot import MissingParameterError, load
+
+    try:
+        robot = load(args.robot, stiffness=args.stiffness, motor_inertia=args.motor_inertia,
+                     motor_damping=args.motor_damping)
+    except MissingParameterError as exc:
+        flags = ", ".join("--" + key.replace("_", "-") for key in exc.missing)
+        raise ValueError(f"robot '{args.robot}' carries no spring-motor data: pass {flags} "
+                         "(a scalar, or one value per joint separated by commas)") from None
+    n = robot.n
+    law = args.controller
+    m = args.order if args.order is not None else (1 if law == "adrc" else 5)
+    kw = {"omega_c": args.omega_c, "omega_o": args.omega_o, "m": m}
+    if law == "csmc":
+        controller = ctl.CSMC.from_bandwidth(
+            n, **kw, lam=args.lam, anti_windup=None if args.anti_windup == "none" else args.anti_windup)
+    elif law == "adrc":
+        controller = ctl.ADRC.from_bandwidth(n, **kw)
+    elif law == "smc":
+        controller = ctl.SMC.from_bandwidth(n, **kw, eta=args.eta)
+    else:
+        controller = ctl.BLSMC.from_bandwidth(n, **kw, eta=args.eta, phi=args.phi)
+    observer = controller.make_observer(n, args.dt, args.discretization)
+    lim = args.torque_limit
+    lim = None if np.all(np.asarray(lim, float) == 0) else lim
+    duration = 50.0 if args.duration is None else args.duration
+    if args.scenario == "paper":
+        common = dict(amplitude=args.amplitude, disturbance_scale=args.disturbance_scale, torque_limit=lim,
+                      duration=duration, dt=args.dt, start=args.start)
+        variation = None if args.variation == "none" else args.variation
+        if variation == "auto":
+            try:
+                variation = "paper"
+                scenario = scenarios.paper_scenario(robot, variation="paper", **common)
+            except ValueError:
+                variation = "relative"
+                print(f"flexjoint simulate: note: the paper's absolute parameter variation would make a "
+                      f"parameter of '{robot.name}' non-positive; using variation='relative'", file=sys.stderr)
+                scenario = scenarios.paper_scenario(robot, variation="relative", **common)
+        else:
+            scenario = scenarios.paper_scenario(robot, variation=variation, **common)
+    else:
+        variation = None
+        scenario = scenarios.nominal_scenario(robot, amplitude=args.amplitude, torque_limit=lim,
+                                              duration=duration, dt=args.dt, start=args.start)
+    settings = {
+        "robot": robot.name, "controller": law, "observer_order": m, "discretization": args.discretization,
+        "omega_c": args.omega_c, "omega_o": args.omega_o, "lam": args.lam, "anti_windup": args.anti_windup,
+        "eta": args.eta, "phi": args.phi, "torque_limit": lim, "scenario": args.scenario,
+        "variation": variation, "amplitude": args.amplitude, "disturbance_scale": args.disturbance_scale,
+        "duration": duration, "dt": args.dt, "start": args.start, "log_every": args.log_every,
+        "substeps": args.substeps, "noise": args.noise, "quantization": args.quantization, "seed": args.seed,
+        "state_bound": args.state_bound, "K": robot.K.tolist(), "J": robot.J.tolist(), "B": robot.B.tolist(),
+    }
+    return robot, controller, observer, scenario, settings
+
+
+def _versions() -> dict:
+    import numba
+
+    from .. import __version__
+
+    out = {"flexjoint": __version__, "numpy": np.__version__, "numba": numba.__version__}
+    try:
+        import pinocchio
+
+        out["pinocchio"] = pinocchio.__version__
+    except ImportError:  # pragma: no cover
+        pass
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the simulation and write the two files; returns the exit code."""
+    from .. import metrics as mt
+    from ..simulate import simulate
+
+    t_start = time.perf_counter()
+    robot, controller, observer, scenario, settings = build(args)
+    out = args.out or Path(f"simulate-{Path(str(robot.name)).name}-{args.controller}-{args.scenario}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    res = simulate(
+        robot, controller, scenario, observer=observer, dt=args.dt, start=args.start,
+        substeps=args.substeps, log_every=args.log_every, noise_std=args.noise,
+        quantization=args.quantization, seed=args.seed, state_bound=args.state_bound,
+        on_divergence="stop", progress=args.progress, compute_xi=not args.no_xi,
+    )
+    res.meta["settings"] = settings
+    npz = res.to_npz(out / "result.npz")
+    windows = args.windows if args.windows is not None else ("paper" if args.scenario == "paper" else None)
+    report = mt.metrics(res, windows=windows)
+    report["wall_time_total_s"] = time.perf_counter() - t_start
+    report["argv"] = list(sys.argv)  # the process's command line (the console script's, if run from it)
+    report["settings"] = mt._json(settings)
+    report["versions"] = _versions()
+    report["files"] = {"result": npz.name}
+    _write_json(out / "metrics.json", report)
+    names = ", ".join(res.joint_names)
+    if not res.ok:
+        print(f"flexjoint simulate: {res.status}", file=sys.stderr)
+        print(f"flexjoint simulate: wrote {out / 'result.npz'} and {out / 'metrics.json'} "
+              f"(partial run)", file=sys.stderr)
+        return EXIT_DIVERGED
+    fmt = lambda v: "[" + ", ".join(f"{x:.4g}" for x in v) + "]"  # noqa: E731
+    print(f"{robot.name} / {args.controller} / {args.scenario}: {res.t.size} samples, "
+          f"simulator {report['wall_time_s']:.2f} s, total {report['wall_time_total_s']:.2f} s")
+    print(f"  joints {names}")
+    print(f"  IAE  {fmt(report['iae'])} rad·s   ITAE {fmt(report['itae'])} rad·s²  over [{report['t_start']:g}, {report['t_end']:g}) s")
+    print(f"  max |e| last 1 s {fmt(report['max_abs_error_last'])} rad   chattering {fmt(report['chattering_index'])} N·m/s")
+    print(f"  wrote {out / 'result.npz'}, {out / 'metrics.json'}")
+    return 0

@@ -1,0 +1,409 @@
+r"""Tracking metrics of a closed-loop run: IAE, ITAE, final error, chattering (paper Section 4).
+
+Per joint, over a window ``[t0, t1)`` [s], with the tracking error ``e = q_r − q`` [rad]:
+
+.. math::
+
+    \mathrm{IAE} = \int_{t_0}^{t_1} |e(t)|\,dt \quad [\mathrm{rad·s}], \qquad
+    \mathrm{ITAE} = \int_{t_0}^{t_1} (t − t_0)\,|e(t)|\,dt \quad [\mathrm{rad·s^2}],
+
+the paper's definitions (Table 2).
+
+How the integral is taken from the log
+    A :class:`~flexjoint.simulate.SimulationResult` holds the *exact* plant state at the sample
+    times ``t_k`` (every ``log_every``-th control period, spacing ``Δ = log_every · dt``); the
+    torque logged at ``t_k`` is held over the control period that starts there. Between samples
+    the error is not known, so the integral is a quadrature on the sample grid:
+
+    ``rule="rectangle"`` (default)
+        Each sample stands for its logging interval ``I_k = [t_k, t_k + Δ)``, the same convention
+        as the logged (held) torque: ``IAE ≈ Σ_k |e_k| · |I_k ∩ [t0, t1)|`` and
+        ``ITAE ≈ Σ_k |e_k| ∫_{I_k ∩ [t0, t1)} (t − t0) dt`` (the weight is integrated exactly).
+        Windows are additive (``IAE[0, 10) + IAE[10, 30) = IAE[0, 30)`` to rounding) and a run
+        of duration T is covered up to ``t_last + Δ = T``. First order: the error is bounded by
+        ``½ Δ (t1 − t0) max|ė|`` for IAE and ``½ Δ (t1 − t0)² max|ė|`` for ITAE. With
+        ``log_every = 1`` at the paper's dt = 0.1 ms this is below 10⁻⁴ of the paper's values;
+        with ``log_every > 1`` the bound grows linearly in Δ.
+    ``rule="trapezoid"``
+        ``e`` is interpolated linearly between samples and ``|e|`` (and ``(t − t0)|e|``) of that
+        interpolant is integrated exactly, sign changes included. Second order: the error is
+        bounded by ``⅛ Δ² (t1 − t0) max|ë|`` (IAE). It covers ``[t_0, t_last]`` only: the last
+        interval ``[t_last, t_last + Δ)`` of a run has no right end point and is left out.
+
+    Each window reports ``covered`` [s], the part of ``[t0, t1)`` the samples cover; it is less
+    than ``t1 − t0`` when a run stopped early (divergence) or the window reaches past its end.
+
+Other quantities
+    *max |e| over the last second*: over the samples with ``t_k ≥ t_end − 1`` (``t_end = t_last + Δ``).
+    *Chattering index*: the total variation of the applied torque per second,
+    :func:`flexjoint.controllers.chattering_index`, on the logged samples. With
+    ``log_every > 1`` it is the variation of the decimated signal, a lower bound of the full-rate
+    value (a torque switching every control period is aliased, not removed).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .controllers import chattering_index as _chattering_index
+
+__all__ = [
+    "RULES",
+    "PAPER_WINDOWS",
+    "sample_period",
+    "iae",
+    "itae",
+    "integrate_abs_error",
+    "max_abs_error",
+    "chattering",
+    "estimate_error",
+    "metrics",
+]
+
+#: Accepted quadrature rules.
+RULES = ("rectangle", "trapezoid")
+#: The paper's Table 2 windows [s].
+PAPER_WINDOWS = ((0.0, 10.0), (10.0, 30.0), (30.0, 50.0))
+
+
+# ----------------------------------------------------------------------------------------------
+# array level
+
+
+def _check_te(t: ArrayLike, e: ArrayLike) -> tuple[np.ndarray, np.ndarray, bool]:
+    t = np.asarray(t, dtype=float)
+    e = np.asarray(e, dtype=float)
+    if t.ndim != 1 or t.size < 1 or not np.all(np.isfinite(t)):
+        raise ValueError(f"t must be a finite 1-D array of sample times [s], got shape {t.shape}")
+    if t.size > 1 and not np.all(np.diff(t) > 0):
+        raise ValueError("t must be strictly increasing")
+    single = e.ndim == 1
+    e2 = e[:, None] if single else e
+    if e2.ndim != 2 or e2.shape[0] != t.size:
+        raise ValueError(f"e must have shape (N,) or (N, n) with N = {t.size} samples; got {e.shape}")
+    return t, e2, single
+
+
+def _period(t: np.ndarray, period: float | None) -> float:
+    if period is not None:
+        p = float(period)
+        if not (math.isfinite(p) and p > 0):
+            raise ValueError(f"period must be a positive number of seconds, got {period!r}")
+        return p
+    if t.size < 2:
+        raise ValueError("a single sample needs an explicit period (the logging interval Δ, s)")
+    return float(np.median(np.diff(t)))
+
+
+def _check_window(t0: float, t1: float) -> tuple[float, float]:
+    t0, t1 = float(t0), float(t1)
+    if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
+        raise ValueError(f"a window [t0, t1) needs finite t1 > t0, got [{t0}, {t1})")
+    return t0, t1
+
+
+def integrate_abs_error(
+    t: ArrayLike,
+    e: ArrayLike,
+    t0: float,
+    t1: float,
+    *,
+    rule: str = "rectangle",
+    period: float | None = None,
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """IAE and ITAE of sampled errors over ``[t0, t1)``, per joint.
+
+    Parameters
+    ----------
+    t : (N,)
+        Sample times [s], strictly increasing.
+    e : (N,) or (N, n)
+        Errors at the sample times [rad].
+    t0, t1 : float
+        Window [s]; ITAE's weight is ``t − t0``.
+    rule : {"rectangle", "trapezoid"}
+        Quadrature (module docstring).
+    period : float, optional
+        Logging interval Δ [s]: the length of the last sample's interval for ``"rectangle"``.
+        Default: the median sample spacing.
+
+    Returns
+    -------
+    iae : (n,) or scalar [rad·s]
+    itae : (n,) or scalar [rad·s²]
+    covered : float
+        Length of ``[t0, t1)`` covered by the samples [s].
+    """
+    t, e2, single = _check_te(t, e)
+    t0, t1 = _check_window(t0, t1)
+    if rule not in RULES:
+        raise ValueError(f"rule must be one of {RULES}, got {rule!r}")
+    a = np.abs(e2)
+    if rule == "rectangle":
+        p = _period(t, period)
+        right = np.append(t[1:], t[-1] + p)
+        lo = np.clip(t, t0, t1)
+        hi = np.clip(right, t0, t1)
+        w = hi - lo  # |I_k ∩ [t0, t1)|
+        w2 = 0.5 * ((hi - t0) ** 2 - (lo - t0) ** 2)  # ∫ (t − t0) over it
+        iae_v = w @ a
+        itae_v = w2 @ a
+        covered = float(np.sum(w))
+    else:
+        if t.size < 2:
+            z = np.zeros(e2.shape[1])
+            return (z[0], z[0], 0.0) if single else (z, z.copy(), 0.0)
+        iae_v, itae_v, covered = _trapezoid(t, e2, t0, t1)
+    if single:
+        return float(iae_v[0]), float(itae_v[0]), covered
+    return iae_v, itae_v, covered
+
+
+def _trapezoid(t: np.ndarray, e: np.ndarray, t0: float, t1: float):
+    """Exact ∫|ℓ| and ∫(t − t0)|ℓ| of the piecewise-linear interpolant ℓ of e over [t0, t1)."""
+    ta, tb = t[:-1], t[1:]
+    lo = np.clip(ta, t0, t1)
+    hi = np.clip(tb, t0, t1)
+    keep = hi > lo
+    ta, tb, lo, hi = ta[keep], tb[keep], lo[keep], hi[keep]
+    ea, eb = e[:-1][keep], e[1:][keep]
+    covered = float(np.sum(hi - lo))
+    if ta.size == 0:
+        z = np.zeros(e.shape[1])
+        return z, z.copy(), covered
+    h = (tb - ta)[:, None]
+    slope = (eb - ea) / h
+
+    def val(tt):
+        return ea + slope * (tt[:, None] - ta[:, None])
+
+    ul, uh = val(lo), val(hi)  # interpolant at the clipped ends, (S, n)
+    # root of ℓ strictly inside (lo, hi): split there (|ℓ| is linear on each side)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tr = lo[:, None] + (hi - lo)[:, None] * ul / (ul - uh)
+    cross = (ul * uh) < 0
+    tr = np.where(cross, tr, hi[:, None])
+    ur = np.where(cross, 0.0, uh)
+    LO = np.broadcast_to(lo[:, None], ul.shape)
+    HI = np.broadcast_to(hi[:, None], ul.shape)
+
+    def piece(pa, pb, fa, fb):
+        fa, fb = np.abs(fa), np.abs(fb)
+        d = pb - pa
+        iae = 0.5 * d * (fa + fb)
+        # (t − t0)|ℓ| is quadratic on the piece: Simpson's rule is exact
+        fm = 0.5 * (fa + fb)
+        itae = d / 6.0 * ((pa - t0) * fa + 4.0 * (0.5 * (pa + pb) - t0) * fm + (pb - t0) * fb)
+        return iae, itae
+
+    i1, w1 = piece(LO, tr, ul, ur)
+    i2, w2 = piece(tr, HI, ur, uh)
+    return np.sum(i1 + i2, axis=0), np.sum(w1 + w2, axis=0), covered
+
+
+def iae(t: ArrayLike, e: ArrayLike, t0: float, t1: float, *, rule: str = "rectangle",
+        period: float | None = None):
+    """``∫_{t0}^{t1} |e| dt`` [rad·s] per joint from samples; see :func:`integrate_abs_error`."""
+    return integrate_abs_error(t, e, t0, t1, rule=rule, period=period)[0]
+
+
+def itae(t: ArrayLike, e: ArrayLike, t0: float, t1: float, *, rule: str = "rectangle",
+         period: float | None = None):
+    """``∫_{t0}^{t1} (t − t0)|e| dt`` [rad·s²] per joint from samples; see :func:`integrate_abs_error`."""
+    return integrate_abs_error(t, e, t0, t1, rule=rule, period=period)[1]
+
+
+# ----------------------------------------------------------------------------------------------
+# result level
+
+
+def sample_period(result) -> float:
+    """Logging interval Δ = ``log_every · dt`` [s] of a result (from its metadata, else the
+    median spacing of ``result.t``)."""
+    meta = getattr(result, "meta", {}) or {}
+    if "dt" in meta and "log_every" in meta:
+        return float(meta["dt"]) * int(meta["log_every"])
+    return _period(np.asarray(result.t, float), None)
+
+
+def _t_end(result) -> float:
+    return float(result.t[-1]) + sample_period(result)
+
+
+def max_abs_error(result, last: float = 1.0) -> np.ndarray:
+    """max |e| per joint [rad] over the samples with ``t ≥ t_end − last`` (``t_end = t_last + Δ``)."""
+    if len(result.t) == 0:
+        return np.full(result.q.shape[1], np.nan)
+    m = np.asarray(result.t) >= _t_end(result) - float(last) - 1e-12
+    return np.max(np.abs(result.error[m]), axis=0)
+
+
+def chattering(result, t0: float | None = None, t1: float | None = None) -> np.ndarray:
+    """Chattering index: total variation of the applied torque per second [N·m/s], per joint,
+    over the logged samples in ``[t0, t1)`` (default the whole run); reuses
+    :func:`flexjoint.controllers.chattering_index`."""
+    t = np.asarray(result.t, float)
+    m = np.ones(t.shape, bool)
+    if t0 is not None:
+        m &= t >= t0
+    if t1 is not None:
+        m &= t < t1
+    if np.count_nonzero(m) < 2:
+        return np.full(result.q.shape[1], np.nan)
+    return _chattering_index(t[m], result.tau[m])
+
+
+def estimate_error(result, t0: float, t1: float, signal: str = "xi") -> dict[str, np.ndarray]:
+    """How well the observer follows the truth over ``[t0, t1)``, per joint.
+
+    ``signal="xi"`` compares ξ̂0 with the true ξ (reverse flatness map); ``"Lambda1"`` …
+    ``"Lambda3"`` compare Λ̂_k with the true k-th derivative of q.
+
+    Returns
+    -------
+    dict
+        ``rms``, ``max`` (absolute, in the signal's unit), ``scale`` (max |truth| over the
+        window), ``rms_rel`` = rms/scale, ``max_rel`` = max/scale; each (n,).
+    """
+    t = np.asarray(result.t, float)
+    m = (t >= t0) & (t < t1)
+    if signal == "xi":
+        est, true = result.xi_hat[m], result.xi[m]
+    elif signal in ("Lambda1", "Lambda2", "Lambda3"):
+        k = int(signal[-1])
+        est, true = result.estimates[m, :, k], result.true_jets[m, k]
+    else:
+        raise ValueError(f"signal must be 'xi' or 'Lambda1'…'Lambda3', got {signal!r}")
+    if not np.any(m):
+        raise ValueError(f"no samples in [{t0}, {t1})")
+    d = est - true
+    rms = np.sqrt(np.mean(d**2, axis=0))
+    mx = np.max(np.abs(d), axis=0)
+    scale = np.max(np.abs(true), axis=0)
+    return {"rms": rms, "max": mx, "scale": scale, "rms_rel": rms / scale, "max_rel": mx / scale}
+
+
+def _windows(windows, t_start: float, t_end: float) -> list[tuple[float, float]]:
+    if windows is None:
+        return [(t_start, t_end)]
+    if isinstance(windows, str):
+        if windows != "paper":
+            raise ValueError(f"windows must be None, 'paper' or a list of (t0, t1), got {windows!r}")
+        return [w for w in PAPER_WINDOWS if w[0] < t_end]
+    out = []
+    for w in windows:
+        if len(w) != 2:
+            raise ValueError(f"each window must be (t0, t1) [s], got {w!r}")
+        out.append(_check_window(*w))
+    return out
+
+
+def _json(x: Any) -> Any:
+    """Lists of floats with non-finite values as None (strict JSON)."""
+    if isinstance(x, dict):
+        return {k: _json(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _json(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        v = float(x)
+        return v if math.isfinite(v) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def metrics(
+    result,
+    windows: str | Iterable[Sequence[float]] | None = None,
+    *,
+    rule: str = "rectangle",
+    last: float = 1.0,
+) -> dict[str, Any]:
+    """Tracking metrics of a :class:`~flexjoint.simulate.SimulationResult`, JSON-ready.
+
+    Parameters
+    ----------
+    result : SimulationResult
+    windows : None, "paper" or iterable of (t0, t1)
+        Extra IAE/ITAE windows [s]; ``"paper"`` = Table 2's [0, 10), [10, 30), [30, 50) (those
+        that start before the run's end). The whole run is always reported at the top level.
+    rule : {"rectangle", "trapezoid"}
+        Quadrature on the sample grid (module docstring).
+    last : float
+        Length [s] of the final interval for ``max_abs_error_last``.
+
+    Returns
+    -------
+    dict
+        Per-joint values are lists in the order of ``joint_names``; non-finite numbers are None.
+
+        - ``robot, controller, scenario, status, ok, n, joint_names``
+        - ``dt, log_every, sample_period`` [s], ``t_start, t_end`` [s] (``t_end = t_last + Δ``),
+          ``integration_rule``
+        - ``iae`` [rad·s], ``itae`` [rad·s²], ``covered`` [s]: the whole run ``[t_start, t_end)``
+        - ``windows``: list of ``{t0, t1, covered, iae, itae}``
+        - ``max_abs_error_last`` [rad] and ``rms_error_last`` [rad] over ``last_interval``
+          ``[t_end − last, t_end)``
+        - ``max_abs_error`` [rad] over the whole run
+        - ``chattering_index`` [N·m/s] (total variation of τ per second, logged samples)
+        - ``max_abs_tau`` [N·m], ``saturated_fraction`` (share of samples with τ_cmd ≠ τ)
+        - ``wall_time_s``: the simulator's wall time (``result.meta``)
+    """
+    meta = dict(getattr(result, "meta", {}) or {})
+    n = int(result.q.shape[1])
+    base: dict[str, Any] = {
+        "robot": meta.get("robot"),
+        "controller": meta.get("controller"),
+        "scenario": meta.get("scenario"),
+        "status": result.status,
+        "ok": result.status == "ok",
+        "n": n,
+        "joint_names": list(result.joint_names),
+        "dt": meta.get("dt"),
+        "log_every": meta.get("log_every"),
+        "integration_rule": rule,
+        "wall_time_s": meta.get("wall_time_s"),
+    }
+    if rule not in RULES:
+        raise ValueError(f"rule must be one of {RULES}, got {rule!r}")
+    t = np.asarray(result.t, float)
+    if t.size == 0:
+        base.update({"sample_period": None, "t_start": None, "t_end": None, "iae": None,
+                     "itae": None, "windows": []})
+        return _json(base)
+    dp = sample_period(result)
+    t_start, t_end = float(t[0]), float(t[-1]) + dp
+    e = result.error
+    run_iae, run_itae, cov = integrate_abs_error(t, e, t_start, t_end, rule=rule, period=dp)
+    wins = []
+    for w0, w1 in _windows(windows, t_start, t_end):
+        wi, wt, wc = integrate_abs_error(t, e, w0, w1, rule=rule, period=dp)
+        wins.append({"t0": w0, "t1": w1, "covered": wc, "iae": wi, "itae": wt})
+    m_last = t >= t_end - float(last) - 1e-12
+    sat = np.asarray(result.tau_cmd) != np.asarray(result.tau)
+    base.update({
+        "sample_period": dp,
+        "t_start": t_start,
+        "t_end": t_end,
+        "iae": run_iae,
+        "itae": run_itae,
+        "covered": cov,
+        "windows": wins,
+        "last_interval": [max(t_start, t_end - float(last)), t_end],
+        "max_abs_error_last": np.max(np.abs(e[m_last]), axis=0),
+        "rms_error_last": np.sqrt(np.mean(e[m_last] ** 2, axis=0)),
+        "max_abs_error": np.max(np.abs(e), axis=0),
+        "chattering_index": chattering(result) if t.size >= 2 else np.full(n, np.nan),
+        "max_abs_tau": np.max(np.abs(result.tau), axis=0),
+        "saturated_fraction": np.mean(sat, axis=0),
+    })
+    return _json(base)

@@ -1,0 +1,196 @@
+"""IAE / ITAE / final error / chattering against closed forms (no simulation, fast).
+
+The closed-form error signals, per joint:
+
+- ``e1(t) = A sin t``: on [0, 2π), ``∫|e1| = 4A`` and ``∫ t |e1| = 4πA`` (sign changes inside);
+- ``e2(t) = c exp(−a t)``: ``∫_{t0}^{t1} e2 = (c/a)(e^{−a t0} − e^{−a t1})`` and
+  ``∫ (t − t0) e2 = c e^{−a t0} (1/a² − e^{−aL}(L/a + 1/a²))``, ``L = t1 − t0``.
+
+Tolerances are the quadrature error bounds stated in :mod:`flexjoint.metrics`:
+rectangle ``½ Δ L max|ė|`` (IAE), ``½ Δ L² max|ė|`` (ITAE); trapezoid ``⅛ Δ² L max|ë|`` (IAE),
+``⅛ Δ² L²/2 max|ë|`` (ITAE).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from flexjoint import metrics as mt
+from flexjoint.simulate import SimulationResult
+
+A, C, ALPHA = 0.3, 0.05, 0.7
+
+
+def _errors(t: np.ndarray) -> np.ndarray:
+    return np.column_stack((A * np.sin(t), C * np.exp(-ALPHA * t)))
+
+
+def _exact(t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact IAE, ITAE of (e1, e2) over [t0, t1), e1 by fine adaptive-free closed form pieces."""
+    L = t1 - t0
+    i2 = C / ALPHA * (math.exp(-ALPHA * t0) - math.exp(-ALPHA * t1))
+    w2 = C * math.exp(-ALPHA * t0) * (1 / ALPHA**2 - math.exp(-ALPHA * L) * (L / ALPHA + 1 / ALPHA**2))
+    # |sin|: antiderivatives on each half period [kπ, (k+1)π)
+    def F(t):  # ∫ |sin| from 0 to t
+        k = math.floor(t / math.pi)
+        return 2 * k + (1 - math.cos(t - k * math.pi))
+
+    def G(t):  # ∫ s |sin s| ds from 0 to t
+        k = math.floor(t / math.pi)
+        total = sum((2 * j + 1) * math.pi for j in range(k))  # ∫_{jπ}^{(j+1)π} s|sin s| = (2j+1)π
+        u0, u1 = k * math.pi, t
+        # on [kπ, t): |sin s| = (−1)^k sin s; ∫ s sin s = sin s − s cos s
+        sgn = (-1) ** k
+        total += sgn * ((math.sin(u1) - u1 * math.cos(u1)) - (math.sin(u0) - u0 * math.cos(u0)))
+        return total
+
+    i1 = A * (F(t1) - F(t0))
+    w1 = A * ((G(t1) - G(t0)) - t0 * (F(t1) - F(t0)))
+    return np.array([i1, i2]), np.array([w1, w2])
+
+
+def test_closed_form_sanity():
+    i, w = _exact(0.0, 2 * math.pi)
+    assert i[0] == pytest.approx(4 * A, rel=1e-12)
+    assert w[0] == pytest.approx(4 * math.pi * A, rel=1e-12)
+
+
+@pytest.mark.parametrize("window", [(0.0, 2 * math.pi), (1.0, 7.0), (0.3137, 5.2071)])
+@pytest.mark.parametrize("delta", [1e-2, 1e-3])
+def test_iae_itae_rectangle_and_trapezoid_within_bounds(window, delta):
+    t0, t1 = window
+    L = t1 - t0
+    t = np.arange(0.0, 8.0, delta)  # covers every window and beyond
+    e = _errors(t)
+    ex_i, ex_w = _exact(t0, t1)
+    de = np.array([A, C * ALPHA])  # max |ė| per joint
+    dde = np.array([A, C * ALPHA**2])  # max |ë|
+    i, w, cov = mt.integrate_abs_error(t, e, t0, t1, rule="rectangle", period=delta)
+    assert cov == pytest.approx(L, abs=1e-12)
+    assert np.all(np.abs(i - ex_i) <= 0.5 * delta * L * de)
+    assert np.all(np.abs(w - ex_w) <= 0.5 * delta * L**2 * de)
+    i, w, cov = mt.integrate_abs_error(t, e, t0, t1, rule="trapezoid")
+    assert cov == pytest.approx(L, abs=1e-12)
+    assert np.all(np.abs(i - ex_i) <= delta**2 / 8 * L * dde + 1e-15)
+    assert np.all(np.abs(w - ex_w) <= delta**2 / 8 * L**2 / 2 * dde + 1e-15)
+
+
+def test_convergence_orders():
+    """Rectangle is first order (error halves with Δ), trapezoid second order (quarters)."""
+    t0, t1 = 0.5, 6.5
+    ex_i, ex_w = _exact(t0, t1)
+    errs = {"rectangle": [], "trapezoid": []}
+    for delta in (4e-3, 2e-3, 1e-3):
+        t = np.arange(0.0, 7.0, delta)
+        for rule in errs:
+            i, w, _ = mt.integrate_abs_error(t, _errors(t), t0, t1, rule=rule, period=delta)
+            errs[rule].append(np.abs(np.concatenate((i - ex_i, w - ex_w))))
+    r = np.asarray(errs["rectangle"])
+    p = np.asarray(errs["trapezoid"])
+    assert np.all((r[:-1] / r[1:] > 1.8) & (r[:-1] / r[1:] < 2.2))
+    assert np.all((p[:-1] / p[1:] > 3.5) & (p[:-1] / p[1:] < 4.5))
+
+
+def test_windows_are_additive_and_coverage():
+    delta = 1e-3
+    t = np.arange(0.0, 5.0, delta)  # the run: [0, 5), last sample 4.999
+    e = _errors(t)
+    whole = mt.integrate_abs_error(t, e, 0.0, 5.0, period=delta)
+    a = mt.integrate_abs_error(t, e, 0.0, 1.7, period=delta)
+    b = mt.integrate_abs_error(t, e, 1.7, 5.0, period=delta)
+    np.testing.assert_allclose(a[0] + b[0], whole[0], rtol=1e-12)
+    assert whole[2] == pytest.approx(5.0)
+    # a window past the end of the data: only the covered part counts, and is reported
+    i, _, cov = mt.integrate_abs_error(t, e, 4.0, 9.0, period=delta)
+    assert cov == pytest.approx(1.0)
+    np.testing.assert_allclose(i, mt.iae(t, e, 4.0, 5.0, period=delta), rtol=1e-12)
+    # trapezoid stops at the last sample
+    assert mt.integrate_abs_error(t, e, 0.0, 5.0, rule="trapezoid")[2] == pytest.approx(5.0 - delta)
+
+
+def test_one_dimensional_and_validation():
+    t = np.linspace(0, 1, 11)
+    i = mt.iae(t, np.ones(11), 0.0, 1.0)
+    assert isinstance(i, float) and i == pytest.approx(1.0)  # the 11th sample's interval lies past t1
+    with pytest.raises(ValueError, match="t1 > t0"):
+        mt.iae(t, np.ones(11), 1.0, 1.0)
+    with pytest.raises(ValueError, match="rule"):
+        mt.iae(t, np.ones(11), 0.0, 1.0, rule="simpson")
+    with pytest.raises(ValueError, match="shape"):
+        mt.iae(t, np.ones(10), 0.0, 1.0)
+    with pytest.raises(ValueError, match="increasing"):
+        mt.iae(t[::-1], np.ones(11), 0.0, 1.0)
+
+
+def test_iae_of_a_constant_on_the_grid_is_exact():
+    # one sample per interval: [0, 1) with Δ = 0.1 has exactly 10 samples
+    t = np.arange(10) * 0.1
+    assert mt.iae(t, np.full(10, 2.0), 0.0, 1.0, period=0.1) == pytest.approx(2.0, rel=1e-14)
+    assert mt.itae(t, np.full(10, 2.0), 0.0, 1.0, period=0.1) == pytest.approx(1.0, rel=1e-14)
+
+
+def _result(t, e, tau, dt, log_every=1, status="ok"):
+    T, n = e.shape
+    ref = np.zeros((T, 5, n))
+    ref[:, 0] = e  # q = 0, so e = q_r − q = e
+    z = np.zeros((T, n))
+    return SimulationResult(
+        t=t, q=z, dq=z, theta=z, dtheta=z, tau_cmd=tau.copy(), tau=tau, ref=ref,
+        estimates=np.zeros((T, n, 9)), S=z, tau_v=z, true_jets=np.zeros((T, 5, n)), xi=z,
+        joint_names=("j1", "j2"), status=status,
+        meta={"robot": "synthetic", "controller": "none", "scenario": "closed-form", "dt": dt,
+              "log_every": log_every, "wall_time_s": 0.25},
+    )
+
+
+def test_metrics_on_a_result_matches_closed_form_and_is_json():
+    dt, every = 1e-3, 5
+    delta = dt * every
+    T = 2 * math.pi
+    t = np.arange(0.0, T - 1e-12, delta)
+    e = _errors(t)
+    tau = np.column_stack((np.sin(t), 2 * np.cos(t)))
+    res = _result(t, e, tau, dt, every)
+    t_end = t[-1] + delta
+    out = mt.metrics(res, windows=[(0.0, math.pi), (math.pi, t_end)])
+    text = json.dumps(out, allow_nan=False)  # strict JSON
+    back = json.loads(text)
+    assert back["joint_names"] == ["j1", "j2"]
+    assert back["sample_period"] == pytest.approx(delta)
+    assert back["t_end"] == pytest.approx(t[-1] + delta)
+    ex_i, ex_w = _exact(0.0, back["t_end"])
+    de = np.array([A, C * ALPHA])
+    L = back["t_end"]
+    assert np.all(np.abs(np.array(back["iae"]) - ex_i) <= 0.5 * delta * L * de)
+    assert np.all(np.abs(np.array(back["itae"]) - ex_w) <= 0.5 * delta * L**2 * de)
+    w0, w1 = back["windows"]
+    np.testing.assert_allclose(np.add(w0["iae"], w1["iae"]), back["iae"], rtol=1e-12)
+    # last second: max |A sin t| on [2π − 1, 2π) is A sin(2π − 1) in magnitude; e2 at its start
+    m = t >= back["t_end"] - 1.0 - 1e-12
+    np.testing.assert_allclose(back["max_abs_error_last"], np.abs(e[m]).max(axis=0))
+    assert back["max_abs_error_last"][1] == pytest.approx(C * math.exp(-ALPHA * t[m][0]))
+    # chattering: total variation of sin over [0, t_last] is 4 − (1 − |sin t_last|)…, use the definition
+    tv = np.abs(np.diff(tau, axis=0)).sum(axis=0) / (t[-1] - t[0])
+    np.testing.assert_allclose(back["chattering_index"], tv, rtol=1e-12)
+    assert back["wall_time_s"] == 0.25
+    assert back["saturated_fraction"] == [0.0, 0.0]
+    # the paper's windows clip to the run
+    assert [w["t0"] for w in mt.metrics(res, windows="paper")["windows"]] == [0.0]
+
+
+def test_metrics_nonfinite_become_null_and_max_error():
+    t = np.arange(5) * 0.1
+    e = np.column_stack((np.arange(5.0), -np.arange(5.0)))
+    res = _result(t, e, np.zeros((5, 2)), 0.1)
+    out = mt.metrics(res, last=0.25)
+    assert out["max_abs_error_last"] == [4.0, 4.0]  # samples at t ≥ 0.5 − 0.25: 0.3, 0.4
+    assert out["last_interval"] == pytest.approx([0.25, 0.5])
+    np.testing.assert_allclose(mt.max_abs_error(res, last=0.25), [4.0, 4.0])
+    # a single sample: the chattering index is undefined → null
+    one = _result(t[:1], e[:1], np.zeros((1, 2)), 0.1)
+    assert mt.metrics(one)["chattering_index"] == [None, None]
+    assert mt.metrics(_result(t[:0], e[:0], np.zeros((0, 2)), 0.1))["iae"] is None

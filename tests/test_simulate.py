@@ -1,0 +1,402 @@
+"""The compiled closed loop (``flexjoint.simulate``): accuracy, control results, logging, CLI.
+
+Plants: ``"paper-printed"`` (Section 4's M, C, G as printed, closed form) and the physical
+two-link on Pinocchio (``flexjoint.load()``); say which one every number comes from. The paper's
+gains throughout unless stated: CSMC = GPIO m = 5, ω_o = 40, ω_c = 9, λ = 2500; ADRC = ESO
+(m = 1), ω_o = 40, ω_c = 9; τ ∈ [−100, 100] N·m; dt = 0.1 ms; start at rest.
+
+Runtime: the first call compiles the loop (~20 s, then cached on disk); the runs here are short
+(≤ 12 s simulated, ≈ 0.15–0.5 s wall per simulated second).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import flexjoint
+from flexjoint import controllers as ctl
+from flexjoint import metrics as mt
+from flexjoint import scenarios
+from flexjoint.gains import ObserverGains
+from flexjoint.signals import Constant, Sinusoids
+from flexjoint.simulate import SimulationDiverged, SimulationResult, simulate
+
+PAPER_TABLE2_PROPOSED_0_10 = np.array([0.0839, 0.1003])  # IAE q1, q2 on [0, 10) s
+
+
+def _last_second(res: SimulationResult) -> np.ndarray:
+    return mt.max_abs_error(res, last=1.0)
+
+
+@pytest.fixture(scope="module")
+def nominal_runs(printed, two_link):
+    """4 s, nominal (true = nominal, no disturbance), from rest; CSMC and ADRC on both plants."""
+    out = {}
+    for name, robot in (("printed", printed), ("physical", two_link)):
+        sc = scenarios.nominal_scenario(robot, duration=4.0)
+        out[name, "csmc"] = simulate(robot, ctl.CSMC.from_bandwidth(2), sc, log_every=5)
+        out[name, "adrc"] = simulate(robot, ctl.ADRC.from_bandwidth(2), sc, log_every=5)
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# closed-loop results
+
+
+def test_printed_plant_csmc_holds_1e4_and_beats_adrc(nominal_runs):
+    c, a = nominal_runs["printed", "csmc"], nominal_runs["printed", "adrc"]
+    assert c.ok and a.ok
+    assert c.estimates.shape[2] == 9 and a.estimates.shape[2] == 5  # GPIO m = 5, ESO m = 1
+    ec, ea = _last_second(c), _last_second(a)
+    # measured (printed plant, t ∈ [3, 4) s): CSMC [6.3e-6, 1.5e-5] rad, ADRC [1.8e-2, 9.3e-2] rad
+    assert np.all(ec <= 1e-4)
+    assert np.all(ea > 100 * ec)
+
+
+def test_physical_two_link_errors(nominal_runs):
+    c, a = nominal_runs["physical", "csmc"], nominal_runs["physical", "adrc"]
+    assert c.ok and a.ok
+    ec, ea = _last_second(c), _last_second(a)
+    # measured (physical two-link on Pinocchio, t ∈ [3, 4) s): CSMC [6.6e-4, 1.49e-3] rad,
+    # ADRC [4.4e-2, 1.58e-1] rad — ~100× the printed plant's: its 78 N·m of gravity is in ξ,
+    # which the GPIO follows with a lag (DESIGN.md §4). Bounds: measured × 1.5.
+    np.testing.assert_array_less(ec, [1.0e-3, 2.2e-3])
+    np.testing.assert_array_less(ea, [6.6e-2, 2.4e-1])
+    assert np.all(ea > 10 * ec)
+
+
+@pytest.fixture(scope="module")
+def paper_run(printed):
+    """The paper scenario (Section 4) on the printed plant, CSMC, 0–12 s (covers the d1 step at 10 s)."""
+    return simulate(printed, ctl.CSMC.from_bandwidth(2), scenarios.paper_scenario(printed, duration=12.0),
+                    log_every=10)
+
+
+def test_paper_scenario_xi_hat_follows_true_xi(paper_run):
+    res = paper_run
+    assert res.ok and np.all(np.isfinite(res.xi))
+    # the true ξ is large on this plant: max|ξ| ≈ 450 and 1260 rad/s⁴ on [1, 10) s
+    quiet = mt.estimate_error(res, 1.0, 10.0)  # parameter variation only
+    # measured: RMS/max|ξ| = [0.40 %, 0.48 %], max/max|ξ| = [3.8 %, 3.9 %]
+    assert np.all(quiet["rms_rel"] < 0.01) and np.all(quiet["max_rel"] < 0.06)
+    after = mt.estimate_error(res, 10.5, 12.0)  # 0.5 s after the d1 = 2 N·m step at t = 10 s
+    # measured: RMS/max|ξ| = [0.93 %, 0.37 %], max/max|ξ| = [3.8 %, 1.8 %]
+    assert np.all(after["rms_rel"] < 0.015) and np.all(after["max_rel"] < 0.06)
+    # the step itself is not followed instantly (measured max/max|ξ| ≈ 1.5 on [10, 10.5))
+    assert np.all(mt.estimate_error(res, 10.0, 10.5)["max_rel"] > 0.3)
+
+
+def test_paper_scenario_iae_0_10_close_to_table2(paper_run):
+    iae = np.array(mt.metrics(paper_run, windows=[(0.0, 10.0)])["windows"][0]["iae"])
+    # measured (printed plant, from rest, log_every = 10): [0.0795, 0.0914] vs Table 2 [0.0839, 0.1003]
+    np.testing.assert_allclose(iae, PAPER_TABLE2_PROPOSED_0_10, rtol=0.15)
+
+
+def test_chattering_csmc_much_smaller_than_smc(printed):
+    sc = scenarios.nominal_scenario(printed, duration=2.0)
+    runs = {name: simulate(printed, cls.from_bandwidth(2), sc)
+            for name, cls in (("csmc", ctl.CSMC), ("smc", ctl.SMC))}
+    chat = {k: mt.chattering(r, 1.0, 2.0) for k, r in runs.items()}  # after the start transient
+    # measured (printed, full-rate log, [1, 2) s): CSMC [98, 57], SMC [5170, 2290] N·m/s
+    assert np.all(chat["csmc"] < chat["smc"] / 10)
+    # … at the same tracking error (both ≈ 6.6e-3 rad on [1, 2) s): not by tracking worse
+    e = {k: _last_second(r) for k, r in runs.items()}
+    np.testing.assert_allclose(e["csmc"], e["smc"], rtol=0.2)
+    # and it is the shared controllers.chattering_index on the logged samples
+    r = runs["csmc"]
+    np.testing.assert_array_equal(mt.chattering(r), ctl.chattering_index(r.t, r.tau))
+
+
+UR5_SPRING = {"stiffness": 1000.0, "motor_inertia": 1.0, "motor_damping": 1.0}
+UR5_TAU_MAX = np.array([150.0, 150.0, 150.0, 28.0, 28.0, 28.0])
+
+
+def test_ur5_csmc_tracks_under_paper_disturbances():
+    """UR5 (example-robot-data) with K = 1000 N·m/rad, J = 1 kg·m², B = 1 N·m·s/rad per joint.
+
+    Its flexible modes reach 253 rad/s (wrist 3: link inertia 0.017 kg·m²), so the paper's
+    ω_o = 40 cannot follow ξ (the loop diverges). Gains: GPIO m = 5, ω_o = 1000 rad/s (≈ 4× the
+    fastest mode), ω_c = 15 rad/s, λ = 2500; τ_max = (150, 150, 150, 28, 28, 28) N·m (UR5's
+    joint torque ratings). Scenario: paper_scenario, reference amplitude 0.3 rad, disturbance
+    scale 1 (d1 = 2 N·m from t = 10 s), variation="relative", from rest, 12 s.
+    """
+    ur5 = flexjoint.load("ur5", **UR5_SPRING)
+    sc = scenarios.paper_scenario(ur5, amplitude=0.3, disturbance_scale=1.0, variation="relative",
+                                  torque_limit=UR5_TAU_MAX, duration=12.0)
+    res = simulate(ur5, ctl.CSMC.from_bandwidth(6, omega_c=15.0, omega_o=1000.0), sc, log_every=10,
+                   compute_xi=False)
+    assert res.ok, res.status
+    t, e = res.t, np.abs(res.error)
+    quiet = e[(t >= 1.0) & (t < 10.0)].max(axis=0)
+    step = e[(t >= 10.0) & (t < 10.5)].max(axis=0)
+    after = e[t >= 11.0].max(axis=0)
+    # measured max |e| [rad]: [1, 10) s  [1.2e-5, 1.3e-5, 1.8e-5, 1.0e-5, 1.1e-5, 4.1e-5];
+    #   [10, 10.5) s (the d1 step, torques saturate) up to 0.06 (wrist 1);
+    #   [11, 12) s  [1.3e-6, 9.8e-6, 1.4e-5, 4.4e-5, 3.3e-5, 3.1e-4]
+    assert np.all(quiet < 1e-4)
+    assert np.all(step < 0.15)
+    assert np.all(after < 1e-3)
+    assert np.all(np.abs(res.tau) <= UR5_TAU_MAX + 1e-12)
+
+
+# ----------------------------------------------------------------------------------------------
+# the simulator against an independent integration
+
+
+class OpenLoopTorque(ctl.Controller):
+    """A Python law (``LAW_PYTHON``): τ(t_k) = τ0 + τ1 sin(3 t_k), ignoring the measurement.
+
+    It counts its ``update`` calls in the controller state (row 0), through the documented
+    protocol ``state = update(...)`` (a returned copy).
+    """
+
+    def __init__(self, n):
+        self.observer_gains = ObserverGains.from_bandwidth(1, 40.0, n)
+        self.tau0 = np.linspace(5.0, -3.0, n)
+        self.tau1 = np.full(n, 4.0)
+
+    def compute(self, t, y, ref_jets, z, alpha0, state):
+        return self.tau0 + self.tau1 * np.sin(3.0 * t)
+
+    def update(self, t, y, ref_jets, z, alpha0, tau_command, tau_applied, state, dt):
+        return state + 1.0
+
+
+def _ivp_reference(plant, res, d1, d2, dt):
+    """solve_ivp (DOP853, rtol 1e-10) of plant.state_derivative over each held-torque period."""
+    n = res.n
+    x = np.concatenate((res.q[0], res.dq[0], res.theta[0], res.dtheta[0]))
+    out = [x]
+    for k in range(res.t.size - 1):
+        tk = res.t[k]
+        sol = solve_ivp(lambda t, xx: plant.state_derivative(t, xx, res.tau[k], d1=d1, d2=d2),
+                        (tk, tk + dt), x, method="DOP853", rtol=1e-10, atol=1e-12)
+        x = sol.y[:, -1]
+        out.append(x)
+    return np.array(out)[:, : 4 * n]
+
+
+def test_logged_state_equals_solve_ivp_of_true_plant(two_link):
+    """Python-law path, time-varying true parameters and disturbances, Pinocchio plant (pin.aba
+    in TruePlant.state_derivative vs the numba ABA in the loop). Tolerance from RK4's own error:
+    Richardson, |x_h − x_{h/2}| ≈ 15/16 of x_h's global error."""
+    robot = two_link
+    dt = 0.01  # large on purpose: RK4's error (∝ dt⁴) must stand clearly above solve_ivp's
+    ps = scenarios.paper_scenario(robot)
+    d1 = Sinusoids(np.array([[3.0], [1.5]]), 2.0)
+    d2 = Constant(np.array([0.5, -1.0]))
+    sc = scenarios.Scenario(reference=scenarios.sinusoid_reference(2), d1=d1, d2=d2,
+                            mass_scale=ps.mass_scale, stiffness=ps.stiffness, motor_inertia=ps.motor_inertia,
+                            torque_limit=4.5, duration=1.0, dt=dt)
+    plant = sc.true_plant(robot)
+    runs = {s: simulate(robot, OpenLoopTorque(2), sc, substeps=s, compute_xi=False) for s in (1, 2)}
+    r1, r2 = runs[1], runs[2]
+    assert r1.ok and r1.t.size == 100
+    np.testing.assert_array_equal(r1.tau, r2.tau)  # open loop: the same held torques
+    assert np.any(r1.tau != r1.tau_cmd) and np.all(np.abs(r1.tau) <= 4.5)  # saturation applied
+    np.testing.assert_array_equal(r1.tau_v[:, 0], np.arange(100.0))  # update's returned state kept
+    X1 = np.column_stack((r1.q, r1.dq, r1.theta, r1.dtheta))
+    X2 = np.column_stack((r2.q, r2.dq, r2.theta, r2.dtheta))
+    ref = _ivp_reference(plant, r1, d1, d2, dt)
+    err1 = np.abs(X1 - ref).max()
+    err2 = np.abs(X2 - ref).max()
+    richardson = np.abs(X1 - X2).max()
+    assert richardson > 1e-8  # the RK4 error is visible, far above solve_ivp's ~1e-10
+    assert err1 <= 1.2 * 16 / 15 * richardson
+    assert err2 <= err1 / 8  # fourth order: halving h divides the error by ≈ 16
+
+
+class PythonCSMC(ctl.Controller):
+    """The built-in CSMC through the Python-law path (its update returns a new state array)."""
+
+    def __init__(self, inner):
+        self.inner = inner
+        self.observer_gains = inner.observer_gains
+
+    def compute(self, *a):
+        return self.inner.compute(*a)
+
+    def update(self, *a):
+        return self.inner.update(*a)
+
+
+def test_python_law_path_reproduces_the_compiled_law(printed):
+    sc = scenarios.paper_scenario(printed, duration=0.3)
+    # ADRC is continuous in its inputs: the two paths agree to rounding
+    a = ctl.ADRC.from_bandwidth(2)
+    fast = simulate(printed, a, sc, compute_xi=False)
+    slow = simulate(printed, PythonCSMC(a), sc, compute_xi=False)
+    for key in ("q", "dq", "theta", "dtheta", "tau", "tau_cmd", "estimates"):
+        np.testing.assert_allclose(getattr(slow, key), getattr(fast, key), rtol=1e-9, atol=1e-12, err_msg=key)
+    # CSMC: once τ_v has converged, S = −τ_v is rounding noise and sign(S) flips on the last bit,
+    # so the paths drift apart by the τ_v chatter (λ dt = 0.25 rad/s⁴ a step), not more
+    c = ctl.CSMC.from_bandwidth(2)
+    fast = simulate(printed, c, sc, compute_xi=False)
+    slow = simulate(printed, PythonCSMC(c), sc, compute_xi=False)
+    assert np.abs(slow.tau_v - fast.tau_v).max() <= 50 * 2500 * 1e-4
+    np.testing.assert_allclose(slow.q, fast.q, rtol=0, atol=1e-6)
+    assert np.any(slow.tau_v != 0)  # the returned state was kept (Controller.update protocol)
+
+
+# ----------------------------------------------------------------------------------------------
+# divergence
+
+
+def test_divergence_stops_with_time_signal_and_samples(two_link):
+    sc = scenarios.nominal_scenario(two_link, duration=1.0)
+    c = ctl.CSMC.from_bandwidth(2)
+    full = simulate(two_link, c, sc, compute_xi=False)
+    bound = 1.2
+    X = np.column_stack((full.q, full.dq, full.theta, full.dtheta))
+    k_bad = int(np.argmax(np.any(np.abs(X) > bound, axis=1)))  # first logged state beyond the bound
+    assert k_bad > 0
+    res = simulate(two_link, c, sc, state_bound=bound, chunk=997)
+    assert not res.ok
+    assert f"diverged at t = {k_bad * 1e-4:.4f} s" in res.status
+    bad = np.flatnonzero(np.abs(X[k_bad]) > bound)
+    label = ("q", "dq", "theta", "dtheta")[bad[0] // 2] + f"[joint{bad[0] % 2 + 1}]"
+    assert label in res.status
+    assert res.t.size == k_bad and res.meta["steps_done"] == k_bad
+    np.testing.assert_array_equal(res.q, full.q[:k_bad])  # what was computed is kept, unchanged
+    assert np.all(np.isfinite(res.xi))  # ξ of the kept samples is computed too
+    with pytest.raises(SimulationDiverged, match="diverged at t ="):
+        simulate(two_link, c, sc, state_bound=bound, on_divergence="raise")
+
+
+class PositiveFeedback(OpenLoopTorque):
+    """Destabilizing: τ = +500 (q − q_r), no limit."""
+
+    def compute(self, t, y, ref_jets, z, alpha0, state):
+        return 500.0 * (y - ref_jets[0])
+
+
+def test_a_destabilized_loop_blows_up_and_stops(printed):
+    sc = scenarios.nominal_scenario(printed, duration=5.0, torque_limit=None, dt=1e-3)
+    res = simulate(printed, PositiveFeedback(2), sc, compute_xi=False)
+    assert not res.ok and "diverged at t =" in res.status and "beyond |x| ≤ 1e+06" in res.status
+    assert 0 < res.t.size < 5000
+    assert np.all(np.isfinite(res.q)) and np.abs(res.q).max() > 1.0
+
+
+# ----------------------------------------------------------------------------------------------
+# logging, files
+
+
+def test_log_every_and_chunking_keep_the_same_samples(printed):
+    sc = scenarios.paper_scenario(printed, duration=0.8)
+    c = ctl.CSMC.from_bandwidth(2)
+    full = simulate(printed, c, sc, noise_std=1e-6, seed=3)
+    dec = simulate(printed, c, sc, noise_std=1e-6, seed=3, log_every=7, chunk=333)
+    assert dec.t.size == -(-8000 // 7)
+    for key in ("t", "q", "dq", "theta", "dtheta", "tau", "tau_cmd", "estimates", "S", "tau_v", "ref"):
+        np.testing.assert_array_equal(getattr(dec, key), getattr(full, key)[::7], err_msg=key)
+    np.testing.assert_allclose(dec.xi, full.xi[::7], rtol=1e-12, atol=1e-9)
+    # IAE from the decimated log agrees with the full-rate one within the rectangle bound ½ Δ L max|ė|
+    de = np.abs(full.ref[:, 1] - full.dq).max(axis=0)
+    a, b = np.array(mt.metrics(full)["iae"]), np.array(mt.metrics(dec)["iae"])
+    L = 0.8
+    assert np.all(np.abs(a - b) <= 0.5 * 7e-4 * L * de * 1.5)
+
+
+def test_npz_round_trip(printed, tmp_path):
+    res = simulate(printed, ctl.CSMC.from_bandwidth(2), scenarios.paper_scenario(printed, duration=0.2),
+                   log_every=4)
+    path = res.to_npz(tmp_path / "sub" / "r.npz")
+    assert sorted(os.listdir(path.parent)) == ["r.npz"]  # no temp file left behind
+    back = SimulationResult.from_npz(path)
+    for key in SimulationResult._ARRAYS:
+        np.testing.assert_array_equal(getattr(back, key), getattr(res, key), err_msg=key)
+    assert back.joint_names == res.joint_names and back.status == res.status
+    assert back.meta == json.loads(json.dumps(res.meta, default=str))
+
+
+def test_to_pandas(printed):
+    pd = pytest.importorskip("pandas")  # optional, not a dependency
+    res = simulate(printed, ctl.CSMC.from_bandwidth(2), scenarios.paper_scenario(printed, duration=0.2),
+                   log_every=4)
+    df = res.to_pandas()
+    assert isinstance(df, pd.DataFrame) and df.shape[0] == res.t.size
+    np.testing.assert_array_equal(df.index.to_numpy(), res.t)
+    np.testing.assert_array_equal(df["e[joint1]"].to_numpy(), res.error[:, 0])
+
+
+def test_duration_must_be_a_multiple_of_dt(printed):
+    with pytest.raises(ValueError, match="multiple of dt"):
+        simulate(printed, ctl.CSMC.from_bandwidth(2), scenarios.nominal_scenario(printed, duration=1.0),
+                 duration=0.00015)
+
+
+# ----------------------------------------------------------------------------------------------
+# observer discretization
+
+
+def test_observer_discretizations_in_closed_loop(printed):
+    sc = scenarios.paper_scenario(printed, duration=3.0)
+    c = ctl.CSMC.from_bandwidth(2)
+    e, xi, l1 = {}, {}, {}
+    for disc in ("zoh", "euler", "matched"):
+        res = simulate(printed, c, sc, observer=c.make_observer(2, 1e-4, disc), log_every=5)
+        assert res.ok and res.meta["observer"]["discretization"] == disc
+        e[disc] = _last_second(res)
+        xi[disc] = mt.estimate_error(res, 1.0, 3.0)["rms_rel"]
+        l1[disc] = mt.estimate_error(res, 1.0, 3.0, "Lambda1")["rms_rel"]
+    # measured (printed plant, paper scenario, [2, 3) s), max|e| [rad]:
+    #   matched [1.4e-5, 4.1e-5] < euler [2.7e-5, 6.5e-5] ≪ zoh [2.8e-3, 3.5e-3]
+    # ξ̂0 RMS/max|ξ| on [1, 3): matched [1.07, 1.01] % ≈ euler [1.07, 1.03] % < zoh [2.2, 1.2] %
+    # Λ̂1 RMS/max|q̇|: matched [4.8e-6, 1.4e-5] < euler [4.3e-5, 5.5e-5] < zoh [5.8e-5, 6.3e-5]
+    assert np.all(e["matched"] < e["euler"]) and np.all(e["euler"] < e["zoh"] / 10)
+    assert np.all(np.maximum(xi["matched"], xi["euler"]) < xi["zoh"]) and np.all(xi["zoh"] < 0.03)
+    assert np.all(l1["matched"] < l1["euler"]) and np.all(l1["euler"] < l1["zoh"])
+
+
+# ----------------------------------------------------------------------------------------------
+# CLI
+
+
+def _cli(argv):
+    """``flexjoint simulate …`` as the dispatcher (flexjoint.cli.main) runs it, with only this
+    sub-command registered (so a sibling command under construction cannot break this test)."""
+    import argparse
+
+    from flexjoint.commands import simulate as cmd
+
+    parser = argparse.ArgumentParser(prog="flexjoint")
+    cmd.add_parser(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(argv)
+    return int(args.func(args) or 0)
+
+
+def test_cli_simulate_writes_both_files(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert _cli(["simulate", "--duration", "0.5", "--out", str(out)]) == 0
+    assert sorted(os.listdir(out)) == ["metrics.json", "result.npz"]
+    m = json.loads((out / "metrics.json").read_text())
+    for key in ("iae", "itae", "max_abs_error_last", "chattering_index", "wall_time_s", "wall_time_total_s",
+                "windows", "joint_names", "status", "settings", "versions"):
+        assert key in m, key
+    assert m["status"] == "ok" and m["robot"] == "two-link" and m["settings"]["controller"] == "csmc"
+    assert m["scenario"] == "paper" and len(m["iae"]) == len(m["itae"]) == 2
+    assert m["t_end"] == pytest.approx(0.5) and m["windows"][0]["t0"] == 0.0  # paper window [0, 10)
+    res = SimulationResult.from_npz(out / "result.npz")
+    assert res.t.size == 500 and res.meta["log_every"] == 10  # default log_every = 10
+    np.testing.assert_allclose(m["iae"], mt.metrics(res)["iae"], rtol=1e-12)
+    assert "IAE" in capsys.readouterr().out
+
+
+def test_cli_diverging_run_exit_code_and_partial_files(tmp_path, capsys):
+    out = tmp_path / "bad"
+    code = _cli(["simulate", "--robot", "paper-printed", "--scenario", "none", "--duration", "0.5",
+                 "--state-bound", "0.05", "--log-every", "1", "--out", str(out)])
+    assert code != 0
+    err = capsys.readouterr().err
+    assert re.search(r"diverged at t = [0-9.]+ s: (q|dq|theta|dtheta)\[joint[12]\]", err)
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["ok"] is False and "diverged" in m["status"]
+    res = SimulationResult.from_npz(out / "result.npz")
+    assert 0 < res.t.size < 5000 and res.status == m["status"]
