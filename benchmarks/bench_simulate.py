@@ -28,20 +28,20 @@ observer) from tight numba loops over each piece.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import statistics
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
 import flexjoint
+
 from flexjoint import controllers as ctl
 from flexjoint import scenarios
+from flexjoint._io import versions, write_json
 from flexjoint.simulate import simulate
 
 HERE = Path(__file__).resolve().parent
@@ -241,14 +241,6 @@ def breakdown(robot, controller, reps: int = 200_000) -> dict:
 # ----------------------------------------------------------------------------------------------
 
 
-def _versions() -> dict:
-    import numba
-    import pinocchio
-
-    return {"flexjoint": flexjoint.__version__, "numpy": np.__version__, "numba": numba.__version__,
-            "pinocchio": pinocchio.__version__, "python": platform.python_version()}
-
-
 def _cpu() -> str:
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -257,19 +249,6 @@ def _cpu() -> str:
     except OSError:
         pass
     return platform.processor()
-
-
-def _write_json(path: Path, obj) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(obj, fh, indent=2)
-            fh.write("\n")
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 def main(argv=None) -> int:
@@ -291,7 +270,7 @@ def main(argv=None) -> int:
         "machine": {"platform": platform.platform(), "cpu": _cpu(), "cpu_count": os.cpu_count(),
                     "numba_threads": int(__import__("numba").config.NUMBA_NUM_THREADS),
                     "load_average_at_start": list(os.getloadavg())},
-        "versions": _versions(),
+        "versions": versions(),
         "settings": {"duration_s": args.duration, "dt_s": 1e-4, "log_every": args.log_every,
                      "repeats": args.repeats, "scenario": "paper", "start": "rest",
                      "ur5": {**UR5_SPRING, "torque_limit": UR5_LIMITS, "amplitude": 0.3,
@@ -337,7 +316,7 @@ def main(argv=None) -> int:
         print(f"  {name:9s} " + ", ".join(f"{k[:-3]} {v:.2f}" for k, v in bd.items()))
 
     report["machine"]["load_average_at_end"] = list(os.getloadavg())
-    _write_json(args.out, report)
+    write_json(args.out, report)
     print(f"\nwrote {args.out}")
     return 0
 

@@ -15,24 +15,18 @@ matplotlib backend: figures are rendered with the Agg canvas explicitly.
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from ._io import atomic_open
+
 __all__ = ["tracking_figure", "estimates_figure", "save_figure"]
 
 #: Line colours per joint (true/reference dashed in the same colour, estimates/measured solid).
 _COLORS = ("tab:blue", "tab:red", "tab:green", "tab:orange", "tab:purple", "tab:brown")
-
-
-def _umask() -> int:
-    """The process umask (mkstemp creates 0600 files; outputs get the usual permissions)."""
-    um = os.umask(0)
-    os.umask(um)
-    return um
 
 
 def _new_figure(rows: int, height: float) -> tuple[Figure, np.ndarray]:
@@ -173,15 +167,6 @@ def estimates_figure(result, *, joints=None, robust: bool = True) -> Figure:
 def save_figure(fig: Figure, path: str | os.PathLike, *, dpi: int = 110) -> Path:
     """Write ``fig`` as PNG to ``path`` atomically (temporary file in the same directory, then
     :func:`os.replace`); returns the path."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix="." + path.name, suffix=".tmp")
-    try:
-        os.chmod(tmp, 0o666 & ~_umask())
-        with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, format="png", dpi=dpi)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    with atomic_open(path) as fh:
+        fig.savefig(fh, format="png", dpi=dpi)
+    return Path(path)

@@ -36,16 +36,15 @@ import math
 import os
 import platform
 import sys
-import tempfile
 import time
 from dataclasses import dataclass, field
-from importlib import metadata as _im
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
 import numpy as np
 
 from . import controllers as _ctl
+from ._io import atomic_write, versions
 from . import metrics as _metrics
 from . import scenarios as _sc
 
@@ -199,13 +198,6 @@ class RunSpec:
 
 
 _ROBOTS: dict[str, Any] = {}
-
-
-def _umask() -> int:
-    """The process umask (mkstemp creates 0600 files; outputs get the usual permissions)."""
-    um = os.umask(0)
-    os.umask(um)
-    return um
 
 
 def _robot(plant: str):
@@ -420,26 +412,6 @@ def frozen_growth_rate(robot, scenario, t: np.ndarray, m: int = 5, omega_o: floa
 # files
 
 
-def atomic_write(path: str | os.PathLike, data: str | bytes) -> Path:
-    """Write ``data`` to ``path`` atomically: a temporary file in the same directory, flushed
-    and fsynced, then :func:`os.replace`. No temporary file is left behind on error."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    raw = data.encode("utf-8") if isinstance(data, str) else data
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix="." + path.name, suffix=".tmp")
-    try:
-        os.chmod(tmp, 0o666 & ~_umask())
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(raw)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
-
-
 def _json_dump(obj) -> str:
     return json.dumps(_metrics._json(obj), indent=2, ensure_ascii=False) + "\n"
 
@@ -469,22 +441,6 @@ def _table2_csv(rows: list[dict], specs: dict[tuple[str, str], RunSpec], results
                     *pad(rt), sp.start, sp.discretization, sp.variation,
                     res.meta.get("log_every"), res.status])
     return _csv_text(header, out)
-
-
-def _versions() -> dict[str, str]:
-    v = {"python": platform.python_version()}
-    for dist in ("flexjoint", "numpy", "numba", "pin", "scipy", "matplotlib", "tqdm"):
-        try:
-            v[dist] = _im.version(dist)
-        except _im.PackageNotFoundError:
-            v[dist] = "not installed"
-    try:
-        import pinocchio
-
-        v["pinocchio (import)"] = pinocchio.__version__
-    except Exception:  # pragma: no cover
-        pass
-    return v
 
 
 def _robot_meta(plant: str) -> dict:
@@ -803,7 +759,7 @@ def reproduce(out: str | os.PathLike = "flexjoint-out", *, plants: Iterable[str]
     wall_total = time.perf_counter() - t_all
     meta = {
         "command": command, "created_unix": time.time(), "wall_time_total_s": wall_total,
-        "versions": _versions(), "platform": platform.platform(), "cpu_count": os.cpu_count(),
+        "versions": versions(), "platform": platform.platform(), "cpu_count": os.cpu_count(),
         "robots": {p: _robot_meta(p) for p in plants},
         "scenario": {"name": "paper (DESIGN.md §3)", "duration_s": full, "dt_s": 1e-4,
                      "torque_limit_Nm": 100.0, "windows": [list(w) for w in WINDOWS],

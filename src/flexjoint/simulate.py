@@ -22,16 +22,15 @@ from __future__ import annotations
 import json
 import os
 import sys
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from numba import njit
 
 from . import _kernels as _k
+from ._io import atomic_open
 from . import controllers as _ctl
 from . import observers as _obs
 
@@ -302,22 +301,13 @@ class SimulationResult:
 
     def to_npz(self, path: str | os.PathLike) -> Path:
         """Write all arrays and the metadata (JSON) to ``path`` atomically."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-        os.close(fd)
-        try:
-            with open(tmp, "wb") as fh:
-                np.savez_compressed(
-                    fh, **{k: getattr(self, k) for k in self._ARRAYS},
-                    joint_names=np.array(self.joint_names), status=np.array(self.status),
-                    meta=np.array(json.dumps(self.meta, default=str)),
-                )
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-        return path
+        with atomic_open(path) as fh:
+            np.savez_compressed(
+                fh, **{k: getattr(self, k) for k in self._ARRAYS},
+                joint_names=np.array(self.joint_names), status=np.array(self.status),
+                meta=np.array(json.dumps(self.meta, default=str)),
+            )
+        return Path(path)
 
     @classmethod
     def from_npz(cls, path: str | os.PathLike) -> "SimulationResult":

@@ -6,18 +6,9 @@ import argparse
 
 import numpy as np
 
+from ._robot_args import floats
 from ..links import ClosedFormLinks, PinocchioLinks
 from ..robot import MissingParameterError, available_robots, load, load_links
-
-
-def _floats(text: str) -> float | list[float]:
-    """``"100"`` → 100.0; ``"100,50,20"`` → [100.0, 50.0, 20.0]."""
-    parts = [p for p in text.replace(" ", ",").split(",") if p]
-    try:
-        values = [float(p) for p in parts]
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected a number or comma-separated numbers, got {text!r}") from exc
-    return values[0] if len(values) == 1 else values
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -34,9 +25,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument(
         "robot", nargs="?", default=None, metavar="ROBOT", help="robot name or URDF path (default: two-link)"
     )
-    p.add_argument("--stiffness", type=_floats, default=None, metavar="K", help="joint stiffness [N·m/rad]: scalar or comma list")
-    p.add_argument("--motor-inertia", type=_floats, default=None, metavar="J", help="motor inertia [kg·m²]: scalar or comma list")
-    p.add_argument("--motor-damping", type=_floats, default=None, metavar="B", help="motor damping [N·m·s/rad]: scalar or comma list")
+    p.add_argument("--stiffness", type=floats, default=None, metavar="K", help="joint stiffness [N·m/rad]: scalar or comma list")
+    p.add_argument("--motor-inertia", type=floats, default=None, metavar="J", help="motor inertia [kg·m²]: scalar or comma list")
+    p.add_argument("--motor-damping", type=floats, default=None, metavar="B", help="motor damping [N·m·s/rad]: scalar or comma list")
     p.add_argument("--lock", nargs="+", default=(), metavar="JOINT", help="joints to lock (reduced model)")
     p.add_argument("--gravity", type=float, default=None, metavar="G", help="gravity magnitude [m/s²] along -z")
     p.add_argument("--list", action="store_true", help="list the robot names flexjoint.load accepts and exit")

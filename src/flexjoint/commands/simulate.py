@@ -20,30 +20,18 @@ both files are still written with what was computed); 1 bad arguments (from the 
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
+from .._io import versions, write_json
+from ._robot_args import floats
+
 #: Exit code of a run that stopped on divergence.
 EXIT_DIVERGED = 3
 CONTROLLERS = ("csmc", "adrc", "smc", "blsmc")
-
-
-def _floats(text: str) -> float | list[float]:
-    """``"100"`` → 100.0; ``"100,50,20"`` → [100.0, 50.0, 20.0]."""
-    parts = [p for p in text.replace(" ", ",").split(",") if p]
-    try:
-        values = [float(p) for p in parts]
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected a number or comma-separated numbers, got {text!r}") from exc
-    if not values:
-        raise argparse.ArgumentTypeError("expected a number")
-    return values[0] if len(values) == 1 else values
 
 
 def _positive_int(text: str) -> int:
@@ -99,9 +87,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help="GPIO discretization (default: matched)")
     p.add_argument("--substeps", type=_positive_int, default=1, help="RK4 steps per control period (default 1)")
     g = p.add_argument_group("robot parameters (required for example-robot-data arms)")
-    g.add_argument("--stiffness", type=_floats, default=None, metavar="K", help="joint stiffness [N·m/rad]: scalar or comma list")
-    g.add_argument("--motor-inertia", type=_floats, default=None, metavar="J", help="motor inertia [kg·m²]: scalar or comma list")
-    g.add_argument("--motor-damping", type=_floats, default=None, metavar="B", help="motor damping [N·m·s/rad]: scalar or comma list")
+    g.add_argument("--stiffness", type=floats, default=None, metavar="K", help="joint stiffness [N·m/rad]: scalar or comma list")
+    g.add_argument("--motor-inertia", type=floats, default=None, metavar="J", help="motor inertia [kg·m²]: scalar or comma list")
+    g.add_argument("--motor-damping", type=floats, default=None, metavar="B", help="motor damping [N·m·s/rad]: scalar or comma list")
     c = p.add_argument_group("controller and observer gains (defaults: the paper's)")
     c.add_argument("--omega-c", type=float, default=9.0, help="tracking bandwidth ω_c [rad/s], H from (s+ω_c)^4 (default 9)")
     c.add_argument("--omega-o", type=float, default=40.0, help="observer bandwidth ω_o [rad/s] (default 40)")
@@ -111,11 +99,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     c.add_argument("--anti-windup", choices=("none", "clamp"), default="none", help="CSMC anti-windup (default none)")
     c.add_argument("--eta", type=float, default=10.0, help="SMC/BLSMC switching gain η [rad/s⁴] (default 10)")
     c.add_argument("--phi", type=float, default=0.5, help="BLSMC boundary layer φ [rad/s³] (default 0.5)")
-    c.add_argument("--torque-limit", type=_floats, default=100.0, metavar="TAU",
+    c.add_argument("--torque-limit", type=floats, default=100.0, metavar="TAU",
                    help="|τ| limit [N·m], scalar or per joint; 0 = unlimited (default 100)")
     s = p.add_argument_group("scenario and measurement")
-    s.add_argument("--amplitude", type=_floats, default=1.0, help="reference amplitude [rad], scalar or per joint (default 1)")
-    s.add_argument("--disturbance-scale", type=_floats, default=1.0, help="paper scenario: factor on d1, d2 (default 1)")
+    s.add_argument("--amplitude", type=floats, default=1.0, help="reference amplitude [rad], scalar or per joint (default 1)")
+    s.add_argument("--disturbance-scale", type=floats, default=1.0, help="paper scenario: factor on d1, d2 (default 1)")
     s.add_argument("--variation", choices=("auto", "paper", "relative", "none"), default="auto",
                    help="paper scenario's parameter variation; auto: 'paper' when it keeps K, J, masses "
                         "positive, else 'relative' (default auto)")
@@ -129,18 +117,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     s.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None, help="progress bar on stderr")
     p.set_defaults(func=run)
     return p
-
-
-def _write_json(path: Path, obj) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(obj, fh, indent=2, allow_nan=False)
-            fh.write("\n")
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 def build(args: argparse.Namespace):
@@ -204,21 +180,6 @@ def build(args: argparse.Namespace):
     return robot, controller, observer, scenario, settings
 
 
-def _versions() -> dict:
-    import numba
-
-    from .. import __version__
-
-    out = {"flexjoint": __version__, "numpy": np.__version__, "numba": numba.__version__}
-    try:
-        import pinocchio
-
-        out["pinocchio"] = pinocchio.__version__
-    except ImportError:  # pragma: no cover
-        pass
-    return out
-
-
 def run(args: argparse.Namespace) -> int:
     """Run the simulation and write the two files; returns the exit code."""
     from .. import metrics as mt
@@ -242,9 +203,9 @@ def run(args: argparse.Namespace) -> int:
     report["wall_time_total_s"] = time.perf_counter() - t_start
     report["argv"] = list(sys.argv)  # the process's command line (the console script's, if run from it)
     report["settings"] = mt._json(settings)
-    report["versions"] = _versions()
+    report["versions"] = versions()
     report["files"] = {"result": npz.name}
-    _write_json(out / "metrics.json", report)
+    write_json(out / "metrics.json", report)
     names = ", ".join(res.joint_names)
     if not res.ok:
         print(f"flexjoint simulate: {res.status}", file=sys.stderr)
