@@ -1,0 +1,360 @@
+"""Generated serial-chain URDFs with spring–motor data, for benchmarks and tests.
+
+:func:`generate_urdf` writes an ``n``-joint fixed-base serial chain as a URDF string that
+Pinocchio reads and that carries the spring–motor layer of eq. (1) through the flexjoint URDF
+extension (``<flexjoint:transmission .../>``, ``<flexjoint:gravity .../>``, see
+:mod:`flexjoint.robot`), so ``flexjoint.load(path)`` gives the whole robot.
+
+Two kinds:
+
+``"planar"``
+    Every revolute axis is the joint frame's ``y`` axis ``(0, 1, 0)`` and every link lies along
+    the ``x`` axis of its joint frame: the arm moves in the vertical ``x``–``z`` plane
+    (gravity ``(0, 0, −g)``), ``q = 0`` is the stretched, horizontal arm. Prismatic joints (if
+    any) slide along the link, so the chain stays planar.
+``"spatial"``
+    The joint axes cycle through the local ``z, y, x`` axes and every link lies along a direction
+    perpendicular to its own axis (``z → x``, ``y → z``, ``x → y``); each joint origin and each
+    link's inertial frame carries a seeded roll-pitch-yaw perturbation (``rpy_jitter``). Consecutive
+    axes are therefore orthogonal before the perturbation and never parallel after it.
+
+Links are uniform solid cylinders (a rod of length ``link_length`` and radius ``link_radius``,
+centre of mass at mid-length): principal moments ``m r²/2`` (about the rod) and
+``m (3 r² + L²)/12`` (across), positive and satisfying the triangle inequality, so every link
+inertia is physically valid (:func:`inertia_is_physical`).
+
+Example
+-------
+>>> from flexjoint import chains
+>>> urdf = chains.generate_urdf(6, "spatial", stiffness=500.0, seed=1)
+>>> robot = chains.load_chain(6, "spatial", stiffness=500.0, seed=1)   # a FlexibleJointRobot
+>>> robot.n
+6
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, Union
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ._io import atomic_write
+from .robot import FLEXJOINT_URDF_NS
+
+__all__ = [
+    "KINDS",
+    "generate_urdf",
+    "write_urdf",
+    "load_chain",
+    "rod_inertia",
+    "inertia_is_physical",
+    "joint_axes_world",
+    "elastic_frequencies",
+    "spring_mode_stiffness",
+]
+
+#: The chain kinds :func:`generate_urdf` builds.
+KINDS = ("planar", "spatial")
+
+PerJoint = Union[float, Sequence[float], np.ndarray]
+
+_E = np.eye(3)
+# spatial chains: local joint axis (index into e_x, e_y, e_z) and link direction, per joint
+_SPATIAL_AXES = (2, 1, 0)  # z, y, x, z, y, x, ...
+_SPATIAL_LINK = {2: 0, 1: 2, 0: 1}  # axis z → link along x, y → z, x → y
+
+
+def _per_joint(name: str, value: PerJoint, n: int, *, positive: bool = True) -> np.ndarray:
+    """Broadcast a scalar or check a length-``n`` sequence; finite and > 0 (or ≥ 0)."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a number or {n} numbers; got {value!r}") from exc
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise ValueError(f"{name} must be a scalar or have length n = {n}; got shape {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{name} must be finite; got {arr.tolist()}")
+    if positive and (arr <= 0).any():
+        raise ValueError(f"{name} must be positive; got {arr.tolist()}")
+    if not positive and (arr < 0).any():
+        raise ValueError(f"{name} must be non-negative; got {arr.tolist()}")
+    return arr
+
+
+def rod_inertia(mass: float, length: float, radius: float, direction: int = 0) -> np.ndarray:
+    """Rotational inertia [kg·m²] of a uniform solid cylinder about its centre of mass.
+
+    Parameters
+    ----------
+    mass
+        Mass [kg], > 0.
+    length
+        Length [m] along the local axis ``direction`` (0 = x, 1 = y, 2 = z), > 0.
+    radius
+        Radius [m], > 0.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(3, 3)`` diagonal: ``m r²/2`` about the cylinder's axis, ``m (3 r² + L²)/12`` across.
+    """
+    if not (mass > 0 and length > 0 and radius > 0):
+        raise ValueError(f"mass, length and radius must be positive; got {mass}, {length}, {radius}")
+    across = mass * (3.0 * radius**2 + length**2) / 12.0
+    moments = np.full(3, across)
+    moments[direction] = 0.5 * mass * radius**2
+    return np.diag(moments)
+
+
+def inertia_is_physical(inertia: ArrayLike, *, rtol: float = 1e-12) -> bool:
+    """Whether a rotational inertia about the centre of mass is physically valid.
+
+    Symmetric, positive definite and its principal moments satisfy the triangle inequality
+    ``I_a + I_b ≥ I_c`` (each, up to ``rtol`` times the trace).
+    """
+    inertia = np.asarray(inertia, dtype=float)
+    if inertia.shape != (3, 3) or not np.allclose(inertia, inertia.T, rtol=0, atol=rtol * abs(np.trace(inertia))):
+        return False
+    w = np.linalg.eigvalsh(0.5 * (inertia + inertia.T))
+    tol = rtol * max(float(np.sum(np.abs(w))), np.finfo(float).tiny)
+    return bool(w[0] > 0 and w[0] + w[1] >= w[2] - tol)
+
+
+def _f(x: float) -> str:
+    """Float to URDF text, round-trip exact."""
+    return repr(float(x))
+
+
+def _vec(v: ArrayLike) -> str:
+    return " ".join(_f(x) for x in np.asarray(v, dtype=float))
+
+
+def generate_urdf(
+    n: int,
+    kind: str = "spatial",
+    *,
+    link_length: PerJoint = 0.3,
+    link_radius: PerJoint | None = None,
+    mass: PerJoint = 1.0,
+    stiffness: PerJoint = 100.0,
+    motor_inertia: PerJoint = 0.1,
+    motor_damping: PerJoint = 0.5,
+    gravity: float = 9.81,
+    prismatic_every: int | None = None,
+    rpy_jitter: float = 0.3,
+    seed: int | None = 0,
+    name: str | None = None,
+) -> str:
+    """An ``n``-joint serial-chain URDF with spring–motor data (see the module docstring).
+
+    Parameters
+    ----------
+    n
+        Number of joints (= links), ≥ 1.
+    kind
+        ``"planar"`` (parallel axes, vertical plane) or ``"spatial"`` (non-parallel axes).
+    link_length
+        Link length ``L`` [m]: scalar or one per link; the next joint sits at the link's tip.
+    link_radius
+        Cylinder radius ``r`` [m]: scalar or per link; default ``0.1 L``.
+    mass
+        Link mass [kg]: scalar or per link.
+    stiffness
+        Joint stiffness ``K`` [N·m/rad] (N/m for prismatic joints): scalar or per joint.
+    motor_inertia
+        Motor inertia ``J`` [kg·m²] (kg for prismatic joints): scalar or per joint.
+    motor_damping
+        Motor damping ``B`` [N·m·s/rad] (N·s/m): scalar or per joint, ≥ 0.
+    gravity
+        Gravity magnitude ``g`` [m/s²] along ``−z``, written as ``<flexjoint:gravity>``.
+    prismatic_every
+        ``k``: every ``k``-th joint (``k, 2k, …``, 1-based) is prismatic, sliding along its link
+        (limits ``±L/2``); ``None``: all revolute.
+    rpy_jitter
+        Spatial chains: half-width [rad] of the uniform perturbation of each joint origin's and
+        each inertial frame's roll, pitch and yaw (seeded); must be < 0.6 so consecutive axes stay
+        far from parallel. Ignored for planar chains (exactly planar).
+    seed
+        Seed of the perturbations (``numpy.random.default_rng(seed)``).
+    name
+        ``<robot name=...>``; default ``"{kind}_chain_{n}"``.
+
+    Returns
+    -------
+    str
+        The URDF document.
+    """
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"n must be an integer ≥ 1 (number of joints); got {n!r}")
+    n = int(n)
+    if kind not in KINDS:
+        raise ValueError(f"kind must be one of {KINDS}; got {kind!r}")
+    if prismatic_every is not None and (isinstance(prismatic_every, bool) or int(prismatic_every) != prismatic_every
+                                        or prismatic_every < 1):
+        raise ValueError(f"prismatic_every must be None or an integer ≥ 1; got {prismatic_every!r}")
+    if not (0.0 <= rpy_jitter < 0.6):
+        raise ValueError(f"rpy_jitter must be in [0, 0.6) rad; got {rpy_jitter!r}")
+    if not np.isfinite(gravity):
+        raise ValueError(f"gravity must be a finite number [m/s²]; got {gravity!r}")
+    L = _per_joint("link_length", link_length, n)
+    r = 0.1 * L if link_radius is None else _per_joint("link_radius", link_radius, n)
+    m = _per_joint("mass", mass, n)
+    K = _per_joint("stiffness", stiffness, n)
+    J = _per_joint("motor_inertia", motor_inertia, n)
+    B = _per_joint("motor_damping", motor_damping, n, positive=False)
+    rng = np.random.default_rng(seed)
+    name = name or f"{kind}_chain_{n}"
+
+    lines = [
+        '<?xml version="1.0"?>',
+        f"<!-- generated by flexjoint.chains.generate_urdf(n={n}, kind={kind!r}, "
+        f"prismatic_every={prismatic_every}"
+        + (f", rpy_jitter={rpy_jitter!r}, seed={seed}" if kind == "spatial" else "")
+        + "); units m, kg, kg*m^2 -->",
+        f'<robot name="{name}" xmlns:flexjoint="{FLEXJOINT_URDF_NS}">',
+        '  <link name="base_link"/>',
+    ]
+    prev_tip = np.zeros(3)
+    prev_link = "base_link"
+    for i in range(n):
+        if kind == "planar":
+            axis_ix, link_ix = 1, 0
+            rpy_joint = np.zeros(3)
+            rpy_inertial = np.zeros(3)
+        else:
+            axis_ix = _SPATIAL_AXES[i % 3]
+            link_ix = _SPATIAL_LINK[axis_ix]
+            rpy_joint = rng.uniform(-rpy_jitter, rpy_jitter, 3) if i > 0 else np.zeros(3)
+            rpy_inertial = rng.uniform(-rpy_jitter, rpy_jitter, 3)
+        prismatic = prismatic_every is not None and (i + 1) % prismatic_every == 0
+        jname, lname = f"joint{i + 1}", f"link{i + 1}"
+        d = _E[link_ix]
+        if prismatic:
+            jtype, axis = "prismatic", d
+            limit = f'<limit lower="{_f(-0.5 * L[i])}" upper="{_f(0.5 * L[i])}" effort="1000" velocity="10"/>'
+        else:
+            jtype, axis = "revolute", _E[axis_ix]
+            limit = f'<limit lower="{_f(-2 * np.pi)}" upper="{_f(2 * np.pi)}" effort="1000" velocity="100"/>'
+        inertia = rod_inertia(m[i], L[i], r[i], link_ix)
+        lines += [
+            f'  <joint name="{jname}" type="{jtype}">',
+            f'    <parent link="{prev_link}"/>',
+            f'    <child link="{lname}"/>',
+            f'    <origin xyz="{_vec(prev_tip)}" rpy="{_vec(rpy_joint)}"/>',
+            f'    <axis xyz="{_vec(axis)}"/>',
+            f"    {limit}",
+            "  </joint>",
+            f'  <link name="{lname}">',
+            "    <inertial>",
+            f'      <origin xyz="{_vec(0.5 * L[i] * d)}" rpy="{_vec(rpy_inertial)}"/>',
+            f'      <mass value="{_f(m[i])}"/>',
+            f'      <inertia ixx="{_f(inertia[0, 0])}" ixy="0" ixz="0" iyy="{_f(inertia[1, 1])}" iyz="0" '
+            f'izz="{_f(inertia[2, 2])}"/>',
+            "    </inertial>",
+            "  </link>",
+        ]
+        prev_tip = L[i] * d
+        prev_link = lname
+    for i in range(n):
+        lines.append(
+            f'  <flexjoint:transmission joint="joint{i + 1}" stiffness="{_f(K[i])}" '
+            f'motor_inertia="{_f(J[i])}" motor_damping="{_f(B[i])}"/>'
+        )
+    lines.append(f'  <flexjoint:gravity value="0 0 {_f(-gravity)}"/>')
+    lines.append("</robot>")
+    return "\n".join(lines) + "\n"
+
+
+def write_urdf(path: str | os.PathLike[str], n: int, kind: str = "spatial", **kwargs: Any) -> Path:
+    """Write :func:`generate_urdf` ``(n, kind, **kwargs)`` to ``path`` (atomically); return the path.
+
+    A ``path`` that is an existing directory gets ``{kind}_chain_{n}.urdf`` inside it.
+    """
+    path = Path(path)
+    if path.is_dir():
+        path = path / f"{kwargs.get('name') or f'{kind}_chain_{n}'}.urdf"
+    text = generate_urdf(n, kind, **kwargs)
+    return atomic_write(path, text)
+
+
+def load_chain(n: int, kind: str = "spatial", *, directory: str | os.PathLike[str] | None = None,
+               **kwargs: Any):
+    """Generate, write and ``flexjoint.load`` a chain; returns a ``FlexibleJointRobot``.
+
+    Parameters
+    ----------
+    n, kind, **kwargs
+        As :func:`generate_urdf`.
+    directory
+        Where to write ``{name}.urdf`` (kept); ``None``: a temporary directory removed after loading
+        (the robot keeps no reference to the file's contents beyond its path).
+    """
+    from .robot import load
+
+    if directory is not None:
+        return load(write_urdf(Path(directory), n, kind, **kwargs))
+    with tempfile.TemporaryDirectory(prefix="flexjoint_chain_") as tmp:
+        return load(write_urdf(Path(tmp), n, kind, **kwargs))
+
+
+def joint_axes_world(model: Any, q: ArrayLike | None = None) -> np.ndarray:
+    """World directions of the joint axes of a Pinocchio model at ``q`` (default neutral).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(n, 3)`` unit vectors (the rotation axis of a revolute joint, the sliding direction of a
+        prismatic one).
+    """
+    import pinocchio as pin
+
+    data = model.createData()
+    q = pin.neutral(model) if q is None else np.asarray(q, dtype=float)
+    pin.forwardKinematics(model, data, q)
+    out = np.empty((model.njoints - 1, 3))
+    for j in range(1, model.njoints):
+        S = np.asarray(data.joints[j].S, dtype=float).ravel()  # (linear, angular) in the joint frame
+        local = S[3:] if np.linalg.norm(S[3:]) > 0.5 else S[:3]
+        out[j - 1] = data.oMi[j].rotation @ local
+    return out
+
+
+def elastic_frequencies(robot: Any, q: ArrayLike | None = None) -> np.ndarray:
+    """Natural frequencies [rad/s] of the undamped elastic chain linearized at rest at ``q``.
+
+    The generalized eigenvalues of ``[[K, −K], [−K, K]] v = ω² diag(M(q), J) v`` (gravity's
+    stiffness and the damping left out), sorted; ``n`` of them are the rigid-body zeros. The
+    largest one against ``1/dt`` says whether a fixed-step RK4 run at step ``dt`` resolves the
+    spring modes (``ω_max dt`` well below RK4's stability limit ≈ 2.8).
+    """
+    import scipy.linalg
+
+    n = robot.n
+    q = np.zeros(n) if q is None else np.asarray(q, dtype=float)
+    M = robot.mass_matrix(q)
+    K = np.diag(np.asarray(robot.K, dtype=float))
+    Ms = np.zeros((2 * n, 2 * n))
+    Ms[:n, :n] = M
+    Ms[n:, n:] = np.diag(np.asarray(robot.J, dtype=float))
+    Ks = np.block([[K, -K], [-K, K]])
+    w2 = scipy.linalg.eigh(Ks, Ms, eigvals_only=True)
+    return np.sqrt(np.clip(w2, 0.0, None))
+
+
+def spring_mode_stiffness(robot: Any, omega_max: float, q: ArrayLike | None = None) -> np.ndarray:
+    """Stiffness ``K`` [N·m/rad], ``(n,)``, scaling ``robot.K`` so the fastest elastic mode is ``omega_max``.
+
+    The elastic frequencies scale with ``√K`` when all ``K_i`` scale together, so this returns
+    ``robot.K · (omega_max / ω_max(robot))²`` (see :func:`elastic_frequencies`).
+    """
+    if not omega_max > 0:
+        raise ValueError(f"omega_max must be positive [rad/s]; got {omega_max!r}")
+    w = float(elastic_frequencies(robot, q)[-1])
+    return np.asarray(robot.K, dtype=float) * (omega_max / w) ** 2
