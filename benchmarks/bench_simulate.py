@@ -174,8 +174,9 @@ def breakdown(robot, controller, reps: int = 200_000) -> dict:
 
     @njit
     def plant_loop(km, x, tau, B, Kg, Jg, sg, d1g, d2g, reps, h):
+        ws = sim._rk4_workspace(tau.shape[0])
         for _ in range(reps):
-            sim._rk4_period(km, x, tau, B, Kg, Jg, sg, d1g, d2g, 0, 1, h)
+            sim._rk4_period(km, x, tau, B, Kg, Jg, sg, d1g, d2g, 0, 1, h, ws)
             x[0] = 0.0 * x[0] + 0.1  # keep the state bounded and the call live
         return x[1]
 
