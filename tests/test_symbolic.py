@@ -569,3 +569,36 @@ def test_simplify_two_link_keeps_values(rng):
     jets = rng.normal(size=(5, 2))
     kw = dict(stiffness=[100.0, 100.0], motor_inertia=[1.0, 1.0], motor_damping=[0.9, 0.9])
     assert np.allclose(a.evaluate(jets, **kw).tau, b.evaluate(jets, **kw).tau, rtol=1e-12)
+
+
+def test_spatial_arm_symbolic_equals_numeric_flatness(tmp_path, spatial_flat_tv, rng):
+    """The 3-joint spatial arm (non-parallel axes, one prismatic joint) loaded as a flexjoint
+    robot: the SymPy map (rate terms included) equals the numeric jet-RNEA map ≤ 1e-9 relative,
+    for θ, θ̇, τ and ξ, with time-varying K, J, mass scales and disturbances."""
+    import flexjoint
+    from flexjoint import flatness
+
+    robot = flexjoint.load(spatial_3dof_urdf(tmp_path), stiffness=K3, motor_inertia=J3,
+                           motor_damping=B3)
+    n, nb = robot.n, robot.links.n_bodies
+    N = 40
+    jets = rng.normal(size=(N, 5, n))
+    d1 = rng.normal(size=(N, 3, n))
+    d2 = rng.normal(size=(N, n))
+    P = flatness.FlatParameters(
+        K=np.stack([K3 * (1 + 0.05 * rng.normal(size=(N, n))), rng.normal(size=(N, n)),
+                    rng.normal(size=(N, n))], axis=1),
+        J=np.stack([J3 * (1 + 0.05 * rng.normal(size=(N, n))), np.zeros((N, n)),
+                    np.zeros((N, n))], axis=1),
+        B=B3,
+        s=np.stack([1 + 0.05 * rng.normal(size=(N, nb)), 0.1 * rng.normal(size=(N, nb)),
+                    0.1 * rng.normal(size=(N, nb))], axis=1),
+    )
+    a = spatial_flat_tv.evaluate(jets, d1, d2, params=P)
+    b = flatness.forward(robot, jets, d1, d2, params=P)
+    for key in ("theta", "dtheta", "ddtheta", "tau", "gamma"):
+        x, y = getattr(a, key), getattr(b, key)
+        assert np.abs(x - y).max() <= 1e-9 * np.abs(y).max(), key
+    x = np.concatenate([jets[:, 0], jets[:, 1], b.theta, b.dtheta], axis=1)
+    xi = flatness.reverse(robot, x, b.tau, d1, d2, params=P).xi
+    assert np.abs(a.xi - xi).max() <= 1e-9 * np.abs(xi).max()
