@@ -1,4 +1,5 @@
-"""Robot-selection arguments shared by the sub-commands (``ROBOT``/``--robot``, K, J, B, lock)."""
+"""Arguments shared by the sub-commands: the robot (``ROBOT``/``--robot``, K, J, B, lock) and
+number parsers."""
 
 from __future__ import annotations
 
@@ -16,6 +17,17 @@ def floats(text: str) -> float | list[float]:
     if not values:
         raise argparse.ArgumentTypeError("expected a number or comma-separated numbers")
     return values[0] if len(values) == 1 else values
+
+
+def positive_int(text: str) -> int:
+    """An integer ≥ 1 (counts: --log-every, --substeps, --jobs, …)."""
+    try:
+        v = int(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected an integer ≥ 1, got {text!r}") from exc
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer ≥ 1, got {v}")
+    return v
 
 
 def add_robot_arguments(p: argparse.ArgumentParser, positional: bool = False) -> None:

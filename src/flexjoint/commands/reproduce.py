@@ -8,6 +8,8 @@ import shlex
 import sys
 import time
 
+from ._robot_args import positive_int
+
 
 def _positive(text: str) -> float:
     try:
@@ -16,16 +18,6 @@ def _positive(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from exc
     if not v > 0:
         raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
-    return v
-
-
-def _count(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected an integer ≥ 1, got {text!r}") from exc
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be ≥ 1, got {text!r}")
     return v
 
 
@@ -59,9 +51,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help="skip the 10-30 s investigation runs and the frozen-loop analysis")
     p.add_argument("--duration", type=_positive, default=None, metavar="S",
                    help="simulated time [s] instead of the paper's 50 (for quick checks and tests)")
-    p.add_argument("--log-every", type=_count, default=10, metavar="K",
+    p.add_argument("--log-every", type=positive_int, default=10, metavar="K",
                    help="log every K-th control period (default 10: 1 ms samples)")
-    p.add_argument("--jobs", type=_count, default=min(2, os.cpu_count() or 1), metavar="N",
+    p.add_argument("--jobs", type=positive_int, default=min(2, os.cpu_count() or 1), metavar="N",
                    help="runs in N parallel processes (default min(2, CPUs)); results do not depend on it")
     p.add_argument("--quiet", action="store_true", help="no per-run lines and no progress bars")
     p.set_defaults(func=run)

@@ -27,21 +27,11 @@ from pathlib import Path
 import numpy as np
 
 from .._io import versions, write_json
-from ._robot_args import floats
+from ._robot_args import floats, positive_int
 
 #: Exit code of a run that stopped on divergence.
 EXIT_DIVERGED = 3
 CONTROLLERS = ("csmc", "adrc", "smc", "blsmc")
-
-
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from exc
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer ≥ 1, got {v}")
-    return v
 
 
 def _windows(text: str) -> list[tuple[float, float]]:
@@ -81,11 +71,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help="output directory (default: ./simulate-<robot>-<controller>-<scenario>)")
     p.add_argument("--start", choices=("rest", "reference"), default="rest",
                    help="initial plant state: at rest at q_r(0), or on the reference (default: rest)")
-    p.add_argument("--log-every", type=_positive_int, default=10, metavar="K",
+    p.add_argument("--log-every", type=positive_int, default=10, metavar="K",
                    help="log every K-th control period (default 10)")
     p.add_argument("--discretization", choices=("matched", "zoh", "euler"), default="matched",
                    help="GPIO discretization (default: matched)")
-    p.add_argument("--substeps", type=_positive_int, default=1, help="RK4 steps per control period (default 1)")
+    p.add_argument("--substeps", type=positive_int, default=1, help="RK4 steps per control period (default 1)")
     g = p.add_argument_group("robot parameters (required for example-robot-data arms)")
     g.add_argument("--stiffness", type=floats, default=None, metavar="K", help="joint stiffness [N·m/rad]: scalar or comma list")
     g.add_argument("--motor-inertia", type=floats, default=None, metavar="J", help="motor inertia [kg·m²]: scalar or comma list")
@@ -93,7 +83,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     c = p.add_argument_group("controller and observer gains (defaults: the paper's)")
     c.add_argument("--omega-c", type=float, default=9.0, help="tracking bandwidth ω_c [rad/s], H from (s+ω_c)^4 (default 9)")
     c.add_argument("--omega-o", type=float, default=40.0, help="observer bandwidth ω_o [rad/s] (default 40)")
-    c.add_argument("--order", type=_positive_int, default=None, metavar="M",
+    c.add_argument("--order", type=positive_int, default=None, metavar="M",
                    help="GPIO order m (default 5; 1 (the ESO) for adrc)")
     c.add_argument("--lam", type=float, default=2500.0, help="CSMC gain λ [rad/s⁵] (default 2500)")
     c.add_argument("--anti-windup", choices=("none", "clamp"), default="none", help="CSMC anti-windup (default none)")
