@@ -6,9 +6,9 @@ import argparse
 
 import numpy as np
 
-from ._robot_args import floats
+from ._robot_args import add_robot_arguments, robot_from_args
 from ..links import ClosedFormLinks, PinocchioLinks
-from ..robot import MissingParameterError, available_robots, load, load_links
+from ..robot import MissingParameterError, available_robots, load_links
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -22,14 +22,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
             "(two-link, paper-printed, two-link-closed-form), an example-robot-data name or a URDF path."
         ),
     )
-    p.add_argument(
-        "robot", nargs="?", default=None, metavar="ROBOT", help="robot name or URDF path (default: two-link)"
-    )
-    p.add_argument("--stiffness", type=floats, default=None, metavar="K", help="joint stiffness [N·m/rad]: scalar or comma list")
-    p.add_argument("--motor-inertia", type=floats, default=None, metavar="J", help="motor inertia [kg·m²]: scalar or comma list")
-    p.add_argument("--motor-damping", type=floats, default=None, metavar="B", help="motor damping [N·m·s/rad]: scalar or comma list")
-    p.add_argument("--lock", nargs="+", default=(), metavar="JOINT", help="joints to lock (reduced model)")
-    p.add_argument("--gravity", type=float, default=None, metavar="G", help="gravity magnitude [m/s²] along -z")
+    add_robot_arguments(p, positional=True)
     p.add_argument("--list", action="store_true", help="list the robot names flexjoint.load accepts and exit")
     p.set_defaults(func=run)
     return p
@@ -46,14 +39,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     lock = tuple(args.lock or ())
     try:
-        robot = load(
-            args.robot,
-            stiffness=args.stiffness,
-            motor_inertia=args.motor_inertia,
-            motor_damping=args.motor_damping,
-            lock=lock,
-            gravity=args.gravity,
-        )
+        robot = robot_from_args(args)
         links = robot.links
         name = robot.name
         spring: str | None = None

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from .._io import versions, write_json
-from ._robot_args import floats, positive_int
+from ._robot_args import add_robot_arguments, floats, positive_int, robot_from_args
 
 #: Exit code of a run that stopped on divergence.
 EXIT_DIVERGED = 3
@@ -58,9 +58,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
             f"code {EXIT_DIVERGED} after writing what was computed."
         ),
     )
-    p.add_argument("--robot", default=None, metavar="R",
-                   help="built-in name (two-link, paper-printed, two-link-closed-form), an example-robot-data "
-                        "name or a URDF path (default: two-link)")
+    add_robot_arguments(p)
     p.add_argument("--controller", choices=CONTROLLERS, default="csmc",
                    help="csmc (paper, eqs. 12-13), adrc (eq. 22 on the ESO), smc, blsmc (default: csmc)")
     p.add_argument("--scenario", choices=("paper", "none"), default="paper",
@@ -76,10 +74,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--discretization", choices=("matched", "zoh", "euler"), default="matched",
                    help="GPIO discretization (default: matched)")
     p.add_argument("--substeps", type=positive_int, default=1, help="RK4 steps per control period (default 1)")
-    g = p.add_argument_group("robot parameters (required for example-robot-data arms)")
-    g.add_argument("--stiffness", type=floats, default=None, metavar="K", help="joint stiffness [N·m/rad]: scalar or comma list")
-    g.add_argument("--motor-inertia", type=floats, default=None, metavar="J", help="motor inertia [kg·m²]: scalar or comma list")
-    g.add_argument("--motor-damping", type=floats, default=None, metavar="B", help="motor damping [N·m·s/rad]: scalar or comma list")
     c = p.add_argument_group("controller and observer gains (defaults: the paper's)")
     c.add_argument("--omega-c", type=float, default=9.0, help="tracking bandwidth ω_c [rad/s], H from (s+ω_c)^4 (default 9)")
     c.add_argument("--omega-o", type=float, default=40.0, help="observer bandwidth ω_o [rad/s] (default 40)")
@@ -113,11 +107,10 @@ def build(args: argparse.Namespace):
     """Robot, controller, observer and scenario from the parsed arguments."""
     from .. import controllers as ctl
     from .. import scenarios
-    from ..robot import MissingParameterError, load
+    from ..robot import MissingParameterError
 
     try:
-        robot = load(args.robot, stiffness=args.stiffness, motor_inertia=args.motor_inertia,
-                     motor_damping=args.motor_damping)
+        robot = robot_from_args(args)
     except MissingParameterError as exc:
         flags = ", ".join("--" + key.replace("_", "-") for key in exc.missing)
         raise ValueError(f"robot '{args.robot}' carries no spring-motor data: pass {flags} "
