@@ -728,3 +728,57 @@ def aba_into(km, q, v, tau, s, grav, ws, qdd):
 def minv_mul(km, q, y, s):
     """``M(q)⁻¹ y`` in O(n) (ABA at zero velocity without gravity)."""
     return aba(km, q, np.zeros(q.shape[0]), y, s, False)
+
+
+# ----------------------------------------------------------------------------------------------
+# allocation-free entry points of the closed loop (contract shared with flexjoint.simulate)
+
+
+@njit(cache=True)
+def crba_into(km, q, s, ws, M):
+    """:func:`crba` into ``M`` (n, n), full symmetric, with the scratch ``ws`` from
+    :func:`aba_workspace`."""
+    M[:, :] = crba(km, q, s)
+
+
+@njit(cache=True)
+def cholesky_into(M):
+    """In-place Cholesky factor of the symmetric positive definite ``M`` (n, n): on return the
+    lower triangle holds ``L`` with ``M = L Lᵀ`` and the strict upper triangle is zero.
+
+    Returns ``False`` (``M`` partly overwritten) when ``M`` is not numerically positive definite.
+    """
+    n = M.shape[0]
+    for j in range(n):
+        d = M[j, j]
+        for k in range(j):
+            d -= M[j, k] * M[j, k]
+        if not d > 0.0:
+            return False
+        d = np.sqrt(d)
+        M[j, j] = d
+        for i in range(j + 1, n):
+            acc = M[i, j]
+            for k in range(j):
+                acc -= M[i, k] * M[j, k]
+            M[i, j] = acc / d
+        for i in range(j):
+            M[i, j] = 0.0
+    return True
+
+
+@njit(cache=True)
+def cho_solve_into(L, b, out):
+    """Solve ``L Lᵀ x = b`` into ``out`` (n,), ``L`` from :func:`cholesky_into`; ``out`` may be
+    ``b``."""
+    n = b.shape[0]
+    for i in range(n):
+        acc = b[i]
+        for k in range(i):
+            acc -= L[i, k] * out[k]
+        out[i] = acc / L[i, i]
+    for i in range(n - 1, -1, -1):
+        acc = out[i]
+        for k in range(i + 1, n):
+            acc -= L[k, i] * out[k]
+        out[i] = acc / L[i, i]
