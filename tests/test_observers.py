@@ -150,18 +150,167 @@ def test_gpio_m1_is_the_eso_of_eq23():
         assert np.allclose(z[0], w, rtol=1e-9, atol=1e-9 * np.abs(w).max())
 
 
-def test_gpio_poles_and_matched_char_poly():
-    """All three discretizations place the poles near e^{−ω_o dt}; matched ≡ zoh poles."""
-    dt = 1e-3
-    L = ObserverGains.from_bandwidth(5, W_O, 1).L[:, 0]
-    d = W_O ** -np.arange(9.0)
-    polys = {}
-    for method in ("zoh", "matched"):
-        Ad, _ = discretize(L, 5, dt, method)
-        polys[method] = np.poly(d[:, None] * Ad / d[None, :])
-    want = np.poly(np.full(9, np.exp(-W_O * dt)))
-    for p in polys.values():
-        np.testing.assert_allclose(p, want, atol=1e-10 * np.abs(want).max())
+# ----------------------------------------------------------------------------------------------
+# every order m = 1…5, per-joint bandwidths, two sampling periods, against independent designs
+
+ORDERS = (1, 2, 3, 4, 5)
+PERIODS = (1e-4, 1e-3)
+BANDWIDTHS = (30.0, 40.0, 55.0)  # one ω_o per joint, n = 3
+
+
+def eq6_matrices(omega, m):
+    """``ż = F z + G (u, y)`` of eq. (6) written from its definition: state k gets
+    ``l_k (y − Λ̂_0)`` with ``l_k`` the coefficient of ``s^{N−1−k}`` in ``(s + ω_o)^N``, the
+    chain shifts ``Λ̂_k' = Λ̂_{k+1}``, and ``u = α0τ`` enters ``Λ̂_3'``."""
+    N = m + 4
+    l = np.array([math.comb(N, k + 1) * omega ** (k + 1) for k in range(N)])
+    F = np.eye(N, k=1)
+    F[:, 0] = -l
+    G = np.zeros((N, 2))
+    G[3, 0] = 1.0
+    G[:, 1] = l
+    return F, G
+
+
+def scaling(omega, N):
+    """``z̃_k = z_k/ω^k``, ``ũ = u/ω⁴``, ``ỹ = y``: the basis where every entry of [Ad | Bd] is
+    O(1) (raw entries span ω⁰ … ω^{m+4} ≈ 2.6e14), so errors are compared where rounding acts."""
+    return np.concatenate((omega ** -np.arange(N, dtype=float), [omega**-4.0, 1.0]))
+
+
+def column_errors(got, exact, d):
+    """Per column of the scaled [Ad | Bd]: max |got − exact| / max |exact| (column-wise)."""
+    N = got.shape[0]
+    sc = d[:N, None] * exact / d[None, :]
+    err = np.abs(d[:N, None] * (got - exact) / d[None, :])
+    return err.max(axis=0) / np.abs(sc).max(axis=0)
+
+
+def matched_by_coefficient_matching(omega, m, dt, dps=40):
+    """[Ad | Bd] of the matched GPIO built another way, in ``dps``-digit arithmetic.
+
+    ``Φ``, ``Γ`` from ``mpmath.expm`` of the augmented chain ``[[A_0, e_3], [0, 0]] dt``. The
+    gain K is found by matching coefficients: with ``Φ = I + Ν`` (Ν strictly upper) and
+    ``w = z − 1``, ``(zI − Φ)⁻¹ = Σ_j Ν^j / w^{j+1}``, so
+    ``det(zI − Φ + K e_0ᵀ) = w^N + Σ_j (e_0ᵀ Ν^j K) w^{N−1−j}``; equal to the target
+    ``(w + 1 − p)^N``, ``p = e^{−ω_o dt}``, iff ``e_0ᵀ Ν^j K = C(N, j+1) (1 − p)^{j+1}`` — a
+    triangular system (``(Ν^j)_{0,k} = 0`` for k < j). No Ackermann formula, no scaling.
+    """
+    N = m + 4
+    with mpmath.workdps(dps):
+        M = mpmath.zeros(N + 1, N + 1)
+        for k in range(N - 1):
+            M[k, k + 1] = 1
+        M[3, N] = 1
+        E = mpmath.expm(M * mpmath.mpf(dt))
+        Phi, Gamma = E[:N, :N], E[:N, N]
+        nil = Phi - mpmath.eye(N)
+        rows, P = mpmath.zeros(N, N), mpmath.eye(N)
+        for j in range(N):
+            for k in range(N):
+                rows[j, k] = P[0, k]
+            P = P * nil
+        one_minus_p = -mpmath.expm1(-mpmath.mpf(omega) * mpmath.mpf(dt))
+        K = mpmath.lu_solve(rows, mpmath.matrix([math.comb(N, j + 1) * one_minus_p ** (j + 1) for j in range(N)]))
+        Ad = Phi.copy()
+        for i in range(N):
+            Ad[i, 0] -= K[i]
+        # the oracle itself: its characteristic polynomial is (z − p)^N to the working precision
+        if m in (1, 5):
+            coeffs = charpoly_mp(Ad)
+            p = mpmath.exp(-mpmath.mpf(omega) * mpmath.mpf(dt))
+            assert max(abs(coeffs[k] - math.comb(N, k) * (-p) ** k) for k in range(N + 1)) < mpmath.mpf(10) ** (10 - dps)
+        out = np.empty((N, N + 2))
+        out[:, :N] = np.array(Ad.tolist(), dtype=float)
+        out[:, N] = np.array(Gamma.tolist(), dtype=float)[:, 0]
+        out[:, N + 1] = np.array(K.tolist(), dtype=float)[:, 0]
+    return out
+
+
+def charpoly_mp(A):
+    """Faddeev–LeVerrier: ``det(zI − A) = Σ_k c_k z^{N−k}``, ``c_0 = 1`` (working precision)."""
+    N = A.rows
+    c, Mk = [mpmath.mpf(1)], mpmath.zeros(N, N)
+    for k in range(1, N + 1):
+        Mk = A * Mk + c[-1] * mpmath.eye(N)
+        AM = A * Mk
+        c.append(-sum(AM[i, i] for i in range(N)) / k)
+    return c
+
+
+@pytest.mark.parametrize("dt", PERIODS)
+@pytest.mark.parametrize("m", ORDERS)
+def test_matched_gpio_matches_an_independent_high_precision_design(m, dt):
+    """Entry by entry, per joint (each with its own ω_o), against coefficient matching in mpmath.
+
+    Bound per column of the scaled matrix: N·eps/(ω_o dt). The matched design works in the
+    δ-form (Φ − I)/(ω_o dt), whose rounding is amplified by 1/(ω_o dt) (up to 333 here) on the
+    way back to Φ, and accumulates over the N power/Horner steps (measured: ≤ 0.32 of it).
+    """
+    N = m + 4
+    obs = GPIO(len(BANDWIDTHS), m, list(BANDWIDTHS), dt, "matched")
+    for j, w in enumerate(BANDWIDTHS):
+        exact = matched_by_coefficient_matching(w, m, dt)
+        got = np.hstack((obs.Ad[j], obs.Bd[j]))
+        assert np.all(column_errors(got, exact, scaling(w, N)) <= N * EPS / (w * dt)), (j, w)
+
+
+@pytest.mark.parametrize("method", ["matched", "zoh"])
+@pytest.mark.parametrize("dt", PERIODS)
+@pytest.mark.parametrize("m", ORDERS)
+def test_discrete_error_dynamics_have_the_mapped_continuous_poles(m, dt, method):
+    """The continuous design puts all m+4 poles at −ω_o; sampled, they must sit at e^{−ω_o dt}.
+
+    A pole of multiplicity m+4 is too ill-conditioned to check root by root (a rounding ε moves
+    it by ε^{1/(m+4)}), so the characteristic polynomial is checked coefficient by coefficient in
+    the δ-form of the scaled basis, ``x = (z − 1)/(ω_o dt)``: target ``(x − x_p)^N`` with
+    ``x_p = expm1(−ω_o dt)/(ω_o dt) ≈ −1``, O(1) coefficients. Bound N·eps/(ω_o dt) of the
+    largest coefficient: the δ-form divides the O(eps) rounding of Ad's entries by ω_o dt
+    (measured: ≤ 352 eps against a bound ≥ 1800 eps for dt = 1e-4).
+    """
+    N = m + 4
+    obs = GPIO(len(BANDWIDTHS), m, list(BANDWIDTHS), dt, method)
+    for j, w in enumerate(BANDWIDTHS):
+        d = w ** -np.arange(N, dtype=float)
+        delta = (d[:, None] * obs.Ad[j] / d[None, :] - np.eye(N)) / (w * dt)
+        want = np.poly(np.full(N, np.expm1(-w * dt) / (w * dt)))  # (x − x_p)^N, exact binomials
+        got = np.poly(delta)  # eigenvalues of a backward-stable eig: coefficients of Ad + O(eps)
+        assert np.abs(got - want).max() <= N * EPS / (w * dt) * np.abs(want).max(), (j, w)
+
+
+@pytest.mark.parametrize("dt", PERIODS)
+@pytest.mark.parametrize("m", ORDERS)
+def test_zoh_gpio_is_the_exponential_of_the_augmented_matrix(m, dt):
+    """``[[Ad, Bd], [0, I]] = expm([[F, G], [0, 0]] dt)``, F and G of eq. (6) written here, the
+    exponential taken in 40-digit arithmetic. Bound 4 eps per scaled column: in the scaled
+    basis the augmented matrix has O(ω_o dt) entries and expm is accurate to a few ulps
+    (measured ≤ 2 eps)."""
+    N = m + 4
+    ws = BANDWIDTHS[::2]  # n = 2, ω_o = 30 and 55
+    obs = GPIO(len(ws), m, list(ws), dt, "zoh")
+    for j, w in enumerate(ws):
+        F, G = eq6_matrices(w, m)
+        np.testing.assert_allclose(obs.F[j], F, rtol=EPS)  # binomials: exact integers × ω^k
+        np.testing.assert_allclose(obs.G[j], G, rtol=EPS)
+        aug = np.zeros((N + 2, N + 2))
+        aug[:N, :N], aug[:N, N:] = F, G
+        with mpmath.workdps(40):
+            exact = np.array(mpmath.expm(mpmath.matrix(aug.tolist()) * mpmath.mpf(dt)).tolist(), dtype=float)[:N]
+        got = np.hstack((obs.Ad[j], obs.Bd[j]))
+        assert np.all(column_errors(got, exact, scaling(w, N)) <= 4 * EPS), (j, w)
+
+
+@pytest.mark.parametrize("dt", PERIODS)
+@pytest.mark.parametrize("m", ORDERS)
+def test_euler_gpio_is_identity_plus_dt_times_the_continuous_matrix(m, dt):
+    """``Ad = I + dt F``, ``Bd = dt G``: one rounding per entry, so within eps of each entry."""
+    N = m + 4
+    obs = GPIO(len(BANDWIDTHS), m, list(BANDWIDTHS), dt, "euler")
+    for j, w in enumerate(BANDWIDTHS):
+        F, G = eq6_matrices(w, m)
+        want_A, want_B = np.eye(N) + dt * F, dt * G
+        assert np.all(np.abs(obs.Ad[j] - want_A) <= EPS * np.abs(want_A))
+        assert np.all(np.abs(obs.Bd[j] - want_B) <= EPS * np.abs(want_B))
 
 
 def test_numba_step_matches_python_step_and_shapes():
