@@ -10,6 +10,7 @@ from flexjoint.signals import (
 )
 
 T = sp.symbols("t")
+EPS = np.finfo(float).eps
 TIMES = np.array([0.0, 0.137, 1.0, 2.71, 23.4])
 
 
@@ -36,7 +37,10 @@ def test_jet_arithmetic_against_sympy():
     _, cu = jet_sincos(u)
     got = jet_mul(jet_exp(jet_mul(s3, tt)), cu)
     want = sympy_jets(expr, 6, t)
-    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+    # three jet products and two compositions, each a few roundings per Leibniz/Faà di Bruno
+    # term: within 16 ulps of the largest value of each order (measured ≤ 3)
+    scale = np.abs(want).max(axis=1, keepdims=True)
+    assert np.all(np.abs(got - want) <= 16 * EPS * scale)
 
 
 def test_sinusoids_paper_reference_closed_form():
@@ -59,14 +63,20 @@ def test_sinusoids_paper_reference_closed_form():
     ],
 )
 def test_jets_are_derivatives_of_each_other(sig):
-    """Central differences of jets[k] reproduce jets[k+1] to O(h²) (an independent check)."""
-    h = 1e-4
+    """Central differences of jets[k] reproduce jets[k+1] + h²/6 jets[k+3] (Taylor, an
+    independent check of three orders at once); what is left is the next Taylor term
+    h⁴/120 f⁽⁵⁾ (10 % allowance for its variation over [t − h, t + h] and the h⁶ term) plus the
+    rounding of the difference, 64 ulps of |jets[k]| / h (jets are accurate to tens of ulps, see
+    the SymPy comparisons). h = 1e-3 makes the h⁴ term dominate, so the bound is tight (measured
+    ≤ 0.91 of it)."""
+    h = 1e-3
     t = np.array([0.4, 0.9, 1.3])
-    j = sig.jets(t, 5)
-    jp, jm = sig.jets(t + h, 5), sig.jets(t - h, 5)
-    fd = (jp[:-1] - jm[:-1]) / (2 * h)
-    bound = h**2 / 6 * np.abs(j[3:]).max() * 10 + 1e-9 * np.abs(j).max()
-    assert np.max(np.abs(fd[:3] - j[1:4])) <= bound
+    j, jp, jm = sig.jets(t, 8), sig.jets(t + h, 8), sig.jets(t - h, 8)
+    fd = (jp - jm) / (2 * h)
+    for k in range(3):
+        fifth = np.maximum.reduce([np.abs(j[k + 5]), np.abs(jp[k + 5]), np.abs(jm[k + 5])])
+        bound = 1.1 * h**4 / 120 * fifth + 64 * EPS * np.abs(j[k]).max() / h
+        assert np.all(np.abs(fd[k] - j[k + 1] - h**2 / 6 * j[k + 3]) <= bound), k
 
 
 def test_composition_shapes_and_values():
@@ -74,8 +84,9 @@ def test_composition_shapes_and_values():
     s = Sum(Scaled(b, [1.0, 2.0]), Constant([1.0, 0.0]), b)
     v = s(np.array([0.1, 0.2]))
     assert v.shape == (2, 2)
-    np.testing.assert_allclose(v[:, 1], 3 * b(np.array([0.1, 0.2])))
-    np.testing.assert_allclose((b * [1.0, 2.0] - 1.0)(0.1), [b(0.1) - 1, 2 * b(0.1) - 1])
+    # 2b + 0 + b: two roundings of values of the same size
+    np.testing.assert_allclose(v[:, 1], 3 * b(np.array([0.1, 0.2])), rtol=2 * EPS)
+    np.testing.assert_allclose((b * [1.0, 2.0] - 1.0)(0.1), [b(0.1) - 1, 2 * b(0.1) - 1], rtol=2 * EPS)
     assert Constant([1.0, 2.0]).jets([0.0, 1.0], 3)[1:].any() == False  # noqa: E712
 
 
@@ -87,30 +98,34 @@ def test_piecewise_is_the_active_piece_and_zero_elsewhere():
     np.testing.assert_array_equal(j[0, [0, 5]], 0.0)
     np.testing.assert_array_equal(j[0, 1:3], 2.0)
     np.testing.assert_array_equal(j[1:, 1:3], 0.0)  # constant piece: zero derivatives, steps ignored
-    np.testing.assert_allclose(j[:, 3:5, 0], 2 * b.jets(t[3:5], 2))
-    np.testing.assert_allclose(j[:, 3:5, 1], j[:, 3:5, 0])
+    np.testing.assert_array_equal(j[:, 3:5, 0], 2 * b.jets(t[3:5], 2))  # ×2 is exact
+    np.testing.assert_array_equal(j[:, 3:5, 1], j[:, 3:5, 0])
 
 
 def test_smooth_point_to_point_rest_to_rest():
     p = SmoothPointToPoint([0.0, 1.0], [1.0, 3.0], 1.0, 2.0)
     np.testing.assert_array_equal(p.coefficients, [0, 0, 0, 0, 0, 126, -420, 540, -315, 70])
     poly = np.polynomial.Polynomial(p.coefficients)
-    for k in range(1, 5):  # derivatives 1..4 vanish at both ends
-        assert poly.deriv(k)(0.0) == 0.0 and abs(poly.deriv(k)(1.0)) < 1e-9
+    for k in range(1, 5):  # derivatives 1..4 vanish at both ends; integer Horner at 1: exact
+        assert poly.deriv(k)(0.0) == 0.0 and poly.deriv(k)(1.0) == 0.0
     assert poly(1.0) == 1.0 and abs(poly.deriv(5)(1.0)) > 1.0
     j = p.jets(np.array([0.0, 1.0, 2.0, 3.0, 4.0]), 6)
-    np.testing.assert_allclose(j[0, [0, 1], :], [[0, 1], [0, 1]])
-    np.testing.assert_allclose(j[0, [3, 4], :], [[1, 3], [1, 3]])
-    np.testing.assert_allclose(j[0, 2], [0.5, 2.0])  # odd symmetry about the midpoint
+    # dyadic τ (0, ½, 1) with integer coefficients: every value below is exact in binary
+    np.testing.assert_array_equal(j[0, [0, 1], :], [[0, 1], [0, 1]])
+    np.testing.assert_array_equal(j[0, [3, 4], :], [[1, 3], [1, 3]])
+    np.testing.assert_array_equal(j[0, 2], [0.5, 2.0])  # odd symmetry about the midpoint
     assert np.all(j[1:, [0, 1, 3, 4]] == 0.0)
     tau = sp.symbols("tau")
     s = 126 * tau**5 - 420 * tau**6 + 540 * tau**7 - 315 * tau**8 + 70 * tau**9
     for k in range(7):
-        want = (k == 0) + 2.0 * float(sp.diff(s, tau, k).subs(tau, 0.3)) / 2.0**k
-        assert abs(p.jets(1.6, 6)[k, 1] - want) <= 1e-12 * max(1.0, abs(want))
+        dk = sp.diff(s, tau, k)
+        want = (k == 0) + 2.0 * float(dk.subs(tau, sp.Rational(3, 10))) / 2.0**k
+        # Horner on degree ≤ 9: error ≤ 2·9 ulps of Σ|terms| at τ = 0.3 (the sum's condition)
+        cond = (k == 0) + 2.0 * float(sum(abs(c) * sp.Rational(3, 10) ** d for (d,), c in sp.Poly(dk, tau).terms())) / 2.0**k
+        assert abs(p.jets(1.6, 6)[k, 1] - want) <= 18 * EPS * cond, k
     p6 = SmoothPointToPoint(0.0, 1.0, 0.0, 1.0, continuity=6)
     poly6 = np.polynomial.Polynomial(p6.coefficients)
-    assert len(p6.coefficients) == 14 and all(abs(poly6.deriv(k)(1.0)) < 1e-6 for k in range(1, 7))
+    assert len(p6.coefficients) == 14 and all(poly6.deriv(k)(1.0) == 0.0 for k in range(1, 7))  # integers
 
 
 def test_validation_errors():
