@@ -1,12 +1,16 @@
-"""Scenarios: the paper's Section 4 test (DESIGN.md §3) sampled on a grid, generalization, validation."""
+"""Scenarios: the paper's Section 4 test sampled on a grid, its true plant, generalization, validation."""
 
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
+from flexjoint.links import ClosedFormLinks
+from flexjoint.robot import FlexibleJointRobot
 from flexjoint.scenarios import Scenario, nominal_scenario, paper_scenario, sinusoid_reference
 from flexjoint.signals import Constant, PaperBump
+
+EPS = np.finfo(float).eps
 
 
 def fake_robot(n=2, K=100.0, J=1.0, masses=(2.0, 3.0)):
@@ -19,7 +23,7 @@ def bump(t):
     return np.exp(-np.sin(10 * t) ** 2) * np.cos(5 * t) ** 2
 
 
-def test_paper_scenario_matches_design_section_3():
+def test_paper_scenario_matches_the_papers_section_4():
     robot = fake_robot()
     sc = paper_scenario(robot)
     assert (sc.duration, sc.dt, sc.steps, sc.start) == (50.0, 1e-4, 500_000, "rest")
@@ -32,7 +36,8 @@ def test_paper_scenario_matches_design_section_3():
     np.testing.assert_allclose(s.reference_jets[0, :, 0], np.sin(t), atol=1e-15)
     np.testing.assert_allclose(s.reference_jets[0, :, 1], 0.5 * np.sin(t) + 0.5 * np.sin(1.5 * t), atol=1e-15)
     np.testing.assert_allclose(s.reference_jets[4, :, 1], 0.5 * np.sin(t) + 0.5 * 1.5**4 * np.sin(1.5 * t), atol=1e-14)
-    np.testing.assert_allclose(s.stiffness, (100 + 5 * np.cos(0.5 * t))[:, None] * [1, 1], atol=1e-12)
+    # 5 sin(0.5t + π/2): the rounded phase at 0.5t ≤ 25 costs ≤ 5·ulp(25) ≈ 2e-14
+    np.testing.assert_allclose(s.stiffness, (100 + 5 * np.cos(0.5 * t))[:, None] * [1, 1], rtol=0, atol=5e-14)
     np.testing.assert_allclose(s.motor_inertia, (1 + 0.2 * np.sin(0.2 * t))[:, None] * [1, 1], atol=1e-15)
     # m_b + 0.2 sin(0.5t) kg as a factor on each body
     np.testing.assert_allclose(s.mass_scale * [2.0, 3.0], [2.0, 3.0] + 0.2 * np.sin(0.5 * t)[:, None], atol=1e-15)
@@ -46,11 +51,21 @@ def test_paper_scenario_matches_design_section_3():
     assert np.all(s.d1_jets[1:, ~inside] == 0.0)
 
 
-def test_full_grid_is_vectorized_and_fast_enough():
+def test_full_grid_sample_equals_pointwise_samples():
+    """Sampling the whole 5 s grid at once (vectorized) gives the grid's shape and the same
+    values as sampling its points one at a time (speed belongs in the benchmarks)."""
     robot = fake_robot()
     sc = paper_scenario(robot, duration=5.0)
-    s = sc.sample(sc.time_grid(), robot)
-    assert s.reference_jets.shape == (5, 50_001, 2) and s.t[-1] == pytest.approx(5.0)
+    t = sc.time_grid()
+    np.testing.assert_array_equal(t, np.arange(50_001) * 1e-4)
+    s = sc.sample(t, robot)
+    assert s.reference_jets.shape == (5, 50_001, 2) and s.t[-1] == 5.0
+    for k in (0, 1, 12_345, 37_777, 50_000):
+        one = sc.sample(t[k : k + 1], robot)
+        for full, single in zip(s[1:], one[1:]):
+            # numpy's vector and scalar sin may differ by an ulp
+            np.testing.assert_allclose(full[..., k : k + 1, :] if full.ndim == 3 else full[k : k + 1],
+                                       single, rtol=4 * EPS, atol=4 * EPS)
 
 
 def test_generalization_to_n_joints():
@@ -67,8 +82,9 @@ def test_generalization_to_n_joints():
     with pytest.raises(ValueError, match="variation='relative'"):
         paper_scenario(fake_robot(n=2, masses=(2.0, 0.19)))
     rel = paper_scenario(fake_robot(n=2, masses=(2.0, 0.19)), variation="relative")
-    ms = rel.sample(np.linspace(0, 20, 101), fake_robot(n=2, masses=(2.0, 0.19))).mass_scale
-    assert ms.min() == pytest.approx(0.92, abs=1e-3) and ms.max() == pytest.approx(1.08, abs=1e-3)
+    t_rel = np.linspace(0, 20, 101)
+    ms = rel.sample(t_rel, fake_robot(n=2, masses=(2.0, 0.19))).mass_scale
+    np.testing.assert_allclose(ms, (1 + 0.08 * np.sin(0.5 * t_rel))[:, None] * [1, 1], rtol=4 * EPS)
     none = paper_scenario(robot, variation=None)
     np.testing.assert_array_equal(none.sample(t, robot).stiffness, np.full((3, 3), 500.0))
 
@@ -85,14 +101,35 @@ def test_nominal_scenario_has_no_disturbance_and_nominal_parameters():
     assert sinusoid_reference(2)(0.0).shape == (2,)
 
 
-def test_true_plant_carries_the_parameter_signals(two_link_cf):
-    sc = paper_scenario(two_link_cf)
-    plant = sc.true_plant(two_link_cf)
+def test_true_plant_is_table1_with_the_parameters_at_t(two_link, rng):
+    """The paper's variation written from its definition, not read back from the plant: at time t
+    the true plant is the Table 1 arm (m = 2, 3 kg; l = 1 m; g = 9.8; K = 100, J = 1, B = 0.9)
+    with K + 5 cos(0.5t), J + 0.2 sin(0.2t) and each mass + 0.2 sin(0.5t), built here in closed
+    form with those masses, against the scenario's plant (Pinocchio, mass scale)."""
+    sc = paper_scenario(two_link)
+    plant = sc.true_plant(two_link)
     assert plant.stiffness is sc.stiffness and plant.mass_scale is sc.mass_scale
     assert plant.motor_inertia is sc.motor_inertia
-    s = sc.sample(np.array([0.0, 1.0]), two_link_cf)
-    np.testing.assert_allclose(s.mass_scale[1] * two_link_cf.links.body_masses,
-                               two_link_cf.links.body_masses + 0.2 * np.sin(0.5))
+    for t in (0.0, 1.3, 7.9, 33.3):
+        K_t = np.full(2, 100.0 + 5.0 * np.cos(0.5 * t))
+        J_t = np.full(2, 1.0 + 0.2 * np.sin(0.2 * t))
+        masses_t = np.array([2.0, 3.0]) + 0.2 * np.sin(0.5 * t)
+        K, J, B, s = plant.parameters(t)
+        # K + 5 sin(0.5t + π/2): the rounded π/2 and 0.5t ≤ 17 cost ≤ 5·ulp(17) ≈ 2e-14
+        np.testing.assert_allclose(K, K_t, rtol=0, atol=5e-14)
+        np.testing.assert_allclose(J, J_t, rtol=4 * EPS)
+        np.testing.assert_array_equal(B, [0.9, 0.9])
+        np.testing.assert_allclose(s * [2.0, 3.0], masses_t, rtol=4 * EPS)
+        truth = FlexibleJointRobot(
+            ClosedFormLinks("two-link-physical", {"m1": masses_t[0], "m2": masses_t[1], "l1": 1.0, "l2": 1.0, "g": 9.8}),
+            K_t, J_t, [0.9, 0.9],
+        )
+        for _ in range(3):
+            x, tau = rng.uniform(-1, 1, 8), rng.uniform(-5, 5, 2)
+            want = truth.state_derivative(t, x, tau)
+            # Pinocchio ABA vs the closed form: a 2×2 solve with cond(M) ≤ ~30, terms ≤ ~300
+            np.testing.assert_allclose(plant.state_derivative(t, x, tau), want, rtol=0,
+                                       atol=1e-12 * np.abs(want).max())
 
 
 def test_scenario_validation():
