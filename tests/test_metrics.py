@@ -23,6 +23,7 @@ from flexjoint import metrics as mt
 from flexjoint.simulate import SimulationResult
 
 A, C, ALPHA = 0.3, 0.05, 0.7
+EPS = np.finfo(float).eps
 
 
 def _errors(t: np.ndarray) -> np.ndarray:
@@ -183,6 +184,8 @@ def test_metrics_on_a_result_matches_closed_form_and_is_json():
 
 
 def test_metrics_nonfinite_become_null_and_max_error():
+    """A NaN in joint 0's error (sample 3): every quantity that touches it is null in strict
+    JSON, the other joint's values stay exact."""
     t = np.arange(5) * 0.1
     e = np.column_stack((np.arange(5.0), -np.arange(5.0)))
     res = _result(t, e, np.zeros((5, 2)), 0.1)
@@ -190,6 +193,21 @@ def test_metrics_nonfinite_become_null_and_max_error():
     assert out["max_abs_error_last"] == [4.0, 4.0]  # samples at t ≥ 0.5 − 0.25: 0.3, 0.4
     assert out["last_interval"] == pytest.approx([0.25, 0.5])
     np.testing.assert_allclose(mt.max_abs_error(res, last=0.25), [4.0, 4.0])
+
+    e_nan = e.copy()
+    e_nan[3, 0] = np.nan
+    bad = mt.metrics(_result(t, e_nan, np.zeros((5, 2)), 0.1), windows=[(0.0, 0.25)], last=0.25)
+    back = json.loads(json.dumps(bad, allow_nan=False))  # strict JSON: no NaN/inf tokens
+    # joint 1: |e| = 0, 1, 2, 3, 4 on intervals of 0.1 s: IAE = 0.1·10 = 1.0,
+    # ITAE = Σ_k k ∫_{0.1k}^{0.1(k+1)} t dt = 0.005·Σ k(2k+1) = 0.35
+    assert back["iae"][0] is None and back["iae"][1] == pytest.approx(1.0, rel=4 * EPS)
+    assert back["itae"][0] is None and back["itae"][1] == pytest.approx(0.35, rel=8 * EPS)
+    w = back["windows"][0]  # [0, 0.25): samples 0, 1 and half of 2's interval
+    assert w["iae"][1] == pytest.approx(0.1 * 0 + 0.1 * 1 + 0.05 * 2, rel=4 * EPS)
+    assert back["max_abs_error_last"] == [None, 4.0]
+    assert back["max_abs_error"] == [None, 4.0]
+    assert back["rms_error_last"][0] is None
+    assert back["rms_error_last"][1] == pytest.approx(math.sqrt((9 + 16) / 2), rel=4 * EPS)
     # a single sample: the chattering index is undefined → null
     one = _result(t[:1], e[:1], np.zeros((1, 2)), 0.1)
     assert mt.metrics(one)["chattering_index"] == [None, None]
