@@ -99,9 +99,14 @@ def test_zoh_gpio_residual_on_sampled_chain():
         X, E = chain_run("zoh", dt, 2.0)
         res[dt] = (E[-1], X[-1])
     (e1, x1), (e2, x2) = res[1e-3], res[5e-4]
-    assert abs(e2[0] / (-x2[1] * 5e-4 / 2) - 1.0) < 0.1  # Λ̂_0 − Λ_0 ≈ −Λ̇ dt/2
-    ratio = abs(e1[4] / e2[4])  # ξ̂_0 bias, second order in dt
-    assert 3.5 < ratio < 4.5
+    # Λ̂_0 − Λ_0 = −Λ̇ dt/2 (1 + c dt): the relative deviation from the half-sample lag is itself
+    # first order (halves with dt; measured 0.059 → 0.030), so its ratio is 2 (1 + O(dt))
+    dev1 = e1[0] / (-x1[1] * 1e-3 / 2) - 1.0
+    dev2 = e2[0] / (-x2[1] * 5e-4 / 2) - 1.0
+    assert abs(dev2) < 0.05 and 1.9 < dev1 / dev2 < 2.1
+    # ξ̂_0 bias, second order in dt: ratio 4 (1 + O(dt)), the O(dt) part measured 0.2 %
+    ratio = abs(e1[4] / e2[4])
+    assert 3.9 < ratio < 4.1
     assert scaled_rel(x1[None], e1[None]) > 1e-6  # far from exact: not a rounding effect
 
 
@@ -111,7 +116,8 @@ def test_euler_vs_zoh_difference_is_first_order():
         Xz, Ez = chain_run("zoh", dt, 1.0)
         Xe, Ee = chain_run("euler", dt, 1.0)
         diffs.append(scaled_rel(Xz, Ez - Ee))
-    assert 1.7 < diffs[0] / diffs[1] < 2.3
+    # first order: ratio 2 (1 + O(dt)), the O(dt) part measured 2.7 % at dt = 1e-3
+    assert 1.9 < diffs[0] / diffs[1] < 2.2
 
 
 def eso_eq23(L, dt):
@@ -132,22 +138,31 @@ def eso_eq23(L, dt):
 
 
 def test_gpio_m1_is_the_eso_of_eq23():
+    """The m = 1 GPIO has eq. (23)'s matrices coefficient by coefficient, its ZOH matrices are
+    expm of them, and ``step`` is the recursion ``z ← Ad z + Bd (u, y)``."""
     dt = 1e-4
     gains = ObserverGains.from_bandwidth(1, W_O, n=2)
     eso = ESO(2, gains, dt, "zoh")
     A, B, Ad, Bd = eso_eq23(gains.L[:, 0], dt)
     np.testing.assert_array_equal(eso.F[0], A)  # coefficient by coefficient
     np.testing.assert_array_equal(eso.G[1], B)
-    np.testing.assert_allclose(eso.Ad[0], Ad, rtol=1e-12, atol=1e-15)
-    np.testing.assert_allclose(eso.Bd[0], Bd, rtol=1e-10, atol=1e-15 * np.abs(Bd).max())
+    # the raw expm of eq. (23)'s augmented matrix is accurate to a few ulps in the scaled basis
+    # (see test_zoh_expm_conditioning_paper_gains; entrywise it is not, L0 = 40⁵ ≈ 1e8)
+    d = np.concatenate((W_O ** -np.arange(5.0), [W_O**-4.0, 1.0]))
+    exact = np.hstack((Ad, Bd))
+    err = d[:5, None] * (np.hstack((eso.Ad[0], eso.Bd[0])) - exact) / d[None, :]
+    assert np.abs(err).max() <= 8 * EPS * np.abs(d[:5, None] * exact / d[None, :]).max()
     rng = np.random.default_rng(0)
     z = eso.initial_state([0.1, -0.2])
     w = z[0].copy()
-    for _ in range(200):  # step by step
+    sc = W_O ** -np.arange(5.0)
+    for _ in range(200):  # step by step, against the recursion with the observer's own matrices
         u, y = rng.normal(size=2), rng.normal(size=2)
         z = eso.step(z, u, y)
-        w = Ad @ w + Bd @ np.array([u[0], y[0]])
-        assert np.allclose(z[0], w, rtol=1e-9, atol=1e-9 * np.abs(w).max())
+        w = eso.Ad[0] @ w + eso.Bd[0] @ np.array([u[0], y[0]])
+        # each step adds ≤ N = 5 ulps of dot-product rounding (summation order differs); Ad is
+        # stable, so over 200 steps they add at most linearly: 200·5 ulps (measured ≤ 15)
+        assert np.abs((z[0] - w) * sc).max() <= 200 * 5 * EPS * np.abs(w * sc).max()
 
 
 # ----------------------------------------------------------------------------------------------
