@@ -22,7 +22,8 @@ def test_binomial_per_joint_and_polynomial_identity():
     c = binomial(4, [9.0, 10.0])
     assert c.shape == (4, 2)
     for k, w in enumerate([9.0, 10.0]):  # (s + ω)^4 expanded independently
-        np.testing.assert_allclose(np.polynomial.polynomial.polypow([w, 1.0], 4)[:-1], c[:, k])
+        # integer ω: every coefficient is an integer < 2⁵³, so both computations are exact
+        np.testing.assert_array_equal(np.polynomial.polynomial.polypow([w, 1.0], 4)[:-1], c[:, k])
     assert binomial(3, 2.0).shape == (3,)
     with pytest.raises(ValueError, match="bandwidth"):
         binomial(3, -1.0)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 
+import matplotlib.image
 import numpy as np
 import pytest
 from matplotlib.figure import Figure
@@ -58,9 +59,15 @@ def test_result_plot_dispatch(result):
 
 
 def test_save_figure_png_atomic(result, tmp_path):
-    path = plots.save_figure(plots.tracking_figure(result), tmp_path / "sub" / "fig.png")
+    fig = plots.tracking_figure(result)
+    path = plots.save_figure(fig, tmp_path / "sub" / "fig.png", dpi=50)
     data = path.read_bytes()
-    assert data[:8] == PNG_MAGIC and len(data) > 10_000
+    assert data[:8] == PNG_MAGIC
+    # it decodes, at the figure's size × dpi pixels, and is not blank
+    img = matplotlib.image.imread(path)
+    width, height = fig.get_size_inches() * 50
+    assert img.shape[:2] == (round(height), round(width))
+    assert np.unique(img.reshape(-1, img.shape[-1]), axis=0).shape[0] > 2
     assert os.listdir(path.parent) == ["fig.png"]
     # overwriting keeps one file and no temporary
     plots.save_figure(plots.estimates_figure(result), path)
