@@ -92,8 +92,11 @@ def test_convergence_orders():
             errs[rule].append(np.abs(np.concatenate((i - ex_i, w - ex_w))))
     r = np.asarray(errs["rectangle"])
     p = np.asarray(errs["trapezoid"])
-    assert np.all((r[:-1] / r[1:] > 1.8) & (r[:-1] / r[1:] < 2.2))
-    assert np.all((p[:-1] / p[1:] > 3.5) & (p[:-1] / p[1:] < 4.5))
+    # rectangle: ratio 2 (1 + O(Δ)), the O(Δ) part measured ≤ 0.12 % at Δ = 4e-3 (1 % allowed);
+    # trapezoid: ratio 4 (1 + O(Δ²)) — the exact |e| of the interpolant keeps the sign changes
+    # from spoiling the symmetric rule — measured ≤ 1e-6 relative (0.25 % allowed)
+    assert np.all(np.abs(r[:-1] / r[1:] / 2 - 1) < 0.01)
+    assert np.all(np.abs(p[:-1] / p[1:] / 4 - 1) < 0.0025)
 
 
 def test_windows_are_additive_and_coverage():
