@@ -1,18 +1,195 @@
-"""Atomic result files and run metadata shared by the simulator, the CLI, reports and benchmarks."""
+"""Everything flexjoint writes goes through here: strict JSON, atomic files, result sets, run
+metadata, output-path checks and the signal handling that keeps folders consistent.
+
+Writing
+    :func:`atomic_open` / :func:`atomic_write`
+        One file: a temporary file beside it, flushed, fsynced and renamed into place. Readers
+        never see a partial file; an existing file survives a failed write.
+    :func:`write_json` / :func:`to_json` / :func:`sanitize`
+        The only JSON writer: NaN and ±inf become ``null``, NumPy scalars and arrays become plain
+        numbers and lists, and the text is strict (``allow_nan=False``).
+    :class:`ResultSet`
+        Several files that belong together (``result.npz`` + ``metrics.json``, a report and its
+        figures). They are staged in a hidden folder and moved into place at the end, with
+        SIGINT/SIGTERM blocked during the few renames. A run that fails or is interrupted before
+        that leaves the folder as it was; after it, the folder holds the complete new set. A small
+        manifest (:data:`MANIFEST`) lists the set's files, so files of an earlier set that the new
+        one does not contain are removed (and reported), while files the user put there are never
+        touched.
+
+Checking, before any work
+    :func:`check_output_dir`, :func:`check_output_file`, :func:`check_distinct` raise
+    :class:`~flexjoint.errors.OutputPathError` naming the argument: a file where a folder is
+    needed or the reverse, a parent that is a file, a place that cannot be written (tested by
+    creating and removing a probe file, so it also holds for root and read-only mounts), two
+    outputs on one path.
+
+Signals
+    :func:`signals_as_exceptions` turns SIGTERM (and SIGINT) into an exception in the main thread
+    (:class:`Terminated`, a ``KeyboardInterrupt``), so ``finally`` blocks remove temporary files
+    and staging folders. :func:`atomic_open` and :class:`ResultSet` install it for their duration
+    when the process still has the default handlers; the command line installs it for the whole
+    command.
+
+Metadata
+    :func:`versions` (Python and the packages the numbers depend on) and :func:`machine` (CPU,
+    cores, memory, OS, load, numba threads) are the only sources of run metadata.
+"""
 
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
+import math
 import os
 import platform
+import re
+import shutil
+import signal
 import tempfile
-from collections.abc import Iterator
+import threading
+from collections.abc import Iterable, Iterator, Mapping
 from importlib import metadata
 from pathlib import Path
 from typing import IO, Any
 
-__all__ = ["atomic_open", "atomic_write", "write_json", "versions", "machine"]
+import numpy as np
+
+from .errors import OutputPathError
+
+__all__ = [
+    "MANIFEST",
+    "STAGING_PREFIX",
+    "Terminated",
+    "atomic_open",
+    "atomic_write",
+    "available_memory",
+    "check_distinct",
+    "check_output_dir",
+    "check_output_file",
+    "machine",
+    "read_manifest",
+    "ResultSet",
+    "sanitize",
+    "signals_as_exceptions",
+    "to_json",
+    "verify_result_set",
+    "versions",
+    "write_json",
+]
+
+#: Name of the manifest a :class:`ResultSet` keeps in its folder.
+MANIFEST = ".flexjoint-manifest.json"
+#: Prefix of the hidden staging folders of a :class:`ResultSet` (removed on every exit path).
+STAGING_PREFIX = ".flexjoint-staging-"
+#: Environment variable of the test hook: seconds a :class:`ResultSet` waits with its files staged
+#: before it moves them into place (lets a test deliver a signal while a set is being written).
+HOLD_ENV = "FLEXJOINT_TEST_HOLD_BEFORE_COMMIT"
+
+
+# ----------------------------------------------------------------------------------------------
+# signals
+
+
+class Terminated(KeyboardInterrupt):
+    """Raised in the main thread when the process receives SIGTERM (or SIGINT) while
+    :func:`signals_as_exceptions` is active; a ``KeyboardInterrupt``, so ordinary
+    ``except Exception`` handlers do not swallow it.
+
+    Attributes
+    ----------
+    signum : int
+        The signal received.
+    """
+
+    def __init__(self, signum: int) -> None:
+        self.signum = int(signum)
+        super().__init__(f"interrupted by {signal.Signals(signum).name}")
+
+
+def _raise_terminated(signum: int, frame: Any) -> None:
+    raise Terminated(signum)
+
+
+_HANDLED = (signal.SIGINT, signal.SIGTERM)
+
+
+@contextlib.contextmanager
+def signals_as_exceptions(force: bool = False) -> Iterator[None]:
+    """SIGTERM and SIGINT raise :class:`Terminated` in the main thread for the duration.
+
+    Parameters
+    ----------
+    force : bool
+        Replace any handler (the command line does). Otherwise only signals that still have
+        their default disposition (SIGTERM: ``SIG_DFL``; SIGINT: Python's
+        ``default_int_handler``) are taken over, so an application's own handlers are kept.
+        Outside the main thread this does nothing (signals are delivered to the main thread).
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    saved = {}
+    for sig in _HANDLED:
+        current = signal.getsignal(sig)
+        default = signal.SIG_DFL if sig == signal.SIGTERM else signal.default_int_handler
+        if force or current is default or current is _raise_terminated:
+            saved[sig] = current
+            signal.signal(sig, _raise_terminated)
+    try:
+        yield
+    finally:
+        for sig, handler in saved.items():
+            signal.signal(sig, handler)
+
+
+@contextlib.contextmanager
+def _signals_blocked() -> Iterator[None]:
+    """Defer SIGINT/SIGTERM (delivered when the block ends): for the short commit of a set."""
+    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, _HANDLED)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+# ----------------------------------------------------------------------------------------------
+# JSON
+
+
+def sanitize(obj: Any) -> Any:
+    """A JSON-ready copy of ``obj``: NaN/±inf → None, NumPy scalars → Python numbers, arrays and
+    tuples → lists, paths → strings, mapping keys → strings. Other objects are left as they are
+    (``json`` then refuses them by name)."""
+    if isinstance(obj, Mapping):
+        return {str(k): sanitize(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [sanitize(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return sanitize(obj.tolist())
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj)
+    return obj
+
+
+def to_json(obj: Any, indent: int | None = 2) -> str:
+    """``obj`` as strict JSON text (after :func:`sanitize`), ending in a newline."""
+    return json.dumps(sanitize(obj), indent=indent, allow_nan=False, ensure_ascii=False) + "\n"
+
+
+# ----------------------------------------------------------------------------------------------
+# single files
 
 
 def _umask() -> int:
@@ -24,21 +201,23 @@ def _umask() -> int:
 @contextlib.contextmanager
 def atomic_open(path: str | os.PathLike) -> Iterator[IO[bytes]]:
     """Open a temporary file beside ``path`` for binary writing; on success it is flushed,
-    fsynced and renamed onto ``path`` (:func:`os.replace`), on error removed. Readers never see a
-    partial file and an existing ``path`` survives a failed write."""
+    fsynced and renamed onto ``path`` (:func:`os.replace`); on any error, SIGINT or SIGTERM it is
+    removed. Readers never see a partial file and an existing ``path`` survives a failed write."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix="." + path.name, suffix=".tmp")
-    try:
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp creates 0600; outputs get the usual mode
-        with os.fdopen(fd, "wb") as fh:
-            yield fh
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    with signals_as_exceptions():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = None
+        try:
+            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix="." + path.name, suffix=".tmp")
+            os.chmod(tmp, 0o666 & ~_umask())  # mkstemp creates 0600; outputs get the usual mode
+            with os.fdopen(fd, "wb") as fh:
+                yield fh
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        finally:
+            if tmp is not None and os.path.exists(tmp):
+                os.unlink(tmp)
 
 
 def atomic_write(path: str | os.PathLike, data: str | bytes) -> Path:
@@ -48,9 +227,330 @@ def atomic_write(path: str | os.PathLike, data: str | bytes) -> Path:
     return Path(path)
 
 
-def write_json(path: str | os.PathLike, obj: Any) -> Path:
-    """Write ``obj`` as indented, strict JSON (no NaN) to ``path`` atomically."""
-    return atomic_write(path, json.dumps(obj, indent=2, allow_nan=False, ensure_ascii=False) + "\n")
+def write_json(path: str | os.PathLike, obj: Any, indent: int | None = 2) -> Path:
+    """Write ``obj`` as strict JSON (NaN/inf → null, :func:`sanitize`) to ``path`` atomically."""
+    return atomic_write(path, to_json(obj, indent=indent))
+
+
+# ----------------------------------------------------------------------------------------------
+# output-path checks (before any work)
+
+
+def _nearest_existing(path: Path) -> Path:
+    p = path
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    return p
+
+
+def _probe_writable(folder: Path, argument: str, shown: Path) -> None:
+    """Create and remove a probe file in ``folder`` (os.access is wrong for root and read-only
+    mounts)."""
+    try:
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=".flexjoint-probe-")
+    except OSError as exc:
+        raise OutputPathError(
+            f"{argument} {shown}: cannot write in {folder} ({exc.strerror or exc}); "
+            "choose a folder you can write to") from None
+    os.close(fd)
+    os.unlink(probe)
+
+
+def _check_ancestors(path: Path, argument: str, shown: Path) -> None:
+    """The nearest existing ancestor of a path that does not exist must be a writable folder."""
+    base = _nearest_existing(path.parent)
+    if not base.is_dir():
+        raise OutputPathError(
+            f"{argument} {shown}: {base} is a file, so {path.relative_to(base)} cannot be created "
+            "under it; choose a path whose parents are folders")
+    _probe_writable(base, argument, shown)
+
+
+def check_output_dir(path: str | os.PathLike, argument: str) -> Path:
+    """Check that ``path`` can be a result folder: an existing writable folder, or a path that
+    can be created (every existing parent a writable folder). Creates nothing.
+
+    Raises
+    ------
+    OutputPathError
+        Naming ``argument``, the path and what would be valid.
+    """
+    shown = Path(path)
+    p = Path(os.path.abspath(shown))
+    if p.exists() and not p.is_dir():
+        raise OutputPathError(
+            f"{argument} {shown}: is a file, not a folder; give a folder name (it is created if "
+            "missing) or remove the file")
+    if p.is_dir():
+        _probe_writable(p, argument, shown)
+    else:
+        _check_ancestors(p, argument, shown)
+    return p
+
+
+def check_output_file(path: str | os.PathLike, argument: str,
+                      suffixes: Iterable[str] | None = None) -> Path:
+    """Check that ``path`` can be written as a file (replaced atomically if it exists). Creates
+    nothing.
+
+    Parameters
+    ----------
+    path : path-like
+    argument : str
+        The option or argument that named the path (``"--json"``), for the message.
+    suffixes : iterable of str, optional
+        Accepted file-name endings (``(".json",)``), case-insensitive.
+
+    Raises
+    ------
+    OutputPathError
+        A folder where a file is needed, a wrong suffix, an unwritable place.
+    """
+    shown = Path(path)
+    p = Path(os.path.abspath(shown))
+    if suffixes is not None:
+        ok = tuple(s.lower() for s in suffixes)
+        if not p.name.lower().endswith(ok):
+            raise OutputPathError(
+                f"{argument} {shown}: expected a file name ending in {' or '.join(ok)}")
+    if p.is_dir():
+        raise OutputPathError(f"{argument} {shown}: is a folder; give a file name, e.g. "
+                              f"{shown / ('out' + (next(iter(suffixes)) if suffixes else ''))}")
+    if p.exists():
+        _probe_writable(p.parent, argument, shown)  # the atomic replace writes beside it
+    else:
+        _check_ancestors(p, argument, shown)
+    return p
+
+
+def check_distinct(paths: Mapping[str, str | os.PathLike]) -> None:
+    """No two outputs on one path: ``{"--json": a, "the plot (--json with .png)": b}``.
+
+    Raises
+    ------
+    OutputPathError
+        Naming both outputs.
+    """
+    seen: dict[str, str] = {}
+    for name, path in paths.items():
+        key = os.path.normcase(os.path.abspath(path))
+        if key in seen:
+            raise OutputPathError(f"{seen[key]} and {name} both write {path}; give them different paths")
+        seen[key] = name
+
+
+# ----------------------------------------------------------------------------------------------
+# result sets
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def read_manifest(folder: str | os.PathLike) -> dict | None:
+    """The manifest of the result set in ``folder`` (``{"files": {name: sha256}, ...}``), or
+    None when there is none or it is not readable."""
+    try:
+        data = json.loads((Path(folder) / MANIFEST).read_text("utf-8"))
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) and isinstance(data.get("files"), dict) else None
+
+
+def verify_result_set(folder: str | os.PathLike) -> list[str]:
+    """Problems of the set in ``folder``: files of its manifest that are missing or whose content
+    differs from the manifest's hash. An empty list means complete and consistent."""
+    folder = Path(folder)
+    man = read_manifest(folder)
+    if man is None:
+        return [f"{folder}: no readable {MANIFEST}"]
+    problems = []
+    for name, digest in man["files"].items():
+        f = folder / name
+        if not f.is_file():
+            problems.append(f"{name}: missing")
+        elif _sha256(f) != digest:
+            problems.append(f"{name}: content differs from the manifest")
+    return problems
+
+
+_NAME = re.compile(r"^[^/\\]+(/[^/\\]+)*$")
+
+
+class ResultSet:
+    """Files that belong together, written as one set into ``folder``.
+
+    Use it as a context manager; write with :meth:`write_text`, :meth:`write_bytes`,
+    :meth:`write_json`, :meth:`save_figure`, or let another writer fill :meth:`path`. Nothing
+    appears in ``folder`` until the block ends without an error; then the files are moved into
+    place together (SIGINT/SIGTERM deferred for those renames), files of the previous set that
+    the new one lacks are removed (listed in :attr:`removed`), and the manifest is rewritten.
+    On an error, SIGINT or SIGTERM inside the block the staging folder is removed and ``folder``
+    is left exactly as it was (not created if it did not exist).
+
+    Parameters
+    ----------
+    folder : path-like
+        The result folder (created at the end if missing).
+    argument : str
+        The option that named it (``"--out"``), for messages.
+    manifest : bool
+        Keep :data:`MANIFEST` in the folder and remove stale files of the previous set (True), or
+        only write the files (False: for outputs that live among other files, e.g. ``--json``).
+
+    Attributes
+    ----------
+    written : list of Path
+        The files of the committed set (absolute), in the order they were added.
+    removed : list of Path
+        Files of the previous set that the new set does not contain, removed at commit.
+
+    Examples
+    --------
+    >>> with ResultSet("out", argument="--out") as rs:          # doctest: +SKIP
+    ...     result.to_npz(rs.path("result.npz"))
+    ...     rs.write_json("metrics.json", report)
+    """
+
+    def __init__(self, folder: str | os.PathLike, argument: str = "folder", *,
+                 manifest: bool = True) -> None:
+        self.folder = check_output_dir(folder, argument)
+        self.shown = Path(folder)
+        self.argument = argument
+        self.manifest = manifest
+        self.written: list[Path] = []
+        self.removed: list[Path] = []
+        self._names: list[str] = []
+        self._stage: Path | None = None
+        self._signals: contextlib.ExitStack | None = None
+
+    # -- context ---------------------------------------------------------------------------
+
+    def __enter__(self) -> "ResultSet":
+        self._signals = contextlib.ExitStack()
+        self._signals.enter_context(signals_as_exceptions())
+        try:
+            if self.folder.is_dir():  # stage inside: same file system, renames stay atomic
+                where = self.folder
+            else:  # stage in the nearest existing parent: the folder appears with one rename
+                where = _nearest_existing(self.folder.parent)
+            self._stage = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=where))
+            os.chmod(self._stage, 0o777 & ~_umask())  # mkdtemp makes 0700; a result folder is not
+        except BaseException:
+            self._signals.close()
+            raise
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        try:
+            if exc_type is None:
+                hold = float(os.environ.get(HOLD_ENV, "0") or 0)
+                if hold > 0:  # test hook (module docstring): a window to deliver a signal
+                    import time
+
+                    time.sleep(hold)
+                self._commit()
+        finally:
+            if self._stage is not None and self._stage.exists():
+                shutil.rmtree(self._stage, ignore_errors=True)
+            self._stage = None
+            if self._signals is not None:
+                self._signals.close()
+
+    # -- adding files ------------------------------------------------------------------------
+
+    def path(self, name: str) -> Path:
+        """The staging path for file ``name`` (relative, ``/``-separated), for writers that take
+        a path (``np.savez``, ``SimulationResult.to_npz``, ``fig.savefig``).
+
+        Raises
+        ------
+        OutputPathError
+            ``name`` is used twice in the set, is the manifest, or leaves the folder.
+        """
+        if self._stage is None:
+            raise RuntimeError("ResultSet.path() is only valid inside the 'with' block")
+        if not isinstance(name, str) or not _NAME.match(name) or ".." in name.split("/"):
+            raise OutputPathError(f"{self.argument}: file name {name!r} must be a relative path "
+                                  "inside the folder")
+        if name == MANIFEST:
+            raise OutputPathError(f"{self.argument}: {MANIFEST} is the set's manifest")
+        if name in self._names:
+            raise OutputPathError(f"{self.argument}: two outputs of the set are both named {name!r}")
+        for other in self._names:  # 'a' and 'a/b' cannot both be files
+            if other.startswith(name + "/") or name.startswith(other + "/"):
+                raise OutputPathError(f"{self.argument}: {other!r} and {name!r} cannot both be files")
+        self._names.append(name)
+        target = self._stage / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        return target
+
+    def write_bytes(self, name: str, data: bytes) -> Path:
+        """Add file ``name`` with ``data``; returns its final path."""
+        self.path(name).write_bytes(data)
+        return self.folder / name
+
+    def write_text(self, name: str, text: str) -> Path:
+        """Add file ``name`` with ``text`` (UTF-8); returns its final path."""
+        return self.write_bytes(name, text.encode("utf-8"))
+
+    def write_json(self, name: str, obj: Any, indent: int | None = 2) -> Path:
+        """Add ``obj`` as strict JSON (:func:`to_json`); returns its final path."""
+        return self.write_text(name, to_json(obj, indent=indent))
+
+    def save_figure(self, name: str, fig: Any, **kwargs: Any) -> Path:
+        """Add a Matplotlib figure (``fig.savefig(path, **kwargs)``); returns its final path."""
+        fig.savefig(self.path(name), **kwargs)
+        return self.folder / name
+
+    # -- commit ------------------------------------------------------------------------------
+
+    def _commit(self) -> None:
+        stage = self._stage
+        assert stage is not None
+        missing = [n for n in self._names if not (stage / n).is_file()]
+        if missing:
+            raise OutputPathError(f"{self.argument}: the set's files {missing} were never written")
+        digests = {n: _sha256(stage / n) for n in self._names}
+        if self.manifest:
+            (stage / MANIFEST).write_text(to_json({
+                "written_by": "flexjoint", "files": digests}), "utf-8")
+        with _signals_blocked():
+            if not self.folder.exists():
+                self.folder.parent.mkdir(parents=True, exist_ok=True)
+                os.rename(stage, self.folder)
+                self._stage = None
+            else:
+                self._replace_into(stage, digests)
+        self.written = [self.folder / n for n in self._names]
+
+    def _replace_into(self, stage: Path, digests: dict[str, str]) -> None:
+        old = read_manifest(self.folder) if self.manifest else None
+        for name in self._names:
+            target = self.folder / name
+            target.parent.mkdir(parents=True, exist_ok=True)
+            if target.is_dir():
+                raise OutputPathError(f"{self.argument} {self.shown}: {name} is a folder there; "
+                                      "remove it or choose another folder")
+            os.replace(stage / name, target)
+        if old is not None:
+            for name in old["files"]:
+                if name in digests or not isinstance(name, str) or ".." in name.split("/"):
+                    continue
+                stale = self.folder / name
+                if stale.is_file():
+                    stale.unlink()
+                    self.removed.append(stale)
+        if self.manifest:
+            os.replace(stage / MANIFEST, self.folder / MANIFEST)
+
+
+# ----------------------------------------------------------------------------------------------
+# metadata
 
 
 def versions() -> dict[str, str | None]:
@@ -71,8 +571,49 @@ def versions() -> dict[str, str | None]:
     return out
 
 
+def _read(path: str, pattern: str) -> str | None:
+    try:
+        m = re.search(pattern, Path(path).read_text())
+    except OSError:
+        return None
+    return m.group(1).strip() if m else None
+
+
 def machine() -> dict[str, Any]:
-    """Where a number was measured: platform, processor, CPU count."""
-    return {"platform": platform.platform(), "machine": platform.machine(),
-            "processor": platform.processor(), "cpu_count": os.cpu_count(),
-            "python": platform.python_version()}
+    """Where a number was measured: platform, processor and CPU model, CPU count and the CPUs
+    this process may use, memory [GB], load average, numba threads and threading layer."""
+    info: dict[str, Any] = {
+        "platform": platform.platform(),
+        "machine": platform.machine(),
+        "processor": platform.processor(),
+        "python": platform.python_version(),
+        "cpu_count": os.cpu_count(),
+    }
+    try:
+        info["load_average"] = [round(x, 2) for x in os.getloadavg()]
+    except OSError:  # pragma: no cover
+        pass
+    try:
+        info["cpus_usable"] = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        info["cpus_usable"] = os.cpu_count()
+    cpu = _read("/proc/cpuinfo", r"model name\s*:\s*(.+)")
+    if cpu:
+        info["cpu_model"] = cpu
+    mem = _read("/proc/meminfo", r"MemTotal:\s+(\d+)\s*kB")
+    if mem:
+        info["memory_gb"] = round(int(mem) / 1024**2, 2)
+    try:
+        import numba
+
+        info["numba_threads"] = int(numba.get_num_threads())
+        info["numba_threading_layer"] = str(numba.config.THREADING_LAYER)
+    except Exception:  # pragma: no cover - numba is a dependency
+        pass
+    return info
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to a new allocation (Linux ``MemAvailable``), or None."""
+    kb = _read("/proc/meminfo", r"MemAvailable:\s+(\d+)\s*kB")
+    return None if kb is None else int(kb) * 1024

@@ -44,11 +44,9 @@ Entry points: :func:`run_benchmark` (→ a JSON-ready dict), :func:`write_json` 
 
 from __future__ import annotations
 
-import json
 import math
 import multiprocessing as mp
 import os
-import platform
 import re
 import resource
 import shlex
@@ -62,7 +60,8 @@ from typing import Any
 
 import numpy as np
 
-from ._io import atomic_open, atomic_write, versions
+from ._io import atomic_open, versions, write_json
+from ._io import machine as machine_info
 
 __all__ = [
     "BenchConfig",
@@ -391,47 +390,6 @@ def _peak_increment_mb(rss0_kb: int | None) -> float | None:
 def _maxrss_mb() -> float:
     r = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return r / (1024.0 * 1024.0) if sys.platform == "darwin" else r / 1024.0
-
-
-def machine_info() -> dict:
-    """CPU, cores, memory, OS, numba threading."""
-    info: dict[str, Any] = {
-        "platform": platform.platform(),
-        "machine": platform.machine(),
-        "processor": platform.processor(),
-        "python": sys.version.split()[0],
-        "cpu_count": os.cpu_count(),
-    }
-    try:
-        info["load_average"] = [round(x, 2) for x in os.getloadavg()]
-    except OSError:  # pragma: no cover
-        pass
-    try:
-        info["cpus_usable"] = len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        info["cpus_usable"] = os.cpu_count()
-    try:
-        text = Path("/proc/cpuinfo").read_text()
-        m = re.search(r"model name\s*:\s*(.+)", text)
-        if m:
-            info["cpu_model"] = m.group(1).strip()
-    except OSError:
-        pass
-    try:
-        text = Path("/proc/meminfo").read_text()
-        m = re.search(r"MemTotal:\s+(\d+)\s*kB", text)
-        if m:
-            info["memory_gb"] = round(int(m.group(1)) / 1024**2, 2)
-    except OSError:
-        pass
-    try:
-        import numba
-
-        info["numba_threads"] = int(numba.get_num_threads())
-        info["numba_threading_layer"] = str(numba.config.THREADING_LAYER)
-    except Exception:  # pragma: no cover - numba is a dependency
-        pass
-    return info
 
 
 # ----------------------------------------------------------------------------------------------
@@ -886,11 +844,6 @@ def _assemble(cfg: BenchConfig, rows: list[dict], sym_state: dict, skipped: dict
 
 # ----------------------------------------------------------------------------------------------
 # output
-
-
-def write_json(path: str | os.PathLike[str], data: dict) -> Path:
-    """Write ``data`` as indented JSON to ``path`` atomically (temp file + ``os.replace``)."""
-    return atomic_write(path, json.dumps(data, indent=1, allow_nan=False) + "\n")
 
 
 def plot_scaling(data: dict, path: str | os.PathLike[str]) -> Path:

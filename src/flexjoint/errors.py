@@ -3,7 +3,8 @@
 Every message names the argument (or the file, link, joint), what was wrong and what would be
 valid. The command line turns each of them into one line on stderr and an exit code
 (:data:`EXIT_BAD_INPUT` for the input errors below, :data:`EXIT_RUN_FAILED` for a run that
-diverged or lost tracking, :data:`EXIT_INTERRUPTED` for Ctrl-C / SIGTERM).
+diverged or lost tracking, :data:`EXIT_INTERRUPTED` for Ctrl-C / SIGTERM, and
+:data:`EXIT_INTERNAL_ERROR` for an unexpected exception, i.e. a bug).
 
 =============================  ======================  =============================================
 type                           also a                  raised for
@@ -35,6 +36,7 @@ __all__ = [
     "EXIT_BAD_INPUT",
     "EXIT_RUN_FAILED",
     "EXIT_INTERRUPTED",
+    "EXIT_INTERNAL_ERROR",
 ]
 
 #: Exit codes of the ``flexjoint`` command line.
@@ -42,6 +44,8 @@ EXIT_OK = 0
 EXIT_BAD_INPUT = 1
 EXIT_RUN_FAILED = 3
 EXIT_INTERRUPTED = 130
+#: An unexpected exception: a bug in flexjoint, not a problem of the input (sysexits' EX_SOFTWARE).
+EXIT_INTERNAL_ERROR = 70
 
 
 class FlexjointError(Exception):

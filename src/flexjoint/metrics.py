@@ -50,6 +50,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ._io import sanitize as _sanitize
 from .controllers import chattering_index as _chattering_index
 
 __all__ = [
@@ -303,22 +304,8 @@ def _windows(windows, t_start: float, t_end: float) -> list[tuple[float, float]]
     return out
 
 
-def _json(x: Any) -> Any:
-    """Lists of floats with non-finite values as None (strict JSON)."""
-    if isinstance(x, dict):
-        return {k: _json(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_json(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _json(x.tolist())
-    if isinstance(x, (np.floating, float)):
-        v = float(x)
-        return v if math.isfinite(v) else None
-    if isinstance(x, np.integer):
-        return int(x)
-    if isinstance(x, np.bool_):
-        return bool(x)
-    return x
+#: Lists of floats with non-finite values as None (strict JSON): the one sanitiser, in ``_io``.
+_json = _sanitize
 
 
 def metrics(
@@ -387,6 +374,8 @@ def metrics(
     wins = []
     for w0, w1 in _windows(windows, t_start, t_end):
         wi, wt, wc = integrate_abs_error(t, e, w0, w1, rule=rule, period=dp)
+        if not wc > 0:  # a window the run does not reach has no IAE/ITAE (null), not 0
+            wi, wt = np.full(n, np.nan), np.full(n, np.nan)
         wins.append({"t0": w0, "t1": w1, "covered": wc, "iae": wi, "itae": wt})
     m_last = t >= t_end - float(last) - 1e-12
     sat = np.asarray(result.tau_cmd) != np.asarray(result.tau)

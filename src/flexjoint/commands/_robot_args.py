@@ -1,33 +1,98 @@
-"""Arguments shared by the sub-commands: the robot (``ROBOT``/``--robot``, K, J, B, lock) and
-number parsers."""
+"""Arguments shared by the sub-commands: the robot (``ROBOT``/``--robot``, K, J, B, lock), number
+parsers that refuse nonsense at parse time, and the translation of the loader's API-worded
+messages into the options a command-line user types."""
 
 from __future__ import annotations
 
 import argparse
+import math
+import re
+
+from ..errors import InvalidArgument
+
+_NUMBERS = "a number or comma-separated numbers"
+
+
+def _number(text: str, what: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number ({what}), got {text!r}")
+    return v
 
 
 def floats(text: str) -> float | list[float]:
-    """``"100"`` → 100.0; ``"100,50,20"`` → [100.0, 50.0, 20.0] (for per-joint parameters)."""
+    """``"100"`` → 100.0; ``"100,50,20"`` → [100.0, 50.0, 20.0] (for per-joint parameters).
+    NaN and ±inf are refused."""
     parts = [p for p in text.replace(" ", ",").split(",") if p]
-    try:
-        values = [float(p) for p in parts]
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(
-            f"expected a number or comma-separated numbers, got {text!r}") from exc
-    if not values:
-        raise argparse.ArgumentTypeError("expected a number or comma-separated numbers")
+    if not parts:
+        raise argparse.ArgumentTypeError(f"expected {_NUMBERS}, got {text!r}")
+    values = [_number(p, _NUMBERS) for p in parts]
     return values[0] if len(values) == 1 else values
 
 
-def positive_int(text: str) -> int:
-    """An integer ≥ 1 (counts: --log-every, --substeps, --jobs, …)."""
+def finite_float(text: str) -> float:
+    """Any finite number."""
+    return _number(text, "a number")
+
+
+def positive_float(text: str) -> float:
+    """A finite number > 0 (durations, periods, bandwidths, budgets)."""
+    v = _number(text, "a number > 0")
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
+    return v
+
+
+def nonnegative_float(text: str) -> float:
+    """A finite number ≥ 0 (noise std, quantization step)."""
+    v = _number(text, "a number ≥ 0")
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a number ≥ 0, got {text!r}")
+    return v
+
+
+def _integer(text: str, lo: int) -> int:
     try:
         v = int(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected an integer ≥ 1, got {text!r}") from exc
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer ≥ 1, got {v}")
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer ≥ {lo}, got {text!r}") from None
+    if v < lo:
+        raise argparse.ArgumentTypeError(f"expected an integer ≥ {lo}, got {v}")
     return v
+
+
+def positive_int(text: str) -> int:
+    """An integer ≥ 1 (counts: --log-every, --substeps, --jobs, --samples, …)."""
+    return _integer(text, 1)
+
+
+def nonnegative_int(text: str) -> int:
+    """An integer ≥ 0 (random seeds: NumPy's generators take no negative seed)."""
+    return _integer(text, 0)
+
+
+def per_joint(option: str, value, n: int, robot: str, *, minimum: float | None = None,
+              strict: bool = False) -> None:
+    """Check a scalar-or-comma-list option against the robot's joint count.
+
+    Raises
+    ------
+    InvalidArgument
+        A list whose length is not ``n``, or a value below ``minimum`` (``strict``: ≤).
+    """
+    values = value if isinstance(value, (list, tuple)) else [value]
+    if len(values) not in (1, n):
+        raise InvalidArgument(option, f"got {len(values)} values ({','.join(f'{v:g}' for v in values)}) "
+                                      f"but '{robot}' has {n} joints: give one value or {n} "
+                                      "separated by commas")
+    if minimum is not None:
+        bad = [v for v in values if (v <= minimum if strict else v < minimum)]
+        if bad:
+            rel = ">" if strict else "≥"
+            raise InvalidArgument(option, f"every value must be {rel} {minimum:g}, got {bad[0]:g}")
 
 
 def add_robot_arguments(p: argparse.ArgumentParser, positional: bool = False) -> None:
@@ -47,14 +112,59 @@ def add_robot_arguments(p: argparse.ArgumentParser, positional: bool = False) ->
                    help="motor damping [N·m·s/rad]: scalar or comma list")
     g.add_argument("--lock", nargs="+", default=(), metavar="JOINT",
                    help="joints to lock (reduced model), e.g. panda_finger_joint1 panda_finger_joint2")
-    g.add_argument("--gravity", type=float, default=None, metavar="G",
+    g.add_argument("--gravity", type=finite_float, default=None, metavar="G",
                    help="gravity magnitude [m/s²] along −z")
 
 
-def robot_from_args(args: argparse.Namespace):
-    """``flexjoint.load`` with the parsed robot arguments."""
-    from ..robot import load
+#: The loader's keyword → the option a command-line user types.
+OPTION_OF = {"stiffness": "--stiffness", "motor_inertia": "--motor-inertia",
+             "motor_damping": "--motor-damping", "lock": "--lock", "gravity": "--gravity",
+             "source": "ROBOT"}
 
-    return load(args.robot, stiffness=args.stiffness, motor_inertia=args.motor_inertia,
-                motor_damping=args.motor_damping, lock=tuple(args.lock or ()),
-                gravity=args.gravity)
+
+def cli_message(text: str) -> str:
+    """Reword an API-worded message of the loader for the command line: ``lock=('a', 'b')`` →
+    ``--lock a b``, ``stiffness (K)`` → ``--stiffness (K)``, ``flexjoint.load('ur5', …)`` →
+    the options."""
+    def lock(m: re.Match) -> str:
+        names = re.findall(r"'([^']*)'", m.group(1))
+        return "--lock " + " ".join(names)
+
+    text = re.sub(r"lock=\(([^)]*)\)", lock, text)
+    text = re.sub(r"\b(stiffness|motor_inertia|motor_damping)\b(?= \()",
+                  lambda m: OPTION_OF[m.group(1)], text)
+    return text
+
+
+def missing_parameters_error(robot: str | None, missing) -> InvalidArgument:
+    """The command-line error for a robot without spring–motor data: names the options."""
+    flags = [OPTION_OF[key] for key in missing]
+    joints = next(iter(missing.values()), ())
+    return InvalidArgument(flags[0], (
+        f"robot '{robot}' carries no spring-motor data for {', '.join(flags)}: pass "
+        + " ".join(f"{f} VALUE" for f in flags)
+        + f" (a scalar, or one value per joint separated by commas, joints {', '.join(joints)})"))
+
+
+def robot_from_args(args: argparse.Namespace, *, keep_missing: bool = False):
+    """``flexjoint.load`` with the parsed robot arguments, its errors worded for the command line.
+
+    A robot without spring–motor data raises :class:`~flexjoint.errors.InvalidArgument` naming
+    ``--stiffness`` / ``--motor-inertia`` / ``--motor-damping`` (``keep_missing=True`` lets the
+    loader's ``MissingParameterError`` through instead: ``info`` shows such a robot), and the
+    loader's ``lock=(…)`` / ``stiffness (K)`` hints read ``--lock …`` / ``--stiffness (K)``.
+    """
+    from ..robot import MissingParameterError, load
+
+    try:
+        return load(args.robot, stiffness=args.stiffness, motor_inertia=args.motor_inertia,
+                    motor_damping=args.motor_damping, lock=tuple(args.lock or ()),
+                    gravity=args.gravity)
+    except MissingParameterError as exc:
+        if keep_missing:
+            raise
+        raise missing_parameters_error(args.robot or "two-link", exc.missing) from None
+    except ValueError as exc:
+        if type(exc) is not ValueError:  # the typed errors already name what they should
+            raise
+        raise ValueError(cli_message(str(exc))) from None

@@ -1,10 +1,11 @@
-"""``flexjoint bench [--quick] [--json FILE]``: the n-link scaling benchmark (issue #6).
+"""``flexjoint bench [--quick] [--json FILE]``: the n-link scaling benchmark.
 
 Measures, on generated chains and example-robot-data arms, the numeric flatness map (single and
 batched), the symbolic path (derivation time, operation count, lambdified evaluation, until a
 per-n budget runs out) and the closed-loop step cost (GPIO + CSMC); fits growth exponents; prints
-a Markdown table and the headline numbers; writes the JSON (atomically) and a log-log PNG beside
-it. See :mod:`flexjoint.bench` for what exactly each number is.
+a Markdown table and the headline numbers; writes the JSON and a log-log PNG beside it, as one
+set at the end. Every option and both output paths are checked before the run starts (exit 1,
+one line naming the option). See :mod:`flexjoint.bench` for what exactly each number is.
 """
 
 from __future__ import annotations
@@ -12,6 +13,10 @@ from __future__ import annotations
 import argparse
 import shlex
 from pathlib import Path
+
+from .. import _io
+from ..errors import EXIT_OK, InvalidArgument
+from ._robot_args import positive_float, positive_int
 
 
 def _ints(text: str) -> tuple[int, ...]:
@@ -25,7 +30,59 @@ def _ints(text: str) -> tuple[int, ...]:
 
 
 def _names(text: str) -> tuple[str, ...]:
-    return tuple(p for p in text.replace(" ", ",").split(",") if p)
+    values = tuple(p for p in text.replace(" ", ",").split(",") if p)
+    if not values:
+        raise argparse.ArgumentTypeError(f"expected comma-separated names, got {text!r}")
+    return values
+
+
+def _repeats(text: str) -> int:
+    v = positive_int(text)
+    if v < 3:
+        raise argparse.ArgumentTypeError(f"expected an integer ≥ 3 (a median and a spread), got {v}")
+    return v
+
+
+def check_names(args: argparse.Namespace) -> None:
+    """--arms and --kinds against what the benchmark knows.
+
+    Raises
+    ------
+    InvalidArgument
+        Naming the option, the unknown names and the valid ones.
+    """
+    from .. import bench
+    from ..chains import KINDS
+
+    if args.arms is not None and args.arms != ("none",):
+        bad = [a for a in args.arms if a not in bench.DEFAULT_ARMS]
+        if bad or "none" in args.arms:
+            raise InvalidArgument("--arms", f"unknown arm {', '.join(map(repr, bad or ['none']))}; "
+                                            f"valid: {', '.join(bench.DEFAULT_ARMS)} (comma-separated), "
+                                            "or 'none' alone")
+    if args.kinds is not None:
+        bad = [k for k in args.kinds if k not in KINDS]
+        if bad:
+            raise InvalidArgument("--kinds", f"unknown chain kind {', '.join(map(repr, bad))}; "
+                                             f"valid: {', '.join(KINDS)}")
+
+
+def output_paths(args: argparse.Namespace) -> tuple[Path | None, Path | None]:
+    """--json and the plot beside it (FILE with .png), checked before the run.
+
+    Raises
+    ------
+    OutputPathError
+        --json not ending in .json, a folder, an unwritable place.
+    """
+    if args.json is None:
+        return None, None
+    json_path = _io.check_output_file(args.json, "--json", suffixes=(".json",))
+    if args.no_plot:
+        return json_path, None
+    png = _io.check_output_file(json_path.with_suffix(".png"), "--json (its plot, FILE with .png)")
+    _io.check_distinct({"--json": json_path, "the plot": png})
+    return json_path, png
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -45,7 +102,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help="a reduced, still honest run in under a minute (spatial chains, panda, 5 s symbolic budget)")
     p.add_argument("--json", type=Path, default=None, metavar="FILE",
                    help="write the results here (atomically) and the plot as FILE with .png (default: print only)")
-    p.add_argument("--budget", type=float, default=None, metavar="S",
+    p.add_argument("--budget", type=positive_float, default=None, metavar="S",
                    help="per-n symbolic budget [s] (default 120; --quick 5)")
     p.add_argument("--ns", type=_ints, default=None, metavar="N,N,...",
                    help="generated chain sizes (default 2,3,4,6,8,16,32,64)")
@@ -54,7 +111,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--arms", type=_names, default=None, metavar="NAME,...",
                    help="example-robot-data arms (default ur5,ur10,panda,z1,xarm7,so100; 'none' for none)")
     p.add_argument("--no-symbolic-arms", action="store_true", help="do not derive the arms symbolically")
-    p.add_argument("--repeats", type=int, default=None, metavar="R", help="timing repeats (default 7; --quick 5)")
+    p.add_argument("--repeats", type=_repeats, default=None, metavar="R",
+                   help="timing repeats, ≥ 3 (default 7; --quick 5)")
     p.add_argument("--no-plot", action="store_true", help="do not write the PNG")
     p.add_argument("--quiet", action="store_true", help="no per-robot progress lines on stderr")
     p.set_defaults(func=run)
@@ -80,9 +138,12 @@ def command_line(args: argparse.Namespace, prog: str = "flexjoint bench") -> str
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the benchmark; returns the exit code."""
+    """Check the options and the output paths, run the benchmark, then write the JSON and the
+    plot together; returns the exit code."""
     from .. import bench
 
+    check_names(args)
+    json_path, png = output_paths(args)
     arms = None
     if args.arms is not None:
         if args.arms in (("none",), ()):
@@ -96,14 +157,15 @@ def run(args: argparse.Namespace) -> int:
     )
     command = getattr(args, "command_line", None) or command_line(args)
     data = bench.run_benchmark(cfg, command=command, verbose=not args.quiet)
-    if args.json is not None:
-        path = bench.write_json(args.json, data)
-        print(f"wrote {path}")
-        if not args.no_plot:
-            png = bench.plot_scaling(data, path.with_suffix(".png"))
-            print(f"wrote {png}")
+    if json_path is not None:
+        with _io.ResultSet(json_path.parent, argument="--json", manifest=False) as rs:
+            rs.write_json(json_path.name, data, indent=1)
+            if png is not None:
+                bench.plot_scaling(data, rs.path(png.name))
+        for path in rs.written:
+            print(f"wrote {path}")
     print(bench.markdown_table(data))
     print()
     for line in bench.summary_lines(data):
         print(line)
-    return 0
+    return EXIT_OK

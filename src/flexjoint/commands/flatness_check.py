@@ -1,20 +1,35 @@
-"""``flexjoint flatness-check``: the symbolic (SymPy) and numeric (jet RNEA) flatness maps compared."""
+"""``flexjoint flatness-check``: the symbolic (SymPy) and numeric (jet RNEA) flatness maps compared.
+
+Both maps are evaluated at random states; the command prints the largest absolute and relative
+differences of θ, θ̇, τ and ξ. Exit codes: 0 when every relative difference is within
+--tolerance, 3 when the maps disagree beyond it (one line on stderr names the quantities), 1 for
+bad input (a robot without spring-motor data, --samples < 1, a --budget too small for the
+derivation, …).
+"""
 
 from __future__ import annotations
 
 import argparse
-import json
+import re
+import sys
 import time
 
 import numpy as np
 
-from ._robot_args import add_robot_arguments, robot_from_args
+from .. import _io
+from ..errors import EXIT_OK, EXIT_RUN_FAILED, InvalidArgument
+from ._robot_args import (add_robot_arguments, finite_float, nonnegative_int, positive_float,
+                          positive_int, robot_from_args)
 
 QUANTITIES = ("theta", "dtheta", "tau", "xi")
 
 
-def compare(robot, samples: int = 100, seed: int = 0, budget_s: float | None = 120.0) -> dict:
+def compare(robot, samples: int = 100, seed: int = 0, budget_s: float | None = 120.0, *,
+            symbolic_robot=None) -> dict:
     """Evaluate both maps at ``samples`` random states and report the differences and timings.
+
+    ``symbolic_robot`` (default: ``robot``) is the robot the symbolic side is derived for; a
+    different one (:func:`perturbed`) makes the comparison fail on purpose.
 
     Random flat-output jets (q uniform in [−π, π], derivatives standard normal), link
     disturbance jets and motor disturbance standard normal; nominal, constant parameters. ξ on the
@@ -37,7 +52,7 @@ def compare(robot, samples: int = 100, seed: int = 0, budget_s: float | None = 1
     d2 = rng.normal(size=(samples, n))
 
     t0 = time.perf_counter()
-    flat = symbolic.derive(robot, budget_s=budget_s)
+    flat = symbolic.derive(robot if symbolic_robot is None else symbolic_robot, budget_s=budget_s)
     t_derive = time.perf_counter() - t0
     t0 = time.perf_counter()
     evaluator = flat.numeric()
@@ -79,12 +94,55 @@ def compare(robot, samples: int = 100, seed: int = 0, budget_s: float | None = 1
     }
 
 
+#: Default --tolerance: the largest accepted relative difference max|a − b| / max(|b|, 1) between the
+#: two maps. Both evaluate the same closed-form expressions in double precision in different
+#: orders, so they agree to a few hundred ulps times the conditioning of M(q) (measured here:
+#: about 1e-14 on the two-link); 1e-8 leaves three orders of margin for worse-conditioned
+#: arms while any modelling difference (a wrong term, a wrong parameter) shows up far above it.
+TOLERANCE = 1e-8
+
+
+def perturbed(robot, rel: float):
+    """The same robot with its stiffness K scaled by ``1 + rel``: the ``--perturb-symbolic`` self-test
+    (a symbolic side that is deliberately wrong, so the check must fail)."""
+    from ..robot import FlexibleJointRobot
+
+    return FlexibleJointRobot(robot.links, np.asarray(robot.K) * (1.0 + rel), robot.J, robot.B,
+                              name=robot.name)
+
+
 def _run(args: argparse.Namespace) -> int:
     robot = robot_from_args(args)
-    out = compare(robot, samples=args.samples, seed=args.seed, budget_s=args.budget)
+    sym_robot = perturbed(robot, args.perturb_symbolic) if args.perturb_symbolic else None
+    from ..symbolic import DerivationTimeout
+
+    try:
+        out = compare(robot, samples=args.samples, seed=args.seed, budget_s=args.budget,
+                      symbolic_robot=sym_robot)
+    except DerivationTimeout as exc:
+        stage = re.search(r"during (.+?);", str(exc))
+        where = f" (it stopped during {stage.group(1)})" if stage else ""
+        raise InvalidArgument("--budget", f"{args.budget:g} s is too small for the symbolic "
+                                          f"derivation of '{robot.name}'{where}; raise --budget "
+                                          "(seconds; larger arms need more)") from None
+    worst = max(out["max_rel"].values())
+    ok = bool(np.isfinite(worst) and worst <= args.tolerance)
+    out["tolerance"] = args.tolerance
+    out["agree"] = ok
     if args.json:
-        print(json.dumps(out))
-        return 0
+        print(_io.to_json(out, indent=None), end="")
+    else:
+        _print_table(out)
+    if not ok:
+        bad = [k for k in QUANTITIES if not out["max_rel"][k] <= args.tolerance]
+        print(f"flexjoint flatness-check: the symbolic and numeric maps disagree: max relative "
+              f"difference {worst:.3e} in {', '.join(bad)} exceeds --tolerance {args.tolerance:g}",
+              file=sys.stderr)
+        return EXIT_RUN_FAILED
+    return EXIT_OK
+
+
+def _print_table(out: dict) -> None:
     print(f"flatness check: {out['robot']} (n = {out['n']}), {out['samples']} random samples, "
           f"symbolic (SymPy, lambdified) vs numeric (jet RNEA)")
     print(f"{'quantity':<10}{'max abs diff':>16}{'max rel diff':>16}")
@@ -96,16 +154,24 @@ def _run(args: argparse.Namespace) -> int:
     print(f"per sample: symbolic {t['symbolic_per_sample'] * 1e6:.1f} µs (batched), numeric "
           f"{t['numeric_per_sample'] * 1e6:.2f} µs (batched), {t['numeric_single'] * 1e6:.1f} µs "
           f"(single call)")
-    return 0
+    print(f"agree within --tolerance {out['tolerance']:g}: {'yes' if out['agree'] else 'NO'}")
 
 
-def add_parser(sub) -> None:
+def add_parser(sub) -> argparse.ArgumentParser:
+    """Register ``flatness-check`` on the ``flexjoint`` parser."""
     p = sub.add_parser("flatness-check", help="compare the symbolic and numeric flatness maps",
-                       description=__doc__)
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_robot_arguments(p, positional=True)
-    p.add_argument("--samples", type=int, default=100, help="random samples (default 100)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--budget", type=float, default=120.0,
+    p.add_argument("--samples", type=positive_int, default=100, help="random samples (default 100)")
+    p.add_argument("--seed", type=nonnegative_int, default=0, help="random seed, ≥ 0 (default 0)")
+    p.add_argument("--budget", type=positive_float, default=120.0,
                    help="symbolic derivation budget in seconds (default 120)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--tolerance", type=positive_float, default=TOLERANCE,
+                   help="largest accepted relative difference max|sym − num| / max(|num|, 1) over "
+                        f"θ, θ̇, τ, ξ; above it the command exits 3 (default {TOLERANCE:g})")
+    p.add_argument("--perturb-symbolic", type=finite_float, default=0.0, metavar="REL",
+                   help="self-test: the symbolic side uses the stiffness K·(1 + REL), so the check "
+                        "must fail (default 0: off)")
+    p.add_argument("--json", action="store_true", help="print one JSON object (strict: NaN → null)")
     p.set_defaults(func=_run)
+    return p

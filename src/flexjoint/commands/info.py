@@ -39,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     lock = tuple(args.lock or ())
     try:
-        robot = robot_from_args(args)
+        robot = robot_from_args(args, keep_missing=True)
         links = robot.links
         name = robot.name
         spring: str | None = None

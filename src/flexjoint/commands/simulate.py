@@ -2,7 +2,9 @@
 
 Defaults: the built-in physical two-link (``flexjoint.load()``), the paper's CSMC (GPIO m = 5,
 ω_o = 40, ω_c = 9, λ = 2500), the paper scenario (Section 4), 50 s at dt = 0.1 ms, at rest,
-``log_every = 10``. Files in ``--out`` (both written atomically: temp file + ``os.replace``):
+``log_every = 10``. Every option and the output folder are checked before any work; the two files are written at
+the end as one set into ``--out`` (staged in a hidden folder, then moved into place; files of an
+earlier run there that this one does not write are removed and reported):
 
 ``result.npz``
     :meth:`flexjoint.simulate.SimulationResult.to_npz` (load with ``SimulationResult.from_npz``).
@@ -13,8 +15,10 @@ Defaults: the built-in physical two-link (``flexjoint.load()``), the paper's CSM
     simulator, …) plus ``wall_time_total_s`` (the whole command), ``argv``, ``settings`` and
     ``versions``.
 
-Exit codes: 0 ok; 3 the run diverged (a message naming the time and the signal goes to stderr;
-both files are still written with what was computed); 1 bad arguments (from the dispatcher).
+Exit codes: 0 ok; 3 the run diverged or lost tracking (a message naming the time and the signal
+goes to stderr; both files are still written with what was computed); 1 bad input (any option,
+the robot, ``--out``, a log too large for memory), before anything is written; 130 interrupted
+(SIGINT/SIGTERM; ``--out`` is left as it was).
 """
 
 from __future__ import annotations
@@ -26,23 +30,28 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import versions, write_json
-from ._robot_args import add_robot_arguments, floats, positive_int, robot_from_args
+from .. import _io
+from ..errors import EXIT_OK, EXIT_RUN_FAILED, InvalidArgument
+from ._robot_args import (add_robot_arguments, floats, nonnegative_float, nonnegative_int,
+                          per_joint, positive_float, positive_int, robot_from_args)
 
-#: Exit code of a run that stopped on divergence.
-EXIT_DIVERGED = 3
+#: Exit code of a run that diverged or lost tracking (:data:`flexjoint.errors.EXIT_RUN_FAILED`).
+EXIT_DIVERGED = EXIT_RUN_FAILED
 CONTROLLERS = ("csmc", "adrc", "smc", "blsmc")
 
 
 def _windows(text: str) -> list[tuple[float, float]]:
-    """``"0:10,10:30"`` → [(0, 10), (10, 30)]."""
+    """``"0:10,10:30"`` → [(0, 10), (10, 30)]: finite, 0 ≤ t0 < t1."""
     out = []
     for part in text.split(","):
         try:
-            a, b = part.split(":")
-            out.append((float(a), float(b)))
-        except ValueError as exc:
-            raise argparse.ArgumentTypeError(f"windows are t0:t1 pairs separated by commas, got {text!r}") from exc
+            a, b = (float(v) for v in part.split(":"))
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"windows are t0:t1 pairs [s] separated by commas (e.g. 0:10,10:30), got {text!r}") from None
+        if not (np.isfinite(a) and np.isfinite(b) and 0 <= a < b):
+            raise argparse.ArgumentTypeError(f"each window t0:t1 needs finite 0 ≤ t0 < t1 [s], got {part!r}")
+        out.append((a, b))
     return out
 
 
@@ -63,8 +72,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help="csmc (paper, eqs. 12-13), adrc (eq. 22 on the ESO), smc, blsmc (default: csmc)")
     p.add_argument("--scenario", choices=("paper", "none"), default="paper",
                    help="paper: Section 4 disturbances and parameter variation; none: nominal, no disturbance")
-    p.add_argument("--duration", type=float, default=None, metavar="T", help="simulated time [s] (default 50)")
-    p.add_argument("--dt", type=float, default=1e-4, help="sampling period [s] (default 1e-4)")
+    p.add_argument("--duration", type=positive_float, default=None, metavar="T", help="simulated time [s] (default 50)")
+    p.add_argument("--dt", type=positive_float, default=1e-4, help="sampling period [s] (default 1e-4)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="output directory (default: ./simulate-<robot>-<controller>-<scenario>)")
     p.add_argument("--start", choices=("rest", "reference"), default="rest",
@@ -91,10 +100,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     s.add_argument("--variation", choices=("auto", "paper", "relative", "none"), default="auto",
                    help="paper scenario's parameter variation; auto: 'paper' when it keeps K, J, masses "
                         "positive, else 'relative' (default auto)")
-    s.add_argument("--noise", type=float, default=0.0, metavar="STD", help="measurement noise std [rad] (default 0)")
-    s.add_argument("--quantization", type=float, default=0.0, metavar="Q", help="measurement quantization [rad] (default 0)")
-    s.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
-    s.add_argument("--state-bound", type=float, default=1e6, help="stop when any |state| exceeds this (default 1e6)")
+    s.add_argument("--noise", type=nonnegative_float, default=0.0, metavar="STD", help="measurement noise std [rad] (default 0)")
+    s.add_argument("--quantization", type=nonnegative_float, default=0.0, metavar="Q", help="measurement quantization [rad] (default 0)")
+    s.add_argument("--seed", type=nonnegative_int, default=0, help="noise seed (default 0)")
+    s.add_argument("--state-bound", type=positive_float, default=1e6, help="stop when any |state| exceeds this (default 1e6)")
     s.add_argument("--windows", type=_windows, default=None, metavar="T0:T1,...",
                    help="IAE/ITAE windows [s] (default: the paper's 0:10,10:30,30:50 for --scenario paper)")
     s.add_argument("--no-xi", action="store_true", help="skip the post-run true ξ (reverse flatness map)")
@@ -163,16 +172,143 @@ def build(args: argparse.Namespace):
     return robot, controller, observer, scenario, settings
 
 
+#: Memory a run may plan to use, as a share of the memory available when it starts.
+MEMORY_SHARE = 0.5
+
+
+def log_bytes(n: int, observer_order: int, steps: int, log_every: int) -> int:
+    """Bytes of the run's log and of its post-run arrays, as :func:`flexjoint.simulate.simulate`
+    allocates them (float64): per logged row t, x (4n), τ_cmd, τ, S, τ_v (n each), the observer
+    state (n·(m + 4)), and after the run the reference and true jets (5n each) and ξ (n); twice
+    that for the copies made when the result is sliced and written."""
+    rows = -(-int(steps) // int(log_every))
+    per_row = 1 + 4 * n + 4 * n + n * (observer_order + 4) + 11 * n
+    return 2 * 8 * rows * per_row
+
+
+def check_run_size(args: argparse.Namespace) -> int:
+    """Validate --duration, --dt and --log-every together before anything is built; returns the
+    number of control periods.
+
+    Raises
+    ------
+    InvalidArgument
+        --duration not a whole number of --dt periods, or --log-every leaving fewer than two
+        logged samples (the metrics need two).
+    """
+    duration = 50.0 if args.duration is None else args.duration
+    ratio = duration / args.dt
+    steps = round(ratio) if np.isfinite(ratio) else 0
+    if steps < 1 or abs(steps * args.dt - duration) > 1e-9 * duration:
+        raise InvalidArgument("--duration", f"{duration:g} s is not a whole number of --dt "
+                                            f"{args.dt:g} s periods; give a multiple of --dt")
+    rows = -(-steps // args.log_every)
+    if rows < 2:
+        most = steps - 1
+        raise InvalidArgument("--log-every", (
+            f"{args.log_every} logs {rows} sample of a run of {steps} control periods "
+            f"(--duration {duration:g} s, --dt {args.dt:g} s); the metrics need at least 2: "
+            + (f"use --log-every ≤ {most}" if most >= 1 else "use a longer --duration")))
+    return steps
+
+
+def check_memory(args: argparse.Namespace, n: int, observer_order: int, steps: int) -> None:
+    """Refuse a run whose log cannot fit in memory, naming the size and the options to change.
+
+    Raises
+    ------
+    InvalidArgument
+        When :func:`log_bytes` exceeds :data:`MEMORY_SHARE` of the available memory.
+    """
+    need = log_bytes(n, observer_order, steps, args.log_every)
+    avail = _io.available_memory()
+    limit = MEMORY_SHARE * avail if avail else 2**47
+    if need > limit:
+        raise InvalidArgument("--duration", (
+            f"{steps:.4g} control periods logged every {args.log_every} need about "
+            f"{need / 1e9:.3g} GB for the log; {limit / 1e9:.3g} GB can be used here: shorten "
+            "--duration or raise --log-every"))
+
+
+def check_robot_options(args: argparse.Namespace, robot) -> None:
+    """Per-joint options against the robot's joint count and their ranges."""
+    n, name = robot.n, robot.name
+    per_joint("--amplitude", args.amplitude, n, name)
+    per_joint("--disturbance-scale", args.disturbance_scale, n, name)
+    per_joint("--torque-limit", args.torque_limit, n, name, minimum=0.0)
+
+
+def unlimited_as_inf(limit):
+    """--torque-limit with 0 entries (= unlimited, per joint) as inf; all zero stays 0."""
+    values = np.atleast_1d(np.asarray(limit, float))
+    if np.all(values == 0):
+        return limit
+    values = np.where(values == 0, np.inf, values)
+    return float(values[0]) if np.ndim(limit) == 0 else values.tolist()
+
+
+def resolve_variation(args: argparse.Namespace, robot) -> None:
+    """``--variation auto``: 'paper' when the paper's absolute variation keeps K, J and the masses
+    positive on this robot, else 'relative' (with a note). Decided by building the paper
+    scenario with its defaults, so no other option's problem is mistaken for this one."""
+    if args.scenario != "paper" or args.variation != "auto":
+        return
+    from .. import scenarios
+
+    try:
+        scenarios.paper_scenario(robot, variation="paper", duration=args.dt, dt=args.dt)
+        args.variation = "paper"
+    except ValueError as exc:
+        args.variation = "relative"
+        print(f"flexjoint simulate: note: {exc}; using --variation relative", file=sys.stderr)
+
+
+def output_folder(args: argparse.Namespace, robot) -> Path:
+    """--out, or the default name; checked before any work."""
+    out = args.out or Path(f"simulate-{Path(str(robot.name)).name}-{args.controller}-{args.scenario}")
+    _io.check_output_dir(out, "--out")
+    return Path(out)
+
+
+def _fmt(values) -> str:
+    if values is None:
+        return "n/a"
+    return "[" + ", ".join("null" if x is None else f"{x:.4g}" for x in values) + "]"
+
+
+def _summary(args: argparse.Namespace, robot, res, report: dict, written: list[Path]) -> None:
+    span = ("" if report.get("t_start") is None
+            else f"  over [{report['t_start']:g}, {report['t_end']:g}) s")
+    print(f"{robot.name} / {args.controller} / {args.scenario}: {res.t.size} samples, "
+          f"simulator {report['wall_time_s']:.2f} s, total {report['wall_time_total_s']:.2f} s")
+    print(f"  joints {', '.join(res.joint_names)}")
+    print(f"  IAE  {_fmt(report.get('iae'))} rad·s   ITAE {_fmt(report.get('itae'))} rad·s²{span}")
+    print(f"  max |e| last 1 s {_fmt(report.get('max_abs_error_last'))} rad   chattering "
+          f"{_fmt(report.get('chattering_index'))} N·m/s")
+    print(f"  wrote {', '.join(str(p) for p in written)}")
+
+
+def _uncovered_windows(report: dict) -> list[str]:
+    return [f"{w['t0']:g}:{w['t1']:g}" for w in report.get("windows", []) if not w.get("covered")]
+
+
 def run(args: argparse.Namespace) -> int:
-    """Run the simulation and write the two files; returns the exit code."""
+    """Validate every option and the output folder, run the simulation, compute the metrics,
+    then write ``result.npz`` and ``metrics.json`` as one set; returns the exit code (0, or 3 when
+    the run diverged or lost tracking; the set is still written)."""
     from .. import metrics as mt
     from ..simulate import simulate
 
     t_start = time.perf_counter()
+    steps = check_run_size(args)
+    robot = robot_from_args(args)
+    check_robot_options(args, robot)
+    out = output_folder(args, robot)
+    args.torque_limit = unlimited_as_inf(args.torque_limit)
+    resolve_variation(args, robot)
     robot, controller, observer, scenario, settings = build(args)
-    out = args.out or Path(f"simulate-{Path(str(robot.name)).name}-{args.controller}-{args.scenario}")
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    check_memory(args, robot.n, observer.m, steps)
+
     res = simulate(
         robot, controller, scenario, observer=observer, dt=args.dt, start=args.start,
         substeps=args.substeps, log_every=args.log_every, noise_std=args.noise,
@@ -180,26 +316,27 @@ def run(args: argparse.Namespace) -> int:
         on_divergence="stop", progress=args.progress, compute_xi=not args.no_xi,
     )
     res.meta["settings"] = settings
-    npz = res.to_npz(out / "result.npz")
     windows = args.windows if args.windows is not None else ("paper" if args.scenario == "paper" else None)
     report = mt.metrics(res, windows=windows)
     report["wall_time_total_s"] = time.perf_counter() - t_start
     report["argv"] = list(sys.argv)  # the process's command line (the console script's, if run from it)
-    report["settings"] = mt._json(settings)
-    report["versions"] = versions()
-    report["files"] = {"result": npz.name}
-    write_json(out / "metrics.json", report)
-    names = ", ".join(res.joint_names)
+    report["settings"] = _io.sanitize(settings)
+    report["versions"] = _io.versions()
+    report["files"] = {"result": "result.npz"}
+    with _io.ResultSet(out, argument="--out") as rs:
+        res.to_npz(rs.path("result.npz"))
+        rs.write_json("metrics.json", report)
+    for stale in rs.removed:
+        print(f"flexjoint simulate: removed {stale} (a file of an earlier run in --out that this "
+              "run does not write)", file=sys.stderr)
+    uncovered = _uncovered_windows(report)
+    if uncovered:
+        print(f"flexjoint simulate: note: --windows {','.join(uncovered)} lie outside the run "
+              f"[0, {res.meta['duration']:g}) s: their IAE/ITAE are null", file=sys.stderr)
     if not res.ok:
         print(f"flexjoint simulate: {res.status}", file=sys.stderr)
-        print(f"flexjoint simulate: wrote {out / 'result.npz'} and {out / 'metrics.json'} "
-              f"(partial run)", file=sys.stderr)
+        print(f"flexjoint simulate: wrote {', '.join(str(p) for p in rs.written)} (partial run)",
+              file=sys.stderr)
         return EXIT_DIVERGED
-    fmt = lambda v: "[" + ", ".join(f"{x:.4g}" for x in v) + "]"  # noqa: E731
-    print(f"{robot.name} / {args.controller} / {args.scenario}: {res.t.size} samples, "
-          f"simulator {report['wall_time_s']:.2f} s, total {report['wall_time_total_s']:.2f} s")
-    print(f"  joints {names}")
-    print(f"  IAE  {fmt(report['iae'])} rad·s   ITAE {fmt(report['itae'])} rad·s²  over [{report['t_start']:g}, {report['t_end']:g}) s")
-    print(f"  max |e| last 1 s {fmt(report['max_abs_error_last'])} rad   chattering {fmt(report['chattering_index'])} N·m/s")
-    print(f"  wrote {out / 'result.npz'}, {out / 'metrics.json'}")
-    return 0
+    _summary(args, robot, res, report, rs.written)
+    return EXIT_OK
