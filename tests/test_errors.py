@@ -1,4 +1,5 @@
-"""Every bad input of issue #2, item 6, raises a clear error naming the problem and the fix."""
+"""Every bad input raises a clear error naming the problem and the fix; the output layer (strict
+JSON, output-path checks, atomic files and result sets, signals) keeps folders consistent."""
 
 from __future__ import annotations
 
@@ -315,3 +316,222 @@ def test_true_plant_bad_parameters(two_link):
     plant = TruePlant(two_link, motor_inertia=lambda t: 1.0 - t)
     with pytest.raises(ValueError, match="TruePlant motor_inertia must be finite and positive at t = 2.0"):
         plant.state_derivative(2.0, np.zeros(8), np.zeros(2))
+
+
+# ---------------------------------------------------------------------------------------------
+# the output layer: strict JSON, output-path checks, atomic files, result sets, signals
+# ---------------------------------------------------------------------------------------------
+
+import hashlib  # noqa: E402
+import json  # noqa: E402
+import os  # noqa: E402
+import signal  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+
+from flexjoint import _io  # noqa: E402
+from flexjoint.errors import OutputPathError  # noqa: E402
+
+#: sysfs refuses new entries even for root: an existing folder nobody can write in.
+UNWRITABLE = Path("/sys")
+
+
+def _strict(text: str):
+    return json.loads(text, parse_constant=lambda c: pytest.fail(f"non-strict JSON: {c}"))
+
+
+def test_sanitize_nonfinite_and_numpy():
+    obj = {"a": np.array([1.0, np.nan, np.inf, -np.inf]), "b": np.float32(2.5), "c": np.int64(3),
+           "d": (np.bool_(True), None, "s"), 4: Path("x/y"), "e": [[np.nan]]}
+    out = _io.sanitize(obj)
+    assert out == {"a": [1.0, None, None, None], "b": 2.5, "c": 3, "d": [True, None, "s"],
+                   "4": "x/y", "e": [[None]]}
+    assert type(out["b"]) is float and type(out["c"]) is int and type(out["d"][0]) is bool
+    assert _strict(_io.to_json(obj)) == out
+
+
+def test_write_json_is_strict(tmp_path):
+    p = _io.write_json(tmp_path / "m.json", {"x": float("nan"), "y": [np.inf, 1]})
+    assert _strict(p.read_text()) == {"x": None, "y": [None, 1]}
+    with pytest.raises(TypeError):  # an object json cannot encode is refused, not stringified
+        _io.to_json({"x": object()})
+
+
+def test_one_machine_and_versions_source():
+    from flexjoint import bench
+
+    assert bench.machine_info is _io.machine and bench.write_json is _io.write_json
+    m = _io.machine()
+    assert m["cpu_count"] == os.cpu_count() and m["python"] == sys.version.split()[0]
+    assert _io.versions()["numpy"] == np.__version__
+    assert not hasattr(_io, "machine_info")
+
+
+def test_check_output_dir(tmp_path):
+    f = tmp_path / "FILE"
+    f.write_text("x")
+    assert _io.check_output_dir(tmp_path / "new" / "deeper", "--out") == tmp_path / "new" / "deeper"
+    assert not (tmp_path / "new").exists()  # nothing is created by a check
+    with pytest.raises(OutputPathError, match=r"--out .*FILE: is a file, not a folder"):
+        _io.check_output_dir(f, "--out")
+    with pytest.raises(OutputPathError, match=r"--out .*FILE is a file, so sub cannot be created"):
+        _io.check_output_dir(f / "sub", "--out")
+    with pytest.raises(OutputPathError, match=r"--out /sys.*cannot write in /sys"):
+        _io.check_output_dir(UNWRITABLE, "--out")
+    with pytest.raises(OutputPathError, match=r"--out .*cannot write in /sys"):
+        _io.check_output_dir(UNWRITABLE / "a" / "b", "--out")
+    assert isinstance(OutputPathError("x"), OSError)
+
+
+def test_check_output_file(tmp_path):
+    assert _io.check_output_file(tmp_path / "a.json", "--json", suffixes=(".json",))
+    with pytest.raises(OutputPathError, match=r"--json .*X\.png: expected a file name ending in \.json"):
+        _io.check_output_file(tmp_path / "X.png", "--json", suffixes=(".json",))
+    (tmp_path / "d.json").mkdir()
+    with pytest.raises(OutputPathError, match=r"--json .*d\.json: is a folder"):
+        _io.check_output_file(tmp_path / "d.json", "--json", suffixes=(".json",))
+    with pytest.raises(OutputPathError, match="cannot write in /sys"):
+        _io.check_output_file(UNWRITABLE / "b.json", "--json")
+    (tmp_path / "f").write_text("x")
+    with pytest.raises(OutputPathError, match="is a file, so"):
+        _io.check_output_file(tmp_path / "f" / "b.json", "--json")
+
+
+def test_check_distinct(tmp_path):
+    _io.check_distinct({"--json": tmp_path / "a.json", "--plot": tmp_path / "a.png"})
+    with pytest.raises(OutputPathError, match="--json and --plot both write"):
+        _io.check_distinct({"--json": tmp_path / "a.json", "--plot": tmp_path / "." / "a.json"})
+
+
+def _tree(folder: Path) -> dict[str, str]:
+    if not folder.exists():
+        return {}
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_result_set_new_folder_appears_whole(tmp_path):
+    out = tmp_path / "x" / "run"
+    with _io.ResultSet(out, argument="--out") as rs:
+        rs.write_text("a.txt", "A")
+        rs.write_bytes("sub/b.bin", b"B")
+        rs.write_json("m.json", {"v": np.nan})
+        np.save(rs.path("arr.npy"), np.arange(3))
+        assert not out.exists()  # nothing visible before the end
+    assert sorted(_tree(out)) == sorted([_io.MANIFEST, "a.txt", "sub/b.bin", "m.json", "arr.npy"])
+    assert _strict((out / "m.json").read_text()) == {"v": None}
+    assert _io.verify_result_set(out) == [] and rs.removed == []
+    assert rs.written == [Path(os.path.abspath(out)) / n for n in ("a.txt", "sub/b.bin", "m.json", "arr.npy")]
+    assert oct(out.stat().st_mode & 0o777) != oct(0o700)  # not the staging folder's private mode
+    assert [p.name for p in tmp_path.rglob(_io.STAGING_PREFIX + "*")] == []
+
+
+def test_result_set_replaces_removes_stale_keeps_user_files(tmp_path):
+    out = tmp_path / "run"
+    with _io.ResultSet(out, argument="--out") as rs:
+        rs.write_text("a.txt", "old A")
+        rs.write_text("old_only.png", "stale")
+    (out / "mine.txt").write_text("user")
+    with _io.ResultSet(out, argument="--out") as rs:
+        rs.write_text("a.txt", "new A")
+        rs.write_text("b.txt", "new B")
+    assert (out / "a.txt").read_text() == "new A" and (out / "b.txt").read_text() == "new B"
+    assert not (out / "old_only.png").exists() and rs.removed == [Path(os.path.abspath(out)) / "old_only.png"]
+    assert (out / "mine.txt").read_text() == "user"
+    assert _io.verify_result_set(out) == []
+    (out / "b.txt").write_text("tampered")
+    assert _io.verify_result_set(out) == ["b.txt: content differs from the manifest"]
+
+
+@pytest.mark.parametrize("exc", [RuntimeError("boom"), KeyboardInterrupt(), _io.Terminated(signal.SIGTERM)])
+def test_result_set_failure_leaves_the_folder_as_it_was(tmp_path, exc):
+    out = tmp_path / "run"
+    with _io.ResultSet(out, argument="--out") as rs:
+        rs.write_text("a.txt", "A")
+    before = _tree(out)
+    with pytest.raises(type(exc)):
+        with _io.ResultSet(out, argument="--out") as rs:
+            rs.write_text("a.txt", "half")
+            raise exc
+    assert _tree(out) == before
+    fresh = tmp_path / "never"
+    with pytest.raises(type(exc)):
+        with _io.ResultSet(fresh, argument="--out") as rs:
+            rs.write_text("a.txt", "half")
+            raise exc
+    assert not fresh.exists()
+    assert list(tmp_path.rglob(_io.STAGING_PREFIX + "*")) == []
+
+
+@pytest.mark.parametrize("names, match", [
+    (["a.txt", "a.txt"], "both named 'a.txt'"),
+    (["a", "a/b"], "cannot both be files"),
+    (["../escape.txt"], "relative path inside the folder"),
+    (["/abs.txt"], "relative path inside the folder"),
+    ([_io.MANIFEST], "manifest"),
+])
+def test_result_set_refuses_clashing_names(tmp_path, names, match):
+    out = tmp_path / "run"
+    with pytest.raises(OutputPathError, match=match):
+        with _io.ResultSet(out, argument="--out") as rs:
+            for name in names:
+                rs.write_text(name, "x")
+    assert not out.exists() and not (tmp_path / "escape.txt").exists()
+
+
+def test_result_set_refuses_a_file_where_the_folder_goes(tmp_path):
+    (tmp_path / "run").write_text("x")
+    with pytest.raises(OutputPathError, match="--out .*is a file"):
+        _io.ResultSet(tmp_path / "run", argument="--out")
+
+
+def test_result_set_unwritten_path_is_an_error(tmp_path):
+    with pytest.raises(OutputPathError, match="never written"):
+        with _io.ResultSet(tmp_path / "run", argument="--out") as rs:
+            rs.path("promised.npz")
+    assert not (tmp_path / "run").exists()
+
+
+def test_signals_as_exceptions_raises_terminated_and_restores():
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(_io.Terminated) as info:
+        with _io.signals_as_exceptions():
+            os.kill(os.getpid(), signal.SIGTERM)
+            for _ in range(1000):  # the handler runs at the next bytecode boundary
+                pass
+    assert info.value.signum == signal.SIGTERM and isinstance(info.value, KeyboardInterrupt)
+    assert signal.getsignal(signal.SIGTERM) == before
+
+
+_WRITER = """
+import sys, time
+from flexjoint import _io
+with _io.atomic_open(sys.argv[1]) as fh:
+    fh.write(b"partial")
+    print("ready", flush=True)
+    time.sleep(60)
+"""
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_atomic_open_leaves_no_tmp_on_a_signal(tmp_path, sig):
+    """A real process killed while it writes: the old file survives, no hidden .tmp is left."""
+    import flexjoint
+
+    target = tmp_path / "out.json"
+    target.write_text("old")
+    src = str(Path(flexjoint.__file__).resolve().parents[1])
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([src, os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.Popen([sys.executable, "-c", _WRITER, str(target)], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "ready"
+        assert len(list(tmp_path.glob(".out.json*.tmp"))) == 1  # the write is in progress
+        proc.send_signal(sig)
+        proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode != 0
+    assert target.read_text() == "old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.json"]

@@ -375,7 +375,7 @@ def _cli(argv):
 def test_cli_simulate_writes_both_files(tmp_path, capsys):
     out = tmp_path / "run"
     assert _cli(["simulate", "--duration", "0.5", "--out", str(out)]) == 0
-    assert sorted(os.listdir(out)) == ["metrics.json", "result.npz"]
+    assert sorted(os.listdir(out)) == [".flexjoint-manifest.json", "metrics.json", "result.npz"]
     m = json.loads((out / "metrics.json").read_text())
     for key in ("iae", "itae", "max_abs_error_last", "chattering_index", "wall_time_s", "wall_time_total_s",
                 "windows", "joint_names", "status", "settings", "versions"):

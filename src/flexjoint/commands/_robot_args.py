@@ -13,13 +13,14 @@ from ..errors import InvalidArgument
 _NUMBERS = "a number or comma-separated numbers"
 
 
-def _number(text: str, what: str) -> float:
+def _number(text: str, what: str = "") -> float:
+    """A finite float; ``what`` qualifies the message (``" ≥ 0"``)."""
     try:
         v = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected a number{what}, got {text!r}") from None
     if not math.isfinite(v):
-        raise argparse.ArgumentTypeError(f"expected a finite number ({what}), got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected a finite number{what}, got {text!r}")
     return v
 
 
@@ -29,18 +30,18 @@ def floats(text: str) -> float | list[float]:
     parts = [p for p in text.replace(" ", ",").split(",") if p]
     if not parts:
         raise argparse.ArgumentTypeError(f"expected {_NUMBERS}, got {text!r}")
-    values = [_number(p, _NUMBERS) for p in parts]
+    values = [_number(p, " (or comma-separated numbers)") for p in parts]
     return values[0] if len(values) == 1 else values
 
 
 def finite_float(text: str) -> float:
     """Any finite number."""
-    return _number(text, "a number")
+    return _number(text)
 
 
 def positive_float(text: str) -> float:
     """A finite number > 0 (durations, periods, bandwidths, budgets)."""
-    v = _number(text, "a number > 0")
+    v = _number(text, " > 0")
     if not v > 0:
         raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
     return v
@@ -48,7 +49,7 @@ def positive_float(text: str) -> float:
 
 def nonnegative_float(text: str) -> float:
     """A finite number ≥ 0 (noise std, quantization step)."""
-    v = _number(text, "a number ≥ 0")
+    v = _number(text, " ≥ 0")
     if v < 0:
         raise argparse.ArgumentTypeError(f"expected a number ≥ 0, got {text!r}")
     return v
@@ -131,6 +132,7 @@ def cli_message(text: str) -> str:
         return "--lock " + " ".join(names)
 
     text = re.sub(r"lock=\(([^)]*)\)", lock, text)
+    text = text.replace("flexjoint.robot.available_robots()", "'flexjoint info --list'")
     text = re.sub(r"\b(stiffness|motor_inertia|motor_damping)\b(?= \()",
                   lambda m: OPTION_OF[m.group(1)], text)
     return text
@@ -164,7 +166,7 @@ def robot_from_args(args: argparse.Namespace, *, keep_missing: bool = False):
         if keep_missing:
             raise
         raise missing_parameters_error(args.robot or "two-link", exc.missing) from None
-    except ValueError as exc:
-        if type(exc) is not ValueError:  # the typed errors already name what they should
+    except (ValueError, FileNotFoundError) as exc:
+        if type(exc) not in (ValueError, FileNotFoundError):  # typed errors word themselves
             raise
-        raise ValueError(cli_message(str(exc))) from None
+        raise type(exc)(cli_message(str(exc))) from None

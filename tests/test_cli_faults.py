@@ -1,0 +1,485 @@
+"""Faults at the command line: every bad input is one line on stderr naming the option, with an
+exact exit code and no traceback, checked before any work; output folders stay as they were, or
+hold a complete and consistent result set; SIGINT/SIGTERM exit 130 and leave no temporary files.
+
+Most cases run in-process through :func:`flexjoint.cli.main` (fast); one per command, and the
+signal cases, run the console script as a real subprocess.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import flexjoint
+from flexjoint import _io, cli
+from flexjoint.errors import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_OK, EXIT_RUN_FAILED
+from flexjoint.simulate import SimulationResult
+
+#: sysfs refuses new entries even for root (the tests may run as root, where chmod does not
+#: stop writes): an existing folder nobody can write in.
+UNWRITABLE = Path("/sys")
+needs_unwritable = pytest.mark.skipif(not UNWRITABLE.is_dir(), reason="needs /sys (Linux)")
+
+#: The shortest simulate run that still logs enough samples: 100 control periods, 10 samples.
+TINY = ["--duration", "0.01"]
+
+
+# ----------------------------------------------------------------------------------------------
+# helpers
+
+
+def snapshot(folder: Path) -> dict[str, str]:
+    """Every file under ``folder`` (hidden ones too) → sha256; {} when it does not exist."""
+    if not folder.exists():
+        return {}
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def leftovers(*folders: Path) -> list[str]:
+    """Temporary files and staging folders of flexjoint's writers left in ``folders``."""
+    found = []
+    for folder in folders:
+        if folder.exists():
+            for p in folder.rglob("*"):
+                if p.name.startswith(_io.STAGING_PREFIX) or p.name.endswith(".tmp") \
+                        or p.name.startswith(".flexjoint-probe-"):
+                    found.append(str(p))
+    return found
+
+
+def run(argv: list[str], capsys) -> tuple[int, str, str]:
+    code = cli.main(argv)
+    cap = capsys.readouterr()
+    return code, cap.out, cap.err
+
+
+def assert_one_line_error(err: str, command: str, argument: str) -> None:
+    """One non-empty stderr line, ``flexjoint <command>: error: …``, naming ``argument``."""
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1, err
+    assert lines[0].startswith(f"flexjoint {command}: error: "), lines[0]
+    assert argument in lines[0], (argument, lines[0])
+    assert "Traceback" not in err
+
+
+def assert_consistent_set(folder: Path) -> dict:
+    """The folder holds a complete simulate set whose two files belong together."""
+    assert _io.verify_result_set(folder) == []
+    names = set(json.loads((folder / _io.MANIFEST).read_text())["files"])
+    assert names == {"result.npz", "metrics.json"}
+    m = json.loads((folder / "metrics.json").read_text(),
+                   parse_constant=lambda c: pytest.fail(f"non-strict JSON constant {c}"))
+    res = SimulationResult.from_npz(folder / "result.npz")
+    assert res.status == m["status"]
+    assert m["t_end"] == pytest.approx(res.t[-1] + m["sample_period"], rel=1e-12)
+    assert m["settings"]["seed"] == res.meta["settings"]["seed"]
+    return m
+
+
+@pytest.fixture(scope="module")
+def previous_set(tmp_path_factory) -> Path:
+    """A folder holding a good earlier simulate set (seed 7), to be copied per test."""
+    folder = tmp_path_factory.mktemp("prev") / "run"
+    assert cli.main(["simulate", *TINY, "--noise", "1e-4", "--seed", "7", "--out", str(folder)]) == 0
+    assert_consistent_set(folder)
+    return folder
+
+
+@pytest.fixture
+def prior(previous_set, tmp_path) -> Path:
+    """A private copy of the earlier set plus a file of the user's."""
+    import shutil
+
+    folder = tmp_path / "run"
+    shutil.copytree(previous_set, folder)
+    (folder / "notes.txt").write_text("the user's own file\n")
+    return folder
+
+
+# ----------------------------------------------------------------------------------------------
+# bad options: one line naming the option, exit 1, nothing written
+
+
+SIMULATE_BAD = [
+    (["--noise", "inf"], "--noise"),
+    (["--noise", "nan"], "--noise"),
+    (["--noise", "-1"], "--noise"),
+    (["--quantization", "nan"], "--quantization"),
+    (["--quantization", "-0.01"], "--quantization"),
+    (["--seed", "-1"], "--seed"),
+    (["--seed", "1.5"], "--seed"),
+    (["--duration", "0"], "--duration"),
+    (["--duration", "-1"], "--duration"),
+    (["--duration", "nan"], "--duration"),
+    (["--duration", "1e300"], "--duration"),  # log size refused with the number
+    (["--duration", "0.00015"], "--duration"),  # not a whole number of --dt periods
+    (["--dt", "0"], "--dt"),
+    (["--log-every", "0"], "--log-every"),
+    (["--log-every", "2.5"], "--log-every"),
+    (["--log-every", "100000"], "--log-every"),  # larger than the run
+    (["--duration", "0.001"], "--log-every"),  # 10 periods, log every 10: one sample
+    (["--windows", "10"], "--windows"),
+    (["--windows", "20:10"], "--windows"),
+    (["--windows", "nan:1"], "--windows"),
+    (["--amplitude", "1,2,3"], "--amplitude"),
+    (["--amplitude", "nan"], "--amplitude"),
+    (["--disturbance-scale", "1,2,3"], "--disturbance-scale"),
+    (["--torque-limit", "100,0,5"], "--torque-limit"),
+    (["--torque-limit", "-1"], "--torque-limit"),
+    (["--state-bound", "0"], "--state-bound"),
+    (["--controller", "pid"], "--controller"),
+    (["--stiffness", "0"], "--stiffness"),
+    (["--motor-damping", "0.9,-0.1"], "--motor-damping"),
+    (["--robot", "ur5"], "--stiffness"),  # no spring–motor data: the options, not load(...)
+    (["--robot", "ur55"], "ur55"),
+    (["--robot", "no/such/arm.urdf"], "arm.urdf"),
+    (["--bogus"], "--bogus"),
+]
+
+
+@pytest.mark.parametrize("extra, argument", SIMULATE_BAD, ids=[" ".join(a) for a, _ in SIMULATE_BAD])
+def test_simulate_refuses_before_any_work(extra, argument, tmp_path, capsys):
+    out = tmp_path / "out"
+    code, stdout, err = run(["simulate", *TINY, *extra, "--out", str(out)], capsys)
+    assert code == EXIT_BAD_INPUT
+    assert_one_line_error(err, "simulate", argument)
+    assert not out.exists() and list(tmp_path.iterdir()) == []  # not even an empty folder
+    assert stdout == ""
+
+
+def test_amplitude_message_names_the_joint_count(tmp_path, capsys):
+    code, _, err = run(["simulate", *TINY, "--amplitude", "1,2,3", "--out", str(tmp_path / "o")], capsys)
+    assert code == EXIT_BAD_INPUT and "3 values" in err and "2 joints" in err
+
+
+def test_huge_duration_names_the_size(tmp_path, capsys):
+    code, _, err = run(["simulate", "--duration", "1e300", "--out", str(tmp_path / "o")], capsys)
+    # 1e300 s / 1e-4 s = 1e304 periods, 1e303 logged rows of (1 + 8n + n(m+4) + 11n) floats
+    assert code == EXIT_BAD_INPUT and "GB" in err and "1e+304 control periods" in err
+
+
+def test_panda_lock_hint_is_the_option(capsys):
+    code, _, err = run(["simulate", *TINY, "--robot", "panda", "--stiffness", "1000",
+                        "--motor-inertia", "0.5", "--motor-damping", "1"], capsys)
+    assert code == EXIT_BAD_INPUT
+    assert_one_line_error(err, "simulate", "--lock panda_finger_joint1 panda_finger_joint2")
+    assert "lock=(" not in err and "flexjoint.load" not in err
+
+
+FLATNESS_BAD = [
+    (["--samples", "0"], "--samples"),
+    (["--samples=-5"], "--samples"),
+    (["--samples", "2.5"], "--samples"),
+    (["--seed", "-3"], "--seed"),
+    (["--budget", "0"], "--budget"),
+    (["--budget", "0.001"], "--budget"),  # the derivation runs out of time: named, not raw
+    (["--tolerance", "-1"], "--tolerance"),
+    (["--perturb-symbolic", "nan"], "--perturb-symbolic"),
+    (["ur5"], "--stiffness"),
+]
+
+
+@pytest.mark.parametrize("extra, argument", FLATNESS_BAD, ids=[" ".join(a) for a, _ in FLATNESS_BAD])
+def test_flatness_check_refuses(extra, argument, capsys):
+    code, stdout, err = run(["flatness-check", *extra], capsys)
+    assert code == EXIT_BAD_INPUT
+    assert_one_line_error(err, "flatness-check", argument)
+    assert "flexjoint.load" not in err and "budget_s" not in err
+    assert stdout == ""
+
+
+BENCH_BAD = [
+    (["--arms", "bogus"], "--arms"),
+    (["--arms", "ur5,bogus"], "--arms"),
+    (["--arms", "none,ur5"], "--arms"),
+    (["--kinds", "helical"], "--kinds"),
+    (["--ns", "0"], "--ns"),
+    (["--repeats", "1"], "--repeats"),
+    (["--budget", "-1"], "--budget"),
+    (["--json", "{tmp}/X.png"], "--json"),
+    (["--json", "{tmp}"], "--json"),
+    (["--json", "{tmp}/file.txt/b.json"], "--json"),
+]
+
+
+@pytest.mark.parametrize("extra, argument", BENCH_BAD, ids=[" ".join(a) for a, _ in BENCH_BAD])
+def test_bench_refuses_before_the_run(extra, argument, tmp_path, capsys):
+    (tmp_path / "file.txt").write_text("x")
+    before = snapshot(tmp_path)
+    t0 = time.perf_counter()
+    code, stdout, err = run(["bench", "--quick", "--quiet",
+                             *[a.format(tmp=tmp_path) for a in extra]], capsys)
+    assert code == EXIT_BAD_INPUT
+    assert time.perf_counter() - t0 < 5.0  # refused up front, not after a benchmark
+    assert_one_line_error(err, "bench", argument)
+    assert snapshot(tmp_path) == before and stdout == ""
+
+
+def test_bench_arms_message_lists_the_valid_arms(capsys):
+    code, _, err = run(["bench", "--arms", "bogus"], capsys)
+    assert code == EXIT_BAD_INPUT
+    for name in ("ur5", "ur10", "panda", "z1", "xarm7", "so100"):
+        assert name in err
+
+
+@needs_unwritable
+@pytest.mark.parametrize("where", ["{u}/bench.json", "{u}/sub/bench.json"])
+def test_bench_json_in_an_unwritable_place(where, capsys):
+    code, _, err = run(["bench", "--quick", "--json", where.format(u=UNWRITABLE)], capsys)
+    assert code == EXIT_BAD_INPUT
+    assert_one_line_error(err, "bench", "--json")
+
+
+INFO_BAD = [
+    (["ur55"], "ur55"),
+    (["missing/arm.urdf"], "arm.urdf"),
+    (["--gravity", "nan"], "--gravity"),
+    (["kinova"], "--lock"),
+]
+
+
+@pytest.mark.parametrize("extra, argument", INFO_BAD, ids=[" ".join(a) for a, _ in INFO_BAD])
+def test_info_refuses(extra, argument, capsys):
+    code, stdout, err = run(["info", *extra], capsys)
+    assert code == EXIT_BAD_INPUT
+    assert_one_line_error(err, "info", argument)
+
+
+# ----------------------------------------------------------------------------------------------
+# the dispatcher itself
+
+
+def test_no_command_prints_help_and_exits_1(capsys):
+    code, stdout, err = run([], capsys)
+    assert code == EXIT_BAD_INPUT and stdout == ""
+    assert "usage: flexjoint" in err and err.strip().splitlines()[-1] == (
+        "flexjoint: error: no command given (choose one of the commands above)")
+
+
+def test_unknown_command(capsys):
+    code, _, err = run(["frobnicate"], capsys)
+    assert code == EXIT_BAD_INPUT
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("flexjoint: error: ") and "frobnicate" in lines[0]
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["simulate", "--help"], ["bench", "--help"]])
+def test_help_exits_0(argv, capsys):
+    code, stdout, _ = run(argv, capsys)
+    assert code == EXIT_OK and "usage:" in stdout
+
+
+def test_every_command_module_is_registered():
+    import pkgutil
+
+    import flexjoint.commands as pkg
+
+    public = {m.name for m in pkgutil.iter_modules(pkg.__path__) if not m.name.startswith("_")}
+    assert public == set(cli.COMMANDS)
+
+
+def test_a_missing_command_module_is_an_error():
+    with pytest.raises(ImportError, match="flexjoint.commands.no_such_command is missing"):
+        cli.build_parser(("simulate", "no_such_command"))
+
+
+@pytest.mark.parametrize("argv", [["--debug", "info", "ur55"], ["info", "ur55", "--debug"]])
+def test_debug_lets_the_exception_through(argv):
+    with pytest.raises(ValueError, match="unknown robot 'ur55'"):
+        cli.main(argv)
+
+
+# ----------------------------------------------------------------------------------------------
+# output folders
+
+
+def test_out_is_a_file(tmp_path, capsys):
+    f = tmp_path / "result.npz"
+    f.write_bytes(b"not a folder")
+    before = snapshot(tmp_path)
+    code, _, err = run(["simulate", *TINY, "--out", str(f)], capsys)
+    assert code == EXIT_BAD_INPUT
+    assert_one_line_error(err, "simulate", "--out")
+    assert "is a file" in err and snapshot(tmp_path) == before
+
+
+def test_out_below_a_file(tmp_path, capsys):
+    f = tmp_path / "FILE"
+    f.write_text("x")
+    before = snapshot(tmp_path)
+    code, _, err = run(["simulate", *TINY, "--out", str(f / "sub")], capsys)
+    assert code == EXIT_BAD_INPUT
+    assert_one_line_error(err, "simulate", "--out")
+    assert snapshot(tmp_path) == before
+
+
+@needs_unwritable
+@pytest.mark.parametrize("out", [UNWRITABLE, UNWRITABLE / "flexjoint-out"])
+def test_out_unwritable(out, capsys):
+    code, _, err = run(["simulate", *TINY, "--out", str(out)], capsys)
+    assert code == EXIT_BAD_INPUT
+    assert_one_line_error(err, "simulate", "--out")
+    assert "cannot write" in err
+
+
+@pytest.mark.parametrize("extra, argument", [
+    (["--windows", "5:1"], "--windows"),
+    (["--amplitude", "1,2,3"], "--amplitude"),
+    (["--log-every", "100"], "--log-every"),
+    (["--noise", "nan"], "--noise"),
+])
+def test_a_good_earlier_set_survives_a_refused_run(prior, extra, argument, capsys):
+    before = snapshot(prior)
+    code, _, err = run(["simulate", *TINY, "--seed", "9", *extra, "--out", str(prior)], capsys)
+    assert code == EXIT_BAD_INPUT
+    assert_one_line_error(err, "simulate", argument)
+    assert snapshot(prior) == before
+    assert_consistent_set(prior)
+
+
+def test_rerun_replaces_the_set_keeps_user_files_and_reports_stale_ones(prior, capsys):
+    # an earlier set that also wrote a figure: listed in its manifest, absent from the new set
+    (prior / "tracking.png").write_bytes(b"old figure")
+    man = json.loads((prior / _io.MANIFEST).read_text())
+    man["files"]["tracking.png"] = hashlib.sha256(b"old figure").hexdigest()
+    (prior / _io.MANIFEST).write_text(json.dumps(man))
+    old = snapshot(prior)
+    code, _, err = run(["simulate", *TINY, "--seed", "3", "--noise", "1e-4", "--out", str(prior)],
+                       capsys)
+    assert code == EXIT_OK
+    assert "removed" in err and "tracking.png" in err and "Traceback" not in err
+    assert not (prior / "tracking.png").exists()
+    assert (prior / "notes.txt").read_text() == "the user's own file\n"
+    m = assert_consistent_set(prior)
+    assert m["settings"]["seed"] == 3
+    new = snapshot(prior)
+    assert new["result.npz"] != old["result.npz"] and new["metrics.json"] != old["metrics.json"]
+    assert leftovers(prior.parent) == []
+
+
+def test_a_fresh_folder_gets_a_complete_set(tmp_path, capsys):
+    out = tmp_path / "a" / "b" / "run"
+    code, stdout, err = run(["simulate", *TINY, "--out", str(out)], capsys)
+    assert code == EXIT_OK and err == ""
+    assert sorted(os.listdir(out)) == [_io.MANIFEST, "metrics.json", "result.npz"]
+    assert_consistent_set(out)
+    assert str(out / "metrics.json") in stdout
+    assert leftovers(tmp_path) == []
+
+
+def test_a_diverged_run_exits_3_with_a_consistent_set(prior, capsys):
+    code, _, err = run(["simulate", "--robot", "paper-printed", "--scenario", "none",
+                        "--duration", "0.5", "--state-bound", "0.05", "--log-every", "1",
+                        "--out", str(prior)], capsys)
+    assert code == EXIT_RUN_FAILED
+    assert "diverged at t =" in err and "Traceback" not in err
+    m = assert_consistent_set(prior)
+    assert m["ok"] is False
+
+
+def test_windows_the_run_does_not_reach_are_null(tmp_path, capsys):
+    out = tmp_path / "w"
+    code, _, err = run(["simulate", *TINY, "--windows", "0:0.005,10:20", "--out", str(out)], capsys)
+    assert code == EXIT_OK
+    assert "--windows 10:20" in err and "null" in err
+    m = assert_consistent_set(out)
+    inside, outside = m["windows"]
+    assert outside["covered"] == 0.0 and outside["iae"] == [None, None] and outside["itae"] == [None, None]
+    assert inside["covered"] == pytest.approx(0.005) and all(v > 0 for v in inside["iae"])
+
+
+def test_torque_limit_zero_means_unlimited_per_joint(tmp_path, capsys):
+    out = tmp_path / "t"
+    code, _, err = run(["simulate", *TINY, "--torque-limit", "100,0", "--out", str(out)], capsys)
+    assert code == EXIT_OK and err == ""
+    res = SimulationResult.from_npz(out / "result.npz")
+    # the physical two-link holds ~78 N·m of gravity at rest: only joint 1 is clipped at 100
+    assert np.all(np.abs(res.tau[:, 0]) <= 100.0)
+    assert_consistent_set(out)
+
+
+# ----------------------------------------------------------------------------------------------
+# the console script as a real subprocess
+
+
+def console() -> list[str]:
+    script = Path(sys.executable).with_name("flexjoint")
+    return [str(script)] if script.exists() else [sys.executable, "-m", "flexjoint.cli"]
+
+
+def env(**extra: str) -> dict[str, str]:
+    src = str(Path(flexjoint.__file__).resolve().parents[1])
+    e = dict(os.environ, PYTHONPATH=os.pathsep.join([src, os.environ.get("PYTHONPATH", "")]))
+    e.update(extra)
+    return e
+
+
+SUBPROCESS = [
+    (["simulate", *TINY, "--out", "{tmp}/FILE"], "simulate", "--out"),
+    (["flatness-check", "--samples", "0"], "flatness-check", "--samples"),
+    (["bench", "--arms", "bogus"], "bench", "--arms"),
+    (["info", "ur55"], "info", "ur55"),
+    (["reproduce", "--plant", "moon"], "reproduce", "--plant"),
+]
+
+
+@pytest.mark.parametrize("argv, command, argument", SUBPROCESS, ids=[c for _, c, _ in SUBPROCESS])
+def test_console_script(argv, command, argument, tmp_path):
+    (tmp_path / "FILE").write_text("x")
+    before = snapshot(tmp_path)
+    p = subprocess.run(console() + [a.format(tmp=tmp_path) for a in argv], env=env(),
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == EXIT_BAD_INPUT, p.stderr
+    assert_one_line_error(p.stderr, command, argument)
+    assert snapshot(tmp_path) == before
+
+
+def test_console_script_no_command_and_debug(tmp_path):
+    p = subprocess.run(console(), env=env(), capture_output=True, text=True, timeout=60)
+    assert p.returncode == EXIT_BAD_INPUT and "Traceback" not in p.stderr
+    p = subprocess.run(console() + ["--debug", "info", "ur55"], env=env(), capture_output=True,
+                       text=True, timeout=60)
+    assert p.returncode != 0 and "Traceback" in p.stderr  # --debug: the traceback, on request
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_signal_while_the_set_is_being_written(sig, prior):
+    """The set is staged; the test hook holds it there; the signal arrives: exit 130, one line,
+    the staging folder removed, the earlier set untouched."""
+    before = snapshot(prior)
+    proc = subprocess.Popen(console() + ["simulate", *TINY, "--seed", "5", "--out", str(prior)],
+                            env=env(**{_io.HOLD_ENV: "60"}), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 90
+        staged = []
+        while time.monotonic() < deadline and proc.poll() is None:
+            staged = [d for d in prior.glob(_io.STAGING_PREFIX + "*")
+                      if (d / "result.npz").is_file() and (d / "metrics.json").is_file()]
+            if staged:
+                break
+            time.sleep(0.05)
+        assert staged, "the run never staged its files"
+        proc.send_signal(sig)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == EXIT_INTERRUPTED, err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("flexjoint simulate: interrupted"), err
+    assert signal.Signals(sig).name in lines[0]
+    assert "Traceback" not in err
+    assert leftovers(prior.parent) == []
+    assert snapshot(prior) == before
