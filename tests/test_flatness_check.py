@@ -59,3 +59,57 @@ def test_symbolic_xi_equals_reverse_map_xi_on_a_simulated_trajectory():
                                  s=params.s[:, :1])
     off = frozen(res.true_jets, d1j[:, :1], sc.d2(t), params=p0)
     assert np.abs(off.xi - res.xi).max() / np.abs(res.xi).max() > 1e3 * max(rel, 1e-12)
+
+
+def _samples(n: int, samples: int, seed: int):
+    """The random states flatness_check.compare draws (same generator, same order)."""
+    rng = np.random.default_rng(seed)
+    jets = rng.normal(size=(samples, 5, n))
+    jets[:, 0] = rng.uniform(-np.pi, np.pi, (samples, n))
+    d1 = rng.normal(size=(samples, 3, n))
+    d2 = rng.normal(size=(samples, n))
+    return jets, d1, d2
+
+
+@pytest.mark.parametrize("rel", [1e-3, -0.2])
+def test_disagreeing_maps_exit_3_and_the_difference_is_the_perturbation(rel, capsys):
+    """A symbolic side built with K·(1 + rel) must fail the check (exit 3, one line on stderr).
+
+    Oracle for the size: θ = q + K⁻¹(ID − d1) is linear in K⁻¹, so with K' = K(1 + rel) the
+    symbolic θ' differs from the numeric θ by exactly (θ − q)·rel/(1 + rel); the test computes
+    that from the numeric map on the same random states. Tolerance 1e-9 relative: the two maps
+    agree to ~1e-14 unperturbed (the unperturbed test above), far below the perturbation."""
+    code = cli.main(["flatness-check", "--samples", "20", "--json", "--perturb-symbolic", str(rel)])
+    cap = capsys.readouterr()
+    assert code == 3
+    out = json.loads(cap.out, parse_constant=lambda c: pytest.fail(f"non-strict JSON {c}"))
+    assert out["agree"] is False and out["tolerance"] == 1e-8
+    lines = [line for line in cap.err.splitlines() if line.strip()]
+    assert len(lines) == 1 and "disagree" in lines[0] and "--tolerance" in lines[0]
+    assert "theta" in lines[0] and "Traceback" not in cap.err
+    robot = flexjoint.load()
+    jets, d1, d2 = _samples(robot.n, 20, 0)
+    num = flatness.forward(robot, jets, d1, d2)
+    expected = np.abs(num.theta - jets[:, 0]).max() * abs(rel) / (1 + rel)
+    assert out["max_abs"]["theta"] == pytest.approx(expected, rel=1e-9)
+
+
+def test_a_different_robot_on_the_symbolic_side_disagrees():
+    """compare() against a deliberately different plant (the printed one) finds a large
+    difference in τ: the printed G1 is a constant, the physical one a function of q."""
+    from flexjoint.commands import flatness_check
+
+    physical, printed = flexjoint.load(), flexjoint.load("paper-printed")
+    out = flatness_check.compare(physical, samples=10, symbolic_robot=printed)
+    assert out["max_rel"]["tau"] > 1e-2 > flatness_check.TOLERANCE
+
+
+def test_tolerance_is_the_switch(capsys):
+    """The unperturbed two-link passes at the default tolerance and fails at one below its
+    measured difference (so the exit code follows --tolerance, not a fixed verdict)."""
+    assert cli.main(["flatness-check", "--samples", "10", "--json"]) == 0
+    worst = max(json.loads(capsys.readouterr().out)["max_rel"].values())
+    assert 0 < worst <= 1e-12
+    assert cli.main(["flatness-check", "--samples", "10", "--json", "--tolerance",
+                     f"{worst / 2:.3e}"]) == 3
+    capsys.readouterr()
