@@ -280,6 +280,17 @@ def test_help_exits_0(argv, capsys):
     assert code == EXIT_OK and "usage:" in stdout
 
 
+def test_messages_of_raw_errors_name_the_option_or_the_file():
+    from flexjoint.symbolic import DerivationTimeout
+
+    raw = DerivationTimeout("symbolic derivation exceeded budget_s=1 s during jets; raise budget_s "
+                            "or use the numeric flexjoint.flatness map")
+    assert "raise --budget" in cli._message(raw) and "raise budget_s" not in cli._message(raw)
+    msg = cli._message(PermissionError(13, "Permission denied", "/x/out.json"))
+    assert msg == "/x/out.json: Permission denied"
+    assert cli._message(MemoryError()).startswith("out of memory; shrink the size (--duration")
+
+
 def test_every_command_module_is_registered():
     import pkgutil
 
@@ -322,6 +333,23 @@ def test_out_below_a_file(tmp_path, capsys):
     assert code == EXIT_BAD_INPUT
     assert_one_line_error(err, "simulate", "--out")
     assert snapshot(tmp_path) == before
+
+
+def test_out_holds_a_folder_named_like_an_output(prior, capsys):
+    (prior / "metrics.json").unlink()
+    (prior / "metrics.json").mkdir()
+    before = snapshot(prior)
+    code, _, err = run(["simulate", *TINY, "--out", str(prior)], capsys)
+    assert code == EXIT_BAD_INPUT
+    assert_one_line_error(err, "simulate", "--out")
+    assert "metrics.json is a folder" in err and snapshot(prior) == before
+
+
+def test_flatness_check_samples_beyond_memory(capsys):
+    code, _, err = run(["flatness-check", "--samples", str(10**12)], capsys)
+    assert code == EXIT_BAD_INPUT
+    assert_one_line_error(err, "flatness-check", "--samples")
+    assert "GB" in err
 
 
 @needs_unwritable
@@ -483,3 +511,28 @@ def test_signal_while_the_set_is_being_written(sig, prior):
     assert "Traceback" not in err
     assert leftovers(prior.parent) == []
     assert snapshot(prior) == before
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_signal_while_simulating(sig, prior):
+    """Interrupted in the closed loop (the progress bar has started): exit 130, one line about
+    the interrupt, the earlier set untouched, nothing staged."""
+    before = snapshot(prior)
+    proc = subprocess.Popen(console() + ["simulate", "--duration", "60", "--progress",
+                                         "--out", str(prior)],
+                            env=env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        first = proc.stderr.read(1)  # the progress bar's first character: the loop is running
+        assert first, "the run ended before it started"
+        proc.send_signal(sig)
+        _, rest = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    err = (first + rest).decode()
+    assert proc.returncode == EXIT_INTERRUPTED, err
+    assert "Traceback" not in err
+    last = err.replace("\r", "\n").strip().splitlines()[-1]
+    assert last == f"flexjoint simulate: interrupted by {signal.Signals(sig).name}; partial " \
+                   "outputs were removed"
+    assert snapshot(prior) == before and leftovers(prior.parent) == []

@@ -364,7 +364,6 @@ def test_one_machine_and_versions_source():
     m = _io.machine()
     assert m["cpu_count"] == os.cpu_count() and m["python"] == sys.version.split()[0]
     assert _io.versions()["numpy"] == np.__version__
-    assert not hasattr(_io, "machine_info")
 
 
 def test_check_output_dir(tmp_path):
@@ -443,6 +442,26 @@ def test_result_set_replaces_removes_stale_keeps_user_files(tmp_path):
     assert _io.verify_result_set(out) == ["b.txt: content differs from the manifest"]
 
 
+def test_result_set_never_deletes_outside_or_changed_files(tmp_path):
+    out = tmp_path / "run"
+    with _io.ResultSet(out, argument="--out") as rs:
+        rs.write_text("a.txt", "A")
+        rs.write_text("fig.png", "old figure")
+    (out / "fig.png").write_text("edited by the user")
+    outside = tmp_path / "precious.txt"
+    outside.write_text("keep")
+    man = json.loads((out / _io.MANIFEST).read_text())
+    digest = hashlib.sha256(b"keep").hexdigest()
+    man["files"].update({"../precious.txt": digest, str(outside): digest, "./a.txt": digest})
+    (out / _io.MANIFEST).write_text(json.dumps(man))
+    with _io.ResultSet(out, argument="--out") as rs:
+        rs.write_text("b.txt", "B")
+    assert outside.read_text() == "keep"
+    assert (out / "fig.png").read_text() == "edited by the user"
+    assert rs.kept == [Path(os.path.abspath(out)) / "fig.png"]
+    assert rs.removed == [Path(os.path.abspath(out)) / "a.txt"]
+
+
 @pytest.mark.parametrize("exc", [RuntimeError("boom"), KeyboardInterrupt(), _io.Terminated(signal.SIGTERM)])
 def test_result_set_failure_leaves_the_folder_as_it_was(tmp_path, exc):
     out = tmp_path / "run"
@@ -483,6 +502,23 @@ def test_result_set_refuses_a_file_where_the_folder_goes(tmp_path):
     (tmp_path / "run").write_text("x")
     with pytest.raises(OutputPathError, match="--out .*is a file"):
         _io.ResultSet(tmp_path / "run", argument="--out")
+
+
+def test_result_set_refusal_at_commit_replaces_nothing(tmp_path):
+    """A folder in the way of the second file is found before the first file is replaced."""
+    out = tmp_path / "run"
+    with _io.ResultSet(out, argument="--out") as rs:
+        rs.write_text("a.txt", "old A")
+        rs.write_text("b.txt", "old B")
+    (out / "b.txt").unlink()
+    (out / "b.txt").mkdir()
+    before = _tree(out)
+    with pytest.raises(OutputPathError, match="b.txt is in the way of b.txt"):
+        with _io.ResultSet(out, argument="--out") as rs:
+            rs.write_text("a.txt", "new A")
+            rs.write_text("b.txt", "new B")
+    assert _tree(out) == before and (out / "a.txt").read_text() == "old A"
+    assert list(out.glob(_io.STAGING_PREFIX + "*")) == []
 
 
 def test_result_set_unwritten_path_is_an_error(tmp_path):

@@ -266,9 +266,12 @@ def _check_ancestors(path: Path, argument: str, shown: Path) -> None:
     _probe_writable(base, argument, shown)
 
 
-def check_output_dir(path: str | os.PathLike, argument: str) -> Path:
+def check_output_dir(path: str | os.PathLike, argument: str,
+                     names: Iterable[str] = ()) -> Path:
     """Check that ``path`` can be a result folder: an existing writable folder, or a path that
     can be created (every existing parent a writable folder). Creates nothing.
+
+    ``names``: files the run will write there; none of them may be an existing folder.
 
     Raises
     ------
@@ -283,6 +286,11 @@ def check_output_dir(path: str | os.PathLike, argument: str) -> Path:
             "missing) or remove the file")
     if p.is_dir():
         _probe_writable(p, argument, shown)
+        for name in names:
+            if (p / name).is_dir():
+                raise OutputPathError(f"{argument} {shown}: {name} is a folder there, but this "
+                                      "run writes a file of that name; remove it or choose "
+                                      "another folder")
     else:
         _check_ancestors(p, argument, shown)
     return p
@@ -381,6 +389,11 @@ def verify_result_set(folder: str | os.PathLike) -> list[str]:
 _NAME = re.compile(r"^[^/\\]+(/[^/\\]+)*$")
 
 
+def _safe_name(name: object) -> bool:
+    """A relative ``/``-separated path that stays inside its folder."""
+    return isinstance(name, str) and bool(_NAME.match(name)) and not {"..", "."} & set(name.split("/"))
+
+
 class ResultSet:
     """Files that belong together, written as one set into ``folder``.
 
@@ -388,7 +401,8 @@ class ResultSet:
     :meth:`write_json`, :meth:`save_figure`, or let another writer fill :meth:`path`. Nothing
     appears in ``folder`` until the block ends without an error; then the files are moved into
     place together (SIGINT/SIGTERM deferred for those renames), files of the previous set that
-    the new one lacks are removed (listed in :attr:`removed`), and the manifest is rewritten.
+    the new one lacks are removed if unchanged since (listed in :attr:`removed`; changed ones are
+kept and listed in :attr:`kept`), and the manifest is rewritten.
     On an error, SIGINT or SIGTERM inside the block the staging folder is removed and ``folder``
     is left exactly as it was (not created if it did not exist).
 
@@ -408,6 +422,8 @@ class ResultSet:
         The files of the committed set (absolute), in the order they were added.
     removed : list of Path
         Files of the previous set that the new set does not contain, removed at commit.
+    kept : list of Path
+        Such files that were changed since that set was written: kept (they are the user's now).
 
     Examples
     --------
@@ -424,6 +440,7 @@ class ResultSet:
         self.manifest = manifest
         self.written: list[Path] = []
         self.removed: list[Path] = []
+        self.kept: list[Path] = []
         self._names: list[str] = []
         self._stage: Path | None = None
         self._signals: contextlib.ExitStack | None = None
@@ -474,7 +491,7 @@ class ResultSet:
         """
         if self._stage is None:
             raise RuntimeError("ResultSet.path() is only valid inside the 'with' block")
-        if not isinstance(name, str) or not _NAME.match(name) or ".." in name.split("/"):
+        if not _safe_name(name):
             raise OutputPathError(f"{self.argument}: file name {name!r} must be a relative path "
                                   "inside the folder")
         if name == MANIFEST:
@@ -530,21 +547,30 @@ class ResultSet:
 
     def _replace_into(self, stage: Path, digests: dict[str, str]) -> None:
         old = read_manifest(self.folder) if self.manifest else None
+        for name in self._names:  # all checks first: a refusal must not leave a mixed folder
+            target = self.folder / name
+            blocked = target if target.is_dir() else next(
+                (a for a in target.parents if a != self.folder and a.is_relative_to(self.folder)
+                 and a.exists() and not a.is_dir()), None)
+            if blocked is not None:
+                raise OutputPathError(f"{self.argument} {self.shown}: {blocked.relative_to(self.folder)} "
+                                      f"is in the way of {name}; remove it or choose another folder")
         for name in self._names:
             target = self.folder / name
             target.parent.mkdir(parents=True, exist_ok=True)
-            if target.is_dir():
-                raise OutputPathError(f"{self.argument} {self.shown}: {name} is a folder there; "
-                                      "remove it or choose another folder")
             os.replace(stage / name, target)
         if old is not None:
-            for name in old["files"]:
-                if name in digests or not isinstance(name, str) or ".." in name.split("/"):
+            for name, digest in old["files"].items():
+                if name in digests or not _safe_name(name):
                     continue
                 stale = self.folder / name
-                if stale.is_file():
+                if not stale.is_file():
+                    continue
+                if _sha256(stale) == digest:  # still the earlier set's file
                     stale.unlink()
                     self.removed.append(stale)
+                else:  # changed since that run: the user's now
+                    self.kept.append(stale)
         if self.manifest:
             os.replace(stage / MANIFEST, self.folder / MANIFEST)
 

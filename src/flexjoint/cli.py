@@ -104,6 +104,10 @@ def _message(exc: BaseException) -> str:
     text = str(exc).strip() or type(exc).__name__
     if isinstance(exc, OSError) and not isinstance(exc, FlexjointError) and exc.filename:
         text = f"{exc.filename}: {exc.strerror or text}"
+    if isinstance(exc, _derivation_timeout()):
+        text = text.replace("raise budget_s", "raise --budget")
+        if "--budget" not in text:
+            text += " (raise --budget)"
     hint = _hint(exc)
     return f"{hint} ({text})" if hint and text != type(exc).__name__ else (hint or text)
 

@@ -111,14 +111,34 @@ def perturbed(robot, rel: float):
                               name=robot.name)
 
 
+#: Bytes per sample and joint, a lower bound of what :func:`compare` holds at once: the random
+#: jets and disturbances (9 floats), both maps' θ, θ̇, τ, ξ (8), the numeric state (4), float64.
+BYTES_PER_SAMPLE_JOINT = 8 * (9 + 8 + 4)
+
+
+def check_samples(samples: int, n: int) -> None:
+    """Refuse a --samples that cannot fit in half the available memory, naming the size."""
+    need = samples * n * BYTES_PER_SAMPLE_JOINT
+    avail = _io.available_memory()
+    if avail and need > 0.5 * avail:
+        raise InvalidArgument("--samples", f"{samples} samples of {n} joints need at least "
+                                           f"{need / 1e9:.3g} GB; {0.5 * avail / 1e9:.3g} GB can "
+                                           "be used here: use fewer samples")
+
+
 def _run(args: argparse.Namespace) -> int:
     robot = robot_from_args(args)
+    check_samples(args.samples, robot.n)
     sym_robot = perturbed(robot, args.perturb_symbolic) if args.perturb_symbolic else None
     from ..symbolic import DerivationTimeout
 
     try:
         out = compare(robot, samples=args.samples, seed=args.seed, budget_s=args.budget,
                       symbolic_robot=sym_robot)
+    except MemoryError:
+        raise InvalidArgument("--samples", f"{args.samples} samples ran out of memory (the "
+                                           "symbolic evaluation holds every intermediate of the "
+                                           "map per sample); use fewer") from None
     except DerivationTimeout as exc:
         stage = re.search(r"during (.+?);", str(exc))
         where = f" (it stopped during {stage.group(1)})" if stage else ""

@@ -172,6 +172,8 @@ def build(args: argparse.Namespace):
     return robot, controller, observer, scenario, settings
 
 
+#: The files of a run's result set, in ``--out``.
+OUTPUTS = ("result.npz", "metrics.json")
 #: Memory a run may plan to use, as a share of the memory available when it starts.
 MEMORY_SHARE = 0.5
 
@@ -266,7 +268,7 @@ def resolve_variation(args: argparse.Namespace, robot) -> None:
 def output_folder(args: argparse.Namespace, robot) -> Path:
     """--out, or the default name; checked before any work."""
     out = args.out or Path(f"simulate-{Path(str(robot.name)).name}-{args.controller}-{args.scenario}")
-    _io.check_output_dir(out, "--out")
+    _io.check_output_dir(out, "--out", names=OUTPUTS)
     return Path(out)
 
 
@@ -329,6 +331,9 @@ def run(args: argparse.Namespace) -> int:
     for stale in rs.removed:
         print(f"flexjoint simulate: removed {stale} (a file of an earlier run in --out that this "
               "run does not write)", file=sys.stderr)
+    for changed in rs.kept:
+        print(f"flexjoint simulate: note: kept {changed}: an earlier run in --out wrote it, this "
+              "run does not, and it was changed since", file=sys.stderr)
     uncovered = _uncovered_windows(report)
     if uncovered:
         print(f"flexjoint simulate: note: --windows {','.join(uncovered)} lie outside the run "
