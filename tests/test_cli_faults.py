@@ -536,3 +536,16 @@ def test_signal_while_simulating(sig, prior):
     assert last == f"flexjoint simulate: interrupted by {signal.Signals(sig).name}; partial " \
                    "outputs were removed"
     assert snapshot(prior) == before and leftovers(prior.parent) == []
+
+
+def test_variation_note_only_when_it_is_true(tmp_path, capsys):
+    """ur5's wrist body (0.19 kg) cannot take the paper's ±0.2 kg: one note, worded with the
+    option; the two-link can, so it gets none (test_a_fresh_folder_gets_a_complete_set)."""
+    code, _, err = run(["simulate", *TINY, "--robot", "ur5", "--stiffness", "1000",
+                        "--motor-inertia", "0.5", "--motor-damping", "1",
+                        "--out", str(tmp_path / "ur5")], capsys)
+    assert code in (EXIT_OK, EXIT_RUN_FAILED)
+    notes = [line for line in err.splitlines() if "note:" in line]
+    assert len(notes) == 1 and "body mass non-positive" in notes[0]
+    assert notes[0].endswith("using --variation relative") and "variation='" not in notes[0]
+    assert json.loads((tmp_path / "ur5" / "metrics.json").read_text())["settings"]["variation"] == "relative"

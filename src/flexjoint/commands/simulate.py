@@ -262,7 +262,8 @@ def resolve_variation(args: argparse.Namespace, robot) -> None:
         args.variation = "paper"
     except ValueError as exc:
         args.variation = "relative"
-        print(f"flexjoint simulate: note: {exc}; using --variation relative", file=sys.stderr)
+        why = str(exc).split(": use variation=")[0].replace("variation='paper'", "--variation paper")
+        print(f"flexjoint simulate: note: {why}; using --variation relative", file=sys.stderr)
 
 
 def output_folder(args: argparse.Namespace, robot) -> Path:
