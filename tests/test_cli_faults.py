@@ -418,13 +418,18 @@ def test_a_diverged_run_exits_3_with_a_consistent_set(prior, capsys):
 
 def test_windows_the_run_does_not_reach_are_null(tmp_path, capsys):
     out = tmp_path / "w"
-    code, _, err = run(["simulate", *TINY, "--windows", "0:0.005,10:20", "--out", str(out)], capsys)
+    code, _, err = run(["simulate", *TINY, "--windows", "0:0.005,10:20,0.005:1", "--out", str(out)],
+                       capsys)
     assert code == EXIT_OK
-    assert "--windows 10:20" in err and "null" in err
+    notes = err.strip().splitlines()
+    assert len(notes) == 2 and "--windows 10:20 lie outside the run [0, 0.01) s" in notes[0]
+    assert "0.005:1 (0.005 of 0.995 s) reach past the run" in notes[1]
     m = assert_consistent_set(out)
-    inside, outside = m["windows"]
+    inside, outside, partly = m["windows"]
     assert outside["covered"] == 0.0 and outside["iae"] == [None, None] and outside["itae"] == [None, None]
     assert inside["covered"] == pytest.approx(0.005) and all(v > 0 for v in inside["iae"])
+    # windows are additive: [0, 0.005) + [0.005, 1) = the whole run [0, 0.01)
+    np.testing.assert_allclose(np.add(inside["iae"], partly["iae"]), m["iae"], rtol=1e-12)
 
 
 def test_torque_limit_zero_means_unlimited_per_joint(tmp_path, capsys):

@@ -291,8 +291,23 @@ def _summary(args: argparse.Namespace, robot, res, report: dict, written: list[P
     print(f"  wrote {', '.join(str(p) for p in written)}")
 
 
-def _uncovered_windows(report: dict) -> list[str]:
-    return [f"{w['t0']:g}:{w['t1']:g}" for w in report.get("windows", []) if not w.get("covered")]
+def _window_notes(args: argparse.Namespace, report: dict) -> list[str]:
+    """Notes for the --windows the run does not reach (null metrics) or only partly covers."""
+    if args.windows is None:
+        return []
+    wins = report.get("windows", [])
+    outside = [f"{w['t0']:g}:{w['t1']:g}" for w in wins if not w.get("covered")]
+    partly = [f"{w['t0']:g}:{w['t1']:g} ({w['covered']:g} of {w['t1'] - w['t0']:g} s)" for w in wins
+              if w.get("covered") and w["covered"] < (w["t1"] - w["t0"]) * (1 - 1e-9)]
+    span = f"[0, {report['t_end']:g}) s" if report.get("t_end") is not None else "(no samples)"
+    notes = []
+    if outside:
+        notes.append(f"--windows {','.join(outside)} lie outside the run {span}: their IAE/ITAE "
+                     "are null")
+    if partly:
+        notes.append(f"--windows {', '.join(partly)} reach past the run {span}: their IAE/ITAE "
+                     "cover only the part the run reached ('covered' in metrics.json)")
+    return notes
 
 
 def run(args: argparse.Namespace) -> int:
@@ -335,10 +350,8 @@ def run(args: argparse.Namespace) -> int:
     for changed in rs.kept:
         print(f"flexjoint simulate: note: kept {changed}: an earlier run in --out wrote it, this "
               "run does not, and it was changed since", file=sys.stderr)
-    uncovered = _uncovered_windows(report)
-    if uncovered:
-        print(f"flexjoint simulate: note: --windows {','.join(uncovered)} lie outside the run "
-              f"[0, {res.meta['duration']:g}) s: their IAE/ITAE are null", file=sys.stderr)
+    for note in _window_notes(args, report):
+        print(f"flexjoint simulate: note: {note}", file=sys.stderr)
     if not res.ok:
         print(f"flexjoint simulate: {res.status}", file=sys.stderr)
         print(f"flexjoint simulate: wrote {', '.join(str(p) for p in rs.written)} (partial run)",
