@@ -139,6 +139,10 @@ SIMULATE_BAD = [
     (["--torque-limit", "-1"], "--torque-limit"),
     (["--state-bound", "0"], "--state-bound"),
     (["--controller", "pid"], "--controller"),
+    (["--omega-c", "nan"], "--omega-c"),
+    (["--omega-o", "-1"], "--omega-o"),
+    (["--lam", "inf"], "--lam"),
+    (["--controller", "smc", "--eta", "0"], "--eta"),
     (["--stiffness", "0"], "--stiffness"),
     (["--motor-damping", "0.9,-0.1"], "--motor-damping"),
     (["--robot", "ur5"], "--stiffness"),  # no spring–motor data: the options, not load(...)
