@@ -141,10 +141,8 @@ def test_atomic_write_replaces_and_cleans(tmp_path, monkeypatch):
 
 
 def test_bad_arguments():
-    with pytest.raises(SystemExit):
-        cli.main(["reproduce", "--plant", "moon"])
-    with pytest.raises(SystemExit):
-        cli.main(["reproduce", "--duration", "-1"])
+    assert cli.main(["reproduce", "--plant", "moon"]) == 1  # usage errors exit 1 (bad input)
+    assert cli.main(["reproduce", "--duration", "-1"]) == 1
     with pytest.raises(ValueError, match="plant"):
         report.RunSpec("moon", "proposed")
     with pytest.raises(ValueError, match="variation"):
