@@ -75,8 +75,8 @@ def assert_one_line_error(err: str, command: str, argument: str) -> None:
 
 def assert_consistent_set(folder: Path) -> dict:
     """The folder holds a complete simulate set whose two files belong together."""
-    assert _io.verify_result_set(folder) == []
-    names = set(json.loads((folder / _io.MANIFEST).read_text())["files"])
+    assert _io.verify_result_set(folder, kind="simulate") == []
+    names = set(_io.read_manifest(folder)["sets"]["simulate"]["files"])
     assert names == {"result.npz", "metrics.json"}
     m = json.loads((folder / "metrics.json").read_text(),
                    parse_constant=lambda c: pytest.fail(f"non-strict JSON constant {c}"))
@@ -384,7 +384,7 @@ def test_rerun_replaces_the_set_keeps_user_files_and_reports_stale_ones(prior, c
     # an earlier set that also wrote a figure: listed in its manifest, absent from the new set
     (prior / "tracking.png").write_bytes(b"old figure")
     man = json.loads((prior / _io.MANIFEST).read_text())
-    man["files"]["tracking.png"] = hashlib.sha256(b"old figure").hexdigest()
+    man["sets"]["simulate"]["files"]["tracking.png"] = hashlib.sha256(b"old figure").hexdigest()
     (prior / _io.MANIFEST).write_text(json.dumps(man))
     old = snapshot(prior)
     code, _, err = run(["simulate", *TINY, "--seed", "3", "--noise", "1e-4", "--out", str(prior)],

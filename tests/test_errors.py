@@ -452,7 +452,7 @@ def test_result_set_never_deletes_outside_or_changed_files(tmp_path):
     outside.write_text("keep")
     man = json.loads((out / _io.MANIFEST).read_text())
     digest = hashlib.sha256(b"keep").hexdigest()
-    man["files"].update({"../precious.txt": digest, str(outside): digest, "./a.txt": digest})
+    man["sets"]["results"]["files"].update({"../precious.txt": digest, str(outside): digest, "./a.txt": digest})
     (out / _io.MANIFEST).write_text(json.dumps(man))
     with _io.ResultSet(out, argument="--out") as rs:
         rs.write_text("b.txt", "B")
@@ -460,6 +460,28 @@ def test_result_set_never_deletes_outside_or_changed_files(tmp_path):
     assert (out / "fig.png").read_text() == "edited by the user"
     assert rs.kept == [Path(os.path.abspath(out)) / "fig.png"]
     assert rs.removed == [Path(os.path.abspath(out)) / "a.txt"]
+
+
+def test_result_sets_of_different_kinds_share_a_folder(tmp_path):
+    """A second command writing into the same folder keeps the first one's set; a file both
+    write belongs to the later set; a rerun of the first removes only its own stale files."""
+    out = tmp_path / "shared"
+    with _io.ResultSet(out, argument="--out", kind="simulate") as rs:
+        rs.write_text("result.npz", "sim")
+        rs.write_text("metrics.json", "sim metrics")
+    with _io.ResultSet(out, argument="--out", kind="reproduce") as rs:
+        rs.write_text("report.md", "report")
+        rs.write_text("metrics.json", "reproduce metrics")
+    assert rs.removed == [] and (out / "result.npz").read_text() == "sim"
+    sets = _io.read_manifest(out)["sets"]
+    assert set(sets["simulate"]["files"]) == {"result.npz"}
+    assert set(sets["reproduce"]["files"]) == {"report.md", "metrics.json"}
+    assert _io.verify_result_set(out) == []
+    with _io.ResultSet(out, argument="--out", kind="simulate") as rs:
+        rs.write_text("other.npz", "sim 2")
+    assert rs.removed == [Path(os.path.abspath(out)) / "result.npz"]
+    assert (out / "report.md").exists() and _io.verify_result_set(out) == []
+    assert _io.verify_result_set(out, kind="sweep") == [f"{out}: the manifest holds no 'sweep' set"]
 
 
 @pytest.mark.parametrize("exc", [RuntimeError("boom"), KeyboardInterrupt(), _io.Terminated(signal.SIGTERM)])

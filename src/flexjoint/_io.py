@@ -13,9 +13,9 @@ Writing
         figures). They are staged in a hidden folder and moved into place at the end, with
         SIGINT/SIGTERM blocked during the few renames. A run that fails or is interrupted before
         that leaves the folder as it was; after it, the folder holds the complete new set. A small
-        manifest (:data:`MANIFEST`) lists the set's files, so files of an earlier set that the new
-        one does not contain are removed (and reported), while files the user put there are never
-        touched.
+        manifest (:data:`MANIFEST`) lists the set's files, so files of an earlier set of the same
+        kind that the new one does not contain are removed (and reported), while files the user
+        put there, or another command's set, are never touched.
 
 Checking, before any work
     :func:`check_output_dir`, :func:`check_output_file`, :func:`check_distinct` raise
@@ -360,29 +360,40 @@ def _sha256(path: Path) -> str:
 
 
 def read_manifest(folder: str | os.PathLike) -> dict | None:
-    """The manifest of the result set in ``folder`` (``{"files": {name: sha256}, ...}``), or
-    None when there is none or it is not readable."""
+    """The manifest in ``folder``: ``{"written_by": "flexjoint", "sets": {kind: {"files":
+    {name: sha256}}}}`` (one entry per kind of result set written there), or None when there is
+    none or it is not readable."""
     try:
         data = json.loads((Path(folder) / MANIFEST).read_text("utf-8"))
     except (OSError, ValueError):
         return None
-    return data if isinstance(data, dict) and isinstance(data.get("files"), dict) else None
+    if not isinstance(data, dict) or not isinstance(data.get("sets"), dict):
+        return None
+    sets = {k: v for k, v in data["sets"].items()
+            if isinstance(v, dict) and isinstance(v.get("files"), dict)}
+    return {**data, "sets": sets}
 
 
-def verify_result_set(folder: str | os.PathLike) -> list[str]:
-    """Problems of the set in ``folder``: files of its manifest that are missing or whose content
-    differs from the manifest's hash. An empty list means complete and consistent."""
+def verify_result_set(folder: str | os.PathLike, kind: str | None = None) -> list[str]:
+    """Problems of the set(s) in ``folder`` (one ``kind``, default all): files of the manifest
+    that are missing or whose content differs from the manifest's hash. An empty list means
+    complete and consistent."""
     folder = Path(folder)
     man = read_manifest(folder)
     if man is None:
         return [f"{folder}: no readable {MANIFEST}"]
+    if kind is not None and kind not in man["sets"]:
+        return [f"{folder}: the manifest holds no {kind!r} set"]
     problems = []
-    for name, digest in man["files"].items():
-        f = folder / name
-        if not f.is_file():
-            problems.append(f"{name}: missing")
-        elif _sha256(f) != digest:
-            problems.append(f"{name}: content differs from the manifest")
+    for k, entry in man["sets"].items():
+        if kind is not None and k != kind:
+            continue
+        for name, digest in entry["files"].items():
+            f = folder / name
+            if not _safe_name(name) or not f.is_file():
+                problems.append(f"{name}: missing")
+            elif _sha256(f) != digest:
+                problems.append(f"{name}: content differs from the manifest")
     return problems
 
 
@@ -412,6 +423,9 @@ kept and listed in :attr:`kept`), and the manifest is rewritten.
         The result folder (created at the end if missing).
     argument : str
         The option that named it (``"--out"``), for messages.
+    kind : str
+        What writes the set (``"simulate"``, ``"reproduce"``): stale files are those of the
+        previous set of the same kind, so two commands sharing a folder keep each other's files.
     manifest : bool
         Keep :data:`MANIFEST` in the folder and remove stale files of the previous set (True), or
         only write the files (False: for outputs that live among other files, e.g. ``--json``).
@@ -433,10 +447,11 @@ kept and listed in :attr:`kept`), and the manifest is rewritten.
     """
 
     def __init__(self, folder: str | os.PathLike, argument: str = "folder", *,
-                 manifest: bool = True) -> None:
+                 kind: str = "results", manifest: bool = True) -> None:
         self.folder = check_output_dir(folder, argument)
         self.shown = Path(folder)
         self.argument = argument
+        self.kind = str(kind)
         self.manifest = manifest
         self.written: list[Path] = []
         self.removed: list[Path] = []
@@ -533,20 +548,24 @@ kept and listed in :attr:`kept`), and the manifest is rewritten.
         if missing:
             raise OutputPathError(f"{self.argument}: the set's files {missing} were never written")
         digests = {n: _sha256(stage / n) for n in self._names}
+        old = read_manifest(self.folder) if self.manifest and self.folder.is_dir() else None
+        previous = {} if old is None else old["sets"].get(self.kind, {}).get("files", {})
         if self.manifest:
-            (stage / MANIFEST).write_text(to_json({
-                "written_by": "flexjoint", "files": digests}), "utf-8")
+            sets = {} if old is None else {
+                k: {"files": {n: d for n, d in v["files"].items() if n not in digests}}
+                for k, v in old["sets"].items() if k != self.kind}
+            sets[self.kind] = {"files": digests}
+            (stage / MANIFEST).write_text(to_json({"written_by": "flexjoint", "sets": sets}), "utf-8")
         with _signals_blocked():
             if not self.folder.exists():
                 self.folder.parent.mkdir(parents=True, exist_ok=True)
                 os.rename(stage, self.folder)
                 self._stage = None
             else:
-                self._replace_into(stage, digests)
+                self._replace_into(stage, digests, previous)
         self.written = [self.folder / n for n in self._names]
 
-    def _replace_into(self, stage: Path, digests: dict[str, str]) -> None:
-        old = read_manifest(self.folder) if self.manifest else None
+    def _replace_into(self, stage: Path, digests: dict[str, str], previous: dict) -> None:
         for name in self._names:  # all checks first: a refusal must not leave a mixed folder
             target = self.folder / name
             blocked = target if target.is_dir() else next(
@@ -559,8 +578,8 @@ kept and listed in :attr:`kept`), and the manifest is rewritten.
             target = self.folder / name
             target.parent.mkdir(parents=True, exist_ok=True)
             os.replace(stage / name, target)
-        if old is not None:
-            for name, digest in old["files"].items():
+        if previous:
+            for name, digest in previous.items():
                 if name in digests or not _safe_name(name):
                     continue
                 stale = self.folder / name

@@ -341,7 +341,7 @@ def run(args: argparse.Namespace) -> int:
     report["settings"] = _io.sanitize(settings)
     report["versions"] = _io.versions()
     report["files"] = {"result": "result.npz"}
-    with _io.ResultSet(out, argument="--out") as rs:
+    with _io.ResultSet(out, argument="--out", kind="simulate") as rs:
         res.to_npz(rs.path("result.npz"))
         rs.write_json("metrics.json", report)
     for stale in rs.removed:
