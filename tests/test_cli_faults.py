@@ -490,6 +490,14 @@ def test_console_script_no_command_and_debug(tmp_path):
     assert p.returncode != 0 and "Traceback" in p.stderr  # --debug: the traceback, on request
 
 
+def test_a_reader_closing_stdout_early_is_not_an_error():
+    proc = subprocess.Popen(console() + ["info", "--list"], env=env(), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    proc.stdout.close()  # `| head -0`, closed long before the command has imported and printed
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=60) == EXIT_OK and err == ""
+
+
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
 def test_signal_while_the_set_is_being_written(sig, prior):
     """The set is staged; the test hook holds it there; the signal arrives: exit 130, one line,

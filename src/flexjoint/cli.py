@@ -8,9 +8,11 @@ Exit codes (:mod:`flexjoint.errors`)
     ``0`` success (also ``--help``); ``1`` bad input: a bad option value or usage (argparse's
     own errors included), a robot or file that cannot be used, an output path that cannot be
     written, a size that does not fit in memory, a symbolic budget that is too small, and
-    ``flexjoint`` without a command; ``3`` a run that diverged or lost tracking (the command
-    returns it); ``130`` interrupted by SIGINT (Ctrl-C) or SIGTERM; ``70`` an internal error (a
-bug in flexjoint, not in the input). Exit code 2 is not used.
+    ``flexjoint`` without a command; ``3`` the result failed: a run that diverged or lost
+    tracking, or ``flatness-check`` finding the two maps disagreeing (the command returns it);
+    ``130`` interrupted by SIGINT (Ctrl-C) or SIGTERM; ``70`` an internal error (a bug in
+    flexjoint, not in the input). Exit code 2 is not used. A reader that closes stdout early
+    (``| head``) ends the command quietly with 0.
 
 Every error is one line on stderr, ``flexjoint <command>: error: <message>`` (``internal
 error`` for a bug), with no traceback; ``--debug`` (before or after the command name) lets the
@@ -21,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 
@@ -72,8 +75,9 @@ def build_parser(commands: Sequence[str] = COMMANDS) -> argparse.ArgumentParser:
         description="Flexible-joint robot arms: flatness map, GPIO + CSMC control, simulation, "
                     "benchmarks.",
         epilog="exit codes: 0 ok, 1 bad input (options, robot, files, output paths, memory), "
-               "3 a run diverged or lost tracking, 130 interrupted (SIGINT/SIGTERM), 70 internal error "
-               "(a bug); --debug shows tracebacks",
+               "3 the result failed (a run diverged or lost tracking, flatness-check found the "
+               "maps disagreeing), 130 interrupted (SIGINT/SIGTERM), 70 internal error (a bug); "
+               "--debug shows tracebacks",
     )
     _debug_option(parser, False)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
@@ -120,6 +124,15 @@ def _derivation_timeout() -> tuple[type[BaseException], ...]:
     return (DerivationTimeout,)
 
 
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so the interpreter's final flush does not fail again."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # pragma: no cover - stdout without a file descriptor
+        pass
+
+
 def _command_prog(argv: Sequence[str]) -> str:
     """``flexjoint <command>`` for the first word of ``argv`` that names a command."""
     names = {name.replace("_", "-") for name in COMMANDS}
@@ -148,6 +161,9 @@ def main(argv: list[str] | None = None) -> int:
                 return EXIT_BAD_INPUT
             prog = f"flexjoint {args.command}"
             return int(args.func(args) or EXIT_OK)
+        except BrokenPipeError:  # the reader closed stdout early (`| head`): nothing to report
+            _silence_stdout()
+            return EXIT_OK
         except KeyboardInterrupt as exc:  # SIGINT, or SIGTERM through _io.Terminated
             if debug:
                 raise
