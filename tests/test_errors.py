@@ -11,7 +11,8 @@ import pytest
 
 import flexjoint
 from flexjoint.links import PinocchioLinks
-from flexjoint.robot import MissingParameterError, TruePlant
+from flexjoint.loading import MissingParameterError
+from flexjoint.robot import TruePlant
 
 
 def write_urdf(tmp_path: Path, joints_xml: str, extra: str = "", name: str = "arm") -> Path:

@@ -8,7 +8,7 @@ import pytest
 
 import flexjoint
 from flexjoint.links import TABLE1_LINK_PARAMS, ClosedFormLinks, PinocchioLinks
-from flexjoint.robot import TWO_LINK_URDF, load_links
+from flexjoint.loading import TWO_LINK_URDF, load_links
 
 
 def random_states(rng: np.random.Generator, n: int, count: int, vmax: float = 3.0):

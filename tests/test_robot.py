@@ -1,4 +1,4 @@
-"""The flexible-joint robot: load(), the spring–motor layer of eq. (1), energy, TruePlant, the CLI."""
+"""The flexible-joint robot: the spring–motor layer of eq. (1), energy, TruePlant."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import flexjoint
-from flexjoint.cli import main as cli_main
-from flexjoint.robot import BUILTIN_ROBOTS, TWO_LINK_URDF, TruePlant, available_robots, load_links
+from flexjoint.loading import BUILTIN_ROBOTS
+from flexjoint.robot import TruePlant
 
 
 def rk4(f, x0: np.ndarray, t0: float, dt: float, steps: int, tau: np.ndarray, every: int = 0):
@@ -36,91 +36,6 @@ def energy_parts(robot, x):
         0.5 * e @ (robot.K * e),
         robot.links.potential_energy(q),
     )
-
-
-# ---------------------------------------------------------------------------------------------
-# load()
-# ---------------------------------------------------------------------------------------------
-
-
-def test_default_is_the_table1_two_link(two_link):
-    """load(), load("two-link") and load("models/two_link_fj.urdf") are the same whole robot."""
-    for robot in (two_link, flexjoint.load("two-link"), flexjoint.load("models/two_link_fj.urdf")):
-        assert robot.name == "two-link"
-        assert robot.n == 2 and robot.joint_names == ("joint1", "joint2")
-        assert robot.links.kind == "pinocchio"
-        np.testing.assert_array_equal(robot.K, [100.0, 100.0])
-        np.testing.assert_array_equal(robot.J, [1.0, 1.0])
-        np.testing.assert_array_equal(robot.B, [0.9, 0.9])
-        np.testing.assert_array_equal(robot.links.body_masses, [2.0, 3.0])
-        np.testing.assert_array_equal(robot.links.model.gravity.linear, [0.0, 0.0, -9.8])
-    assert two_link.links.urdf_path == TWO_LINK_URDF
-
-
-def test_closed_form_builtins(printed, two_link_cf):
-    assert printed.name == "paper-printed" and printed.links.kind == "paper-printed"
-    assert two_link_cf.name == "two-link-closed-form" and two_link_cf.links.kind == "two-link-physical"
-    for robot in (printed, two_link_cf):
-        assert dict(robot.links.params) == {"m1": 2.0, "m2": 3.0, "l1": 1.0, "l2": 1.0, "g": 9.8}
-        np.testing.assert_array_equal(robot.K, [100.0, 100.0])
-        np.testing.assert_array_equal(robot.J, [1.0, 1.0])
-        np.testing.assert_array_equal(robot.B, [0.9, 0.9])
-
-
-def test_scalars_broadcast_arrays_per_joint_and_calls_override_the_file():
-    robot = flexjoint.load(stiffness=[200.0, 300.0], motor_damping=0.0)
-    np.testing.assert_array_equal(robot.K, [200.0, 300.0])
-    np.testing.assert_array_equal(robot.J, [1.0, 1.0])  # from the URDF
-    np.testing.assert_array_equal(robot.B, [0.0, 0.0])  # B = 0 is allowed
-    ur5 = flexjoint.load("ur5", stiffness=1000, motor_inertia=np.arange(1.0, 7.0), motor_damping=1)
-    np.testing.assert_array_equal(ur5.K, np.full(6, 1000.0))
-    np.testing.assert_array_equal(ur5.J, np.arange(1.0, 7.0))
-    assert ur5.name == "ur5"
-
-
-def test_parameters_are_read_only(two_link):
-    for arr in (two_link.K, two_link.J, two_link.B, two_link.links.body_masses):
-        with pytest.raises(ValueError):
-            arr[0] = 1.0
-
-
-def test_gravity_argument(two_link_cf):
-    assert flexjoint.load(gravity=9.81).links.model.gravity.linear[2] == -9.81
-    np.testing.assert_array_equal(flexjoint.load(gravity=[0.0, 1.0, -2.0]).links.model.gravity.linear, [0, 1, -2])
-    zero_g = flexjoint.load("two-link-closed-form", gravity=0.0)
-    np.testing.assert_array_equal(zero_g.gravity(np.array([0.3, 0.2])), [0.0, 0.0])
-    # erd robots: Pinocchio's default unless given
-    np.testing.assert_array_equal(load_links("ur5").model.gravity.linear, [0.0, 0.0, -9.81])
-    assert load_links("ur5", gravity=9.8).model.gravity.linear[2] == -9.8
-
-
-def test_lock_applies_spring_motor_data_to_the_remaining_joints():
-    """Locking joint2 of the two-link leaves a one-link arm whose data come from the URDF's joint1."""
-    one = flexjoint.load(lock=("joint2",))
-    assert one.n == 1 and one.joint_names == ("joint1",)
-    np.testing.assert_array_equal(one.K, [100.0])
-    # joint 2 locked at 0: a 2 m rod with 2 kg at 1 m and 3 kg at 2 m
-    np.testing.assert_allclose(one.mass_matrix(np.zeros(1)), [[2.0 + 3.0 * 4.0]], atol=1e-12)
-    np.testing.assert_allclose(one.gravity(np.zeros(1)), [9.8 * (2.0 + 3.0 * 2.0)], atol=1e-12)
-    # a lock position other than neutral: joint 2 folded up by π/2
-    bent = flexjoint.load(lock={"joint2": np.pi / 2})
-    np.testing.assert_allclose(bent.gravity(np.zeros(1)), [9.8 * (2.0 + 3.0)], atol=1e-12)
-
-
-def test_available_robots_lists_builtins_and_erd():
-    names = available_robots()
-    assert names[: len(BUILTIN_ROBOTS)] == list(BUILTIN_ROBOTS)
-    for name in ("ur5", "ur10", "panda", "z1", "xarm7", "kinova"):
-        assert name in names
-    assert "cassie" not in names  # SDF only
-
-
-def test_ur3_is_the_ur3():
-    """example-robot-data 5.0.0 maps "ur3" to the UR5 loader; flexjoint loads the UR3 URDF."""
-    links3 = load_links("ur3")
-    links5 = load_links("ur5")
-    assert links3.urdf_path.name == "ur3_robot.urdf"
-    assert links3.body_masses.sum() < links5.body_masses.sum()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -281,20 +196,3 @@ def test_kernel_model_is_lazy_and_cached():
     pytest.importorskip("flexjoint._kernels")
     km = robot.kernel_model
     assert robot.kernel_model is km
-
-
-def test_cli_info(capsys):
-    assert cli_main(["info"]) == 0
-    out = capsys.readouterr().out
-    for text in ("two-link", "joint1, joint2", "[100, 100]", "[0.9, 0.9]", "[2, 3]"):
-        assert text in out
-    assert cli_main(["info", "paper-printed"]) == 0
-    assert "paper-printed" in capsys.readouterr().out
-    # erd robots without spring–motor data: the link side, and how to give K, J, B
-    assert cli_main(["info", "ur5"]) == 0
-    out = capsys.readouterr().out
-    assert "shoulder_pan_joint" in out and "--stiffness" in out
-    assert cli_main(["info", "ur5", "--stiffness", "1000", "--motor-inertia", "0.5", "--motor-damping", "1"]) == 0
-    assert "[1000, 1000, 1000, 1000, 1000, 1000]" in capsys.readouterr().out
-    assert cli_main(["info", "kinova"]) == 1
-    assert "lock" in capsys.readouterr().err

@@ -2,10 +2,11 @@
 
 The link side ``M(q) q̈ + C(q, q̇) q̇ + G(q)`` comes from a URDF through Pinocchio (or from a
 closed-form backend); a spring–motor layer (motor inertia J, damping B, joint stiffness K per
-joint) turns it into the flexible-joint plant of eq. (1) of the paper.
+joint) turns it into the flexible-joint plant of eq. (1) of the paper (docs/MODEL.md).
 """
 
-from .robot import FlexibleJointRobot, TruePlant, load
+from .loading import load
+from .robot import FlexibleJointRobot, TruePlant
 
 __all__ = ["FlexibleJointRobot", "TruePlant", "load"]
 __version__ = "0.1.0"

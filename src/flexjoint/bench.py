@@ -262,7 +262,7 @@ def chain_target(n: int, kind: str = "spatial") -> Target:
 
 def arm_target(name: str, lock: Sequence[str] = ()) -> Target:
     """An example-robot-data arm with :data:`ARM_SPRING` (raises if it does not load)."""
-    from .robot import load
+    from .loading import load
 
     def make(gravity: float | None) -> Any:
         return load(name, lock=tuple(lock), gravity=gravity, **ARM_SPRING)

@@ -44,7 +44,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ._io import atomic_write
-from .robot import FLEXJOINT_URDF_NS
+from .loading import FLEXJOINT_URDF_NS
 
 __all__ = [
     "KINDS",
@@ -296,7 +296,7 @@ def load_chain(n: int, kind: str = "spatial", *, directory: str | os.PathLike[st
         Where to write ``{name}.urdf`` (kept); ``None``: a temporary directory removed after loading
         (the robot keeps no reference to the file's contents beyond its path).
     """
-    from .robot import load
+    from .loading import load
 
     if directory is not None:
         return load(write_urdf(Path(directory), n, kind, **kwargs))

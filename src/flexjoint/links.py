@@ -8,7 +8,7 @@ and this module computes its pieces (``M``, ``C``, ``G``, inverse and forward dy
 
 - :class:`PinocchioLinks` — any fixed-base serial arm described by a URDF (Pinocchio: CRBA, RNEA,
   ABA, ``computeCoriolisMatrix``, ``computeGeneralizedGravity``);
-- :class:`ClosedFormLinks` — two closed-form two-link plants (DESIGN.md §2):
+- :class:`ClosedFormLinks` — two closed-form two-link plants (docs/MODEL.md):
   ``"paper-printed"`` (Section 4 of the paper, exactly as printed) and ``"two-link-physical"``
   (the physical double pendulum with point masses at the link tips that
   ``models/two_link_fj.urdf`` describes).
@@ -24,9 +24,7 @@ therefore not safe to share between threads.
 from __future__ import annotations
 
 import abc
-import os
-import xml.etree.ElementTree as ET
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 import numpy as np
 import pinocchio as pin
@@ -39,7 +37,7 @@ __all__ = [
     "TABLE1_LINK_PARAMS",
     "CLOSED_FORM_KINDS",
     "SUPPORTED_JOINT_TYPES",
-    "parse_urdf",
+    "check_supported_joints",
     "check_vector",
 ]
 
@@ -186,52 +184,6 @@ class LinkModel(abc.ABC):
 
 
 # --------------------------------------------------------------------------------------------
-# URDF parsing helpers
-# --------------------------------------------------------------------------------------------
-
-
-def parse_urdf(path: str | os.PathLike[str]) -> ET.Element:
-    """Parse a URDF file with :mod:`xml.etree` and return its ``<robot>`` root element.
-
-    Raises
-    ------
-    FileNotFoundError
-        If ``path`` does not exist.
-    ValueError
-        If the file is not well-formed XML, or its root element is not ``<robot>``.
-    """
-    p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(
-            f"URDF file not found: '{p}' (resolved to '{p.resolve()}'); pass an existing .urdf path "
-            "or a robot name (see flexjoint.robot.available_robots())"
-        )
-    try:
-        root = ET.parse(p).getroot()
-    except ET.ParseError as exc:
-        hint = ""
-        if "unbound prefix" in str(exc):
-            hint = (
-                "; a prefixed element such as <flexjoint:transmission> needs "
-                'xmlns:flexjoint="urn:flexjoint:urdf:1" on <robot>'
-            )
-        raise ValueError(f"malformed XML in URDF file '{p}': {exc}{hint}") from exc
-    if root.tag != "robot":
-        raise ValueError(f"'{p}' is not a URDF: its root element is <{root.tag}>, expected <robot>")
-    return root
-
-
-def _mimic_joints(root: ET.Element) -> dict[str, str]:
-    """Joints of a URDF that carry a ``<mimic>`` element → the joint they mimic."""
-    out: dict[str, str] = {}
-    for joint in root.findall("joint"):
-        mimic = joint.find("mimic")
-        if mimic is not None:
-            out[joint.get("name", "?")] = mimic.get("joint", "?")
-    return out
-
-
-# --------------------------------------------------------------------------------------------
 # Pinocchio backend
 # --------------------------------------------------------------------------------------------
 
@@ -250,7 +202,7 @@ class PinocchioLinks(LinkModel):
     Attributes
     ----------
     urdf_path : pathlib.Path or None
-        The URDF file (set by :meth:`from_urdf`).
+        The URDF file (set by :func:`flexjoint.loading.links_from_urdf`).
     model : pinocchio.Model
         The nominal model (reduced when joints were locked). Treat as read-only.
     data : pinocchio.Data
@@ -268,7 +220,7 @@ class PinocchioLinks(LinkModel):
     kind = "pinocchio"
 
     def __init__(self, model: pin.Model, source: str = "<pinocchio model>") -> None:
-        _check_supported_joints(model, source, mimic={})
+        check_supported_joints(model, source, mimic={})
         self.model: pin.Model = model.copy()
         self.data: pin.Data = self.model.createData()
         self.source = source
@@ -283,80 +235,6 @@ class PinocchioLinks(LinkModel):
         self._scaled_model: pin.Model = self.model.copy()
         self._scaled_data: pin.Data = self._scaled_model.createData()
         self._last_scale: FloatArray = np.ones(self.n_bodies)
-
-    # -- construction ------------------------------------------------------------------------
-
-    @classmethod
-    def from_urdf(
-        cls,
-        path: str | os.PathLike[str],
-        *,
-        lock: Sequence[str] | Mapping[str, float] = (),
-        gravity: ArrayLike | None = None,
-        source: str | None = None,
-    ) -> "PinocchioLinks":
-        """Build the link side of a fixed-base arm from a URDF file.
-
-        Parameters
-        ----------
-        path
-            URDF file. Parsed with a fixed base (no free-flyer is added).
-        lock
-            Joint names to fix (a reduced model, ``pin.buildReducedModel``), at the neutral
-            configuration; or a mapping ``{name: position}`` [rad or m] for other positions.
-        gravity
-            World gravity [m/s²]: a scalar ``g`` (gravity ``(0, 0, −g)``) or a 3-vector.
-            ``None`` keeps Pinocchio's default ``(0, 0, −9.81)``.
-        source
-            Name used in messages (defaults to the path).
-
-        Raises
-        ------
-        FileNotFoundError
-            Missing file.
-        ValueError
-            Malformed XML; a floating base; joints with nq ≠ nv or of another unsupported type,
-            or mimic joints, that were not locked; unknown names in ``lock``.
-        """
-        root = parse_urdf(path)
-        src = str(path) if source is None else source
-        try:
-            full = pin.buildModelFromUrdf(str(path))
-        except (RuntimeError, ValueError) as exc:
-            raise ValueError(f"Pinocchio could not build a model from URDF '{path}': {exc}") from exc
-        mimic = _mimic_joints(root)
-        lock_names, lock_values = _normalize_lock(lock)
-        names = list(full.names)[1:]
-        unknown = [name for name in lock_names if name not in names]
-        if unknown:
-            raise ValueError(
-                f"lock names joints that '{src}' does not have: {unknown}; its joints are {names}"
-            )
-        remaining_mimic = {j: m for j, m in mimic.items() if j not in lock_names}
-        _check_supported_joints(full, src, mimic=remaining_mimic, skip=set(lock_names))
-        model = full
-        if lock_names:
-            q_ref = pin.neutral(full)
-            for name, value in lock_values.items():
-                jid = full.getJointId(name)
-                jm = full.joints[jid]
-                if jm.nq != 1:
-                    raise ValueError(
-                        f"lock: joint '{name}' has nq = {jm.nq}; give it by name only (locked at "
-                        "its neutral configuration), not with a scalar position"
-                    )
-                q_ref[jm.idx_q] = float(value)
-            ids = [full.getJointId(name) for name in lock_names]
-            model = pin.buildReducedModel(full, ids, q_ref)
-            if model.nv == 0:
-                raise ValueError(f"lock fixes every joint of '{src}'; at least one joint must remain")
-        if model.nv == 0:
-            raise ValueError(f"URDF '{src}' has no movable joints")
-        if gravity is not None:
-            model.gravity = pin.Motion(_gravity_vector(gravity), np.zeros(3))
-        links = cls(model, source=src)
-        links.urdf_path = Path(path).resolve()
-        return links
 
     # -- mass scale --------------------------------------------------------------------------
 
@@ -440,28 +318,7 @@ class PinocchioLinks(LinkModel):
         return f"PinocchioLinks(source={self.source!r}, n={self.n}, joints={self.joint_names})"
 
 
-def _normalize_lock(lock: Sequence[str] | Mapping[str, float]) -> tuple[list[str], dict[str, float]]:
-    if isinstance(lock, str):
-        raise ValueError(f"lock must be a sequence of joint names, e.g. lock=({lock!r},); got the string {lock!r}")
-    if isinstance(lock, Mapping):
-        names = [str(k) for k in lock]
-        return names, {str(k): float(v) for k, v in lock.items()}
-    names = [str(k) for k in lock]
-    return names, {}
-
-
-def _gravity_vector(gravity: ArrayLike) -> FloatArray:
-    g = np.asarray(gravity, dtype=np.float64)
-    if g.ndim == 0:
-        g = np.array([0.0, 0.0, -float(g)])
-    if g.shape != (3,) or not np.isfinite(g).all():
-        raise ValueError(
-            f"gravity must be a finite scalar g [m/s²] (meaning (0, 0, -g)) or a 3-vector; got {gravity!r}"
-        )
-    return g
-
-
-def _check_supported_joints(
+def check_supported_joints(
     model: pin.Model, source: str, mimic: Mapping[str, str], skip: set[str] | None = None
 ) -> None:
     """Raise ``ValueError`` naming every joint flexjoint cannot model (and not locked)."""
@@ -515,7 +372,7 @@ def _check_supported_joints(
 
 
 class ClosedFormLinks(LinkModel):
-    """Closed-form two-link link side (DESIGN.md §2).
+    """Closed-form two-link link side: the one home of the printed plant's formulas (docs/MODEL.md).
 
     Parameters
     ----------

@@ -53,7 +53,7 @@ def add_robot_arguments(p: argparse.ArgumentParser, positional: bool = False) ->
 
 def robot_from_args(args: argparse.Namespace):
     """``flexjoint.load`` with the parsed robot arguments."""
-    from ..robot import load
+    from ..loading import load
 
     return load(args.robot, stiffness=args.stiffness, motor_inertia=args.motor_inertia,
                 motor_damping=args.motor_damping, lock=tuple(args.lock or ()),

@@ -8,7 +8,7 @@ import numpy as np
 
 from ._robot_args import add_robot_arguments, robot_from_args
 from ..links import ClosedFormLinks, PinocchioLinks
-from ..robot import MissingParameterError, available_robots, load_links
+from ..loading import MissingParameterError, available_robots, load_links
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:

@@ -107,7 +107,7 @@ def build(args: argparse.Namespace):
     """Robot, controller, observer and scenario from the parsed arguments."""
     from .. import controllers as ctl
     from .. import scenarios
-    from ..robot import MissingParameterError
+    from ..loading import MissingParameterError
 
     try:
         robot = robot_from_args(args)
