@@ -1,4 +1,5 @@
-"""Link-side backends: Pinocchio vs. closed form, Ṁ − 2C skew-symmetry, mass scaling, URDF parsing."""
+"""Link-side backends: Pinocchio vs. closed form, Ṁ − 2C skew-symmetry, mass scaling; the closed-form
+formulas' one home (ClosedFormLinks) against their kernel and SymPy forms."""
 
 from __future__ import annotations
 
@@ -85,7 +86,8 @@ def test_urdf_extension_is_ignored_by_pinocchio():
 
 
 def test_printed_plant_is_the_printed_formulas(printed, rng):
-    """M, C, G of "paper-printed" are DESIGN.md §2 verbatim (Table 1: m1=2, m2=3, l1=l2=1, g=9.8)."""
+    """M, C, G of "paper-printed" are the paper's Section 4 formulas verbatim (docs/MODEL.md; Table 1:
+    m1=2, m2=3, l1=l2=1, g=9.8)."""
     for q, v, _ in random_states(rng, 2, 20):
         c12 = np.cos(q[0] - q[1])
         np.testing.assert_allclose(printed.mass_matrix(q), [[5.0, 2.0 * c12], [2.0 * c12, 3.0]], atol=1e-15)
@@ -234,3 +236,52 @@ def test_erd_arms_load_with_a_fixed_base(erd_spring):
     # so100's own loader adds a free-flyer; flexjoint builds it fixed-base from its URDF
     so100 = flexjoint.load("so100", **erd_spring)
     assert so100.n == 6
+
+
+# ---------------------------------------------------------------------------------------------
+# the closed-form formulas: one home (ClosedFormLinks), the kernel and SymPy forms checked against it
+# ---------------------------------------------------------------------------------------------
+
+#: A second parameter set, so no coincidence of Table 1's values (l1 = l2, m2 = 1.5 m1) hides a
+#: swapped symbol.
+OTHER_PARAMS = {"m1": 1.3, "m2": 0.7, "l1": 0.6, "l2": 0.45, "g": 9.81}
+
+
+@pytest.mark.parametrize("kind", ["paper-printed", "two-link-physical"])
+@pytest.mark.parametrize("params", [dict(TABLE1_LINK_PARAMS), OTHER_PARAMS])
+def test_kernel_closed_forms_match_the_closed_form_backend(kind, params, rng):
+    """``_kernels`` (CRBA and RNEA on a packed closed-form model) against ``ClosedFormLinks``.
+
+    Both evaluate the same few products in another order, so they agree to a few ulps of the
+    largest term: rtol 1e-12 with atol 1e-12 × the largest entry (|M|, |G| ≤ ~100 here)."""
+    K = pytest.importorskip("flexjoint._kernels")
+    owner = ClosedFormLinks(kind, params)
+    km = K.closed_form_model(kind, params)
+    for q, v, a in random_states(rng, 2, 20):
+        s = rng.uniform(0.5, 1.5, 2)
+        M = owner.mass_matrix(q, s)
+        G = owner.gravity(q, s)
+        Cv = owner.coriolis_matrix(q, v, s) @ v
+        scale = max(np.abs(M).max(), np.abs(G).max(), np.abs(Cv).max())
+        tol = dict(rtol=1e-12, atol=1e-12 * scale)
+        np.testing.assert_allclose(K.crba(km, q, s), M, **tol)
+        np.testing.assert_allclose(K.rnea(km, q, np.zeros(2), np.zeros(2), s), G, **tol)
+        np.testing.assert_allclose(K.rnea(km, q, v, np.zeros(2), s), Cv + G, **tol)
+        np.testing.assert_allclose(K.rnea(km, q, v, a, s), owner.inverse_dynamics(q, v, a, s), **tol)
+
+
+@pytest.mark.parametrize("kind", ["paper-printed", "two-link-physical"])
+@pytest.mark.parametrize("params", [dict(TABLE1_LINK_PARAMS), OTHER_PARAMS])
+def test_sympy_closed_forms_match_the_closed_form_backend(kind, params, rng):
+    """``flexjoint.symbolic.link_dynamics`` (SymPy, lambdified) against ``ClosedFormLinks``: the
+    same expressions, so equal to rounding (rtol 1e-14, atol 1e-13 on entries of order 1-100)."""
+    from flexjoint import symbolic
+
+    owner = ClosedFormLinks(kind, params)
+    f = symbolic.link_dynamics(kind, params=params).numeric()
+    for q, v, _ in random_states(rng, 2, 10):
+        s = rng.uniform(0.5, 1.5, 2)
+        M, C, G = f(q, v, s)
+        np.testing.assert_allclose(M, owner.mass_matrix(q, s), rtol=1e-14, atol=1e-13)
+        np.testing.assert_allclose(C, owner.coriolis_matrix(q, v, s), rtol=1e-14, atol=1e-13)
+        np.testing.assert_allclose(G, owner.gravity(q, s), rtol=1e-14, atol=1e-13)

@@ -12,7 +12,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import sympy as sp
-from chains import SPATIAL_3DOF_URDF, spatial_3dof_model, spatial_3dof_urdf, tree_3dof_model
+from urdf_fixtures import SPATIAL_3DOF_URDF, spatial_3dof_model, spatial_3dof_urdf, tree_3dof_model
 
 import flexjoint
 from flexjoint import symbolic

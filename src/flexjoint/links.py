@@ -24,8 +24,10 @@ therefore not safe to share between threads.
 from __future__ import annotations
 
 import abc
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
+
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
@@ -39,6 +41,10 @@ __all__ = [
     "SUPPORTED_JOINT_TYPES",
     "check_supported_joints",
     "check_vector",
+    "per_joint_array",
+    "closed_form_mass_matrix",
+    "closed_form_coriolis",
+    "closed_form_gravity",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -101,6 +107,59 @@ def check_vector(name: str, value: ArrayLike, size: int) -> FloatArray:
     if not np.isfinite(arr).all():
         bad = np.flatnonzero(~np.isfinite(arr)).tolist()
         raise ValueError(f"{name} contains NaN or inf at index {bad}: {arr.tolist()}")
+    return arr
+
+
+def per_joint_array(
+    label: str, value: ArrayLike, names: Sequence[str], *, allow_zero: bool = False, unit: str | None = None
+) -> FloatArray:
+    """A scalar broadcast to, or a sequence checked as, one finite value per name; > 0 (or ≥ 0).
+
+    Parameters
+    ----------
+    label
+        What the value is, for the messages (``"stiffness (K)"``, ``"link_length"``).
+    value
+        Scalar or array-like of length ``len(names)``.
+    names
+        The joints (or links) in order, for the messages.
+    allow_zero
+        Accept 0 (non-negative) instead of requiring positive values.
+    unit
+        SI unit for the messages.
+
+    Returns
+    -------
+    numpy.ndarray
+        A new float64 array of shape ``(len(names),)``.
+
+    Raises
+    ------
+    ValueError
+        Not numbers, a wrong length, NaN or inf, or a value out of range; the message names the
+        argument, every offending entry and what is valid.
+    """
+    n = len(names)
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{label} must be a number or an array of {n} numbers; got {value!r}") from exc
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    elif arr.shape != (n,):
+        raise ValueError(
+            f"{label} must be a scalar or an array of length {n}; got shape {arr.shape} (one value "
+            f"per entry, in the order {', '.join(names)}: length n = {n})"
+        )
+    else:
+        arr = arr.copy()
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{label} contains NaN or inf: {arr.tolist()}")
+    bad = arr < 0.0 if allow_zero else arr <= 0.0
+    if bad.any():
+        which = ", ".join(f"'{names[i]}' = {arr[i]:g}" for i in np.flatnonzero(bad))
+        need = "non-negative" if allow_zero else "positive"
+        raise ValueError(f"{label} must be {need}{f' [{unit}]' if unit else ''}; got {which}")
     return arr
 
 
@@ -371,6 +430,40 @@ def check_supported_joints(
 # --------------------------------------------------------------------------------------------
 
 
+def closed_form_mass_matrix(kind: str, q: Any, m1: Any, m2: Any, l1: Any, l2: Any, math: Any = np) -> list:
+    """``M(q)`` of a closed-form two-link plant as nested lists ``[[M11, M12], [M12, M22]]``.
+
+    The one written form of these formulas (:class:`ClosedFormLinks` documents them); the SymPy
+    derivation calls it with ``math=sympy`` and symbols, the NumPy backend with ``math=numpy`` and
+    floats, so both evaluate the same expressions. ``q`` is indexable (q1, q2) [rad]; masses [kg],
+    lengths [m].
+    """
+    if kind == "paper-printed":
+        m12 = m1 * l1 * l2 * math.cos(q[0] - q[1])
+        return [[(m1 + m2) * l1 * l1, m12], [m12, m2 * l2 * l2]]
+    c2 = math.cos(q[1])
+    m11 = m1 * l1 * l1 + m2 * (l1 * l1 + l2 * l2 + 2 * l1 * l2 * c2)
+    m12 = m2 * (l2 * l2 + l1 * l2 * c2)
+    return [[m11, m12], [m12, m2 * l2 * l2]]
+
+
+def closed_form_coriolis(kind: str, q: Any, v: Any, m2: Any, l1: Any, l2: Any, math: Any = np) -> list:
+    """``C(q, q̇)`` of a closed-form two-link plant, nested lists (see :func:`closed_form_mass_matrix`)."""
+    if kind == "paper-printed":
+        c = m2 * l1 * l2 * math.sin(q[1] - q[0])
+        return [[0, -c * v[1]], [-c * v[0], 0]]
+    h = -m2 * l1 * l2 * math.sin(q[1])
+    return [[h * v[1], h * (v[0] + v[1])], [-h * v[0], 0]]
+
+
+def closed_form_gravity(kind: str, q: Any, m1: Any, m2: Any, l1: Any, l2: Any, g: Any, math: Any = np) -> list:
+    """``G(q)`` [N·m] of a closed-form two-link plant, a list (see :func:`closed_form_mass_matrix`)."""
+    if kind == "paper-printed":
+        return [-(m1 + m2) * l1 * l1, -m2 * l2 * g * math.sin(q[1])]
+    c12 = math.cos(q[0] + q[1])
+    return [(m1 + m2) * g * l1 * math.cos(q[0]) + m2 * g * l2 * c12, m2 * g * l2 * c12]
+
+
 class ClosedFormLinks(LinkModel):
     """Closed-form two-link link side: the one home of the printed plant's formulas (docs/MODEL.md).
 
@@ -434,29 +527,14 @@ class ClosedFormLinks(LinkModel):
         return m1 * float(s[0]), m2 * float(s[1])
 
     def _mass_matrix(self, q: FloatArray, m1: float, m2: float) -> FloatArray:
-        l1, l2 = self.params["l1"], self.params["l2"]
-        if self.kind == "paper-printed":
-            m12 = m1 * l1 * l2 * np.cos(q[0] - q[1])
-            return np.array([[(m1 + m2) * l1 * l1, m12], [m12, m2 * l2 * l2]])
-        c2 = np.cos(q[1])
-        m11 = m1 * l1 * l1 + m2 * (l1 * l1 + l2 * l2 + 2.0 * l1 * l2 * c2)
-        m12 = m2 * (l2 * l2 + l1 * l2 * c2)
-        return np.array([[m11, m12], [m12, m2 * l2 * l2]])
+        return np.array(closed_form_mass_matrix(self.kind, q, m1, m2, self.params["l1"], self.params["l2"], np))
 
     def _coriolis(self, q: FloatArray, v: FloatArray, m1: float, m2: float) -> FloatArray:
-        l1, l2 = self.params["l1"], self.params["l2"]
-        if self.kind == "paper-printed":
-            c = m2 * l1 * l2 * np.sin(q[1] - q[0])
-            return np.array([[0.0, -c * v[1]], [-c * v[0], 0.0]])
-        h = -m2 * l1 * l2 * np.sin(q[1])
-        return np.array([[h * v[1], h * (v[0] + v[1])], [-h * v[0], 0.0]])
+        return np.array(closed_form_coriolis(self.kind, q, v, m2, self.params["l1"], self.params["l2"], np))
 
     def _gravity(self, q: FloatArray, m1: float, m2: float) -> FloatArray:
-        l1, l2, g = self.params["l1"], self.params["l2"], self.params["g"]
-        if self.kind == "paper-printed":
-            return np.array([-(m1 + m2) * l1 * l1, -m2 * l2 * g * np.sin(q[1])])
-        c12 = np.cos(q[0] + q[1])
-        return np.array([(m1 + m2) * g * l1 * np.cos(q[0]) + m2 * g * l2 * c12, m2 * g * l2 * c12])
+        p = self.params
+        return np.array(closed_form_gravity(self.kind, q, m1, m2, p["l1"], p["l2"], p["g"], np))
 
     def mass_matrix(self, q: ArrayLike, mass_scale: ArrayLike | None = None) -> FloatArray:
         """Closed-form ``M(q)`` [kg·m²], shape ``(2, 2)``, symmetric."""

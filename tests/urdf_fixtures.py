@@ -1,4 +1,5 @@
-"""Test helper chains (URDF strings built into Pinocchio models).
+"""Hand-written test URDFs (strings built into Pinocchio models); :mod:`flexjoint.chains` is the
+library's generator of benchmark chains, this is the tests' fixed set.
 
 ``spatial_3dof_urdf()`` is a 3-joint *spatial* serial arm: a revolute joint about z, a revolute
 joint about the non-principal axis (0, 0.6, 0.8) (Pinocchio: ``JointModelRevoluteUnaligned``), and a
@@ -9,7 +10,7 @@ non-trivial roll-pitch-yaw rotations, the links have off-centre centres of mass 
 ``tree_3dof_model()`` is a small *tree*: ``link1`` (revolute about y) carries two branches,
 ``left`` (revolute about the unaligned axis (0.8, 0, 0.6)) and ``right`` (prismatic along z).
 
-Import them from any test as ``from chains import spatial_3dof_urdf`` (pytest's default "prepend"
+Import them from any test as ``from urdf_fixtures import spatial_3dof_urdf`` (pytest's default "prepend"
 import mode puts ``tests/`` on ``sys.path``).
 """
 
