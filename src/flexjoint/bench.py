@@ -1,4 +1,4 @@
-"""n-link scaling benchmark: numeric vs. symbolic flatness map, and the closed loop (issue #6).
+"""n-link scaling benchmark: numeric vs. symbolic flatness map, and the closed loop (docs/ARCHITECTURE.md).
 
 What is measured, per robot (generated chains from :mod:`flexjoint.chains` and example-robot-data
 arms):
@@ -89,7 +89,7 @@ __all__ = [
     "summary_lines",
 ]
 
-#: Generated chain sizes of the full run (issue #6).
+#: Generated chain sizes of the full run (n = 2 … 64).
 DEFAULT_CHAIN_NS: tuple[int, ...] = (2, 3, 4, 6, 8, 16, 32, 64)
 #: Generated chain sizes of ``--quick``.
 QUICK_CHAIN_NS: tuple[int, ...] = (2, 3, 4, 8, 16, 32, 64)
@@ -105,7 +105,7 @@ DEFAULT_ARMS: dict[str, tuple[str, ...]] = {
 #: Spring–motor layer given to the example-robot-data arms (they carry none): K [N·m/rad],
 #: J [kg·m²], B [N·m·s/rad], the values of the test suite.
 ARM_SPRING: dict[str, float] = {"stiffness": 1000.0, "motor_inertia": 0.5, "motor_damping": 1.0}
-#: Per-n wall-clock budget [s] of a symbolic derivation (issue #3: 120 s).
+#: Per-n wall-clock budget [s] of a symbolic derivation (the sweep over n stops at the first n past it).
 SYMBOLIC_BUDGET_S = 120.0
 #: ``--quick``'s per-n budget [s].
 QUICK_SYMBOLIC_BUDGET_S = 5.0
@@ -729,6 +729,25 @@ def run_benchmark(cfg: BenchConfig | None = None, *, command: str | None = None,
     cfg.validate()
     t_start = time.perf_counter()
     load_start = _loadavg()
+    targets, skipped = _targets(cfg, verbose)
+    rows: list[dict] = []
+    sym_state: dict[str, dict] = {
+        kind: {"stopped_at": None, "largest_within_budget": None, "reason": None}
+        for kind in cfg.chain_kinds
+    }
+    for tgt in targets:
+        rows.append(_measure_target(tgt, cfg, sym_state))
+        _log(_progress_line(rows[-1]), verbose)
+    result = _assemble(cfg, rows, sym_state, skipped, command)
+    result["wall_time_s"] = time.perf_counter() - t_start
+    result["machine"]["load_average_start"] = load_start
+    result["contention_warning"] = _contention_warning(load_start, result["machine"].get("load_average"))
+    return _round(result)
+
+
+def _targets(cfg: BenchConfig, verbose: bool) -> tuple[list[Target], dict[str, str]]:
+    """The generated chains (kind by kind, n ascending), then every arm that loads; the arms that
+    do not load → why."""
     targets: list[Target] = []
     skipped: dict[str, str] = {}
     for kind in cfg.chain_kinds:
@@ -740,61 +759,64 @@ def run_benchmark(cfg: BenchConfig | None = None, *, command: str | None = None,
         except Exception as exc:  # every arm that loads is measured; say why one did not
             skipped[name] = f"{type(exc).__name__}: {exc}"
             _log(f"[bench] {name}: does not load ({exc}); skipped", verbose)
+    return targets, skipped
 
-    rows: list[dict] = []
-    sym_state: dict[str, dict] = {
-        kind: {"stopped_at": None, "largest_within_budget": None, "reason": None}
-        for kind in cfg.chain_kinds
-    }
-    for tgt in targets:
-        t_row = time.perf_counter()
-        robot = tgt.make(None)
-        row: dict[str, Any] = {"robot": tgt.name, "n": tgt.n, "source": tgt.source, "kind": tgt.kind}
-        row.update(bench_numeric(robot, cfg))
-        # symbolic
-        if tgt.source == "generated":
-            state = sym_state[tgt.kind]  # type: ignore[index]
-            if state["stopped_at"] is not None:
-                row.update(_SYMBOLIC_NULL, symbolic_status="skipped",
-                           symbolic_message=f"sweep stopped at n = {state['stopped_at']}")
-            else:
-                row.update(bench_symbolic(robot, cfg))
-                st = row["symbolic_status"]
-                if st == "ok":
-                    state["largest_within_budget"] = tgt.n
-                else:
-                    state["stopped_at"] = tgt.n
-                    state["reason"] = st
-        elif cfg.symbolic_arms:
-            row.update(bench_symbolic(robot, cfg))
+
+def _measure_target(tgt: Target, cfg: BenchConfig, sym_state: dict[str, dict]) -> dict[str, Any]:
+    """One result row: numeric map, symbolic map (or why not), their ratios, the closed-loop step,
+    peak memory and the row's wall time."""
+    t_row = time.perf_counter()
+    robot = tgt.make(None)
+    row: dict[str, Any] = {"robot": tgt.name, "n": tgt.n, "source": tgt.source, "kind": tgt.kind}
+    row.update(bench_numeric(robot, cfg))
+    row.update(_symbolic_row(tgt, robot, cfg, sym_state))
+    num, sym = row["numeric_us_per_sample"], row.get("symbolic_us_per_sample")
+    row["symbolic_over_numeric"] = (sym / num) if sym else None
+    symb, numb = row.get("symbolic_batched_us_per_sample"), row["numeric_batched_us_per_sample"]
+    row["symbolic_over_numeric_batched"] = (symb / numb) if symb else None
+    row.update(bench_step(tgt, robot, cfg))
+    row["peak_rss_mb"] = _maxrss_mb()
+    row["row_wall_s"] = time.perf_counter() - t_row
+    if tgt.info:
+        row["info"] = tgt.info
+    return row
+
+
+def _symbolic_row(tgt: Target, robot: Any, cfg: BenchConfig, sym_state: dict[str, dict]) -> dict[str, Any]:
+    """The symbolic columns of a row. A generated chain is derived until its kind's sweep first
+    fails (budget or error), and skipped after that (``sym_state`` records where it stopped and
+    the largest n derived); an arm is derived if ``cfg.symbolic_arms``."""
+    if tgt.source == "generated":
+        state = sym_state[tgt.kind]  # type: ignore[index]
+        if state["stopped_at"] is not None:
+            return dict(_SYMBOLIC_NULL, symbolic_status="skipped",
+                        symbolic_message=f"sweep stopped at n = {state['stopped_at']}")
+        out = bench_symbolic(robot, cfg)
+        if out["symbolic_status"] == "ok":
+            state["largest_within_budget"] = tgt.n
         else:
-            row.update(_SYMBOLIC_NULL, symbolic_status="not_run",
-                       symbolic_message="arms are not derived symbolically in this configuration")
-        num, sym = row["numeric_us_per_sample"], row.get("symbolic_us_per_sample")
-        row["symbolic_over_numeric"] = (sym / num) if sym else None
-        symb, numb = row.get("symbolic_batched_us_per_sample"), row["numeric_batched_us_per_sample"]
-        row["symbolic_over_numeric_batched"] = (symb / numb) if symb else None
-        row.update(bench_step(tgt, robot, cfg))
-        row["peak_rss_mb"] = _maxrss_mb()
-        row["row_wall_s"] = time.perf_counter() - t_row
-        if tgt.info:
-            row["info"] = tgt.info
-        rows.append(row)
-        _log(_progress_line(row), verbose)
+            state["stopped_at"] = tgt.n
+            state["reason"] = out["symbolic_status"]
+        return out
+    if cfg.symbolic_arms:
+        return bench_symbolic(robot, cfg)
+    return dict(_SYMBOLIC_NULL, symbolic_status="not_run",
+                symbolic_message="arms are not derived symbolically in this configuration")
 
-    result = _assemble(cfg, rows, sym_state, skipped, command)
-    result["wall_time_s"] = time.perf_counter() - t_start
-    result["machine"]["load_average_start"] = load_start
-    load_end = result["machine"].get("load_average")
+
+def _contention_warning(load_start: list[float] | None, load_end: list[float] | None) -> str | None:
+    """A warning when the 1-minute load average says other processes shared the CPUs (the
+    benchmark itself accounts for about 1), else ``None``."""
     busy_start = load_start is not None and load_start[0] > 0.8
-    busy_end = load_end is not None and load_end[0] > 1.5  # the benchmark itself accounts for ~1
-    result["contention_warning"] = (
+    busy_end = load_end is not None and load_end[0] > 1.5
+    if not (busy_start or busy_end):
+        return None
+    return (
         f"1-minute load average {load_start[0] if load_start else '?'} before and "
         f"{load_end[0] if load_end else '?'} after the run on {os.cpu_count()} CPUs: other processes "
         "shared the CPUs for part of it, so some medians are inflated (compare each timing's min "
-        "and exponents_from_min)" if (busy_start or busy_end) else None
+        "and exponents_from_min)"
     )
-    return _round(result)
 
 
 def _loadavg() -> list[float] | None:

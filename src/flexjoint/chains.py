@@ -3,7 +3,7 @@
 :func:`generate_urdf` writes an ``n``-joint fixed-base serial chain as a URDF string that
 Pinocchio reads and that carries the spring–motor layer of eq. (1) through the flexjoint URDF
 extension (``<flexjoint:transmission .../>``, ``<flexjoint:gravity .../>``, see
-:mod:`flexjoint.robot`), so ``flexjoint.load(path)`` gives the whole robot.
+:mod:`flexjoint.loading`), so ``flexjoint.load(path)`` gives the whole robot.
 
 Two kinds:
 
@@ -37,6 +37,7 @@ from __future__ import annotations
 import os
 import tempfile
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Union
 
@@ -44,6 +45,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ._io import atomic_write
+from .links import per_joint_array
 from .loading import FLEXJOINT_URDF_NS
 
 __all__ = [
@@ -69,23 +71,10 @@ _SPATIAL_AXES = (2, 1, 0)  # z, y, x, z, y, x, ...
 _SPATIAL_LINK = {2: 0, 1: 2, 0: 1}  # axis z → link along x, y → z, x → y
 
 
-def _per_joint(name: str, value: PerJoint, n: int, *, positive: bool = True) -> np.ndarray:
+def _per_joint(name: str, value: PerJoint, n: int, *, positive: bool = True, per: str = "joint") -> np.ndarray:
     """Broadcast a scalar or check a length-``n`` sequence; finite and > 0 (or ≥ 0)."""
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a number or {n} numbers; got {value!r}") from exc
-    if arr.ndim == 0:
-        arr = np.full(n, float(arr))
-    if arr.shape != (n,):
-        raise ValueError(f"{name} must be a scalar or have length n = {n}; got shape {arr.shape}")
-    if not np.isfinite(arr).all():
-        raise ValueError(f"{name} must be finite; got {arr.tolist()}")
-    if positive and (arr <= 0).any():
-        raise ValueError(f"{name} must be positive; got {arr.tolist()}")
-    if not positive and (arr < 0).any():
-        raise ValueError(f"{name} must be non-negative; got {arr.tolist()}")
-    return arr
+    names = [f"{per}{i + 1}" for i in range(n)]
+    return per_joint_array(name, value, names, allow_zero=not positive)
 
 
 def rod_inertia(mass: float, length: float, radius: float, direction: int = 0) -> np.ndarray:
@@ -191,21 +180,10 @@ def generate_urdf(
     str
         The URDF document.
     """
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise ValueError(f"n must be an integer ≥ 1 (number of joints); got {n!r}")
-    n = int(n)
-    if kind not in KINDS:
-        raise ValueError(f"kind must be one of {KINDS}; got {kind!r}")
-    if prismatic_every is not None and (isinstance(prismatic_every, bool) or int(prismatic_every) != prismatic_every
-                                        or prismatic_every < 1):
-        raise ValueError(f"prismatic_every must be None or an integer ≥ 1; got {prismatic_every!r}")
-    if not (0.0 <= rpy_jitter < 0.6):
-        raise ValueError(f"rpy_jitter must be in [0, 0.6) rad; got {rpy_jitter!r}")
-    if not np.isfinite(gravity):
-        raise ValueError(f"gravity must be a finite number [m/s²]; got {gravity!r}")
-    L = _per_joint("link_length", link_length, n)
-    r = 0.1 * L if link_radius is None else _per_joint("link_radius", link_radius, n)
-    m = _per_joint("mass", mass, n)
+    n = _check_chain_arguments(n, kind, prismatic_every, rpy_jitter, gravity)
+    L = _per_joint("link_length", link_length, n, per="link")
+    r = 0.1 * L if link_radius is None else _per_joint("link_radius", link_radius, n, per="link")
+    m = _per_joint("mass", mass, n, per="link")
     K = _per_joint("stiffness", stiffness, n)
     J = _per_joint("motor_inertia", motor_inertia, n)
     B = _per_joint("motor_damping", motor_damping, n, positive=False)
@@ -221,47 +199,12 @@ def generate_urdf(
         f'<robot name="{name}" xmlns:flexjoint="{FLEXJOINT_URDF_NS}">',
         '  <link name="base_link"/>',
     ]
-    prev_tip = np.zeros(3)
-    prev_link = "base_link"
+    parent_tip = np.zeros(3)
     for i in range(n):
-        if kind == "planar":
-            axis_ix, link_ix = 1, 0
-            rpy_joint = np.zeros(3)
-            rpy_inertial = np.zeros(3)
-        else:
-            axis_ix = _SPATIAL_AXES[i % 3]
-            link_ix = _SPATIAL_LINK[axis_ix]
-            rpy_joint = rng.uniform(-rpy_jitter, rpy_jitter, 3) if i > 0 else np.zeros(3)
-            rpy_inertial = rng.uniform(-rpy_jitter, rpy_jitter, 3)
+        frames = _link_frames(i, kind, rpy_jitter, rng)
         prismatic = prismatic_every is not None and (i + 1) % prismatic_every == 0
-        jname, lname = f"joint{i + 1}", f"link{i + 1}"
-        d = _E[link_ix]
-        if prismatic:
-            jtype, axis = "prismatic", d
-            limit = f'<limit lower="{_f(-0.5 * L[i])}" upper="{_f(0.5 * L[i])}" effort="1000" velocity="10"/>'
-        else:
-            jtype, axis = "revolute", _E[axis_ix]
-            limit = f'<limit lower="{_f(-2 * np.pi)}" upper="{_f(2 * np.pi)}" effort="1000" velocity="100"/>'
-        inertia = rod_inertia(m[i], L[i], r[i], link_ix)
-        lines += [
-            f'  <joint name="{jname}" type="{jtype}">',
-            f'    <parent link="{prev_link}"/>',
-            f'    <child link="{lname}"/>',
-            f'    <origin xyz="{_vec(prev_tip)}" rpy="{_vec(rpy_joint)}"/>',
-            f'    <axis xyz="{_vec(axis)}"/>',
-            f"    {limit}",
-            "  </joint>",
-            f'  <link name="{lname}">',
-            "    <inertial>",
-            f'      <origin xyz="{_vec(0.5 * L[i] * d)}" rpy="{_vec(rpy_inertial)}"/>',
-            f'      <mass value="{_f(m[i])}"/>',
-            f'      <inertia ixx="{_f(inertia[0, 0])}" ixy="0" ixz="0" iyy="{_f(inertia[1, 1])}" iyz="0" '
-            f'izz="{_f(inertia[2, 2])}"/>',
-            "    </inertial>",
-            "  </link>",
-        ]
-        prev_tip = L[i] * d
-        prev_link = lname
+        lines += _joint_and_link_xml(i, frames, prismatic, parent_tip, L[i], r[i], m[i])
+        parent_tip = L[i] * _E[frames.link_axis]
     for i in range(n):
         lines.append(
             f'  <flexjoint:transmission joint="joint{i + 1}" stiffness="{_f(K[i])}" '
@@ -270,6 +213,78 @@ def generate_urdf(
     lines.append(f'  <flexjoint:gravity value="0 0 {_f(-gravity)}"/>')
     lines.append("</robot>")
     return "\n".join(lines) + "\n"
+
+
+def _check_chain_arguments(n: Any, kind: str, prismatic_every: Any, rpy_jitter: float, gravity: float) -> int:
+    """The scalar arguments of :func:`generate_urdf`, checked; returns ``n`` as an int."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"n must be an integer ≥ 1 (number of joints); got {n!r}")
+    if kind not in KINDS:
+        raise ValueError(f"kind must be one of {KINDS}; got {kind!r}")
+    if prismatic_every is not None and (isinstance(prismatic_every, bool) or int(prismatic_every) != prismatic_every
+                                        or prismatic_every < 1):
+        raise ValueError(f"prismatic_every must be None or an integer ≥ 1; got {prismatic_every!r}")
+    if not (0.0 <= rpy_jitter < 0.6):
+        raise ValueError(f"rpy_jitter must be in [0, 0.6) rad; got {rpy_jitter!r}")
+    if not np.isfinite(gravity):
+        raise ValueError(f"gravity must be a finite number [m/s²]; got {gravity!r}")
+    return int(n)
+
+
+@dataclass(frozen=True)
+class _LinkFrames:
+    """Where link ``i`` turns and lies, in its joint frame: the index (0 x, 1 y, 2 z) of the joint
+    axis and of the link direction, and the roll-pitch-yaw [rad] of the joint origin and of the
+    inertial frame."""
+
+    joint_axis: int
+    link_axis: int
+    rpy_joint: np.ndarray
+    rpy_inertial: np.ndarray
+
+
+def _link_frames(i: int, kind: str, rpy_jitter: float, rng: np.random.Generator) -> _LinkFrames:
+    """Planar: axis y, link along x, no perturbation. Spatial: the z, y, x cycle with seeded
+    perturbations (the first joint origin unperturbed); draws from ``rng`` in a fixed order."""
+    if kind == "planar":
+        return _LinkFrames(1, 0, np.zeros(3), np.zeros(3))
+    axis_ix = _SPATIAL_AXES[i % 3]
+    rpy_joint = rng.uniform(-rpy_jitter, rpy_jitter, 3) if i > 0 else np.zeros(3)
+    rpy_inertial = rng.uniform(-rpy_jitter, rpy_jitter, 3)
+    return _LinkFrames(axis_ix, _SPATIAL_LINK[axis_ix], rpy_joint, rpy_inertial)
+
+
+def _joint_and_link_xml(i: int, frames: _LinkFrames, prismatic: bool, parent_tip: np.ndarray,
+                        length: float, radius: float, mass: float) -> list[str]:
+    """The ``<joint>`` that carries link ``i + 1`` (at the parent link's tip) and the ``<link>``,
+    a uniform rod along ``frames.link_axis``."""
+    parent = "base_link" if i == 0 else f"link{i}"
+    jname, lname = f"joint{i + 1}", f"link{i + 1}"
+    d = _E[frames.link_axis]
+    if prismatic:
+        jtype, axis = "prismatic", d
+        limit = f'<limit lower="{_f(-0.5 * length)}" upper="{_f(0.5 * length)}" effort="1000" velocity="10"/>'
+    else:
+        jtype, axis = "revolute", _E[frames.joint_axis]
+        limit = f'<limit lower="{_f(-2 * np.pi)}" upper="{_f(2 * np.pi)}" effort="1000" velocity="100"/>'
+    inertia = rod_inertia(mass, length, radius, frames.link_axis)
+    return [
+        f'  <joint name="{jname}" type="{jtype}">',
+        f'    <parent link="{parent}"/>',
+        f'    <child link="{lname}"/>',
+        f'    <origin xyz="{_vec(parent_tip)}" rpy="{_vec(frames.rpy_joint)}"/>',
+        f'    <axis xyz="{_vec(axis)}"/>',
+        f"    {limit}",
+        "  </joint>",
+        f'  <link name="{lname}">',
+        "    <inertial>",
+        f'      <origin xyz="{_vec(0.5 * length * d)}" rpy="{_vec(frames.rpy_inertial)}"/>',
+        f'      <mass value="{_f(mass)}"/>',
+        f'      <inertia ixx="{_f(inertia[0, 0])}" ixy="0" ixz="0" iyy="{_f(inertia[1, 1])}" iyz="0" '
+        f'izz="{_f(inertia[2, 2])}"/>',
+        "    </inertial>",
+        "  </link>",
+    ]
 
 
 def write_urdf(path: str | os.PathLike[str], n: int, kind: str = "spatial", **kwargs: Any) -> Path:

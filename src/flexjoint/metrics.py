@@ -358,23 +358,9 @@ def metrics(
         - ``max_abs_tau`` [N·m], ``saturated_fraction`` (share of samples with τ_cmd ≠ τ)
         - ``wall_time_s``: the simulator's wall time (``result.meta``)
     """
-    meta = dict(getattr(result, "meta", {}) or {})
-    n = int(result.q.shape[1])
-    base: dict[str, Any] = {
-        "robot": meta.get("robot"),
-        "controller": meta.get("controller"),
-        "scenario": meta.get("scenario"),
-        "status": result.status,
-        "ok": result.status == "ok",
-        "n": n,
-        "joint_names": list(result.joint_names),
-        "dt": meta.get("dt"),
-        "log_every": meta.get("log_every"),
-        "integration_rule": rule,
-        "wall_time_s": meta.get("wall_time_s"),
-    }
     if rule not in RULES:
         raise ValueError(f"rule must be one of {RULES}, got {rule!r}")
+    base = _run_header(result, rule)
     t = np.asarray(result.t, float)
     if t.size == 0:
         base.update({"sample_period": None, "t_start": None, "t_end": None, "iae": None,
@@ -384,12 +370,6 @@ def metrics(
     t_start, t_end = float(t[0]), float(t[-1]) + dp
     e = result.error
     run_iae, run_itae, cov = integrate_abs_error(t, e, t_start, t_end, rule=rule, period=dp)
-    wins = []
-    for w0, w1 in _windows(windows, t_start, t_end):
-        wi, wt, wc = integrate_abs_error(t, e, w0, w1, rule=rule, period=dp)
-        wins.append({"t0": w0, "t1": w1, "covered": wc, "iae": wi, "itae": wt})
-    m_last = t >= t_end - float(last) - 1e-12
-    sat = np.asarray(result.tau_cmd) != np.asarray(result.tau)
     base.update({
         "sample_period": dp,
         "t_start": t_start,
@@ -397,13 +377,52 @@ def metrics(
         "iae": run_iae,
         "itae": run_itae,
         "covered": cov,
-        "windows": wins,
-        "last_interval": [max(t_start, t_end - float(last)), t_end],
+        "windows": _window_metrics(t, e, windows, t_start, t_end, rule, dp),
+    })
+    base.update(_error_and_torque_summary(result, t, e, t_start, t_end, float(last)))
+    return _json(base)
+
+
+def _run_header(result, rule: str) -> dict[str, Any]:
+    """What the run was (robot, controller, scenario, status, joints, step sizes, wall time)."""
+    meta = dict(getattr(result, "meta", {}) or {})
+    return {
+        "robot": meta.get("robot"),
+        "controller": meta.get("controller"),
+        "scenario": meta.get("scenario"),
+        "status": result.status,
+        "ok": result.status == "ok",
+        "n": int(result.q.shape[1]),
+        "joint_names": list(result.joint_names),
+        "dt": meta.get("dt"),
+        "log_every": meta.get("log_every"),
+        "integration_rule": rule,
+        "wall_time_s": meta.get("wall_time_s"),
+    }
+
+
+def _window_metrics(t: np.ndarray, e: np.ndarray, windows: Any, t_start: float, t_end: float, rule: str,
+                    period: float) -> list[dict[str, Any]]:
+    """``{t0, t1, covered, iae, itae}`` per requested window (:func:`integrate_abs_error`)."""
+    out = []
+    for w0, w1 in _windows(windows, t_start, t_end):
+        wi, wt, wc = integrate_abs_error(t, e, w0, w1, rule=rule, period=period)
+        out.append({"t0": w0, "t1": w1, "covered": wc, "iae": wi, "itae": wt})
+    return out
+
+
+def _error_and_torque_summary(result, t: np.ndarray, e: np.ndarray, t_start: float, t_end: float,
+                              last: float) -> dict[str, Any]:
+    """Errors over the last ``last`` seconds and the whole run, chattering, torque and saturation."""
+    m_last = t >= t_end - last - 1e-12
+    sat = np.asarray(result.tau_cmd) != np.asarray(result.tau)
+    n = int(result.q.shape[1])
+    return {
+        "last_interval": [max(t_start, t_end - last), t_end],
         "max_abs_error_last": np.max(np.abs(e[m_last]), axis=0),
         "rms_error_last": np.sqrt(np.mean(e[m_last] ** 2, axis=0)),
         "max_abs_error": np.max(np.abs(e), axis=0),
         "chattering_index": chattering(result) if t.size >= 2 else np.full(n, np.nan),
         "max_abs_tau": np.max(np.abs(result.tau), axis=0),
         "saturated_fraction": np.mean(sat, axis=0),
-    })
-    return _json(base)
+    }

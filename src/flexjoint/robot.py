@@ -22,7 +22,7 @@ from typing import Any, Union
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .links import ClosedFormLinks, LinkModel, PinocchioLinks, check_vector
+from .links import ClosedFormLinks, LinkModel, PinocchioLinks, check_vector, per_joint_array
 
 __all__ = [
     "FlexibleJointRobot",
@@ -48,29 +48,10 @@ SPRING_UNIT = {"stiffness": "N·m/rad", "motor_inertia": "kg·m²", "motor_dampi
 
 
 def spring_array(key: str, value: ArrayLike, joint_names: Sequence[str]) -> FloatArray:
-    """Broadcast a scalar / check a per-joint array for K, J or B; read-only result."""
-    n = len(joint_names)
-    sym = SPRING_SYMBOL[key]
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{key} ({sym}) must be a number or an array of {n} numbers; got {value!r}") from exc
-    if arr.ndim == 0:
-        arr = np.full(n, float(arr))
-    elif arr.shape != (n,):
-        raise ValueError(
-            f"{key} ({sym}) must be a scalar or an array of length {n} (one per joint: "
-            f"{', '.join(joint_names)}); got shape {arr.shape}"
-        )
-    else:
-        arr = arr.copy()
-    if not np.isfinite(arr).all():
-        raise ValueError(f"{key} ({sym}) contains NaN or inf: {arr.tolist()}")
-    bad = arr < 0.0 if key == "motor_damping" else arr <= 0.0
-    if bad.any():
-        which = ", ".join(f"'{joint_names[i]}' = {arr[i]:g}" for i in np.flatnonzero(bad))
-        need = "non-negative" if key == "motor_damping" else "positive"
-        raise ValueError(f"{key} ({sym}) must be {need} [{SPRING_UNIT[key]}]; got {which}")
+    """K, J or B (``key`` one of :data:`SPRING_KEYS`) as one value per joint: a scalar broadcasts;
+    positive (B: non-negative), finite; read-only result (:func:`~flexjoint.links.per_joint_array`)."""
+    label = f"{key} ({SPRING_SYMBOL[key]})"
+    arr = per_joint_array(label, value, joint_names, allow_zero=key == "motor_damping", unit=SPRING_UNIT[key])
     arr.setflags(write=False)
     return arr
 
@@ -263,18 +244,20 @@ def _plant_rhs(
     B: FloatArray,
     mass_scale: FloatArray | None,
 ) -> FloatArray:
+    """Eq. (1) as ``ẋ`` for ``x = (q, q̇, θ, θ̇)``: link side by the backend's forward dynamics
+    with joint torque ``K(θ − q) + d1``, motor side ``θ̈ = (τ − B θ̇ − K(θ − q) + d2) / J``."""
     n = links.n
-    q, v, th, w = x[:n], x[n : 2 * n], x[2 * n : 3 * n], x[3 * n :]
-    spring = K * (th - q)
+    q, dq, theta, dtheta = x[:n], x[n : 2 * n], x[2 * n : 3 * n], x[3 * n :]
+    spring = K * (theta - q)
     tau_link = spring if d1 is None else spring + d1
-    qdd = links._forward_dynamics_unchecked(q, v, tau_link, mass_scale)  # type: ignore[attr-defined]
-    motor = tau - B * w - spring
+    ddq = links._forward_dynamics_unchecked(q, dq, tau_link, mass_scale)  # type: ignore[attr-defined]
+    motor = tau - B * dtheta - spring
     if d2 is not None:
         motor = motor + d2
     out = np.empty(4 * n)
-    out[:n] = v
-    out[n : 2 * n] = qdd
-    out[2 * n : 3 * n] = w
+    out[:n] = dq
+    out[n : 2 * n] = ddq
+    out[2 * n : 3 * n] = dtheta
     out[3 * n :] = motor / J
     return out
 
