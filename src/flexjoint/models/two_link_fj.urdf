@@ -1,6 +1,7 @@
 <?xml version="1.0"?>
 <!--
-  The paper's Table 1 arm as a *physical* two-link flexible-joint robot (flexjoint, DESIGN.md §2-§3).
+  The paper's Table 1 arm as a *physical* two-link flexible-joint robot (flexjoint; docs/MODEL.md,
+  section 4, "two-link-physical").
 
   Link side (read by Pinocchio / urdfdom):
     point masses m1 = 2 kg, m2 = 3 kg at the link tips, l1 = l2 = 1 m, two revolute joints with
