@@ -16,6 +16,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 import sympy as sp
 
+from ..links import CLOSED_FORM_KINDS as _CLOSED_FORMS
 from .evaluate import (
     ARG_ORDER,
     FlatnessEvaluator,
@@ -30,9 +31,6 @@ from .links import LINK_PARAM_NAMES, SymbolicLinks, link_dynamics, source_links
 from .program import Budget, let_matrix, symbols_of, total_time_derivative
 
 __all__ = ["SymbolicFlatness", "derive", "appendix_latex"]
-
-_CLOSED_FORMS = ("paper-printed", "two-link-physical")
-
 
 @dataclass(frozen=True)
 class _Symbols:
