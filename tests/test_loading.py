@@ -188,6 +188,15 @@ def test_impossible_urdfs_are_rejected_naming_the_place(tmp_path, case, change, 
         load_links(path)
 
 
+def test_urdfdom_errors_are_fatal_and_quoted(tmp_path):
+    """A value only urdfdom reads (a joint's damping): its ``Error:`` lines, printed on the C-level
+    stderr, become the message instead of Pinocchio's bare "does not contain a valid URDF model"."""
+    path = _urdf(tmp_path)
+    path.write_text(path.read_text().replace('<axis xyz="0 0 1"/>', '<axis xyz="0 0 1"/><dynamics damping="abc"/>'))
+    with pytest.raises(InvalidModel, match=r"damping value \(abc\) is not a valid float.*joint1"):
+        flexjoint.load(path)
+
+
 def test_singular_mass_matrix_case_is_singular_by_hand(tmp_path):
     """The "singular M" case is singular in Pinocchio's own M, not only by flexjoint's test: joint
     2 turns a point mass about an axis through it, so its row and column of M are exactly 0."""

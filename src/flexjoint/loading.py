@@ -39,8 +39,10 @@ from __future__ import annotations
 
 import math
 import os
+import sys
+import tempfile
 import xml.etree.ElementTree as ET
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -497,6 +499,47 @@ def _gravity_vector(gravity: ArrayLike) -> FloatArray:
     return g
 
 
+def _with_captured_stderr(call: Callable[[], Any]) -> tuple[str, Any, BaseException | None]:
+    """Run ``call()`` with file descriptor 2 redirected to a temporary file (C-level output such
+    as urdfdom's included); returns ``(captured text, result or None, exception or None)``."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile(mode="w+b") as sink:
+        os.dup2(sink.fileno(), 2)
+        result: Any = None
+        error: BaseException | None = None
+        try:
+            result = call()
+        except (RuntimeError, ValueError) as exc:
+            error = exc
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        sink.seek(0)
+        text = sink.read().decode("utf-8", "replace")
+    return text, result, error
+
+
+def _build_pinocchio_model(path: str | os.PathLike[str]) -> pin.Model:
+    """``pin.buildModelFromUrdf`` with urdfdom's ``Error:`` lines treated as fatal.
+
+    urdfdom reports parse problems only on the C-level stderr (and for some it carries on with a
+    default value), so that output is captured for the call: any ``Error:`` line becomes an
+    :class:`InvalidModel` that quotes it; other output is passed on to stderr unchanged.
+    """
+    captured, model, error = _with_captured_stderr(lambda: pin.buildModelFromUrdf(str(path)))
+    reasons = [line.strip()[len("Error:"):].strip() for line in captured.splitlines()
+               if line.strip().startswith("Error:")]
+    if reasons or error is not None:
+        detail = "; ".join(reasons) if reasons else str(error)
+        raise InvalidModel(
+            f"urdfdom / Pinocchio could not read URDF '{path}': {detail}; fix the element it names"
+        ) from error
+    if captured:
+        sys.stderr.write(captured)
+    return model
+
+
 def _reduce(full: pin.Model, src: str, lock_names: list[str], lock_values: Mapping[str, float]) -> pin.Model:
     """``full`` with the joints ``lock_names`` fixed at neutral (or at ``lock_values``)."""
     q_ref = pin.neutral(full)
@@ -554,10 +597,7 @@ def links_from_urdf(
     root = parse_urdf(path) if root is None else root
     src = str(path) if source is None else source
     check_urdf_values(path, root)
-    try:
-        full = pin.buildModelFromUrdf(str(path))
-    except (RuntimeError, ValueError) as exc:
-        raise InvalidModel(f"Pinocchio could not build a model from URDF '{path}': {exc}") from exc
+    full = _build_pinocchio_model(path)
     lock_names, lock_values = _normalize_lock(lock)
     names = list(full.names)[1:]
     unknown = [name for name in lock_names if name not in names]
