@@ -45,7 +45,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ._io import atomic_write
-from .links import per_joint_array
+from .links import inertia_problem, per_joint_array
 from .loading import FLEXJOINT_URDF_NS
 
 __all__ = [
@@ -106,14 +106,9 @@ def inertia_is_physical(inertia: ArrayLike, *, rtol: float = 1e-12) -> bool:
     """Whether a rotational inertia about the centre of mass is physically valid.
 
     Symmetric, positive definite and its principal moments satisfy the triangle inequality
-    ``I_a + I_b ≥ I_c`` (each, up to ``rtol`` times the trace).
+    ``I_a + I_b ≥ I_c`` (each, up to ``rtol`` times the trace); :func:`flexjoint.links.inertia_problem`.
     """
-    inertia = np.asarray(inertia, dtype=float)
-    if inertia.shape != (3, 3) or not np.allclose(inertia, inertia.T, rtol=0, atol=rtol * abs(np.trace(inertia))):
-        return False
-    w = np.linalg.eigvalsh(0.5 * (inertia + inertia.T))
-    tol = rtol * max(float(np.sum(np.abs(w))), np.finfo(float).tiny)
-    return bool(w[0] > 0 and w[0] + w[1] >= w[2] - tol)
+    return inertia_problem(inertia, rtol=rtol) is None
 
 
 def _f(x: float) -> str:

@@ -42,6 +42,7 @@ __all__ = [
     "check_supported_joints",
     "check_vector",
     "per_joint_array",
+    "inertia_problem",
     "closed_form_mass_matrix",
     "closed_form_coriolis",
     "closed_form_gravity",
@@ -161,6 +162,37 @@ def per_joint_array(
         need = "non-negative" if allow_zero else "positive"
         raise ValueError(f"{label} must be {need}{f' [{unit}]' if unit else ''}; got {which}")
     return arr
+
+
+def inertia_problem(
+    inertia: ArrayLike, *, rtol: float = 1e-12, atol: float = 0.0, allow_singular: bool = False
+) -> str | None:
+    """What makes a rotational inertia about the centre of mass [kg·m²] unphysical, or ``None``.
+
+    Physical: a symmetric 3×3 matrix, positive definite (``allow_singular``: semi-definite, so a
+    point mass with zero inertia passes), whose principal moments satisfy the triangle inequality
+    ``I_a + I_b ≥ I_c``; symmetry, semi-definiteness and the inequality are checked up to
+    ``rtol`` times the sum of the moments' magnitudes plus ``atol``.
+
+    Returns
+    -------
+    str or None
+        ``"not a symmetric 3×3 matrix"``, ``"not positive definite"`` (or ``"... semi-definite"``)
+        or ``"breaks the triangle inequality I1 + I2 >= I3"``; ``None`` when physical.
+    """
+    inertia = np.asarray(inertia, dtype=float)
+    if inertia.shape != (3, 3) or not np.allclose(inertia, inertia.T, rtol=0,
+                                                  atol=rtol * abs(np.trace(inertia)) + atol):
+        return "not a symmetric 3×3 matrix"
+    w = np.linalg.eigvalsh(0.5 * (inertia + inertia.T))
+    tol = rtol * max(float(np.sum(np.abs(w))), np.finfo(float).tiny) + atol
+    if allow_singular and not w[0] >= -tol:
+        return "not positive semi-definite"
+    if not allow_singular and not w[0] > 0:
+        return "not positive definite"
+    if not w[0] + w[1] >= w[2] - tol:
+        return "breaks the triangle inequality I1 + I2 >= I3"
+    return None
 
 
 def _check_mass_scale(mass_scale: ArrayLike | None, n_bodies: int) -> FloatArray | None:

@@ -57,6 +57,7 @@ from .links import (
     LinkModel,
     PinocchioLinks,
     check_supported_joints,
+    inertia_problem,
 )
 from .robot import SPRING_KEYS, SPRING_SYMBOL, SPRING_UNIT, FlexibleJointRobot, spring_array
 
@@ -97,7 +98,7 @@ BUILTIN_ROBOTS: Mapping[str, str] = {
 _ERD_URDF_OVERRIDES = {"ur3": ("ur_description", "urdf", "ur3_robot.urdf")}
 
 #: Relative tolerance of the inertia checks: a principal moment may be negative, and the triangle
-#: inequality ``I1 + I2 ≥ I3`` may fail, by this much times the largest moment (rounding in the
+#: inequality ``I1 + I2 ≥ I3`` may fail, by this much times the sum of the moments (rounding in the
 #: URDF's printed digits and in Pinocchio's merging of welded links), plus
 #: :data:`INERTIA_ATOL` [kg·m²] so that a point mass whose moments round to ±1e-35 passes.
 INERTIA_RTOL = 1e-9
@@ -345,21 +346,17 @@ def _subtree_masses(model: pin.Model) -> FloatArray:
 
 
 def _check_body_inertia(path: str, joint: str, inertia: pin.Inertia) -> None:
-    """Principal moments of one body's rotational inertia at its centre of mass: ``≥ 0`` and
-    ``I1 + I2 ≥ I3`` (both within :data:`INERTIA_RTOL` of the largest moment plus
-    :data:`INERTIA_ATOL`)."""
-    moments = np.linalg.eigvalsh(np.asarray(inertia.inertia, dtype=np.float64))
-    tol = INERTIA_RTOL * float(abs(moments).max()) + INERTIA_ATOL
-    where = f"'{path}': the body moved by joint '{joint}'"
-    if moments[0] < -tol:
+    """One body's rotational inertia at its centre of mass: symmetric, positive semi-definite, and
+    ``I1 + I2 ≥ I3`` (:func:`flexjoint.links.inertia_problem` within :data:`INERTIA_RTOL` of the
+    moments plus :data:`INERTIA_ATOL`)."""
+    matrix = np.asarray(inertia.inertia, dtype=np.float64)
+    problem = inertia_problem(matrix, rtol=INERTIA_RTOL, atol=INERTIA_ATOL, allow_singular=True)
+    if problem is not None:
+        moments = np.round(np.linalg.eigvalsh(0.5 * (matrix + matrix.T)), 12).tolist()
         raise InvalidModel(
-            f"{where} has a rotational inertia that is not positive semi-definite (principal moments "
-            f"{np.round(moments, 12).tolist()} kg·m²); fix its <inertia> so every principal moment is >= 0"
-        )
-    if moments[0] + moments[1] < moments[2] - tol:
-        raise InvalidModel(
-            f"{where} has principal moments {np.round(moments, 12).tolist()} kg·m² that break the "
-            "triangle inequality I1 + I2 >= I3, which every real body satisfies; fix its <inertia>"
+            f"'{path}': the body moved by joint '{joint}' has a rotational inertia that is {problem} "
+            f"(principal moments {moments} kg·m²), which no real body has; fix its <inertia> (every "
+            "principal moment >= 0 and each at most the sum of the other two)"
         )
 
 
