@@ -80,6 +80,26 @@ class _Symbols:
         return [getattr(self, name) for name in ARG_ORDER]
 
 
+class _Expansion:
+    """The full SymPy expansion of the compact attribute ``<name>w`` of a :class:`SymbolicFlatness`
+    (``theta`` from ``thetaw``), built on first access and cached; read-only."""
+
+    def __init__(self, doc: str) -> None:
+        self.__doc__ = doc + " Expanded from the compact form on first access."
+        self.name = ""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj: Any, objtype: type | None = None) -> Any:
+        if obj is None:
+            return self
+        return obj._expanded(self.name)
+
+    def __set__(self, obj: Any, value: Any) -> None:
+        raise AttributeError(f"{self.name} is derived from {self.name}w; it cannot be set")
+
+
 class SymbolicFlatness:
     r"""The flatness map (eq. 3, Appendix) of one robot, symbolically; built by the constructor.
 
@@ -178,45 +198,14 @@ class SymbolicFlatness:
             self._cache[name] = self.program.expand(getattr(self, name + "w"))
         return self._cache[name]
 
-    @property
-    def N(self) -> sp.Matrix:
-        """``N = M q̈ + C q̇ + G − d1`` (n, 1), expanded."""
-        return self._expanded("N")
-
-    @property
-    def dN(self) -> sp.Matrix:
-        """``Ṅ`` (n, 1), expanded."""
-        return self._expanded("dN")
-
-    @property
-    def ddN(self) -> sp.Matrix:
-        """``N̈`` (n, 1), expanded."""
-        return self._expanded("ddN")
-
-    @property
-    def theta(self) -> sp.Matrix:
-        """Motor position ``θ = q + K⁻¹N`` [rad] (n, 1), expanded."""
-        return self._expanded("theta")
-
-    @property
-    def dtheta(self) -> sp.Matrix:
-        """``θ̇`` (n, 1), expanded."""
-        return self._expanded("dtheta")
-
-    @property
-    def ddtheta(self) -> sp.Matrix:
-        """``θ̈`` (n, 1), expanded."""
-        return self._expanded("ddtheta")
-
-    @property
-    def tau(self) -> sp.Matrix:
-        """Motor torque ``τ = Jθ̈ + Bθ̇ + K(θ − q) − d2`` [N·m] (n, 1), expanded."""
-        return self._expanded("tau")
-
-    @property
-    def gamma(self) -> sp.Matrix:
-        """``Γ = τ − J K⁻¹ M q⁽⁴⁾`` [N·m] (n, 1), expanded (free of ``q4``)."""
-        return self._expanded("gamma")
+    N = _Expansion("``N = M q̈ + C q̇ + G − d1`` (n, 1).")
+    dN = _Expansion("``Ṅ`` (n, 1).")
+    ddN = _Expansion("``N̈`` (n, 1).")
+    theta = _Expansion("Motor position ``θ = q + K⁻¹N`` [rad] (n, 1).")
+    dtheta = _Expansion("``θ̇`` (n, 1).")
+    ddtheta = _Expansion("``θ̈`` (n, 1).")
+    tau = _Expansion("Motor torque ``τ = Jθ̈ + Bθ̇ + K(θ − q) − d2`` [N·m] (n, 1).")
+    gamma = _Expansion("``Γ = τ − J K⁻¹ M q⁽⁴⁾`` [N·m] (n, 1), free of ``q4``.")
 
     def __repr__(self) -> str:
         return (f"SymbolicFlatness(kind={self.links.kind!r}, n={self.n}, time_varying={self.time_varying}, "
