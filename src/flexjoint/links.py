@@ -8,7 +8,7 @@ and this module computes its pieces (``M``, ``C``, ``G``, inverse and forward dy
 
 - :class:`PinocchioLinks` — any fixed-base serial arm described by a URDF (Pinocchio: CRBA, RNEA,
   ABA, ``computeCoriolisMatrix``, ``computeGeneralizedGravity``);
-- :class:`ClosedFormLinks` — two closed-form two-link plants (DESIGN.md §2):
+- :class:`ClosedFormLinks` — two closed-form two-link plants (docs/MODEL.md):
   ``"paper-printed"`` (Section 4 of the paper, exactly as printed) and ``"two-link-physical"``
   (the physical double pendulum with point masses at the link tips that
   ``models/two_link_fj.urdf`` describes).
@@ -24,10 +24,10 @@ therefore not safe to share between threads.
 from __future__ import annotations
 
 import abc
-import os
-import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
+
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
@@ -39,8 +39,13 @@ __all__ = [
     "TABLE1_LINK_PARAMS",
     "CLOSED_FORM_KINDS",
     "SUPPORTED_JOINT_TYPES",
-    "parse_urdf",
+    "check_supported_joints",
     "check_vector",
+    "per_joint_array",
+    "inertia_problem",
+    "closed_form_mass_matrix",
+    "closed_form_coriolis",
+    "closed_form_gravity",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -104,6 +109,90 @@ def check_vector(name: str, value: ArrayLike, size: int) -> FloatArray:
         bad = np.flatnonzero(~np.isfinite(arr)).tolist()
         raise ValueError(f"{name} contains NaN or inf at index {bad}: {arr.tolist()}")
     return arr
+
+
+def per_joint_array(
+    label: str, value: ArrayLike, names: Sequence[str], *, allow_zero: bool = False, unit: str | None = None
+) -> FloatArray:
+    """A scalar broadcast to, or a sequence checked as, one finite value per name; > 0 (or ≥ 0).
+
+    Parameters
+    ----------
+    label
+        What the value is, for the messages (``"stiffness (K)"``, ``"link_length"``).
+    value
+        Scalar or array-like of length ``len(names)``.
+    names
+        The joints (or links) in order, for the messages.
+    allow_zero
+        Accept 0 (non-negative) instead of requiring positive values.
+    unit
+        SI unit for the messages.
+
+    Returns
+    -------
+    numpy.ndarray
+        A new float64 array of shape ``(len(names),)``.
+
+    Raises
+    ------
+    ValueError
+        Not numbers, a wrong length, NaN or inf, or a value out of range; the message names the
+        argument, every offending entry and what is valid.
+    """
+    n = len(names)
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{label} must be a number or an array of {n} numbers; got {value!r}") from exc
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    elif arr.shape != (n,):
+        raise ValueError(
+            f"{label} must be a scalar or an array of length {n}; got shape {arr.shape} (one value "
+            f"per entry, in the order {', '.join(names)}: length n = {n})"
+        )
+    else:
+        arr = arr.copy()
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{label} contains NaN or inf: {arr.tolist()}")
+    bad = arr < 0.0 if allow_zero else arr <= 0.0
+    if bad.any():
+        which = ", ".join(f"'{names[i]}' = {arr[i]:g}" for i in np.flatnonzero(bad))
+        need = "non-negative" if allow_zero else "positive"
+        raise ValueError(f"{label} must be {need}{f' [{unit}]' if unit else ''}; got {which}")
+    return arr
+
+
+def inertia_problem(
+    inertia: ArrayLike, *, rtol: float = 1e-12, atol: float = 0.0, allow_singular: bool = False
+) -> str | None:
+    """What makes a rotational inertia about the centre of mass [kg·m²] unphysical, or ``None``.
+
+    Physical: a symmetric 3×3 matrix, positive definite (``allow_singular``: semi-definite, so a
+    point mass with zero inertia passes), whose principal moments satisfy the triangle inequality
+    ``I_a + I_b ≥ I_c``; symmetry, semi-definiteness and the inequality are checked up to
+    ``rtol`` times the sum of the moments' magnitudes plus ``atol``.
+
+    Returns
+    -------
+    str or None
+        ``"not a symmetric 3×3 matrix"``, ``"not positive definite"`` (or ``"... semi-definite"``)
+        or ``"breaks the triangle inequality I1 + I2 >= I3"``; ``None`` when physical.
+    """
+    inertia = np.asarray(inertia, dtype=float)
+    if inertia.shape != (3, 3) or not np.allclose(inertia, inertia.T, rtol=0,
+                                                  atol=rtol * abs(np.trace(inertia)) + atol):
+        return "not a symmetric 3×3 matrix"
+    w = np.linalg.eigvalsh(0.5 * (inertia + inertia.T))
+    tol = rtol * max(float(np.sum(np.abs(w))), np.finfo(float).tiny) + atol
+    if allow_singular and not w[0] >= -tol:
+        return "not positive semi-definite"
+    if not allow_singular and not w[0] > 0:
+        return "not positive definite"
+    if not w[0] + w[1] >= w[2] - tol:
+        return "breaks the triangle inequality I1 + I2 >= I3"
+    return None
 
 
 def _check_mass_scale(mass_scale: ArrayLike | None, n_bodies: int) -> FloatArray | None:
@@ -186,52 +275,6 @@ class LinkModel(abc.ABC):
 
 
 # --------------------------------------------------------------------------------------------
-# URDF parsing helpers
-# --------------------------------------------------------------------------------------------
-
-
-def parse_urdf(path: str | os.PathLike[str]) -> ET.Element:
-    """Parse a URDF file with :mod:`xml.etree` and return its ``<robot>`` root element.
-
-    Raises
-    ------
-    FileNotFoundError
-        If ``path`` does not exist.
-    ValueError
-        If the file is not well-formed XML, or its root element is not ``<robot>``.
-    """
-    p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(
-            f"URDF file not found: '{p}' (resolved to '{p.resolve()}'); pass an existing .urdf path "
-            "or a robot name (see flexjoint.robot.available_robots())"
-        )
-    try:
-        root = ET.parse(p).getroot()
-    except ET.ParseError as exc:
-        hint = ""
-        if "unbound prefix" in str(exc):
-            hint = (
-                "; a prefixed element such as <flexjoint:transmission> needs "
-                'xmlns:flexjoint="urn:flexjoint:urdf:1" on <robot>'
-            )
-        raise ValueError(f"malformed XML in URDF file '{p}': {exc}{hint}") from exc
-    if root.tag != "robot":
-        raise ValueError(f"'{p}' is not a URDF: its root element is <{root.tag}>, expected <robot>")
-    return root
-
-
-def _mimic_joints(root: ET.Element) -> dict[str, str]:
-    """Joints of a URDF that carry a ``<mimic>`` element → the joint they mimic."""
-    out: dict[str, str] = {}
-    for joint in root.findall("joint"):
-        mimic = joint.find("mimic")
-        if mimic is not None:
-            out[joint.get("name", "?")] = mimic.get("joint", "?")
-    return out
-
-
-# --------------------------------------------------------------------------------------------
 # Pinocchio backend
 # --------------------------------------------------------------------------------------------
 
@@ -250,7 +293,7 @@ class PinocchioLinks(LinkModel):
     Attributes
     ----------
     urdf_path : pathlib.Path or None
-        The URDF file (set by :meth:`from_urdf`).
+        The URDF file (set by :func:`flexjoint.loading.links_from_urdf`).
     model : pinocchio.Model
         The nominal model (reduced when joints were locked). Treat as read-only.
     data : pinocchio.Data
@@ -268,7 +311,7 @@ class PinocchioLinks(LinkModel):
     kind = "pinocchio"
 
     def __init__(self, model: pin.Model, source: str = "<pinocchio model>") -> None:
-        _check_supported_joints(model, source, mimic={})
+        check_supported_joints(model, source, mimic={})
         self.model: pin.Model = model.copy()
         self.data: pin.Data = self.model.createData()
         self.source = source
@@ -283,80 +326,6 @@ class PinocchioLinks(LinkModel):
         self._scaled_model: pin.Model = self.model.copy()
         self._scaled_data: pin.Data = self._scaled_model.createData()
         self._last_scale: FloatArray = np.ones(self.n_bodies)
-
-    # -- construction ------------------------------------------------------------------------
-
-    @classmethod
-    def from_urdf(
-        cls,
-        path: str | os.PathLike[str],
-        *,
-        lock: Sequence[str] | Mapping[str, float] = (),
-        gravity: ArrayLike | None = None,
-        source: str | None = None,
-    ) -> "PinocchioLinks":
-        """Build the link side of a fixed-base arm from a URDF file.
-
-        Parameters
-        ----------
-        path
-            URDF file. Parsed with a fixed base (no free-flyer is added).
-        lock
-            Joint names to fix (a reduced model, ``pin.buildReducedModel``), at the neutral
-            configuration; or a mapping ``{name: position}`` [rad or m] for other positions.
-        gravity
-            World gravity [m/s²]: a scalar ``g`` (gravity ``(0, 0, −g)``) or a 3-vector.
-            ``None`` keeps Pinocchio's default ``(0, 0, −9.81)``.
-        source
-            Name used in messages (defaults to the path).
-
-        Raises
-        ------
-        FileNotFoundError
-            Missing file.
-        ValueError
-            Malformed XML; a floating base; joints with nq ≠ nv or of another unsupported type,
-            or mimic joints, that were not locked; unknown names in ``lock``.
-        """
-        root = parse_urdf(path)
-        src = str(path) if source is None else source
-        try:
-            full = pin.buildModelFromUrdf(str(path))
-        except (RuntimeError, ValueError) as exc:
-            raise ValueError(f"Pinocchio could not build a model from URDF '{path}': {exc}") from exc
-        mimic = _mimic_joints(root)
-        lock_names, lock_values = _normalize_lock(lock)
-        names = list(full.names)[1:]
-        unknown = [name for name in lock_names if name not in names]
-        if unknown:
-            raise ValueError(
-                f"lock names joints that '{src}' does not have: {unknown}; its joints are {names}"
-            )
-        remaining_mimic = {j: m for j, m in mimic.items() if j not in lock_names}
-        _check_supported_joints(full, src, mimic=remaining_mimic, skip=set(lock_names))
-        model = full
-        if lock_names:
-            q_ref = pin.neutral(full)
-            for name, value in lock_values.items():
-                jid = full.getJointId(name)
-                jm = full.joints[jid]
-                if jm.nq != 1:
-                    raise ValueError(
-                        f"lock: joint '{name}' has nq = {jm.nq}; give it by name only (locked at "
-                        "its neutral configuration), not with a scalar position"
-                    )
-                q_ref[jm.idx_q] = float(value)
-            ids = [full.getJointId(name) for name in lock_names]
-            model = pin.buildReducedModel(full, ids, q_ref)
-            if model.nv == 0:
-                raise ValueError(f"lock fixes every joint of '{src}'; at least one joint must remain")
-        if model.nv == 0:
-            raise ValueError(f"URDF '{src}' has no movable joints")
-        if gravity is not None:
-            model.gravity = pin.Motion(_gravity_vector(gravity), np.zeros(3))
-        links = cls(model, source=src)
-        links.urdf_path = Path(path).resolve()
-        return links
 
     # -- mass scale --------------------------------------------------------------------------
 
@@ -440,28 +409,7 @@ class PinocchioLinks(LinkModel):
         return f"PinocchioLinks(source={self.source!r}, n={self.n}, joints={self.joint_names})"
 
 
-def _normalize_lock(lock: Sequence[str] | Mapping[str, float]) -> tuple[list[str], dict[str, float]]:
-    if isinstance(lock, str):
-        raise ValueError(f"lock must be a sequence of joint names, e.g. lock=({lock!r},); got the string {lock!r}")
-    if isinstance(lock, Mapping):
-        names = [str(k) for k in lock]
-        return names, {str(k): float(v) for k, v in lock.items()}
-    names = [str(k) for k in lock]
-    return names, {}
-
-
-def _gravity_vector(gravity: ArrayLike) -> FloatArray:
-    g = np.asarray(gravity, dtype=np.float64)
-    if g.ndim == 0:
-        g = np.array([0.0, 0.0, -float(g)])
-    if g.shape != (3,) or not np.isfinite(g).all():
-        raise ValueError(
-            f"gravity must be a finite scalar g [m/s²] (meaning (0, 0, -g)) or a 3-vector; got {gravity!r}"
-        )
-    return g
-
-
-def _check_supported_joints(
+def check_supported_joints(
     model: pin.Model, source: str, mimic: Mapping[str, str], skip: set[str] | None = None
 ) -> None:
     """Raise ``ValueError`` naming every joint flexjoint cannot model (and not locked)."""
@@ -514,8 +462,42 @@ def _check_supported_joints(
 # --------------------------------------------------------------------------------------------
 
 
+def closed_form_mass_matrix(kind: str, q: Any, m1: Any, m2: Any, l1: Any, l2: Any, math: Any = np) -> list:
+    """``M(q)`` of a closed-form two-link plant as nested lists ``[[M11, M12], [M12, M22]]``.
+
+    The one written form of these formulas (:class:`ClosedFormLinks` documents them); the SymPy
+    derivation calls it with ``math=sympy`` and symbols, the NumPy backend with ``math=numpy`` and
+    floats, so both evaluate the same expressions. ``q`` is indexable (q1, q2) [rad]; masses [kg],
+    lengths [m].
+    """
+    if kind == "paper-printed":
+        m12 = m1 * l1 * l2 * math.cos(q[0] - q[1])
+        return [[(m1 + m2) * l1 * l1, m12], [m12, m2 * l2 * l2]]
+    c2 = math.cos(q[1])
+    m11 = m1 * l1 * l1 + m2 * (l1 * l1 + l2 * l2 + 2 * l1 * l2 * c2)
+    m12 = m2 * (l2 * l2 + l1 * l2 * c2)
+    return [[m11, m12], [m12, m2 * l2 * l2]]
+
+
+def closed_form_coriolis(kind: str, q: Any, v: Any, m2: Any, l1: Any, l2: Any, math: Any = np) -> list:
+    """``C(q, q̇)`` of a closed-form two-link plant, nested lists (see :func:`closed_form_mass_matrix`)."""
+    if kind == "paper-printed":
+        c = m2 * l1 * l2 * math.sin(q[1] - q[0])
+        return [[0, -c * v[1]], [-c * v[0], 0]]
+    h = -m2 * l1 * l2 * math.sin(q[1])
+    return [[h * v[1], h * (v[0] + v[1])], [-h * v[0], 0]]
+
+
+def closed_form_gravity(kind: str, q: Any, m1: Any, m2: Any, l1: Any, l2: Any, g: Any, math: Any = np) -> list:
+    """``G(q)`` [N·m] of a closed-form two-link plant, a list (see :func:`closed_form_mass_matrix`)."""
+    if kind == "paper-printed":
+        return [-(m1 + m2) * l1 * l1, -m2 * l2 * g * math.sin(q[1])]
+    c12 = math.cos(q[0] + q[1])
+    return [(m1 + m2) * g * l1 * math.cos(q[0]) + m2 * g * l2 * c12, m2 * g * l2 * c12]
+
+
 class ClosedFormLinks(LinkModel):
-    """Closed-form two-link link side (DESIGN.md §2).
+    """Closed-form two-link link side: the one home of the printed plant's formulas (docs/MODEL.md).
 
     Parameters
     ----------
@@ -577,29 +559,14 @@ class ClosedFormLinks(LinkModel):
         return m1 * float(s[0]), m2 * float(s[1])
 
     def _mass_matrix(self, q: FloatArray, m1: float, m2: float) -> FloatArray:
-        l1, l2 = self.params["l1"], self.params["l2"]
-        if self.kind == "paper-printed":
-            m12 = m1 * l1 * l2 * np.cos(q[0] - q[1])
-            return np.array([[(m1 + m2) * l1 * l1, m12], [m12, m2 * l2 * l2]])
-        c2 = np.cos(q[1])
-        m11 = m1 * l1 * l1 + m2 * (l1 * l1 + l2 * l2 + 2.0 * l1 * l2 * c2)
-        m12 = m2 * (l2 * l2 + l1 * l2 * c2)
-        return np.array([[m11, m12], [m12, m2 * l2 * l2]])
+        return np.array(closed_form_mass_matrix(self.kind, q, m1, m2, self.params["l1"], self.params["l2"], np))
 
     def _coriolis(self, q: FloatArray, v: FloatArray, m1: float, m2: float) -> FloatArray:
-        l1, l2 = self.params["l1"], self.params["l2"]
-        if self.kind == "paper-printed":
-            c = m2 * l1 * l2 * np.sin(q[1] - q[0])
-            return np.array([[0.0, -c * v[1]], [-c * v[0], 0.0]])
-        h = -m2 * l1 * l2 * np.sin(q[1])
-        return np.array([[h * v[1], h * (v[0] + v[1])], [-h * v[0], 0.0]])
+        return np.array(closed_form_coriolis(self.kind, q, v, m2, self.params["l1"], self.params["l2"], np))
 
     def _gravity(self, q: FloatArray, m1: float, m2: float) -> FloatArray:
-        l1, l2, g = self.params["l1"], self.params["l2"], self.params["g"]
-        if self.kind == "paper-printed":
-            return np.array([-(m1 + m2) * l1 * l1, -m2 * l2 * g * np.sin(q[1])])
-        c12 = np.cos(q[0] + q[1])
-        return np.array([(m1 + m2) * g * l1 * np.cos(q[0]) + m2 * g * l2 * c12, m2 * g * l2 * c12])
+        p = self.params
+        return np.array(closed_form_gravity(self.kind, q, m1, m2, p["l1"], p["l2"], p["g"], np))
 
     def mass_matrix(self, q: ArrayLike, mass_scale: ArrayLike | None = None) -> FloatArray:
         """Closed-form ``M(q)`` [kg·m²], shape ``(2, 2)``, symmetric."""

@@ -156,7 +156,7 @@ def robot_from_args(args: argparse.Namespace, *, keep_missing: bool = False):
     loader's ``MissingParameterError`` through instead: ``info`` shows such a robot), and the
     loader's ``lock=(…)`` / ``stiffness (K)`` hints read ``--lock …`` / ``--stiffness (K)``.
     """
-    from ..robot import MissingParameterError, load
+    from ..loading import MissingParameterError, load
 
     try:
         return load(args.robot, stiffness=args.stiffness, motor_inertia=args.motor_inertia,
