@@ -12,17 +12,31 @@ The analysis here is the linear, frozen-time view of the closed loop of eq. (4),
 :func:`frozen_growth_rate`
     the largest real part of the full flexible plant + GPIO + law, linearized with the
     parameters frozen at t.
+
+Design from the robot (this module's second half):
+
+:func:`elastic_modes`
+    the natural frequencies of the arm linearized at a configuration, and their range over the
+    workspace;
+:func:`sampled_margin`
+    the input-gain interval of the *sampled* loop (the discrete GPIO the simulator runs, the
+    exact ZOH chain, the law), by the eigenvalues of the discrete closed loop;
+:func:`design`
+    observer and tracking gains from the modes by named rules, the sampling check and the
+    margin against a scenario's parameter variation, as a :class:`Design`.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-__all__ = ["input_gain_margin", "alpha_ratio", "frozen_growth_rate"]
-
-
+__all__ = ["input_gain_margin", "alpha_ratio", "frozen_growth_rate", "elastic_modes", "ElasticModes",
+           "sampled_margin", "design", "Design", "DesignRules"]
 
 
 def _chain_closed_loop(m: int, omega_o: float, omega_c: float, g: float) -> np.ndarray:
@@ -60,19 +74,26 @@ def input_gain_margin(m: int, omega_o: float = 40.0, omega_c: float = 9.0) -> tu
     def stable(g):
         return np.linalg.eigvals(_chain_closed_loop(m, omega_o, omega_c, g)).real.max() < 0
 
+    return _stable_interval(stable)
+
+
+def _stable_interval(stable, step: float = 0.005, r_max: float = 10.0, iters: int = 20) -> tuple[float, float]:
+    """Interval around r = 1 where ``stable(r)`` holds: a ``step`` grid outwards from 1, then
+    ``iters`` bisections of the last bracket (width step·2⁻ⁱᵗᵉʳˢ). (nan, nan) if r = 1 is unstable;
+    an edge beyond ``r_max`` (or below 0) is returned as the first grid point past it."""
     if not stable(1.0):
         return (math.nan, math.nan)
 
     def edge(direction):
         g_in = 1.0
         while True:
-            g_out = g_in + direction * 0.005
-            if g_out <= 0.0 or g_out > 10.0:
+            g_out = g_in + direction * step
+            if g_out <= 0.0 or g_out > r_max:
                 return max(g_out, 0.0)
             if not stable(g_out):
                 break
             g_in = g_out
-        for _ in range(20):
+        for _ in range(iters):
             mid = 0.5 * (g_in + g_out)
             g_in, g_out = (mid, g_out) if stable(mid) else (g_in, mid)
         return 0.5 * (g_in + g_out)
@@ -150,3 +171,527 @@ def frozen_growth_rate(robot, scenario, t: np.ndarray, m: int = 5, omega_o: floa
             A[r, iq] += np.outer(G[:, 0], Kq[j]) + np.outer(G[:, 1], np.eye(n)[j])
         out[i] = np.linalg.eigvals(A).real.max()
     return out
+
+
+# --------------------------------------------------------------------------------------------
+# elastic modes
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ElasticModes:
+    """Elastic natural frequencies of a flexible-joint arm (undamped, gravity stiffness left out).
+
+    Attributes
+    ----------
+    q : ndarray (n,)
+        The configuration of :attr:`at_q` [rad or m].
+    at_q : ndarray (n,)
+        The n elastic frequencies at ``q``, ascending [rad/s].
+    lowest, highest : float
+        Smallest and largest elastic frequency over ``q`` and the sampled configurations [rad/s].
+    q_lowest, q_highest : ndarray (n,)
+        Where they occur.
+    samples : int
+        Configurations sampled uniformly within the joint limits (besides ``q``).
+    """
+
+    q: np.ndarray
+    at_q: np.ndarray
+    lowest: float
+    highest: float
+    q_lowest: np.ndarray
+    q_highest: np.ndarray
+    samples: int
+
+    def to_dict(self) -> dict:
+        """JSON-safe copy (lists and floats)."""
+        return {"q": self.q.tolist(), "at_q_rad_s": self.at_q.tolist(), "lowest_rad_s": float(self.lowest),
+                "highest_rad_s": float(self.highest), "q_lowest": self.q_lowest.tolist(),
+                "q_highest": self.q_highest.tolist(), "samples": int(self.samples)}
+
+
+def _modes_at(robot: Any, q: np.ndarray) -> np.ndarray:
+    """The n elastic frequencies at q [rad/s]: ``Kb v = ω² Mb v``, the n rigid zeros dropped."""
+    import scipy.linalg
+
+    n = robot.n
+    K = np.diag(np.asarray(robot.K, dtype=float))
+    Mb = np.zeros((2 * n, 2 * n))
+    Mb[:n, :n] = robot.mass_matrix(q)
+    Mb[n:, n:] = np.diag(np.asarray(robot.J, dtype=float))
+    Kb = np.block([[K, -K], [-K, K]])
+    w2 = scipy.linalg.eigh(Kb, Mb, eigvals_only=True)  # ascending; the first n are 0 (rigid motion)
+    return np.sqrt(np.clip(w2[n:], 0.0, None))
+
+
+def elastic_modes(robot: Any, q: ArrayLike | None = None, *, samples: int = 64, seed: int = 0) -> ElasticModes:
+    r"""Natural frequencies of the arm linearized at ``q``, and their range over the workspace.
+
+    The undamped flexible-joint arm of eq. (1) linearized at rest at ``q`` (gravity's stiffness
+    ∂G/∂q and the damping B left out) is ``Mb ẍ + Kb x = 0`` with ``x = (q, θ)``,
+    ``Mb = diag(M(q), J)`` and ``Kb = [[K, −K], [−K, K]]``. Its generalized eigenvalues
+    ``Kb v = ω² Mb v`` are n zeros (the arm and motors turning together) and the n elastic
+    frequencies returned here. A prismatic joint enters the same way (K in N/m, its M and J in
+    kg). For one joint, ``ω = √(K (1/M + 1/J))``.
+
+    Parameters
+    ----------
+    robot : FlexibleJointRobot
+    q : array_like (n,), optional
+        Default: the middle of the joint ranges (:func:`flexjoint.scenarios.nominal_configuration`).
+    samples : int
+        Configurations drawn uniformly within the joint limits (:func:`flexjoint.scenarios.joint_limits`)
+        for :attr:`ElasticModes.lowest` / :attr:`~ElasticModes.highest` (≥ 0).
+    seed : int
+        Seed of the sampling.
+
+    Returns
+    -------
+    ElasticModes
+    """
+    from .errors import InvalidArgument
+    from .scenarios import joint_limits, nominal_configuration
+
+    n = int(robot.n)
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 0:
+        raise InvalidArgument("samples", f"must be an integer ≥ 0 (configurations), got {samples!r}")
+    if q is None:
+        q = nominal_configuration(robot)
+    q = np.asarray(q, dtype=float)
+    if q.shape != (n,) or not np.all(np.isfinite(q)):
+        raise InvalidArgument("q", f"must be a finite configuration of shape ({n},), got shape {q.shape}")
+    lo, hi = joint_limits(robot)
+    configs = np.vstack([q[None], np.random.default_rng(seed).uniform(lo, hi, size=(int(samples), n))])
+    w = np.array([_modes_at(robot, c) for c in configs])
+    i_lo, i_hi = int(np.argmin(w[:, 0])), int(np.argmax(w[:, -1]))
+    return ElasticModes(q=q, at_q=w[0], lowest=float(w[i_lo, 0]), highest=float(w[i_hi, -1]),
+                        q_lowest=configs[i_lo], q_highest=configs[i_hi], samples=int(samples))
+
+
+# --------------------------------------------------------------------------------------------
+# the sampled loop's margin
+# --------------------------------------------------------------------------------------------
+
+
+def _sampled_closed_loop(Ad: np.ndarray, Bd: np.ndarray, H: np.ndarray, dt: float, r: float,
+                         rho: float) -> np.ndarray:
+    """Discrete closed loop of one joint, in the basis scaled by ``ρ^{−k}`` (state k has units
+    rad/s^k; scaling makes every entry O(1) while keeping the eigenvalues).
+
+    Plant: the chain ``Λ⁗ = r u`` sampled exactly with u held (ZOH); law (eq. 13 regulating to 0,
+    τ_v = 0 as eq. 14 gives unsaturated): ``u_k = −H_0 y_k − Σ_{i=1}^{3} H_i ẑ_i − ẑ_4`` on the
+    measured ``y_k = Λ_0`` and the current observer state; observer
+    ``z_{k+1} = A_d z_k + B_d (u_k, y_k)``. State ``(Λ_0…Λ_3, z_0…z_{N−1})``.
+    """
+    N = Ad.shape[0]
+    Phi = np.zeros((4, 4))
+    for k in range(4):
+        Phi += np.eye(4, k=k) * dt**k / math.factorial(k)
+    Gam = np.array([dt ** (4 - i) / math.factorial(4 - i) for i in range(4)])
+    kx = np.zeros(4)
+    kx[0] = -H[0]
+    kz = np.zeros(N)
+    kz[1:4] = -H[1:4]
+    kz[4] = -1.0
+    A = np.zeros((4 + N, 4 + N))
+    A[:4, :4] = Phi + r * np.outer(Gam, kx)
+    A[:4, 4:] = r * np.outer(Gam, kz)
+    A[4:, :4] = np.outer(Bd[:, 0], kx)
+    A[4:, 0] += Bd[:, 1]
+    A[4:, 4:] = Ad + np.outer(Bd[:, 0], kz)
+    d = np.concatenate((rho ** -np.arange(4.0), rho ** -np.arange(float(N))))
+    return d[:, None] * A / d[None, :]
+
+
+def sampled_margin(m: int, omega_o: float, omega_c: float, dt: float,
+                   discretization: str = "matched") -> tuple[float, float]:
+    """Interval of input-gain ratios ``r = α/α0`` for which the *sampled* loop is stable.
+
+    The loop is what the simulator runs on one joint of the chain ``Λ⁗ = r α0 τ`` (eq. 4 with
+    ``ξ = (r − 1) α0 τ``): the discrete GPIO of order m with the actual ``A_d, B_d`` at ``dt``
+    (:func:`flexjoint.observers.discretize`), the plant sampled exactly with τ held, and eq. (13)'s
+    linear part (``τ_v = 0``: unsaturated, eq. 14 drives it to zero whatever r is). Stable means
+    every eigenvalue of the discrete closed loop inside the unit circle. For ``ω_o dt → 0`` it tends
+    to the continuous :func:`input_gain_margin`. Same search as there (0.005 grid, bisection).
+    """
+    from .gains import ControllerGains, ObserverGains
+    from .observers import discretize
+
+    L = ObserverGains.from_bandwidth(m, omega_o, 1).L[:, 0]
+    H = ControllerGains.from_bandwidth(omega_c, 1).H[:, 0]
+    Ad, Bd = discretize(L, m, dt, discretization)
+
+    def stable(r):
+        return np.abs(np.linalg.eigvals(_sampled_closed_loop(Ad, Bd, H, dt, r, omega_o))).max() < 1.0
+
+    return _stable_interval(stable)
+
+
+def _pole_spread(m: int, omega_o: float, dt: float, discretization: str) -> float:
+    """Conditioning of the discrete GPIO: the largest distance of the computed eigenvalues of
+    ``A_d`` (scaled basis) from the designed pole ``e^{−ω_o dt}``, relative to the stability gap
+    ``1 − e^{−ω_o dt}``. Eigenvalue computation is backward stable, so this is how far one
+    rounding of the matrix moves the m+4 clustered poles; near 1 the sampled observer's poles
+    are at the mercy of rounding."""
+    from .gains import ObserverGains
+    from .observers import discretize
+
+    L = ObserverGains.from_bandwidth(m, omega_o, 1).L[:, 0]
+    Ad, _ = discretize(L, m, dt, discretization)
+    d = omega_o ** -np.arange(float(m + 4))
+    ev = np.linalg.eigvals(d[:, None] * Ad / d[None, :])
+    p = math.exp(-omega_o * dt)
+    return float(np.abs(ev - p).max() / (1.0 - p))
+
+
+# --------------------------------------------------------------------------------------------
+# the design
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class DesignRules:
+    """The named constants of :func:`design`'s rules (see its docstring for why each holds).
+
+    Attributes
+    ----------
+    observer_mode_ratio : float
+        R1: ``ω_o ≥ observer_mode_ratio · ω_e,max`` without model compensation.
+    reference_ratio : float
+        R2: ``ω_c ≥ reference_ratio · ω_r`` (ω_r the reference's fastest component [rad/s]);
+        6 × 1.5 rad/s is the paper's ω_c = 9.
+    lowest_mode_fraction : float
+        R2: ``ω_c ≥ lowest_mode_fraction · ω_e,min`` (a bandwidth that the lowest mode still
+        transmits quasi-statically).
+    min_ratio, max_ratio : float
+        R3: the search range of ``ω_o/ω_c``.
+    margin_slack : float
+        R3: the margin must contain the scenario's r range widened by this factor.
+    lam_ref, omega_c_ref : float
+        R4: ``λ = lam_ref (ω_c/omega_c_ref)^4`` (the paper's 2500 at 9 rad/s).
+    omega_o_dt_max : float
+        R5: ``ω_o dt`` above this costs the sampled margin more than ≈ 6 % against the continuous one.
+    mode_dt_max : float
+        R5: ``ω_e,max dt`` above this and RK4 no longer resolves the fastest spring mode accurately.
+    """
+
+    observer_mode_ratio: float = 3.0
+    reference_ratio: float = 6.0
+    lowest_mode_fraction: float = 0.5
+    min_ratio: float = 5.0
+    max_ratio: float = 200.0
+    margin_slack: float = 1.05
+    lam_ref: float = 2500.0
+    omega_c_ref: float = 9.0
+    omega_o_dt_max: float = 0.2
+    mode_dt_max: float = 0.5
+
+
+@dataclass(frozen=True)
+class Design:
+    """A controller design for one robot (what :func:`design` returns; frozen).
+
+    Attributes
+    ----------
+    robot : str
+    n : int
+    scheme : {"csmc", "adrc"}
+    order : int
+        GPIO order m.
+    dt : float
+        Sampling period the design was checked at [s].
+    discretization : str
+    omega_o, omega_c : float
+        Observer and tracking bandwidths [rad/s].
+    lam : float or None
+        CSMC gain λ [rad/s⁵] (None for ADRC).
+    compensation : str or None
+    modes : ElasticModes
+    reference_bandwidth : float
+        ω_r, the reference's fastest component [rad/s].
+    rules : dict
+        gain name → the rule (or "given") that set it, with its numbers.
+    omega_o_dt, mode_dt : float
+        ``ω_o dt`` and ``ω_e,max dt``.
+    pole_spread : float
+        Conditioning of the discrete GPIO (see :func:`_pole_spread`); ≪ 1 is well conditioned.
+    dt_ok : bool
+    dt_suggested : float or None
+        A sampling period that carries these gains when ``dt`` does not [s].
+    margin : (float, float)
+        r interval of the sampled loop (:func:`sampled_margin`).
+    margin_continuous : (float, float)
+        The same for the continuous loop (:func:`input_gain_margin`).
+    r_range : (float, float)
+        Smallest and largest eigenvalue of ``α α0⁻¹`` along the scenario (:func:`alpha_ratio`).
+    margin_ok : bool
+        ``margin`` contains ``r_range``.
+    scenario : str
+    notes : tuple of str
+    """
+
+    robot: str
+    n: int
+    scheme: str
+    order: int
+    dt: float
+    discretization: str
+    omega_o: float
+    omega_c: float
+    lam: float | None
+    compensation: str | None
+    modes: ElasticModes
+    reference_bandwidth: float
+    rules: dict = field(default_factory=dict)
+    omega_o_dt: float = math.nan
+    mode_dt: float = math.nan
+    pole_spread: float = math.nan
+    dt_ok: bool = True
+    dt_suggested: float | None = None
+    margin: tuple = (math.nan, math.nan)
+    margin_continuous: tuple = (math.nan, math.nan)
+    r_range: tuple = (math.nan, math.nan)
+    margin_ok: bool = True
+    scenario: str = ""
+    notes: tuple = ()
+
+    def controller(self):
+        """The law: ``CSMC.from_bandwidth`` or ``ADRC.from_bandwidth`` with these gains."""
+        from . import controllers as ctl
+
+        extra = {} if self.compensation is None else {"compensation": self.compensation}
+        if self.scheme == "csmc":
+            return ctl.CSMC.from_bandwidth(self.n, omega_c=self.omega_c, omega_o=self.omega_o, m=self.order,
+                                           lam=self.lam, **extra)
+        return ctl.ADRC.from_bandwidth(self.n, omega_c=self.omega_c, omega_o=self.omega_o, m=self.order, **extra)
+
+    def to_dict(self) -> dict:
+        """JSON-safe dict (floats, lists, strings; NaN → None)."""
+        def f(x):
+            return None if x is None or not math.isfinite(float(x)) else float(x)
+
+        return {
+            "robot": self.robot, "n": self.n, "scheme": self.scheme, "order": self.order, "dt": self.dt,
+            "discretization": self.discretization, "omega_o": f(self.omega_o), "omega_c": f(self.omega_c),
+            "lam": f(self.lam), "compensation": self.compensation,
+            "elastic_modes_rad_s": [f(self.modes.lowest), f(self.modes.highest)],
+            "modes": self.modes.to_dict(), "reference_bandwidth_rad_s": f(self.reference_bandwidth),
+            "rules": dict(self.rules), "omega_o_dt": f(self.omega_o_dt), "mode_dt": f(self.mode_dt),
+            "pole_spread": f(self.pole_spread), "dt_ok": bool(self.dt_ok), "dt_suggested": f(self.dt_suggested),
+            "margin": [f(v) for v in self.margin], "margin_continuous": [f(v) for v in self.margin_continuous],
+            "r_range": [f(v) for v in self.r_range], "margin_ok": bool(self.margin_ok),
+            "scenario": self.scenario, "notes": list(self.notes),
+        }
+
+
+def reference_bandwidth(reference: Any, duration: float) -> float:
+    """The fastest component ω_r [rad/s] of a reference signal: the largest frequency with a
+    non-zero amplitude for :class:`~flexjoint.signals.Sinusoids`; otherwise
+    ``max_j √(max|q⁗_j| / max|q̈_j|)`` on 2001 samples over ``[0, duration]`` (exact for one sinusoid)."""
+    from .signals import Sinusoids
+
+    if isinstance(reference, Sinusoids):
+        active = np.abs(reference.amplitudes) > 0
+        return float(np.max(reference.frequencies[active])) if active.any() else 0.0
+    jets = reference.jets(np.linspace(0.0, float(duration), 2001), 4)
+    q2, q4 = np.abs(jets[2]).max(axis=0), np.abs(jets[4]).max(axis=0)
+    ok = q2 > 0
+    return float(np.sqrt(q4[ok] / q2[ok]).max()) if ok.any() else 0.0
+
+
+def _ratio_for_margin(m: int, r_lo: float, r_hi: float, rules: DesignRules) -> tuple[float, bool]:
+    """R3: the smallest ``ω_o/ω_c`` in [min_ratio, max_ratio] whose continuous margin holds
+    ``[r_lo/slack, r_hi·slack]`` (the margin depends on the ratio only); bisection on log ratio."""
+    lo_need, hi_need = r_lo / rules.margin_slack, r_hi * rules.margin_slack
+
+    def holds(ratio):
+        a, b = input_gain_margin(m, ratio, 1.0)
+        return a < lo_need and b > hi_need
+
+    if holds(rules.min_ratio):
+        return rules.min_ratio, True
+    if not holds(rules.max_ratio):
+        return rules.max_ratio, False
+    a, b = math.log(rules.min_ratio), math.log(rules.max_ratio)
+    for _ in range(12):
+        mid = 0.5 * (a + b)
+        a, b = (a, mid) if holds(math.exp(mid)) else (mid, b)
+    return math.exp(b), True
+
+
+def _nice_dt_below(x: float) -> float:
+    """The largest 1-2-5 × 10^k value ≤ x."""
+    k = math.floor(math.log10(x))
+    for mant in (5.0, 2.0, 1.0):
+        if mant * 10.0**k <= x * (1 + 1e-12):
+            return mant * 10.0**k
+    return 10.0 ** (k - 1) * 5.0
+
+
+SCHEMES = ("csmc", "adrc")
+
+
+def design(robot: Any, *, scheme: str = "csmc", order: int | None = None, dt: float = 1e-4,
+           scenario: Any = None, omega_o: float | None = None, omega_c: float | None = None,
+           lam: float | None = None, compensation: str | None = None, discretization: str = "matched",
+           samples: int = 64, seed: int = 0, rules: DesignRules | None = None) -> Design:
+    r"""Observer and tracking gains from the robot's elastic modes, checked as sampled.
+
+    Rules (constants in :class:`DesignRules`; a gain given explicitly replaces its rule and is
+    only evaluated):
+
+    R1, observer bandwidth vs the modes: ``ω_o ≥ 3 ω_e,max``.
+        The GPIO estimates ξ of eq. (4), ``ξ = q⁗ − α0 τ``. Even with an exact model and no
+        disturbance ξ holds ``−α0 Γ``, and Γ carries terms ``K (M⁻¹ + J⁻¹) q̈ ≈ ω_e² q̈``: seen
+        from the chain ``q⁗ = α0 τ + ξ``, ξ closes a stiffness loop at the elastic frequencies.
+        An observer slower than the fastest of them returns ξ̂ with a lag of a large fraction of
+        a period at ω_e,max and the law's cancellation turns into feedback with the wrong phase.
+        (ur5, K = 1000, J = 0.5, ω_e,max = 255 rad/s, nominal: tracks at ω_o = 400, diverges at
+        300, i.e. needs ≈ 1.6 ω_e,max; the factor 3 leaves about a factor 2.) With
+        ``compensation="model"`` the law removes the nominal share of ξ itself and R1 is dropped.
+    R2, tracking bandwidth: ``ω_c = max(6 ω_r, ω_e,min / 2)``.
+        ω_r is the reference's fastest component (:func:`reference_bandwidth`); six times it keeps
+        the reference well inside the loop's bandwidth (the paper's 9 rad/s for its 1.5 rad/s
+        component). With exact cancellation the error obeys ``H(s) e = ξ̃`` (the estimation
+        residual), so raising ω_c reduces the error as ω_c⁻⁴: where the modes are fast ω_c rises
+        to half the lowest mode, which keeps the tracking bandwidth below every elastic mode (the
+        springs still transmit the link motion quasi-statically, the motor motion stays close to
+        the link motion and the torque demand small). When the lowest mode is slower than
+        6 ω_r (long chains) ω_c stays at 6 ω_r: simulation of the generated chains shows tracking
+        above the lowest mode works as long as R1 and R3 hold, while ω_c below it loses the
+        reference.
+    R3, input-gain margin: ``ω_o ≥ ρ ω_c``, ρ the smallest ratio in [5, 200] whose margin holds
+        the scenario's range of ``r = α/α0`` widened by 5 %.
+        With ``α ≠ α0`` the observer feeds back on the law's own torque (:func:`input_gain_margin`);
+        the continuous margin depends on ``ω_o/ω_c`` only, widening with it (m = 5: (0.87, 1.23) at
+        the paper's 40/9, ≈ (0.76, 1.34) at 60).
+    R4, sliding gain: ``λ = 2500 (ω_c / 9)⁴``.
+        Unsaturated, τ_v chatters by ±λ dt around zero (eq. 14) and that ripple reaches the error
+        through ``H(s)``, as ``λ dt / ω_c⁴``; keeping λ/ω_c⁴ at the paper's value keeps the ripple
+        at the paper's 3.8·10⁻⁵ rad (dt = 1e-4) while the reaching rate scales with the loop.
+    R5, sampling: ``ω_o dt ≤ 0.2`` and ``ω_e,max dt ≤ 0.5``.
+        At ``ω_o dt = 0.2`` the sampled margin (:func:`sampled_margin`, the real discrete loop)
+        is within ≈ 6 % of the continuous one; beyond it shrinks fast (m = 5, ω_o/ω_c = 60:
+        upper edge 1.33 continuous, 1.16 at ``ω_o dt = 0.5``). RK4 resolves the fastest spring
+        mode to ≈ 1e-4 relative per period below ``ω dt = 0.5``. When ``dt`` breaks either, the
+        design keeps the gains the modes need, sets ``dt_ok = False`` and proposes
+        ``dt_suggested`` (a 1-2-5 value that satisfies both). ``pole_spread`` reports the
+        conditioning of the discrete GPIO.
+
+    Parameters
+    ----------
+    robot : FlexibleJointRobot
+    scheme : {"csmc", "adrc"}
+    order : int, optional
+        GPIO order m; default 5 for CSMC (the paper's), 1 (the ESO) for ADRC.
+    dt : float
+        Sampling period [s].
+    scenario : Scenario, optional
+        Supplies the reference (R2) and the parameter variation (R3); default
+        :func:`flexjoint.scenarios.arm_scenario` of the robot at ``dt``.
+    omega_o, omega_c, lam : float, optional
+        Explicit gains [rad/s, rad/s, rad/s⁵]; each replaces its rule.
+    compensation : {None, "model"}
+        Passed to the law (see :meth:`Design.controller`); "model" drops R1.
+    discretization : {"matched", "zoh", "euler"}
+        The GPIO discretization checked.
+    samples, seed : int
+        Workspace sampling of :func:`elastic_modes`.
+    rules : DesignRules, optional
+
+    Returns
+    -------
+    Design
+    """
+    from .errors import InvalidArgument
+    from .scenarios import arm_scenario
+
+    rules = rules or DesignRules()
+    if scheme not in SCHEMES:
+        raise InvalidArgument("scheme", f"must be one of {SCHEMES}, got {scheme!r}")
+    m = (5 if scheme == "csmc" else 1) if order is None else order
+    if isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 1:
+        raise InvalidArgument("order", f"must be an integer ≥ 1 (GPIO order m), got {order!r}")
+    if compensation not in (None, "model"):
+        raise InvalidArgument("compensation", f"must be None or 'model', got {compensation!r}")
+    for name, v in (("dt", dt), ("omega_o", omega_o), ("omega_c", omega_c), ("lam", lam)):
+        if v is not None and not (np.isfinite(float(v)) and float(v) > 0):
+            raise InvalidArgument(name, f"must be a finite number > 0, got {v!r}")
+    dt = float(dt)
+    sc = scenario if scenario is not None else arm_scenario(robot, dt=dt)
+    modes = elastic_modes(robot, samples=samples, seed=seed)
+    w_r = reference_bandwidth(sc.reference, sc.duration)
+    t = np.linspace(0.0, float(sc.duration), 201)
+    ratios = alpha_ratio(robot, sc, t)
+    r_range = (float(ratios.min()), float(ratios.max()))
+    gains, rule_text, notes = _choose_gains(int(m), modes, w_r, r_range, omega_o, omega_c, lam,
+                                            scheme, compensation, rules)
+    check = _check_sampling(int(m), gains["omega_o"], gains["omega_c"], dt, modes.highest, discretization, rules)
+    margin_ok = bool(check["margin"][0] < r_range[0] and check["margin"][1] > r_range[1])
+    if not margin_ok:
+        notes.append(f"the scenario's r = α/α0 range [{r_range[0]:.3f}, {r_range[1]:.3f}] leaves the sampled "
+                     f"margin ({check['margin'][0]:.3f}, {check['margin'][1]:.3f})")
+    if not check["dt_ok"]:
+        notes.append(f"dt = {dt:g} s cannot carry ω_o = {gains['omega_o']:.4g} rad/s "
+                     f"(ω_o·dt = {check['omega_o_dt']:.3g}, ω_e,max·dt = {check['mode_dt']:.3g}); "
+                     f"use dt ≤ {check['dt_suggested']:g} s")
+    return Design(robot=str(robot.name), n=int(robot.n), scheme=scheme, order=int(m), dt=dt,
+                  discretization=discretization, omega_o=gains["omega_o"], omega_c=gains["omega_c"],
+                  lam=gains["lam"], compensation=compensation, modes=modes, reference_bandwidth=w_r,
+                  rules=rule_text, omega_o_dt=check["omega_o_dt"], mode_dt=check["mode_dt"],
+                  pole_spread=check["pole_spread"], dt_ok=check["dt_ok"], dt_suggested=check["dt_suggested"],
+                  margin=check["margin"], margin_continuous=check["margin_continuous"], r_range=r_range,
+                  margin_ok=margin_ok, scenario=str(getattr(sc, "name", "")), notes=tuple(notes))
+
+
+def _choose_gains(m, modes, w_r, r_range, omega_o, omega_c, lam, scheme, compensation, rules):
+    """Rules R1–R4 of :func:`design`; returns (gains, rule descriptions, notes)."""
+    text, notes = {}, []
+    if omega_c is None:
+        by_ref, by_mode = rules.reference_ratio * w_r, rules.lowest_mode_fraction * modes.lowest
+        omega_c = max(by_ref, by_mode)
+        text["omega_c"] = (f"R2: max({rules.reference_ratio:g}·ω_r = {by_ref:.4g}, "
+                           f"{rules.lowest_mode_fraction:g}·ω_e,min = {by_mode:.4g}) rad/s")
+    else:
+        text["omega_c"] = "given"
+    omega_c = float(omega_c)
+    if omega_o is None:
+        ratio, reachable = _ratio_for_margin(m, r_range[0], r_range[1], rules)
+        if not reachable:
+            notes.append(f"no ω_o/ω_c ≤ {rules.max_ratio:g} gives the GPIO(m = {m}) loop a margin holding "
+                         f"r ∈ [{r_range[0]:.3f}, {r_range[1]:.3f}]")
+        by_margin = ratio * omega_c
+        if compensation is None:
+            by_modes = rules.observer_mode_ratio * modes.highest
+            omega_o = max(by_modes, by_margin)
+            text["omega_o"] = (f"max(R1: {rules.observer_mode_ratio:g}·ω_e,max = {by_modes:.4g}, "
+                               f"R3: {ratio:.3g}·ω_c = {by_margin:.4g}) rad/s")
+        else:
+            omega_o = by_margin
+            text["omega_o"] = f"R3: {ratio:.3g}·ω_c = {by_margin:.4g} rad/s (model compensation: no R1)"
+    else:
+        text["omega_o"] = "given"
+    if scheme == "csmc":
+        if lam is None:
+            lam = rules.lam_ref * (omega_c / rules.omega_c_ref) ** 4
+            text["lam"] = f"R4: {rules.lam_ref:g}·(ω_c/{rules.omega_c_ref:g})^4 = {lam:.4g} rad/s^5"
+        else:
+            text["lam"] = "given"
+        lam = float(lam)
+    else:
+        lam = None
+    return {"omega_o": float(omega_o), "omega_c": omega_c, "lam": lam}, text, notes
+
+
+def _check_sampling(m, omega_o, omega_c, dt, w_max, discretization, rules) -> dict:
+    """Rule R5 of :func:`design` and the sampled/continuous margins at these gains."""
+    wo_dt, mode_dt = omega_o * dt, w_max * dt
+    dt_ok = wo_dt <= rules.omega_o_dt_max and mode_dt <= rules.mode_dt_max
+    suggested = None
+    if not dt_ok:
+        suggested = _nice_dt_below(min(rules.omega_o_dt_max / omega_o, rules.mode_dt_max / max(w_max, 1e-300)))
+    return {"omega_o_dt": wo_dt, "mode_dt": mode_dt, "dt_ok": bool(dt_ok), "dt_suggested": suggested,
+            "pole_spread": _pole_spread(m, omega_o, dt, discretization),
+            "margin": sampled_margin(m, omega_o, omega_c, dt, discretization),
+            "margin_continuous": input_gain_margin(m, omega_o, omega_c)}

@@ -295,3 +295,159 @@ def nominal_scenario(
     n = int(robot) if isinstance(robot, (int, np.integer)) else int(robot.n)
     ref = reference if reference is not None else sinusoid_reference(n, amplitude)
     return Scenario(reference=ref, torque_limit=torque_limit, duration=duration, dt=dt, start=start, name="nominal")
+
+
+# --------------------------------------------------------------------------------------------
+# the arm scenario: the paper's test shapes, sized to any arm
+# --------------------------------------------------------------------------------------------
+
+#: Position range [rad or m] assumed for a joint whose model gives no finite limits.
+DEFAULT_JOINT_RANGE = (-np.pi, np.pi)
+#: Limits of magnitude beyond this are "no limit" (Pinocchio fills absent URDF limits with huge values).
+_NO_LIMIT = 1e10
+
+
+def joint_limits(robot: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Position limits ``(lower, upper)`` per joint, each float64 (n,) [rad or m].
+
+    From the URDF through the Pinocchio model (``lowerPositionLimit``/``upperPositionLimit``)
+    where the link backend has one and the limits are finite; :data:`DEFAULT_JOINT_RANGE`
+    otherwise (closed-form backends, joints without limits).
+    """
+    n = int(robot.n)
+    lo = np.full(n, DEFAULT_JOINT_RANGE[0])
+    hi = np.full(n, DEFAULT_JOINT_RANGE[1])
+    model = getattr(robot.links, "model", None)
+    if model is not None and hasattr(model, "lowerPositionLimit"):
+        ml = np.asarray(model.lowerPositionLimit, dtype=float)
+        mu = np.asarray(model.upperPositionLimit, dtype=float)
+        if ml.shape == (n,) and mu.shape == (n,):
+            ok = np.isfinite(ml) & np.isfinite(mu) & (np.abs(ml) < _NO_LIMIT) & (np.abs(mu) < _NO_LIMIT) & (mu > ml)
+            lo[ok], hi[ok] = ml[ok], mu[ok]
+    return lo, hi
+
+
+def effort_limits(robot: Any) -> np.ndarray:
+    """Effort limits per joint from the URDF (Pinocchio ``effortLimit``), float64 (n,) [N·m or N];
+    ``inf`` where the model has none (absent, zero, or a closed-form backend)."""
+    n = int(robot.n)
+    out = np.full(n, np.inf)
+    model = getattr(robot.links, "model", None)
+    if model is not None and hasattr(model, "effortLimit"):
+        e = np.asarray(model.effortLimit, dtype=float)
+        if e.shape == (n,):
+            ok = np.isfinite(e) & (e > 0) & (e < _NO_LIMIT)
+            out[ok] = e[ok]
+    return out
+
+
+def nominal_configuration(robot: Any) -> np.ndarray:
+    """The middle of each joint's range (:func:`joint_limits`), float64 (n,) [rad or m]: the
+    configuration the arm scenario moves around, as far from the limits as the limits allow."""
+    lo, hi = joint_limits(robot)
+    return 0.5 * (lo + hi)
+
+
+def gravity_scale(robot: Any, q: np.ndarray) -> np.ndarray:
+    """Per-joint gravity torque scale [N·m or N], float64 (n,): ``max_k |G_j(q_k)|`` over the
+    configurations ``q`` (K, n), floored at 5 % of the largest joint's value so that a joint that
+    gravity does not load (a vertical axis) still gets a disturbance of the arm's size."""
+    G = np.abs(np.array([robot.gravity(qk) for qk in np.atleast_2d(q)]))
+    g = G.max(axis=0)
+    top = float(g.max())
+    if top <= 0.0:  # no gravity at all: 1 N·m per joint keeps the test non-trivial
+        return np.ones(int(robot.n))
+    return np.maximum(g, 0.05 * top)
+
+
+def arm_scenario(
+    robot: Any,
+    *,
+    range_fraction: float = 0.1,
+    max_amplitude: float = 0.5,
+    d1_fraction: float = 0.025,
+    d2_fraction: float = 0.09,
+    variation: float = 0.1,
+    torque_limit: Any = "urdf",
+    duration: float = 10.0,
+    dt: float = 1e-4,
+    start: str = "rest",
+) -> Scenario:
+    """The paper's Section 4 test sized to any arm (n joints, from its URDF).
+
+    - **Reference**: ``q_r = q_0 + a_j p_j(t)`` with ``q_0`` the middle of each joint's range
+      (:func:`nominal_configuration`), ``p_j`` the paper's shapes (``sin t`` on even joints,
+      ``0.5 sin t + 0.5 sin 1.5t`` on odd ones, :func:`sinusoid_reference`) and
+      ``a_j = min(range_fraction · (upper_j − lower_j), max_amplitude)``; exact jets to any order
+      (:class:`~flexjoint.signals.Sinusoids`).
+    - **Torque limits**: the URDF's effort limits where present (``inf`` elsewhere,
+      :func:`effort_limits`), unless ``torque_limit`` is given (None = unlimited).
+    - **Disturbances**: the paper's patterns (constant then ``d(t) = exp(−sin²10t) cos²5t``, first
+      on the link side, then on the motor side) on the paper's windows scaled to ``duration``
+      (d1 on [0.2T, 0.4T) and [0.4T, 0.6T), d2 on [0.6T, 0.8T) and [0.8T, T)), with amplitudes
+      ``d1_fraction`` and ``d2_fraction`` of the joint's gravity torque along the reference
+      (:func:`gravity_scale`); the defaults are the paper's ratios on its physical two-link
+      (2 and 7 N·m against ≈ 78 N·m of gravity on joint 1).
+    - **Parameter variation**: the paper's time shapes as relative changes of ±``variation``:
+      ``K (1 + v cos 0.5t)``, ``J (1 + v sin 0.2t)``, every body mass ``× (1 + v sin 0.5t)``.
+
+    Parameters
+    ----------
+    robot : FlexibleJointRobot
+    range_fraction : float
+        Reference amplitude as a fraction of each joint's range (> 0).
+    max_amplitude : float
+        Cap on the amplitude [rad or m] (> 0).
+    d1_fraction, d2_fraction : float
+        Disturbance amplitudes as fractions of the gravity scale (≥ 0).
+    variation : float
+        Relative amplitude of the K, J and mass variation, in [0, 1).
+    torque_limit : "urdf", None, float or array_like (n,)
+        Saturation [N·m]; "urdf" (default) reads the effort limits.
+    duration, dt : float
+        Simulated time and sampling period [s].
+    start : {"rest", "reference"}
+    """
+    from .errors import InvalidArgument
+
+    for name, value, low_ok in (("range_fraction", range_fraction, False), ("max_amplitude", max_amplitude, False),
+                                ("d1_fraction", d1_fraction, True), ("d2_fraction", d2_fraction, True)):
+        v = float(value)
+        if not np.isfinite(v) or v < 0 or (v == 0 and not low_ok):
+            raise InvalidArgument(name, f"must be finite and {'≥' if low_ok else '>'} 0, got {value!r}")
+    if not (0.0 <= float(variation) < 1.0):
+        raise InvalidArgument("variation", f"must be in [0, 1) (a relative amplitude), got {variation!r}")
+    n = int(robot.n)
+    lo, hi = joint_limits(robot)
+    q0 = 0.5 * (lo + hi)
+    a = np.minimum(range_fraction * (hi - lo), max_amplitude)
+    shape = np.array([[1.0, 0.0], [0.5, 0.5]])[np.arange(n) % 2]
+    reference = Sinusoids(a[:, None] * shape, [1.0, 1.5], offset=q0)
+    t_probe = np.linspace(0.0, 4.0 * np.pi, 64)  # both components repeat within 4π s
+    g = gravity_scale(robot, reference(t_probe))
+    T = float(duration)
+    bump = PaperBump()
+    d1 = Piecewise([(0.2 * T, 0.4 * T, Constant(d1_fraction * g)), (0.4 * T, 0.6 * T, Scaled(bump, d1_fraction * g))], shape=(n,))
+    d2 = Piecewise([(0.6 * T, 0.8 * T, Constant(d2_fraction * g)), (0.8 * T, 1.0 * T, Scaled(bump, d2_fraction * g))], shape=(n,))
+    v = float(variation)
+    if v > 0:
+        K = np.asarray(robot.K, dtype=float)
+        J = np.asarray(robot.J, dtype=float)
+        nb = int(robot.links.n_bodies)
+        stiffness = Sinusoids((v * K)[:, None], 0.5, np.pi / 2, offset=K)  # K (1 + v cos 0.5t)
+        motor_inertia = Sinusoids((v * J)[:, None], 0.2, 0.0, offset=J)
+        mass_scale = Sinusoids(np.full((nb, 1), v), 0.5, 0.0, offset=np.ones(nb))
+    else:
+        stiffness = motor_inertia = mass_scale = None
+    if isinstance(torque_limit, str):
+        if torque_limit != "urdf":
+            raise InvalidArgument("torque_limit", f"must be 'urdf', None, a number or one per joint, got {torque_limit!r}")
+        eff = effort_limits(robot)
+        torque_limit = None if np.all(np.isinf(eff)) else eff
+    return Scenario(reference=reference, d1=d1, d2=d2, mass_scale=mass_scale, stiffness=stiffness,
+                    motor_inertia=motor_inertia, torque_limit=torque_limit, duration=duration, dt=dt,
+                    start=start, name="arm")
+
+
+__all__ += ["arm_scenario", "joint_limits", "effort_limits", "nominal_configuration", "gravity_scale",
+            "DEFAULT_JOINT_RANGE"]
