@@ -637,15 +637,27 @@ def bench_symbolic(robot: Any, cfg: BenchConfig, *, budget_s: float | None = Non
 
 
 def bench_step(target: Target, robot: Any, cfg: BenchConfig) -> dict:
-    """Closed-loop cost per control step (hold run, slope of two durations) and a tracking run."""
+    """Closed-loop cost per control step (hold run, slope of two durations) and a tracking run.
+
+    Both use the gains of :func:`flexjoint.design.design` for the robot (CSMC, GPIO m = 5, checked
+    at ``cfg.dt``; its ω_o, ω_c, λ are in ``track_design``): the cost per step does not depend on
+    the gains, the tracking run's outcome does (the paper's ω_o = 40 is slower than most arms'
+    elastic modes).
+    """
     from .controllers import CSMC
+    from .design import design
     from .scenarios import nominal_scenario
     from .simulate import simulate
 
     n = robot.n
-    def run(bot: Any, duration: float, amplitude: float, log_every: int = 10**9) -> tuple[float, Any]:
-        sc = nominal_scenario(bot, amplitude=amplitude, torque_limit=None, duration=duration, dt=cfg.dt)
-        ctl = CSMC.from_bandwidth(n)
+    d = design(robot, dt=cfg.dt, scenario=nominal_scenario(robot, amplitude=cfg.track_amplitude,
+                                                           torque_limit=None, duration=cfg.track_duration,
+                                                           dt=cfg.dt))
+
+    def run(bot: Any, duration: float, amplitude: float, log_every: int = 10**9,
+            dt: float = cfg.dt) -> tuple[float, Any]:
+        sc = nominal_scenario(bot, amplitude=amplitude, torque_limit=None, duration=duration, dt=dt)
+        ctl = CSMC.from_bandwidth(n, omega_c=d.omega_c, omega_o=d.omega_o, m=d.order, lam=d.lam)
         t0 = time.perf_counter()
         res = simulate(bot, ctl, sc, compute_xi=False, progress=False, log_every=log_every)
         return time.perf_counter() - t0, res
@@ -674,8 +686,10 @@ def bench_step(target: Target, robot: Any, cfg: BenchConfig) -> dict:
     # negative); the slope between the fastest short and the fastest long run is
     st["from_minima"] = (min(longs) - min(shorts)) / (steps_long - steps_short)
     # tracking run: gravity on, sinusoidal reference (nominal scenario), record what happens
-    steps_track = int(round(cfg.track_duration / cfg.dt))
-    wall, res = run(robot, steps_track * cfg.dt, cfg.track_amplitude, log_every=10)
+    # (at the design's proposed dt where cfg.dt cannot carry the ω_o the modes need)
+    dt_track = cfg.dt if d.dt_ok else float(d.dt_suggested)
+    steps_track = int(round(cfg.track_duration / dt_track))
+    wall, res = run(robot, steps_track * dt_track, cfg.track_amplitude, log_every=10, dt=dt_track)
     done = int(res.meta["steps_done"])
     err = np.abs(res.error[np.isfinite(res.error).all(axis=1)]) if res.t.size else np.zeros((0, n))
     return {
@@ -690,6 +704,8 @@ def bench_step(target: Target, robot: Any, cfg: BenchConfig) -> dict:
         # wall time per step of the tracking run (set-up included; None if under 1000 steps ran)
         "track_us_per_step": wall / done * 1e6 if done >= 1000 else None,
         "track_max_abs_error_rad": float(err.max()) if err.size else None,  # every 10th step
+        "track_design": {"omega_o": d.omega_o, "omega_c": d.omega_c, "lam": d.lam, "order": d.order,
+                         "dt_ok": d.dt_ok, "dt_suggested": d.dt_suggested, "dt_track": dt_track},
     }
 
 
