@@ -1,0 +1,256 @@
+"""flexjoint.design: elastic modes against closed forms, the sampled loop's input-gain margin
+against an eigenvalue computation written here, the sampling check, the CLI; the arm scenario."""
+
+from __future__ import annotations
+
+import json
+import math
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+import scipy.linalg
+import scipy.optimize
+
+import flexjoint
+from flexjoint import cli, design, scenarios
+
+ONE_JOINT = """<?xml version="1.0"?>
+<robot name="{name}">
+  <link name="base"/>
+  <link name="body">
+    <inertial><origin xyz="0 0 0"/><mass value="{mass}"/>
+      <inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="{izz}"/></inertial>
+  </link>
+  <joint name="j1" type="{jtype}">
+    <parent link="base"/><child link="body"/><axis xyz="0 0 1"/>
+    <limit lower="{lo}" upper="{hi}" effort="{effort}" velocity="10"/>
+  </joint>
+</robot>
+"""
+
+
+def one_joint(tmp_path, jtype="revolute", mass=2.0, izz=0.7, lo=-1.0, hi=2.0, effort=40.0, **spring):
+    path = tmp_path / f"{jtype}.urdf"
+    path.write_text(ONE_JOINT.format(name=jtype, mass=mass, izz=izz, jtype=jtype, lo=lo, hi=hi, effort=effort))
+    return flexjoint.load(str(path), **spring)
+
+
+def test_one_joint_modes_match_closed_form(tmp_path):
+    K, J, I = 350.0, 0.4, 0.7
+    robot = one_joint(tmp_path, izz=I, stiffness=K, motor_inertia=J, motor_damping=0.1)
+    modes = design.elastic_modes(robot, samples=8)
+    want = math.sqrt(K * (1 / I + 1 / J))  # the only mode; M = izz, independent of q
+    # generalized symmetric eigenproblem of a 2×2: relative error a few ulps of its condition (~10)
+    assert modes.at_q.shape == (1,)
+    assert modes.at_q[0] == pytest.approx(want, rel=1e-12)
+    assert modes.lowest == pytest.approx(want, rel=1e-12) and modes.highest == pytest.approx(want, rel=1e-12)
+    assert modes.q[0] == pytest.approx(0.5)  # the middle of [-1, 2]
+
+
+def test_prismatic_joint_counts_with_its_mass(tmp_path):
+    K, J, m = 2.0e4, 3.0, 5.0  # N/m, kg (motor's reflected mass), kg
+    robot = one_joint(tmp_path, jtype="prismatic", mass=m, lo=-0.2, hi=0.3, stiffness=K, motor_inertia=J,
+                      motor_damping=1.0)
+    modes = design.elastic_modes(robot, samples=4)
+    assert modes.at_q[0] == pytest.approx(math.sqrt(K * (1 / m + 1 / J)), rel=1e-12)
+    lo, hi = scenarios.joint_limits(robot)
+    np.testing.assert_allclose([lo[0], hi[0]], [-0.2, 0.3])
+
+
+def two_link_mass(q, m1=2.0, m2=3.0, l1=1.0, l2=1.0):
+    """Point masses at the tips, relative angles: the closed-form M(q) of the physical two-link."""
+    c2 = math.cos(q[1])
+    return np.array([[(m1 + m2) * l1**2 + m2 * l2**2 + 2 * m2 * l1 * l2 * c2, m2 * l2**2 + m2 * l1 * l2 * c2],
+                     [m2 * l2**2 + m2 * l1 * l2 * c2, m2 * l2**2]])
+
+
+def test_two_link_modes_are_the_eigenvalues_of_the_closed_form_linearization():
+    robot = flexjoint.load("two-link")
+    K = np.diag(robot.K)
+    for q in ([0.3, -0.8], [1.0, 2.0], [0.0, 0.0]):
+        M = two_link_mass(q)
+        Mb = scipy.linalg.block_diag(M, np.diag(robot.J))
+        Kb = np.block([[K, -K], [-K, K]])
+        A = np.block([[np.zeros((4, 4)), np.eye(4)], [-np.linalg.solve(Mb, Kb), np.zeros((4, 4))]])
+        w = np.sort(np.abs(np.linalg.eigvals(A).imag))[::2]  # ±iω pairs → ω (two zeros, two modes)
+        got = design.elastic_modes(robot, q, samples=0).at_q
+        # non-symmetric eigvals of an 8×8 with entries O(100): ~1e-12 relative is rounding level
+        np.testing.assert_allclose(got, w[2:], rtol=1e-9)
+
+
+# ----------------------------------------------------------------------------------------------
+# margins, written independently: the loop in error coordinates of the observer
+
+
+def binomial(order, w):
+    return np.poly(np.full(order, -w))[1:][::-1]  # ascending, no leading 1
+
+
+def continuous_loop(m, wo, wc, r):
+    """Plant x = (q, q̇, q̈, q⃛), x⃛' = r u; observer ζ (m+4) with innovation gains l from
+    (s + wo)^{m+4}; u = −H0 q − H1 ζ1 − H2 ζ2 − H3 ζ3 − ζ4 (eq. 13 regulating, τ_v = 0)."""
+    N = m + 4
+    c = binomial(N, wo)  # c[i] multiplies s^i
+    l = c[::-1]  # innovation into state k: coefficient of s^{N-1-k}
+    H = binomial(4, wc)
+    ku = np.zeros(4 + N)
+    ku[0] = -H[0]
+    ku[4 + 1:4 + 4] = -H[1:4]
+    ku[4 + 4] = -1.0
+    A = np.zeros((4 + N, 4 + N))
+    for i in range(3):
+        A[i, i + 1] = 1.0
+    A[3] += r * ku
+    for k in range(N - 1):
+        A[4 + k, 4 + k + 1] = 1.0
+    A[4:, 0] += l  # + l (y − ζ0)
+    A[4:, 4] -= l
+    A[4 + 3] += ku  # the observer's chain input is u
+    return A
+
+
+def edges(stable_fn, lo_guess, hi_guess):
+    f = lambda r: 1.0 if stable_fn(r) else -1.0  # noqa: E731
+    return (scipy.optimize.bisect(lambda r: f(r), lo_guess, 1.0, xtol=1e-9),
+            scipy.optimize.bisect(lambda r: f(r), 1.0, hi_guess, xtol=1e-9))
+
+
+@pytest.mark.parametrize("m", [5, 1])
+def test_margin_at_the_papers_gains_matches_an_independent_eigenvalue_computation(m):
+    wo, wc = 40.0, 9.0
+    ref = edges(lambda r: np.linalg.eigvals(continuous_loop(m, wo, wc, r)).real.max() < 0, 0.3, 3.0)
+    # the library's grid + 20 bisections resolve an edge to 0.005·2⁻²⁰ ≈ 5e-9
+    np.testing.assert_allclose(design.input_gain_margin(m, wo, wc), ref, atol=1e-6)
+    # the sampled loop tends to the continuous one as ω_o·dt → 0 (edge shifts O(ω_o dt) = 4e-5 here)
+    np.testing.assert_allclose(design.sampled_margin(m, wo, wc, 1e-6), ref, atol=1e-3)
+    # at the paper's dt the sampled edges differ from the continuous ones by less than 1 %
+    lo, hi = design.sampled_margin(m, wo, wc, 1e-4)
+    assert abs(lo - ref[0]) < 0.01 and abs(hi - ref[1]) < 0.01
+    if m == 5:
+        assert ref[0] == pytest.approx(0.870, abs=2e-3) and ref[1] == pytest.approx(1.234, abs=2e-3)
+
+
+def test_sampled_margin_edges_are_where_the_discrete_loop_loses_stability():
+    """Discrete loop rebuilt here from the GPIO the simulator runs (its Ad, Bd)."""
+    from flexjoint.observers import GPIO
+
+    m, wo, wc, dt = 5, 1000.0, 50.0, 2e-4  # ω_o dt = 0.2: the sampled edges move away from the continuous
+    g = GPIO(1, m, wo, dt)
+    Ad, Bd = g.Ad[0], g.Bd[0]
+    H = binomial(4, wc)
+    Phi = scipy.linalg.expm(np.eye(4, k=1) * dt)
+    Gam = np.array([dt**4 / 24, dt**3 / 6, dt**2 / 2, dt])
+
+    def rho(r):
+        N = m + 4
+        ku = np.concatenate(([-H[0], 0, 0, 0], [0, -H[1], -H[2], -H[3], -1.0], np.zeros(N - 5)))
+        A = np.zeros((4 + N, 4 + N))
+        A[:4, :4] = Phi
+        A[:4] += r * np.outer(Gam, ku)
+        A[4:, 4:] = Ad
+        A[4:, 0] += Bd[:, 1]
+        A[4:] += np.outer(Bd[:, 0], ku)
+        s = wo ** -np.concatenate((np.arange(4.0), np.arange(float(N))))  # scaling keeps eigvals, O(1) entries
+        return np.abs(np.linalg.eigvals(s[:, None] * A / s[None, :])).max()
+
+    lo, hi = design.sampled_margin(m, wo, wc, dt)
+    assert rho(lo + 1e-3) < 1 < rho(lo - 1e-3) and rho(hi - 1e-3) < 1 < rho(hi + 1e-3)
+    clo, chi = design.input_gain_margin(m, wo, wc)
+    assert hi < chi - 0.01  # sampling costs margin at ω_o dt = 0.2
+
+
+# ----------------------------------------------------------------------------------------------
+# the design
+
+
+@pytest.fixture(scope="module")
+def stiff_two_link():
+    return flexjoint.load("two-link", stiffness=4.0e4, motor_inertia=0.05)
+
+
+def test_design_respects_dt(stiff_two_link):
+    coarse = design.design(stiff_two_link, dt=1e-3, samples=8)
+    w = coarse.modes.highest
+    assert coarse.omega_o >= 3 * w  # R1
+    assert not coarse.dt_ok and coarse.omega_o * 1e-3 > 0.2
+    ds = coarse.dt_suggested
+    assert ds < 1e-3 and coarse.omega_o * ds <= 0.2 and w * ds <= 0.5
+    fine = design.design(stiff_two_link, dt=ds, samples=8)
+    assert fine.dt_ok and fine.dt_suggested is None and fine.omega_o * ds <= 0.2
+    assert fine.margin[0] < fine.r_range[0] and fine.margin[1] > fine.r_range[1] and fine.margin_ok
+    assert "use dt" in " ".join(coarse.notes)
+
+
+def test_design_controller_and_explicit_gains():
+    robot = flexjoint.load("two-link")
+    d = design.design(robot, omega_o=40.0, omega_c=9.0, lam=2500.0, samples=4)
+    assert d.rules == {"omega_c": "given", "omega_o": "given", "lam": "given"}
+    np.testing.assert_allclose(d.margin, design.sampled_margin(5, 40.0, 9.0, 1e-4))
+    assert not d.margin_ok  # the arm scenario's ±10 % reaches r ≈ 0.80 < 0.87
+    c = d.controller()
+    assert type(c).__name__ == "CSMC" and c.observer_gains.m == 5
+    np.testing.assert_allclose(c.observer_gains.L[:, 0], binomial(9, 40.0))
+    np.testing.assert_allclose(c.lam, 2500.0)
+    a = design.design(robot, scheme="adrc", samples=4)
+    assert a.order == 1 and a.lam is None and type(a.controller()).__name__ == "ADRC"
+    json.dumps(d.to_dict())  # JSON-safe
+    with pytest.raises(ValueError, match="scheme"):
+        design.design(robot, scheme="pid")
+
+
+def test_cli_design_json_keys(capsys):
+    code = cli.main(["design", "two-link", "--samples", "4", "--json"])
+    assert code == 0
+    d = json.loads(capsys.readouterr().out)
+    for key in ("robot", "n", "elastic_modes_rad_s", "omega_o", "omega_c", "lam", "order", "dt", "margin"):
+        assert key in d, key
+    assert d["robot"] == "two-link" and d["n"] == 2 and d["order"] == 5 and d["dt"] == 1e-4
+    lo, hi = d["elastic_modes_rad_s"]
+    assert 0 < lo <= hi and len(d["margin"]) == 2 and d["margin"][0] < 1 < d["margin"][1]
+    assert cli.main(["design", "two-link", "--samples", "2", "--omega-o", "40"]) == 0
+    assert "ω_o = 40 rad/s" in capsys.readouterr().out
+
+
+# ----------------------------------------------------------------------------------------------
+# the arm scenario
+
+
+def test_arm_scenario_jets_are_exact_and_limits_come_from_the_urdf(tmp_path):
+    robot = flexjoint.load("two-link")
+    sc = scenarios.arm_scenario(robot)
+    root = ET.parse(str(_two_link_urdf())).getroot()
+    lims = [j.find("limit") for j in root.iter("joint") if j.get("type") in ("revolute", "prismatic")]
+    effort = np.array([float(x.get("effort")) for x in lims])
+    lower = np.array([float(x.get("lower")) for x in lims])
+    upper = np.array([float(x.get("upper")) for x in lims])
+    np.testing.assert_array_equal(sc.torque_limits, effort)
+    t = np.linspace(0.0, 10.0, 41)
+    q = sc.reference(t)
+    a = np.minimum(0.1 * (upper - lower), 0.5)
+    assert np.all(np.abs(q - 0.5 * (lower + upper)) <= a + 1e-12) and np.all(q > lower) and np.all(q < upper)
+    # central differences of order k−1 give order k: error h²/6·|x^(k+2)| ≤ h²/6·a·1.5^(k+2)
+    h = 1e-4
+    jets = sc.reference.jets(t, 4)
+    for k in range(1, 5):
+        fd = (sc.reference.jets(t + h, k - 1)[k - 1] - sc.reference.jets(t - h, k - 1)[k - 1]) / (2 * h)
+        np.testing.assert_allclose(fd, jets[k], atol=h**2 / 6 * 1.5 ** (k + 2) + 1e-9)
+    # parameter variation: the paper's time shapes, ±10 % relative
+    s = sc.sample(t, robot)
+    np.testing.assert_allclose(s.stiffness, robot.K * (1 + 0.1 * np.cos(0.5 * t))[:, None], rtol=1e-14)
+    np.testing.assert_allclose(s.motor_inertia, robot.J * (1 + 0.1 * np.sin(0.2 * t))[:, None], rtol=1e-14)
+    np.testing.assert_allclose(s.mass_scale, (1 + 0.1 * np.sin(0.5 * t))[:, None] * np.ones(2), rtol=1e-14)
+    # d1/d2 scaled to gravity along the reference
+    g = scenarios.gravity_scale(robot, sc.reference(np.linspace(0, 4 * np.pi, 64)))
+    mid = sc.sample([2.5, 6.5], robot)
+    np.testing.assert_allclose(mid.d1_jets[0, 0], 0.025 * g)
+    np.testing.assert_allclose(mid.d2[1], 0.09 * g)
+    # a URDF without effort limits → unlimited; given effort → that
+    r1 = one_joint(tmp_path, effort=0.0, stiffness=100.0, motor_inertia=1.0, motor_damping=0.1)
+    assert scenarios.arm_scenario(r1).torque_limit is None
+
+
+def _two_link_urdf():
+    from importlib import resources
+
+    return resources.files("flexjoint") / "models" / "two_link_fj.urdf"
