@@ -97,6 +97,14 @@ def omega_o_needed(robot, d, dt, compensation=None, steps=7) -> float | None:
     return math.exp(b)
 
 
+def torque_ratio(robot, dt) -> float:
+    """The torque the arm scenario's reference needs (exact flatness map) over the URDF limit, max over joints."""
+    from flexjoint.design import _reference_torque_ratio
+
+    sc = scenarios.arm_scenario(robot, dt=dt)
+    return _reference_torque_ratio(robot, sc, np.linspace(0.0, sc.duration, 201))
+
+
 def row(name: str) -> dict:
     robot = make_robot(name)
     d = design(robot)
@@ -106,6 +114,7 @@ def row(name: str) -> dict:
     out = {"robot": name, "n": robot.n, "design": d.to_dict(), "dt_used": dt,
            "nominal": run(robot, d.controller(), nominal(robot, dt)),
            "arm": run(robot, d.controller(), scenarios.arm_scenario(robot, dt=dt))}
+    out["reference_torque_ratio"] = torque_ratio(robot, dt)
     out["omega_o_needed"] = omega_o_needed(robot, d, dt)
     try:
         out["omega_o_needed_model_compensation"] = omega_o_needed(robot, d, dt, compensation="model")
@@ -121,8 +130,8 @@ def fmt(x, spec=".3g"):
 
 def markdown(rows: list[dict]) -> str:
     head = ("| robot | n | elastic modes [rad/s] | ω_o | ω_c | λ | dt [s] | margin (sampled) | r range | "
-            "nominal 3 s: max abs(e) last 1 s [rad] | arm 10 s: status, max abs(e) last 1 s [rad] | "
-            "ω_o needed | ω_o needed, model comp. |\n" + "|---" * 13 + "|")
+            "ref. torque / limit | nominal 3 s: max abs(e) last 1 s [rad] | arm 10 s: status, max abs(e) last 1 s [rad] | "
+            "ω_o needed | ω_o needed, model comp. |\n" + "|---" * 14 + "|")
     lines = [head]
     for r in rows:
         d = r["design"]
@@ -132,6 +141,7 @@ def markdown(rows: list[dict]) -> str:
             f"| {r['robot']} | {r['n']} | {fmt(d['elastic_modes_rad_s'][0])}–{fmt(d['elastic_modes_rad_s'][1])} | "
             f"{fmt(d['omega_o'], '.4g')} | {fmt(d['omega_c'], '.3g')} | {fmt(d['lam'], '.3g')} | {r['dt_used']:g} | "
             f"({fmt(d['margin'][0])}, {fmt(d['margin'][1])}) | [{fmt(d['r_range'][0])}, {fmt(d['r_range'][1])}] | "
+            f"{fmt(r.get('reference_torque_ratio'), '.2g')} | "
             f"{fmt(r['nominal']['max_abs_error_last_s'], '.2e')} ({r['nominal']['status'].split(':')[0]}) | "
             f"{status}, {fmt(arm['max_abs_error_last_s'], '.2e')} | {fmt(r['omega_o_needed'], '.4g')} | "
             f"{fmt(r.get('omega_o_needed_model_compensation'), '.4g')} |")
@@ -142,7 +152,11 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--only", default=None, help="comma list of row names (default: all, cheap first)")
     p.add_argument("--out", type=Path, default=Path("benchmarks/results/design_table"))
+    p.add_argument("--backfill-torque", action="store_true",
+                   help="only add reference_torque_ratio to the rows already in <out>.json and re-render")
     args = p.parse_args(argv)
+    if args.backfill_torque:
+        return backfill(args.out)
     names = args.only.split(",") if args.only else list(ROWS)
     js = args.out.with_suffix(".json")
     old = json.loads(js.read_text())["rows"] if js.exists() else []
@@ -164,6 +178,17 @@ def main(argv=None) -> int:
         js.write_text(json.dumps(data, indent=1, default=lambda o: None, allow_nan=False)
                       if False else json.dumps(_clean(data), indent=1))
         args.out.with_suffix(".md").write_text(markdown(ordered))
+    return 0
+
+
+def backfill(out: Path) -> int:
+    js = out.with_suffix(".json")
+    data = json.loads(js.read_text())
+    for r in data["rows"]:
+        if r.get("reference_torque_ratio") is None:
+            r["reference_torque_ratio"] = torque_ratio(make_robot(r["robot"]), r["dt_used"])
+    js.write_text(json.dumps(_clean(data), indent=1))
+    out.with_suffix(".md").write_text(markdown(data["rows"]))
     return 0
 
 

@@ -20,13 +20,14 @@ arms):
     ``null``) where nothing was derived within the budget.
 ``step_us``
     Wall time per control period of :func:`flexjoint.simulate.simulate` with CSMC (m = 5, the
-    paper's gains) at dt = 1e-4 s, RK4, from the slope between a short and a long run (the fixed
+    gains of :func:`flexjoint.design.design` for the robot) at dt = 1e-4 s, RK4, from the slope between a short and a long run (the fixed
     per-run set-up cancels; the numba compile is excluded by a warm-up run). Measured on a *hold*
     run: the same robot with gravity 0, reference ``q_r ≡ 0``, starting at rest, so the state
     stays at the equilibrium and the run never diverges; the compiled loop's work per step (CRBA,
     an n×n solve, the law, the GPIO, four ABA calls) does not depend on the values. The *tracking*
     run (gravity on, sinusoidal reference, the nominal scenario) is run too and reported with
-    its status (``"ok"`` or where it diverged), its own µs/step and its largest tracking error.
+    its status (``"ok"`` or where it diverged), its own µs/step, its largest tracking error and
+    the design it ran (``track_design``; at the design's proposed dt where 1e-4 s is too coarse).
 Memory
     ``peak_rss_mb`` is the process's peak resident set (``resource.getrusage(...).ru_maxrss``)
     after the robot's measurements. ``*_peak_mb`` are *increments* of the resident set (Linux

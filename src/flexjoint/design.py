@@ -427,6 +427,10 @@ class Design:
         Smallest and largest eigenvalue of ``α α0⁻¹`` along the scenario (:func:`alpha_ratio`).
     margin_ok : bool
         ``margin`` contains ``r_range``.
+    torque_ratio : float
+        ``max_j max_t |τ_r,j(t)| / τ_max,j``: the torque the reference itself needs (exact flatness
+        map, nominal parameters, no disturbance) against the scenario's limits; above 1 no law can
+        track the reference unsaturated (NaN without limits).
     scenario : str
     notes : tuple of str
     """
@@ -453,6 +457,7 @@ class Design:
     margin_continuous: tuple = (math.nan, math.nan)
     r_range: tuple = (math.nan, math.nan)
     margin_ok: bool = True
+    torque_ratio: float = math.nan
     scenario: str = ""
     notes: tuple = ()
 
@@ -481,6 +486,7 @@ class Design:
             "pole_spread": f(self.pole_spread), "dt_ok": bool(self.dt_ok), "dt_suggested": f(self.dt_suggested),
             "margin": [f(v) for v in self.margin], "margin_continuous": [f(v) for v in self.margin_continuous],
             "r_range": [f(v) for v in self.r_range], "margin_ok": bool(self.margin_ok),
+            "torque_ratio": f(self.torque_ratio),
             "scenario": self.scenario, "notes": list(self.notes),
         }
 
@@ -632,6 +638,10 @@ def design(robot: Any, *, scheme: str = "csmc", order: int | None = None, dt: fl
     if not margin_ok:
         notes.append(f"the scenario's r = α/α0 range [{r_range[0]:.3f}, {r_range[1]:.3f}] leaves the sampled "
                      f"margin ({check['margin'][0]:.3f}, {check['margin'][1]:.3f})")
+    torque_ratio = _reference_torque_ratio(robot, sc, t)
+    if torque_ratio > 1.0:
+        notes.append(f"the reference alone needs {torque_ratio:.3g}× the torque limit (exact flatness map, "
+                     "nominal parameters): no law tracks it unsaturated")
     if not check["dt_ok"]:
         notes.append(f"dt = {dt:g} s cannot carry ω_o = {gains['omega_o']:.4g} rad/s "
                      f"(ω_o·dt = {check['omega_o_dt']:.3g}, ω_e,max·dt = {check['mode_dt']:.3g}); "
@@ -642,7 +652,21 @@ def design(robot: Any, *, scheme: str = "csmc", order: int | None = None, dt: fl
                   rules=rule_text, omega_o_dt=check["omega_o_dt"], mode_dt=check["mode_dt"],
                   pole_spread=check["pole_spread"], dt_ok=check["dt_ok"], dt_suggested=check["dt_suggested"],
                   margin=check["margin"], margin_continuous=check["margin_continuous"], r_range=r_range,
-                  margin_ok=margin_ok, scenario=str(getattr(sc, "name", "")), notes=tuple(notes))
+                  margin_ok=margin_ok, torque_ratio=torque_ratio, scenario=str(getattr(sc, "name", "")),
+                  notes=tuple(notes))
+
+
+def _reference_torque_ratio(robot: Any, scenario: Any, t: np.ndarray) -> float:
+    """``max_j max_t |τ_r,j| / τ_max,j`` of the reference through the exact flatness map (eq. 3)
+    with the nominal parameters and no disturbance; NaN when the scenario has no torque limit."""
+    from . import flatness
+
+    lim = scenario.torque_limits
+    if not np.any(np.isfinite(lim)):
+        return math.nan
+    jets = np.ascontiguousarray(np.moveaxis(scenario.reference.jets(t, 4), 0, 1))  # (T, 5, n)
+    tau = np.abs(flatness.forward(robot, jets).tau).max(axis=0)
+    return float(np.max(np.where(np.isfinite(lim), tau / lim, 0.0)))
 
 
 def _choose_gains(m, modes, w_r, r_range, omega_o, omega_c, lam, scheme, compensation, rules):

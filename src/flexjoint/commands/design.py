@@ -59,6 +59,8 @@ def render(d: dict) -> str:
     ok = "inside" if d["margin_ok"] else "OUTSIDE"
     lines.append(f"  margin r = α/α0: sampled {_interval(d['margin'])}, continuous {_interval(d['margin_continuous'])}; "
                  f"{d['scenario']} scenario r ∈ [{d['r_range'][0]:.4g}, {d['r_range'][1]:.4g}] ({ok})")
+    if d.get("torque_ratio") is not None:
+        lines.append(f"  torque: the reference needs {d['torque_ratio']:.3g}× the scenario's torque limit at most")
     lines += [f"  note: {n}" for n in d["notes"]]
     return "\n".join(lines)
 
