@@ -128,7 +128,16 @@ def fmt(x, spec=".3g"):
     return "—" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, spec)
 
 
-def markdown(rows: list[dict]) -> str:
+def markdown(rows: list[dict], data: dict | None = None) -> str:
+    """The table (and, given the whole result, the command, machine and versions above it)."""
+    pre = ""
+    if data is not None:
+        m, v = data.get("machine", {}), data.get("versions", {})
+        pre = (f"Command: `{data.get('command')}`; machine: {m.get('cpu_model', m.get('machine', '?'))}, "
+               f"{m.get('cpu_count', '?')} cores, load average {m.get('load_average', '?')} (shared); "
+               f"versions: " + ", ".join(f"{k} {val}" for k, val in v.items()) + ". "
+               f"Targets: nominal ≤ {NOMINAL_TARGET:g} rad, arm ≤ {ARM_TARGET:g} rad (max abs(e) over the last second). "
+               "Arm status 'ok' only says the run did not diverge; compare the error with the target.\n\n")
     head = ("| robot | n | elastic modes [rad/s] | ω_o | ω_c | λ | dt [s] | margin (sampled) | r range | "
             "ref. torque / limit | nominal 3 s: max abs(e) last 1 s [rad] | arm 10 s: status, max abs(e) last 1 s [rad] | "
             "ω_o needed | ω_o needed, model comp. |\n" + "|---" * 14 + "|")
@@ -145,7 +154,7 @@ def markdown(rows: list[dict]) -> str:
             f"{fmt(r['nominal']['max_abs_error_last_s'], '.2e')} ({r['nominal']['status'].split(':')[0]}) | "
             f"{status}, {fmt(arm['max_abs_error_last_s'], '.2e')} | {fmt(r['omega_o_needed'], '.4g')} | "
             f"{fmt(r.get('omega_o_needed_model_compensation'), '.4g')} |")
-    return "\n".join(lines) + "\n"
+    return pre + "\n".join(lines) + "\n"
 
 
 def main(argv=None) -> int:
@@ -177,7 +186,7 @@ def main(argv=None) -> int:
         js.parent.mkdir(parents=True, exist_ok=True)
         js.write_text(json.dumps(data, indent=1, default=lambda o: None, allow_nan=False)
                       if False else json.dumps(_clean(data), indent=1))
-        args.out.with_suffix(".md").write_text(markdown(ordered))
+        args.out.with_suffix(".md").write_text(markdown(ordered, data))
     return 0
 
 
@@ -188,7 +197,7 @@ def backfill(out: Path) -> int:
         if r.get("reference_torque_ratio") is None:
             r["reference_torque_ratio"] = torque_ratio(make_robot(r["robot"]), r["dt_used"])
     js.write_text(json.dumps(_clean(data), indent=1))
-    out.with_suffix(".md").write_text(markdown(data["rows"]))
+    out.with_suffix(".md").write_text(markdown(data["rows"], data))
     return 0
 
 
