@@ -373,7 +373,8 @@ class DesignRules:
     omega_o_dt_max : float
         R5: ``ω_o dt`` above this costs the sampled margin more than ≈ 6 % against the continuous one.
     mode_dt_max : float
-        R5: ``ω_e,max dt`` above this and RK4 no longer resolves the fastest spring mode accurately.
+        R5: ``ω_e,max dt`` above this and RK4's phase error on the fastest spring mode,
+        ``(ω dt)⁵/120`` per step, passes 2.6·10⁻⁴.
     """
 
     observer_mode_ratio: float = 3.0
@@ -579,8 +580,8 @@ def design(robot: Any, *, scheme: str = "csmc", order: int | None = None, dt: fl
     R5, sampling: ``ω_o dt ≤ 0.2`` and ``ω_e,max dt ≤ 0.5``.
         At ``ω_o dt = 0.2`` the sampled margin (:func:`sampled_margin`, the real discrete loop)
         is within ≈ 6 % of the continuous one; beyond it shrinks fast (m = 5, ω_o/ω_c = 60:
-        upper edge 1.33 continuous, 1.16 at ``ω_o dt = 0.5``). RK4 resolves the fastest spring
-        mode to ≈ 1e-4 relative per period below ``ω dt = 0.5``. When ``dt`` breaks either, the
+        upper edge 1.33 continuous, 1.16 at ``ω_o dt = 0.5``). RK4's phase error on the fastest
+        spring mode is ``(ω dt)⁵/120`` per step, 2.6·10⁻⁴ at ``ω dt = 0.5``. When ``dt`` breaks either, the
         design keeps the gains the modes need, sets ``dt_ok = False`` and proposes
         ``dt_suggested`` (a 1-2-5 value that satisfies both). ``pole_spread`` reports the
         conditioning of the discrete GPIO.
