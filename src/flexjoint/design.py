@@ -194,6 +194,9 @@ class ElasticModes:
         Where they occur.
     samples : int
         Configurations sampled uniformly within the joint limits (besides ``q``).
+    gravity_highest : float
+        Largest ``√|λ(M⁻¹ ∂G/∂q)|`` over the same configurations [rad/s]: the rate gravity's
+        stiffness (left out of the modes) adds to the link side; a design input, not a mode.
     """
 
     q: np.ndarray
@@ -203,12 +206,14 @@ class ElasticModes:
     q_lowest: np.ndarray
     q_highest: np.ndarray
     samples: int
+    gravity_highest: float = 0.0
 
     def to_dict(self) -> dict:
         """JSON-safe copy (lists and floats)."""
         return {"q": self.q.tolist(), "at_q_rad_s": self.at_q.tolist(), "lowest_rad_s": float(self.lowest),
                 "highest_rad_s": float(self.highest), "q_lowest": self.q_lowest.tolist(),
-                "q_highest": self.q_highest.tolist(), "samples": int(self.samples)}
+                "q_highest": self.q_highest.tolist(), "samples": int(self.samples),
+                "gravity_highest_rad_s": float(self.gravity_highest)}
 
 
 def _modes_at(robot: Any, q: np.ndarray) -> np.ndarray:
@@ -265,8 +270,23 @@ def elastic_modes(robot: Any, q: ArrayLike | None = None, *, samples: int = 64, 
     configs = np.vstack([q[None], np.random.default_rng(seed).uniform(lo, hi, size=(int(samples), n))])
     w = np.array([_modes_at(robot, c) for c in configs])
     i_lo, i_hi = int(np.argmin(w[:, 0])), int(np.argmax(w[:, -1]))
+    wg = max(_gravity_rate(robot, c) for c in configs)
     return ElasticModes(q=q, at_q=w[0], lowest=float(w[i_lo, 0]), highest=float(w[i_hi, -1]),
-                        q_lowest=configs[i_lo], q_highest=configs[i_hi], samples=int(samples))
+                        q_lowest=configs[i_lo], q_highest=configs[i_hi], samples=int(samples),
+                        gravity_highest=float(wg))
+
+
+def _gravity_rate(robot: Any, q: np.ndarray) -> float:
+    """``√ max|λ(M(q)⁻¹ ∂G/∂q)|`` [rad/s], ∂G/∂q by central differences (h = 1e-6: truncation
+    O(h²) and rounding O(ε/h) relative, far below what a design rate needs)."""
+    n = robot.n
+    h = 1e-6
+    Gq = np.empty((n, n))
+    for k in range(n):
+        e = np.zeros(n)
+        e[k] = h
+        Gq[:, k] = (robot.gravity(q + e) - robot.gravity(q - e)) / (2 * h)
+    return float(np.sqrt(np.abs(np.linalg.eigvals(np.linalg.solve(robot.mass_matrix(q), Gq))).max()))
 
 
 # --------------------------------------------------------------------------------------------
@@ -548,14 +568,17 @@ def design(robot: Any, *, scheme: str = "csmc", order: int | None = None, dt: fl
     Rules (constants in :class:`DesignRules`; a gain given explicitly replaces its rule and is
     only evaluated):
 
-    R1, observer bandwidth vs the modes: ``ω_o ≥ 3 ω_e,max``.
+    R1, observer bandwidth vs the modes: ``ω_o ≥ 3 max(ω_e,max, ω_g,max)``.
         The GPIO estimates ξ of eq. (4), ``ξ = q⁗ − α0 τ``. Even with an exact model and no
         disturbance ξ holds ``−α0 Γ``, and Γ carries terms ``K (M⁻¹ + J⁻¹) q̈ ≈ ω_e² q̈``: seen
         from the chain ``q⁗ = α0 τ + ξ``, ξ closes a stiffness loop at the elastic frequencies.
         An observer slower than the fastest of them returns ξ̂ with a lag of a large fraction of
         a period at ω_e,max and the law's cancellation turns into feedback with the wrong phase.
         (ur5, K = 1000, J = 0.5, ω_e,max = 255 rad/s, nominal: tracks at ω_o = 400, diverges at
-        300, i.e. needs ≈ 1.6 ω_e,max; the factor 3 leaves about a factor 2.) With
+        300, i.e. needs ≈ 1.6 ω_e,max; the factor 3 leaves about a factor 2.) Gravity's
+        stiffness enters ξ the same way (``α0 J K⁻¹ ∂G/∂q q̈ = M⁻¹ ∂G/∂q q̈``), so its rate
+        ``ω_g = √|λ(M⁻¹ ∂G/∂q)|`` (:attr:`ElasticModes.gravity_highest`) counts as a mode here; it
+        matters on soft arms (the generated spatial chains), not on stiff ones. With
         ``compensation="model"`` the law removes the nominal share of ξ itself and R1 is dropped.
     R2, tracking bandwidth: ``ω_c = max(6 ω_r, ω_e,min / 2)``.
         ω_r is the reference's fastest component (:func:`reference_bandwidth`); six times it keeps
@@ -688,9 +711,11 @@ def _choose_gains(m, modes, w_r, r_range, omega_o, omega_c, lam, scheme, compens
                          f"r ∈ [{r_range[0]:.3f}, {r_range[1]:.3f}]")
         by_margin = ratio * omega_c
         if compensation is None:
-            by_modes = rules.observer_mode_ratio * modes.highest
+            fastest = max(modes.highest, modes.gravity_highest)
+            by_modes = rules.observer_mode_ratio * fastest
             omega_o = max(by_modes, by_margin)
-            text["omega_o"] = (f"max(R1: {rules.observer_mode_ratio:g}·ω_e,max = {by_modes:.4g}, "
+            which = "ω_e,max" if modes.highest >= modes.gravity_highest else "ω_g,max"
+            text["omega_o"] = (f"max(R1: {rules.observer_mode_ratio:g}·{which} = {by_modes:.4g}, "
                                f"R3: {ratio:.3g}·ω_c = {by_margin:.4g}) rad/s")
         else:
             omega_o = by_margin
