@@ -19,20 +19,22 @@ ONE_JOINT = """<?xml version="1.0"?>
 <robot name="{name}">
   <link name="base"/>
   <link name="body">
-    <inertial><origin xyz="0 0 0"/><mass value="{mass}"/>
-      <inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="{izz}"/></inertial>
+    <inertial><origin xyz="{com}"/><mass value="{mass}"/>
+      <inertia ixx="0.1" ixy="0" ixz="0" iyy="{iyy}" iyz="0" izz="{izz}"/></inertial>
   </link>
   <joint name="j1" type="{jtype}">
-    <parent link="base"/><child link="body"/><axis xyz="0 0 1"/>
+    <parent link="base"/><child link="body"/><axis xyz="{axis}"/>
     <limit lower="{lo}" upper="{hi}" effort="{effort}" velocity="10"/>
   </joint>
 </robot>
 """
 
 
-def one_joint(tmp_path, jtype="revolute", mass=2.0, izz=0.7, lo=-1.0, hi=2.0, effort=40.0, **spring):
+def one_joint(tmp_path, jtype="revolute", mass=2.0, izz=0.7, lo=-1.0, hi=2.0, effort=40.0, com="0 0 0",
+              axis="0 0 1", iyy=0.1, **spring):
     path = tmp_path / f"{jtype}.urdf"
-    path.write_text(ONE_JOINT.format(name=jtype, mass=mass, izz=izz, jtype=jtype, lo=lo, hi=hi, effort=effort))
+    path.write_text(ONE_JOINT.format(name=jtype, mass=mass, izz=izz, jtype=jtype, lo=lo, hi=hi, effort=effort,
+                                     com=com, axis=axis, iyy=iyy))
     return flexjoint.load(str(path), **spring)
 
 
@@ -46,6 +48,20 @@ def test_one_joint_modes_match_closed_form(tmp_path):
     assert modes.at_q[0] == pytest.approx(want, rel=1e-12)
     assert modes.lowest == pytest.approx(want, rel=1e-12) and modes.highest == pytest.approx(want, rel=1e-12)
     assert modes.q[0] == pytest.approx(0.5)  # the middle of [-1, 2]
+
+
+def test_gravity_rate_of_a_pendulum(tmp_path):
+    """A pendulum about y with its centre of mass at x = l: G(q) ∝ m g l cos q, so
+    ω_g = √(m g l |sin q| / (I_yy + m l²)); the modes ignore gravity and stay √(K(1/M + 1/J))."""
+    m, l, Iyy, K, J, g = 2.0, 0.4, 0.05, 500.0, 0.3, 9.81
+    robot = one_joint(tmp_path, mass=m, com=f"{l} 0 0", axis="0 1 0", iyy=Iyy, stiffness=K, motor_inertia=J,
+                      motor_damping=0.1)
+    Mq = Iyy + m * l**2
+    for q in (0.5, -0.9):
+        modes = design.elastic_modes(robot, [q], samples=0)
+        # central differences, h = 1e-6: relative error ~ h² + ε/h ≈ 1e-10
+        assert modes.gravity_highest == pytest.approx(math.sqrt(m * g * l * abs(math.sin(q)) / Mq), rel=1e-6)
+        assert modes.at_q[0] == pytest.approx(math.sqrt(K * (1 / Mq + 1 / J)), rel=1e-12)
 
 
 def test_prismatic_joint_counts_with_its_mass(tmp_path):
