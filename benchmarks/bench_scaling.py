@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""n-link scaling benchmark (issue #6): the script form of ``flexjoint bench``.
+"""n-link scaling benchmark: the script form of ``flexjoint bench``.
 
     python benchmarks/bench_scaling.py            # full run → benchmarks/results/bench.json + .png
     python benchmarks/bench_scaling.py --quick    # < 1 min

@@ -53,11 +53,12 @@ def test_config_validation():
 
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory):
-    """One small run through the CLI: spatial chains n = 2, 8, 10, panda, symbolic budget 4 s
-    (n = 2 derives, n = 8 runs out of budget, n = 10 is skipped)."""
+    """One small run through the CLI: spatial chains n = 2, 8, 10, panda, symbolic budget 10 s
+    (n = 2 derives: ≈ 1 s quiet, 4–5 s on a loaded 2-core machine; n = 8 runs out of budget: its
+    derive + lambdify take ≈ 45 s quiet; n = 10 is skipped)."""
     out = tmp_path_factory.mktemp("bench") / "bench.json"
     code = cli.main(["bench", "--quick", "--ns", "2,8,10", "--kinds", "spatial", "--arms", "panda",
-                     "--budget", "4", "--repeats", "3", "--json", str(out), "--quiet"])
+                     "--budget", "10", "--repeats", "3", "--json", str(out), "--quiet"])
     assert code == 0
     return out, json.loads(out.read_text())
 
@@ -100,7 +101,7 @@ def test_symbolic_budget_stops_the_sweep(small_run):
     assert rows["spatial_chain_10"]["symbolic_status"] == "skipped"
     chain = data["symbolic"]["chains"]["spatial"]
     assert chain["stopped_at"] == 8 and chain["largest_within_budget"] == 2
-    assert data["symbolic"]["budget_s"] == 4.0
+    assert data["symbolic"]["budget_s"] == 10.0
 
 
 def test_plot_and_table_written(small_run):
