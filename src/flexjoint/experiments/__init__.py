@@ -1,0 +1,24 @@
+"""Experiments as plans on one engine: compute → a result object → render → write.
+
+- :class:`Case` — one closed-loop run as plain data, with a stable :attr:`Case.case_id`;
+  :class:`Plan` — a list of distinct cases.
+- :func:`execute` (→ a pandas DataFrame, one row per case) and :func:`collect` (→ a
+  :class:`RunSet`: the table plus the full simulation results on request), on an executor:
+  :class:`LocalExecutor` (process pool, the default) or :class:`DaskExecutor` (``distributed``).
+- :class:`ResultStore` — Parquet parts under ``DIR/results/``, appended as cases finish, for
+  sweeps that can be interrupted and resumed.
+- :mod:`.spec` — ``flexjoint sweep`` spec files (TOML) → a plan; :mod:`.studies` — the studies
+  shipped with the package; :mod:`.reproduce` — the paper's comparison as a plan.
+"""
+
+from .case import CASE_FIELDS, Case, Plan
+from .engine import RunSet, collect, execute, plan_columns
+from .executors import DaskExecutor, Executor, LocalExecutor, make_executor
+from .run import build, column, run_case
+from .store import ResultStore, read_results
+
+__all__ = [
+    "Case", "Plan", "CASE_FIELDS", "RunSet", "collect", "execute", "plan_columns", "Executor",
+    "LocalExecutor", "DaskExecutor", "make_executor", "run_case", "build", "column", "ResultStore",
+    "read_results",
+]

@@ -1,0 +1,145 @@
+"""Run a :class:`~flexjoint.experiments.case.Plan`: :func:`execute` → a pandas DataFrame, one
+row per case; :func:`collect` → a :class:`RunSet` (the table plus, on request, the full
+simulation results, for renderers that draw time series).
+
+Columns: ``case_id``, the case's fields (:func:`~flexjoint.experiments.store.case_columns`),
+``status``, ``error``, the metric columns (:mod:`flexjoint.experiments.run`), ``wall_time_s``;
+rows in plan order.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping
+
+from ..errors import InvalidArgument
+from .case import Case, Plan
+from .executors import Executor, LocalExecutor
+from .run import metric_columns, robot_for
+from .store import ResultStore, table_columns, table_row
+
+__all__ = ["RunSet", "execute", "collect", "plan_columns"]
+
+
+@dataclass(frozen=True)
+class RunSet:
+    """What a plan produced.
+
+    Attributes
+    ----------
+    plan : Plan
+    table : pandas.DataFrame
+        One row per case of the plan, in plan order.
+    results : mapping case_id → SimulationResult
+        Full results of the cases run in this call with ``keep`` (empty otherwise).
+    executor : str
+        Description of where the cases ran.
+    """
+
+    plan: Plan
+    table: Any
+    results: Mapping[str, Any] = field(default_factory=dict)
+    executor: str = ""
+
+    def row(self, case: Case):
+        """The table row (a pandas Series) of ``case``."""
+        hit = self.table[self.table["case_id"] == case.case_id]
+        if hit.empty:
+            raise KeyError(f"case {case.case_id} is not in this run set")
+        return hit.iloc[0]
+
+    def result(self, case: Case):
+        """The kept SimulationResult of ``case`` (KeyError if it was not kept)."""
+        return self.results[case.case_id]
+
+
+def plan_columns(plan: Plan) -> list[str]:
+    """Metric columns of a plan (union over its cases, in first-seen order); loads each distinct
+    robot once here, so a robot that cannot be loaded is reported before any run."""
+    cols: dict[str, None] = {}
+    for c in plan:
+        try:
+            n = robot_for(c).n
+        except Exception as exc:
+            raise InvalidArgument("robot", f"cannot load robot {c.robot!r}: {exc}") from exc
+        cols.update(dict.fromkeys(metric_columns(c, n)))
+    return list(cols)
+
+
+def collect(plan: Plan, executor: Executor | None = None, *, store: str | None = None, resume: bool = False,
+            keep: bool = False, progress: bool | None = None,
+            on_row: Callable[[Case, dict], None] | None = None) -> RunSet:
+    """Run every case of ``plan`` (only the missing ones with ``resume``) and return a RunSet.
+
+    Parameters
+    ----------
+    executor : Executor, optional
+        Default :class:`LocalExecutor` (min(2, CPUs) processes); it is not closed here.
+    store : path, optional
+        A ``results/`` folder: rows are appended there as Parquet parts as cases finish, and the
+        returned table is read back from it (so it includes earlier runs with ``resume``).
+    resume : bool
+        Skip the cases whose ``case_id`` is already in ``store``; without it a non-empty store is
+        an error (nothing is overwritten).
+    keep : bool
+        Keep the full SimulationResult of every case run here (memory: ~25 MB per 50 s run of the
+        two-link at 1 ms logging).
+    progress : bool, optional
+        A tqdm bar on stderr (default: when stderr is a terminal).
+    on_row : callable, optional
+        Called with ``(case, row)`` as each case finishes (in this process).
+    """
+    import pandas as pd
+
+    cols = plan_columns(plan)
+    st = ResultStore(store, cols) if store is not None else None
+    todo = plan
+    if st is not None:
+        done = st.case_ids()
+        if done and not resume:
+            raise InvalidArgument("--out", f"{store} already holds {len(done)} results; pass --resume to "
+                                           "run only the missing cases, or choose another folder")
+        todo = plan.without(done)
+    ex = executor if executor is not None else LocalExecutor()
+    rows: dict[str, dict] = {}
+    results: dict[str, Any] = {}
+    show = sys.stderr.isatty() if progress is None else progress
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=len(todo), desc=plan.name, unit="case", disable=not show, file=sys.stderr)
+    try:
+        for case, row, res in ex.run(todo.cases, keep=keep):
+            if case.case_id in rows:  # a result delivered twice counts once
+                continue
+            rows[case.case_id] = row
+            if res is not None:
+                results[case.case_id] = res
+            if st is not None:
+                st.add(case, row)
+            if on_row is not None:
+                on_row(case, row)
+            bar.update(1)
+    finally:
+        bar.close()
+        if st is not None:
+            st.flush()
+    if st is not None:
+        table = st.read()
+        if table is None:
+            table = pd.DataFrame(columns=table_columns(cols))
+    else:
+        by_id = {c.case_id: c for c in todo}
+        table = pd.DataFrame([table_row(by_id[i], r, cols) for i, r in rows.items()],
+                             columns=table_columns(cols))
+    order = {cid: k for k, cid in enumerate(plan.case_ids)}
+    table = table[table["case_id"].isin(order)].copy()
+    table["_order"] = table["case_id"].map(order)
+    table = table.sort_values("_order").drop(columns="_order").reset_index(drop=True)
+    return RunSet(plan, table, results, ex.describe())
+
+
+def execute(plan: Plan, executor: Executor | None = None, **kwargs) -> Any:
+    """Run ``plan`` and return its results table (a pandas DataFrame, one row per case); keyword
+    arguments as :func:`collect`."""
+    return collect(plan, executor, **kwargs).table
