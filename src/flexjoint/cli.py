@@ -11,7 +11,7 @@ import importlib
 import sys
 
 #: Sub-command modules, in the order ``flexjoint --help`` lists them.
-COMMANDS = ("reproduce", "simulate", "flatness_check", "bench", "info")
+COMMANDS = ("reproduce", "simulate", "sweep", "flatness_check", "bench", "info")
 
 
 def build_parser() -> argparse.ArgumentParser:
