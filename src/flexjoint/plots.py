@@ -23,7 +23,7 @@ from matplotlib.figure import Figure
 
 from ._io import atomic_open
 
-__all__ = ["tracking_figure", "estimates_figure", "save_figure"]
+__all__ = ["tracking_figure", "estimates_figure", "save_figure", "figure_png"]
 
 #: Line colours per joint (true/reference dashed in the same colour, estimates/measured solid).
 _COLORS = ("tab:blue", "tab:red", "tab:green", "tab:orange", "tab:purple", "tab:brown")
@@ -162,6 +162,15 @@ def estimates_figure(result, *, joints=None, robust: bool = True) -> Figure:
     axes[-1].set_xlabel("t [s]")
     fig.suptitle(_title(result, "Estimates"), fontsize=9)
     return fig
+
+
+def figure_png(fig: Figure, *, dpi: int = 110) -> bytes:
+    """``fig`` rendered as PNG bytes (render first, write later: see :func:`save_figure`)."""
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    return buf.getvalue()
 
 
 def save_figure(fig: Figure, path: str | os.PathLike, *, dpi: int = 110) -> Path:

@@ -1,333 +1,71 @@
-r"""Reproduction of the paper's Section 4 comparison: Table 2, Figures 3–6, investigation, ablations.
+r"""Renderers and the writer of the paper reproduction (``flexjoint reproduce``).
 
-:func:`reproduce` runs the paper's scenario (``shared/DESIGN.md`` §3,
-:func:`flexjoint.scenarios.paper_scenario`) for the proposed scheme (GPIO m = 5 + CSMC, eqs. 6,
-12–13) and ADRC (ESO m = 1, eqs. 22–23) on the plant *as printed* in the paper
-(``flexjoint.load("paper-printed")``) and on the *physical* two-link arm of Table 1
-(``flexjoint.load()``, URDF on Pinocchio), and writes to an output directory:
+Input: a :class:`flexjoint.experiments.reproduce.Reproduction` (the plan, the results table and
+full results, the frozen-time analysis). Renderers return data, text or figures; :func:`render`
+builds every output in memory and :func:`write` writes them, each file atomically. Every number
+in the text is read from the reproduction (a run's table row or kept result, or the analysis),
+or from :mod:`flexjoint.paper` for the paper's own values.
 
-``table2.csv``, ``table2.json``
-    IAE and ITAE per window (0–10, 10–30, 30–50 s) and joint, per plant and scheme, with the
-    paper's values and ours/paper ratios (CSV). ``table2.json`` is a list of rows
-    ``{"plant", "scheme", "window": [t0, t1], "iae": [q1, q2], "itae": [q1, q2],
-    "paper_iae": [q1, q2] | null, "paper_itae": [q1, q2] | null}`` (the paper has values for
-    its own, printed plant only).
-``fig{3,4,5,6}_<scheme>_<kind>_<plant>.png``
-    Fig. 3/4 (positions vs references, errors, torques) and Fig. 5/6 (Λ̂0…Λ̂3 and ξ̂0 against
-    the true values) per plant; ``investigation_printed.png``.
-``investigation.json``, ``ablations.csv``, ``ablations.json`` (with ``ablations=True``)
-``metadata.json``, ``report.md``
-    Versions, robot, parameters, seed, start, discretization, dt, wall times; the report puts it
-    all together and says where every number comes from.
-
-Every file is written atomically (temporary file in the same directory, then :func:`os.replace`).
-
-IAE/ITAE come from :func:`flexjoint.metrics.integrate_abs_error` (rectangle rule on the logged
-samples; with ``log_every = 10`` the samples are 1 ms apart).
+Files: ``table2.csv``, ``table2.json`` (a list of rows ``{"plant", "scheme", "window": [t0, t1],
+"iae": [q1, q2] | null, "itae": [q1, q2] | null, "paper_iae": [q1, q2] | null, "paper_itae"}``),
+``fig{3,4,5,6}_<scheme>_<kind>_<plant>.png`` (the paper's Figures 3–6 per plant),
+``investigation_printed.png``, ``investigation.json``, ``ablations.csv`` / ``ablations.json``
+(with ablations), ``runs.csv`` (the plan's results table), ``metadata.json``, ``report.md``.
 """
 
 from __future__ import annotations
 
 import csv
-import dataclasses
 import io
 import json
 import math
 import os
 import platform
-import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any
 
 import numpy as np
 
-from . import controllers as _ctl
-from ._io import atomic_write, versions
-from . import metrics as _metrics
-from . import scenarios as _sc
-from .design import alpha_ratio, frozen_growth_rate, input_gain_margin
+from . import paper
 
-__all__ = [
-    "PAPER_TABLE2",
-    "WINDOWS",
-    "PLANTS",
-    "VARIATIONS",
-    "RunSpec",
-    "run_spec",
-    "window_metrics",
-    "table2_rows",
-    "input_gain_margin",
-    "alpha_ratio",
-    "frozen_growth_rate",
-    "atomic_write",
-    "reproduce",
-]
+__all__ = ["Figures", "table2_rows", "table2_csv", "investigation_data", "ablation_rows", "ablations_csv",
+           "figures", "investigation_figure", "metadata", "report_markdown", "render", "write",
+           "WITHIN_FACTOR"]
 
-#: Table 2 windows [s].
-WINDOWS: tuple[tuple[float, float], ...] = tuple(_metrics.PAPER_WINDOWS)
-
-#: The paper's Table 2: (scheme, window) → (IAE [q1, q2] rad·s, ITAE [q1, q2] rad·s²).
-PAPER_TABLE2: dict[tuple[str, tuple[float, float]], tuple[list[float], list[float]]] = {
-    ("ADRC", (0.0, 10.0)): ([0.4808, 0.5389], [2.2037, 2.1948]),
-    ("ADRC", (10.0, 30.0)): ([0.7354, 0.8552], [7.7594, 8.6446]),
-    ("ADRC", (30.0, 50.0)): ([0.7428, 0.8588], [7.3013, 8.5130]),
-    ("proposed", (0.0, 10.0)): ([0.0839, 0.1003], [0.0335, 0.0390]),
-    ("proposed", (10.0, 30.0)): ([0.0075, 0.0754], [0.0789, 1.0548]),
-    ("proposed", (30.0, 50.0)): ([0.0032, 0.0146], [0.0212, 0.1145]),
-}
-
-#: Plant names → ``flexjoint.load`` source.
-PLANTS: dict[str, str | None] = {"printed": "paper-printed", "physical": None}
-PLANT_TEXT = {
-    "printed": "the paper's Section 4 M, C, G exactly as printed (closed form, Table 1 values; "
-               "`flexjoint.load(\"paper-printed\")`)",
-    "physical": "the physical two-link arm of Table 1 (point masses at the link tips, gravity in the "
-                "arm's plane; URDF on Pinocchio, `flexjoint.load()`)",
-}
-
-#: Parameter-variation variants: "paper" (faithful: ΔK, ΔJ, Δm of Section 4), "paper-no-dJ"
-#: (the same without ΔJ: J = J0), "none" (true = nominal).
-VARIATIONS = ("paper", "paper-no-dJ", "none")
-
-SCHEME_TEXT = {
-    "proposed": "GPIO (m = 5, ω_o = 40) + CSMC (ω_c = 9, λ = 2500), eqs. (6), (12)–(13)",
-    "ADRC": "ESO (GPIO m = 1, ω_o = 40) + eq. (22), ω_c = 9",
-    "SMC": "GPIO (m = 5) + switching SMC, τ_v = η sign(σ), η = 10",
-    "BLSMC": "GPIO (m = 5) + boundary-layer SMC, τ_v = η sat(σ/φ), η = 10, φ = 0.5",
-}
+#: "Within a factor of" the paper: ratios in [1/2, 2].
+WITHIN_FACTOR = 2.0
 
 
 # ----------------------------------------------------------------------------------------------
-# runs
+# reading a run
 
 
-@dataclass(frozen=True)
-class RunSpec:
-    """One closed-loop run of the paper scenario.
-
-    Attributes
-    ----------
-    plant : {"printed", "physical"}
-    scheme : {"proposed", "ADRC", "SMC", "BLSMC"}
-        "proposed" is the CSMC law (eq. 13); "ADRC" is eq. (22) (τ_v = 0).
-    m : int, optional
-        GPIO order; default 5 (proposed, SMC, BLSMC) or 1 (ADRC, the ESO).
-    omega_o, omega_c : float
-        Observer and controller bandwidths [rad/s] (paper 40, 9).
-    lam : float
-        CSMC gain λ [rad/s⁵] (paper 2500).
-    anti_windup : {None, "clamp"}
-        CSMC only; None is the faithful law.
-    start : {"rest", "reference"}
-    discretization : {"matched", "zoh", "euler"}
-    variation : {"paper", "paper-no-dJ", "none"}
-    torque_limit : float or None
-        [N·m]; paper 100, None = unsaturated.
-    disturbance_scale : float
-        Factor on d1 and d2 (1 = paper, 0 = no external disturbance).
-    duration : float, optional
-        [s]; default the scenario's 50 s (or the caller's override).
-    label : str
-        Short name used in tables.
-    """
-
-    plant: str
-    scheme: str
-    m: int | None = None
-    omega_o: float = 40.0
-    omega_c: float = 9.0
-    lam: float = 2500.0
-    anti_windup: str | None = None
-    start: str = "rest"
-    discretization: str = "matched"
-    variation: str = "paper"
-    torque_limit: float | None = 100.0
-    disturbance_scale: float = 1.0
-    duration: float | None = None
-    label: str = ""
-
-    def __post_init__(self) -> None:
-        if self.plant not in PLANTS:
-            raise ValueError(f"plant must be one of {tuple(PLANTS)}, got {self.plant!r}")
-        if self.scheme not in SCHEME_TEXT:
-            raise ValueError(f"scheme must be one of {tuple(SCHEME_TEXT)}, got {self.scheme!r}")
-        if self.variation not in VARIATIONS:
-            raise ValueError(f"variation must be one of {VARIATIONS}, got {self.variation!r}")
-        if self.start not in _sc.STARTS:
-            raise ValueError(f"start must be one of {_sc.STARTS}, got {self.start!r}")
-
-    @property
-    def order(self) -> int:
-        """GPIO order actually used."""
-        return int(self.m if self.m is not None else (1 if self.scheme == "ADRC" else 5))
-
-    def controller(self, n: int):
-        """The built-in law of this run for ``n`` joints."""
-        kw = dict(omega_c=self.omega_c, omega_o=self.omega_o, m=self.order)
-        if self.scheme == "proposed":
-            return _ctl.CSMC.from_bandwidth(n, lam=self.lam, anti_windup=self.anti_windup, **kw)
-        if self.scheme == "ADRC":
-            return _ctl.ADRC.from_bandwidth(n, **kw)
-        if self.scheme == "SMC":
-            return _ctl.SMC.from_bandwidth(n, **kw)
-        return _ctl.BLSMC.from_bandwidth(n, **kw)
-
-    def scenario(self, robot, duration: float | None = None):
-        """The paper scenario with this run's start, limit, disturbance scale and variation."""
-        dur = float(duration if duration is not None else (self.duration or 50.0))
-        sc = _sc.paper_scenario(
-            robot, start=self.start, torque_limit=self.torque_limit, duration=dur,
-            disturbance_scale=self.disturbance_scale,
-            variation=None if self.variation == "none" else "paper",
-        )
-        if self.variation == "paper-no-dJ":
-            sc = dataclasses.replace(sc, motor_inertia=None)
-        return sc
-
-    def describe(self) -> str:
-        """One line: law, observer, options."""
-        bits = [f"{self.scheme}", f"m={self.order}", f"ω_o={self.omega_o:g}"]
-        if self.scheme == "proposed":
-            bits.append(f"aw={self.anti_windup or 'none'}")
-        bits += [self.discretization, f"start={self.start}", f"var={self.variation}",
-                 f"τmax={'∞' if self.torque_limit is None else f'{self.torque_limit:g}'}"]
-        if self.disturbance_scale != 1.0:
-            bits.append(f"d×{self.disturbance_scale:g}")
-        return " ".join(bits)
+def _wl(w) -> str:
+    return f"{w[0]:g}_{w[1]:g}"
 
 
-_ROBOTS: dict[str, Any] = {}
+def _wname(w) -> str:
+    return f"{w[0]:g}–{w[1]:g} s"
 
 
-def _robot(plant: str):
-    if plant not in _ROBOTS:
-        import flexjoint
-
-        _ROBOTS[plant] = flexjoint.load(PLANTS[plant])
-    return _ROBOTS[plant]
-
-
-def run_spec(spec: RunSpec, *, duration: float | None = None, log_every: int = 10,
-             progress: bool | None = None):
-    """Simulate one :class:`RunSpec`; returns the :class:`~flexjoint.simulate.SimulationResult`
-    with ``meta`` extended by ``plant``, ``scheme``, ``start``, ``variation``, ``torque_limit``,
-    ``disturbance_scale``, ``spec`` (the whole spec) and ``wall_time_total_s`` (including the
-    reverse flatness map)."""
-    from .simulate import simulate
-
-    robot = _robot(spec.plant)
-    sc = spec.scenario(robot, duration if duration is not None else spec.duration)
-    ctl = spec.controller(robot.n)
-    obs = ctl.make_observer(robot.n, sc.dt, spec.discretization)
-    t0 = time.perf_counter()
-    res = simulate(robot, ctl, sc, observer=obs, log_every=log_every, progress=progress)
-    res.meta.update({
-        "plant": spec.plant, "scheme": spec.scheme, "start": spec.start,
-        "variation": spec.variation, "torque_limit": spec.torque_limit,
-        "disturbance_scale": spec.disturbance_scale, "spec": dataclasses.asdict(spec),
-        "wall_time_total_s": time.perf_counter() - t0,
-    })
-    return res
+def _vals(rep, case, metric: str, w, n: int = 2) -> list[float] | None:
+    """A run's metric per joint on window w (None when the run does not reach it)."""
+    row = rep.row(case)
+    v = [float(row[f"{metric}_{_wl(w)}_q{j + 1}"]) for j in range(n)]
+    return None if any(math.isnan(x) for x in v) else v
 
 
-def window_metrics(result, windows: Iterable[tuple[float, float]] = WINDOWS) -> list[dict]:
-    """IAE [rad·s] and ITAE [rad·s²] per window and joint (``flexjoint.metrics``, rectangle rule).
-
-    Returns a list of ``{"window": [t0, t1], "iae": [..n], "itae": [..n], "covered": s}``;
-    ``iae``/``itae`` are None for a window the run does not reach (``covered == 0``).
-    """
-    t = np.asarray(result.t, float)
-    out = []
-    for t0, t1 in windows:
-        if t.size == 0:
-            out.append({"window": [t0, t1], "iae": None, "itae": None, "covered": 0.0})
-            continue
-        i, w, cov = _metrics.integrate_abs_error(t, result.error, t0, t1,
-                                                  period=_metrics.sample_period(result))
-        ok = cov > 1e-9 * (t1 - t0)  # a window past the run's end is covered only to rounding
-        out.append({"window": [float(t0), float(t1)], "covered": float(cov),
-                    "iae": [float(v) for v in i] if ok else None,
-                    "itae": [float(v) for v in w] if ok else None})
-    return out
+def _status(rep, case) -> str:
+    return str(rep.row(case)["status"])
 
 
-def _paper(plant: str, scheme: str, window) -> tuple[list[float] | None, list[float] | None]:
-    if plant != "printed":
-        return None, None
-    v = PAPER_TABLE2.get((scheme, (float(window[0]), float(window[1]))))
-    return (list(v[0]), list(v[1])) if v else (None, None)
-
-
-def _ratio(ours, paper):
-    if ours is None or paper is None:
-        return None
-    return [o / p if p else None for o, p in zip(ours, paper)]
-
-
-def table2_rows(results: dict[tuple[str, str], Any]) -> list[dict]:
-    """Table 2 rows (the ``table2.json`` schema) for ``{(plant, scheme): result}``."""
-    rows = []
-    for (plant, scheme), res in results.items():
-        for wm in window_metrics(res):
-            p_iae, p_itae = _paper(plant, scheme, wm["window"])
-            rows.append({"plant": plant, "scheme": scheme, "window": wm["window"],
-                         "iae": wm["iae"], "itae": wm["itae"],
-                         "paper_iae": p_iae, "paper_itae": p_itae})
-    return rows
-
-
-# ----------------------------------------------------------------------------------------------
-# files
-
-
-def _json_dump(obj) -> str:
-    return json.dumps(_metrics._json(obj), indent=2, ensure_ascii=False) + "\n"
-
-
-def _csv_text(header: list[str], rows: list[list]) -> str:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(header)
-    for r in rows:
-        w.writerow(["" if v is None else (f"{v:.6g}" if isinstance(v, float) else v) for v in r])
-    return buf.getvalue()
-
-
-def _table2_csv(rows: list[dict], specs: dict[tuple[str, str], RunSpec], results) -> str:
-    header = ["plant", "scheme", "t0", "t1", "iae_q1", "iae_q2", "itae_q1", "itae_q2",
-              "paper_iae_q1", "paper_iae_q2", "paper_itae_q1", "paper_itae_q2",
-              "ratio_iae_q1", "ratio_iae_q2", "ratio_itae_q1", "ratio_itae_q2",
-              "start", "discretization", "variation", "log_every", "status"]
-    out = []
-    for r in rows:
-        sp = specs[(r["plant"], r["scheme"])]
-        res = results[(r["plant"], r["scheme"])]
-        ri, rt = _ratio(r["iae"], r["paper_iae"]), _ratio(r["itae"], r["paper_itae"])
-        pad = lambda v: list(v) if v is not None else [None, None]  # noqa: E731
-        out.append([r["plant"], r["scheme"], r["window"][0], r["window"][1], *pad(r["iae"]),
-                    *pad(r["itae"]), *pad(r["paper_iae"]), *pad(r["paper_itae"]), *pad(ri),
-                    *pad(rt), sp.start, sp.discretization, sp.variation,
-                    res.meta.get("log_every"), res.status])
-    return _csv_text(header, out)
-
-
-def _robot_meta(plant: str) -> dict:
-    r = _robot(plant)
-    d = {"plant": plant, "name": r.name, "links": r.links.kind, "n": r.n,
-         "joint_names": list(r.joint_names), "K": r.K.tolist(), "J": r.J.tolist(),
-         "B": r.B.tolist(), "body_masses": np.asarray(r.links.body_masses).tolist()}
-    params = getattr(r.links, "params", None)
-    if params:
-        d["closed_form_params"] = dict(params)
-    g0 = r.gravity(np.zeros(r.n))
-    d["gravity_at_q0_Nm"] = np.asarray(g0).tolist()
-    return d
-
-
-# ----------------------------------------------------------------------------------------------
-# formatting helpers for report.md
+def _sat(res, t0: float, t1: float) -> np.ndarray:
+    m = (res.t >= t0) & (res.t < t1)
+    if not np.any(m):
+        return np.full(res.n, np.nan)
+    return np.mean(res.tau_cmd[m] != res.tau[m], axis=0)
 
 
 def _f(x, nd=4) -> str:
@@ -339,336 +77,210 @@ def _f(x, nd=4) -> str:
     return f"{x:.{nd}f}"
 
 
-def _fr(x) -> str:
-    return "—" if x is None else f"{x:.2f}"
+def _vec(v, fmt="{:.4f}") -> str:
+    return "—" if v is None else "[" + ", ".join(_f(x) if fmt == "f" else fmt.format(x) for x in v) + "]"
 
 
-def _wname(w) -> str:
-    return f"{w[0]:g}–{w[1]:g} s"
+def _fv(v) -> str:
+    return "—" if v is None else "[" + ", ".join(_f(x) for x in v) + "]"
 
 
-def _md_table(header: list[str], rows: list[list[str]]) -> str:
+def _md_table(header, rows) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
     return "\n".join(lines)
 
 
-def _sat_fraction(res, t0, t1) -> np.ndarray:
-    t = res.t
-    m = (t >= t0) & (t < t1)
-    if not np.any(m):
-        return np.full(res.n, np.nan)
-    return np.mean(res.tau_cmd[m] != res.tau[m], axis=0)
-
-
-def _segments(t: np.ndarray, mask: np.ndarray, step: float) -> str:
-    """Contiguous stretches of ``t[mask]`` as "a–b s, c–d s" (gaps larger than 1.5 steps split)."""
+def _segments(t: np.ndarray, mask: np.ndarray, step: float) -> list[tuple[float, float]]:
+    """Contiguous stretches of ``t[mask]`` (gaps larger than 1.5 steps split)."""
     tt = t[mask]
     if tt.size == 0:
-        return "none"
+        return []
     cut = np.where(np.diff(tt) > 1.5 * step)[0]
-    starts = np.r_[tt[0], tt[cut + 1]]
-    ends = np.r_[tt[cut], tt[-1]] + step
-    return ", ".join(f"{a:.1f}–{b:.1f} s" for a, b in zip(starts, ends))
+    return list(zip(np.r_[tt[0], tt[cut + 1]], np.r_[tt[cut], tt[-1]] + step))
 
 
-def _sum(v) -> float | None:
-    return None if v is None else float(np.sum(v))
+def _seg_text(segs) -> str:
+    return ", ".join(f"{a:.1f}–{b:.1f} s" for a, b in segs) or "none"
+
+
+def _x(a, b) -> str:
+    """``a/b`` as "1.23" ("—" when either is missing)."""
+    if a is None or b is None or not b or not math.isfinite(a / b):
+        return "—"
+    return f"{a / b:.2f}"
+
+
+def _ratio(ours, ref):
+    if ours is None or ref is None:
+        return None
+    return [o / p if p else None for o, p in zip(ours, ref)]
 
 
 # ----------------------------------------------------------------------------------------------
-# the driver
+# Table 2
 
 
-@dataclass
-class _Run:
-    key: str
-    spec: RunSpec
-    result: Any
-    wall: float
-    windows: list[dict] = field(default_factory=list)
-    shared: bool = False
+def table2_rows(rep) -> list[dict]:
+    """Table 2 rows (the ``table2.json`` schema), plants and schemes in plan order."""
+    rows = []
+    for (plant, scheme), case in rep.plan.main.items():
+        for w in paper.WINDOWS:
+            cell = paper.table2_cell(scheme, w) if plant == "printed" else None
+            rows.append({"plant": plant, "scheme": scheme, "window": [float(w[0]), float(w[1])],
+                         "iae": _vals(rep, case, "iae", w), "itae": _vals(rep, case, "itae", w),
+                         "paper_iae": list(cell[0]) if cell else None, "paper_itae": list(cell[1]) if cell else None})
+    return rows
 
 
-def reproduce(out: str | os.PathLike = "flexjoint-out", *, plants: Iterable[str] = ("printed", "physical"),
-              start: str = "rest", discretization: str = "matched", variation: str = "paper",
-              ablations: bool = False, investigate: bool = True, duration: float | None = None,
-              log_every: int = 10, progress: bool | None = None, jobs: int = 1,
-              echo: Callable[[str], None] | None = None, command: str | None = None) -> dict:
-    """Run the paper comparison and write all outputs to ``out``; returns a summary dict.
+def _csv_text(header, rows) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    for r in rows:
+        w.writerow(["" if v is None else (f"{v:.6g}" if isinstance(v, float) else v) for v in r])
+    return buf.getvalue()
 
-    Parameters
-    ----------
-    out : path
-        Output directory (created).
-    plants : iterable of {"printed", "physical"}
-    start : {"rest", "reference"}
-        Initial plant state (default at rest at q = q_r(0); the paper does not say).
-    discretization : {"matched", "zoh", "euler"}
-        GPIO discretization of the main runs.
-    variation : {"paper", "paper-no-dJ", "none"}
-        Parameter variation of the main runs (default the paper's, faithful).
-    ablations : bool
-        Add GPIO order m = 1…5 under CSMC and ADRC, CSMC with/without anti-windup, SMC and BLSMC
-        with their chattering index, per plant.
-    investigate : bool
-        Add the 10–30 s investigation runs (printed plant, 30 s each, and two physical-plant
-        checks) and the frozen-loop analysis.
-    duration : float, optional
-        Override the 50 s (tests); investigation runs are then capped at it too.
-    log_every : int
-        Log every k-th control period (default 10: 1 ms samples; memory and post-processing).
-    progress : bool, optional
-        simulate's tqdm bar (default: when stderr is a terminal; off in worker processes).
-    jobs : int
-        Runs in parallel worker processes (1: in this process, in order). The numbers do not
-        depend on it; the order of the terminal lines does.
-    echo : callable, optional
-        One line per run (default: print to stderr).
-    command : str, optional
-        The command line, recorded in the metadata.
-    """
-    t_all = time.perf_counter()
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    plants = list(dict.fromkeys(plants))
-    for p in plants:
-        if p not in PLANTS:
-            raise ValueError(f"plant must be one of {tuple(PLANTS)}, got {p!r}")
-    if duration is not None and not (float(duration) > 0):
-        raise ValueError(f"duration must be > 0 s, got {duration!r}")
-    if echo is None:
-        def echo(s):
-            print(s, file=sys.stderr, flush=True)
-    base = dict(start=start, discretization=discretization, variation=variation)
-    full = float(duration) if duration is not None else 50.0
-    inv_dur = min(full, 30.0)
 
-    plan: list[tuple[str, RunSpec]] = []
-    aliases: dict[str, str] = {}  # investigation rows that are a main run
-    for p in plants:
-        plan.append((f"{p}/proposed", RunSpec(p, "proposed", label="proposed", **base)))
-        plan.append((f"{p}/ADRC", RunSpec(p, "ADRC", label="ADRC", **base)))
-    other_start = "reference" if start == "rest" else "rest"
-    if investigate and "printed" in plants:
-        aliases["inv/faithful (as Table 2)"] = "printed/proposed"
-        inv = [
-            ("anti-windup clamp", {"anti_windup": "clamp"}),
-            ("no torque limit", {"torque_limit": None}),
-            *[(f"GPIO {d}", {"discretization": d}) for d in ("matched", "zoh", "euler") if d != discretization],
-            (f"start {other_start}", {"start": other_start}),
-            ("ω_o = 80", {"omega_o": 80.0}),
-            ("no d1, d2", {"disturbance_scale": 0.0}),
-            ("no ΔJ (J = J0)", {"variation": "paper-no-dJ"}),
-        ]
-        for label, kw in inv:
-            # the discretization changes every window: those variants run the full length
-            dur_v = None if "discretization" in kw else inv_dur
-            sp = RunSpec("printed", "proposed", duration=dur_v, label=label, **{**base, **kw})
-            plan.append((f"inv/{label}", sp))
-        aliases["inv/ADRC"] = "printed/ADRC"
-    if investigate and "physical" in plants:
-        plan.append(("invphys/no torque limit", RunSpec("physical", "proposed", torque_limit=None,
-                                                         label="no torque limit", **base)))
-        plan.append(("invphys/no ΔJ (J = J0)", RunSpec("physical", "proposed", label="no ΔJ (J = J0)",
-                                                        **{**base, "variation": "paper-no-dJ"})))
-    if ablations:
-        for p in plants:
-            for m in range(1, 6):
-                plan.append((f"abl/{p}/CSMC m={m}", RunSpec(p, "proposed", m=m, label=f"CSMC m={m}", **base)))
-            for m in range(1, 6):
-                plan.append((f"abl/{p}/ADRC m={m}", RunSpec(p, "ADRC", m=m, label=f"ADRC m={m}", **base)))
-            plan.append((f"abl/{p}/CSMC m=5 clamp", RunSpec(p, "proposed", anti_windup="clamp",
-                                                             label="CSMC m=5 anti-windup clamp", **base)))
-            plan.append((f"abl/{p}/CSMC m=5 λ=250", RunSpec(p, "proposed", lam=250.0,
-                                                             label="CSMC m=5 λ=250", **base)))
-            plan.append((f"abl/{p}/SMC", RunSpec(p, "SMC", label="SMC m=5 (η=10)", **base)))
-            plan.append((f"abl/{p}/BLSMC", RunSpec(p, "BLSMC", label="BLSMC m=5 (η=10, φ=0.5)", **base)))
+def table2_csv(rep, rows: list[dict]) -> str:
+    """``table2.csv``: Table 2 flattened, with ours/paper ratios and the run's settings."""
+    header = ["plant", "scheme", "t0", "t1", "iae_q1", "iae_q2", "itae_q1", "itae_q2",
+              "paper_iae_q1", "paper_iae_q2", "paper_itae_q1", "paper_itae_q2",
+              "ratio_iae_q1", "ratio_iae_q2", "ratio_itae_q1", "ratio_itae_q2",
+              "start", "discretization", "variation", "log_every", "status", "case_id"]
+    pad = lambda v: list(v) if v is not None else [None, None]  # noqa: E731
+    out = []
+    for r in rows:
+        c = rep.plan.main[(r["plant"], r["scheme"])]
+        out.append([r["plant"], r["scheme"], r["window"][0], r["window"][1], *pad(r["iae"]), *pad(r["itae"]),
+                    *pad(r["paper_iae"]), *pad(r["paper_itae"]), *pad(_ratio(r["iae"], r["paper_iae"])),
+                    *pad(_ratio(r["itae"], r["paper_itae"])), c.start, c.discretization, c.variation,
+                    c.log_every, _status(rep, c), c.case_id])
+    return _csv_text(header, out)
 
-    # identical specs run once (e.g. the ablation's CSMC m=5 is the main proposed run)
-    cache: dict[tuple, _Run] = {}
-    runs: dict[str, _Run] = {}
-    todo = []
-    for key, sp in plan:
-        dur = min(sp.duration, full) if sp.duration is not None else full
-        ident = (dataclasses.replace(sp, label="", duration=None, m=sp.order), dur)
-        todo.append((key, sp, dur, ident))
-    first: dict[tuple, tuple[str, RunSpec, float]] = {}
-    for key, sp, dur, ident in todo:
-        first.setdefault(ident, (key, sp, dur))
-    done = 0
 
-    def finished(ident, res, wall):
-        nonlocal done
-        key, sp, dur = first[ident]
-        done += 1
-        cache[ident] = _Run(key, sp, res, wall, window_metrics(res))
-        ia = [w["iae"] for w in cache[ident].windows]
-        ia_txt = " ".join("[" + ", ".join(_f(v, 4) for v in w) + "]" if w else "—" for w in ia)
-        echo(f"[{done:2d}/{len(first)}] {sp.plant:8s} {sp.label[:34]:34s} {dur:4.0f} s sim in "
-             f"{wall:5.1f} s  IAE/window {ia_txt}" + ("" if res.ok else f"  ({res.status})"))
+# ----------------------------------------------------------------------------------------------
+# investigation and ablations (data)
 
-    jobs = max(1, min(int(jobs), len(first)))
-    if jobs == 1:
-        for ident, (key, sp, dur) in first.items():
-            finished(ident, *_timed_run(sp, dur, log_every, progress))
-    else:
-        import concurrent.futures as cf
-        import multiprocessing as mp
 
-        # warm the numba cache in this process first (one short run), so workers only load it
-        _timed_run(next(iter(first.values()))[1], 1e-3, 1, False)
-        # spawn, not fork: the parent has used OpenMP (Pinocchio), which fork() would break
-        ctx = mp.get_context("spawn")
-        with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
-            futs = {pool.submit(_timed_run, sp, dur, log_every, False): ident
-                    for ident, (key, sp, dur) in first.items()}
-            for fut in cf.as_completed(futs):
-                finished(futs[fut], *fut.result())
-    for key, sp, dur, ident in todo:
-        r = cache[ident]
-        runs[key] = r if r.key == key else dataclasses.replace(r, key=key, spec=sp, shared=True)
+def _windows_of(rep, case) -> list[dict]:
+    return [{"window": [w[0], w[1]], "iae": _vals(rep, case, "iae", w), "itae": _vals(rep, case, "itae", w)}
+            for w in paper.WINDOWS]
 
-    for k, target in aliases.items():
-        label = "faithful (as Table 2)" if target.endswith("proposed") else "ADRC (as Table 2)"
-        runs[k] = dataclasses.replace(runs[target], key=k, spec=dataclasses.replace(runs[target].spec, label=label),
-                                      shared=True)
-    # keep the investigation rows in a readable order: the faithful run first
-    main_keys = [k for k in runs if k.split("/")[0] in PLANTS]
-    inv_keys = sorted((k for k in runs if k.startswith("inv/")),
-                      key=lambda k: (k != "inv/faithful (as Table 2)", k == "inv/ADRC"))
-    rest = [k for k in runs if k not in main_keys and k not in inv_keys]
-    runs = {k: runs[k] for k in main_keys + inv_keys + rest}
-    main = {(p, s): runs[f"{p}/{s}"].result for p in plants for s in ("proposed", "ADRC")}
-    specs = {(p, s): runs[f"{p}/{s}"].spec for p in plants for s in ("proposed", "ADRC")}
-    rows = table2_rows(main)
-    files: list[str] = []
 
-    def put(name, data):
-        atomic_write(out / name, data)
-        files.append(name)
+def _plant_of(case) -> str:
+    return next(p for p, src in paper.PLANTS.items() if src == case.robot)
 
-    put("table2.json", _json_dump(rows))
-    put("table2.csv", _table2_csv(rows, specs, main))
 
-    # figures (paper numbering: 3 ADRC tracking, 4 proposed tracking, 5 ADRC est., 6 proposed est.)
+def investigation_data(rep) -> dict:
+    """``investigation.json``: the variant runs and the chain-model margins."""
+    runs = []
+    for v in rep.plan.investigation + rep.plan.physical_checks:
+        res = rep.result(v.case)
+        row = rep.row(v.case)
+        runs.append({"plant": _plant_of(v.case), "label": v.label, "case_id": v.case.case_id,
+                     "case": v.case.to_dict(), "status": str(row["status"]), "wall_time_s": float(row["wall_time_s"]),
+                     "windows": _windows_of(rep, v.case),
+                     "saturated_fraction": {_wname(w): _sat(res, *w) for w in paper.WINDOWS},
+                     "max_abs_tau_v": np.max(np.abs(res.tau_v), axis=0) if len(res.t) else None})
+    a = rep.analysis
+    return {"runs": runs, "analysis": {
+        "input_gain_margin": {f"m={m}": list(v) for m, v in a.get("input_gain_margin", {}).items()},
+        "input_gain_margin_m5_omega_o": {f"ω_o={w:g}": list(v) for w, v in a.get("input_gain_margin_m5_omega_o", {}).items()},
+    }}
+
+
+def ablation_rows(rep) -> list[dict]:
+    """One row per ablation run (``ablations.json``)."""
+    from .metrics import chattering
+
+    rows = []
+    for plant, variants in rep.plan.ablations.items():
+        for v in variants:
+            res, c = rep.result(v.case), v.case
+            ws = _windows_of(rep, c)
+            rows.append({"plant": plant, "label": v.label, "law": paper.SCHEMES[c.scheme].law, "m": c.order,
+                         "anti_windup": None if c.anti_windup == "none" else c.anti_windup, "lam": c.lam,
+                         "case_id": c.case_id, "status": _status(rep, c), "windows": ws,
+                         "total_iae": [None if w["iae"] is None else float(np.sum(w["iae"])) for w in ws],
+                         "chattering_index": chattering(res),
+                         "saturated_fraction": np.mean(res.tau_cmd != res.tau, axis=0) if len(res.t) else None,
+                         "wall_time_s": float(rep.row(c)["wall_time_s"])})
+    return rows
+
+
+def ablations_csv(rows: list[dict]) -> str:
+    header = ["plant", "label", "law", "m", "anti_windup", "status"]
+    for w in paper.WINDOWS:
+        header += [f"iae_q1_{_wl(w)}", f"iae_q2_{_wl(w)}"]
+    header += ["chattering_q1", "chattering_q2", "saturated_q1", "saturated_q2"]
+    out = []
+    for a in rows:
+        r = [a["plant"], a["label"], a["law"], a["m"], a["anti_windup"] or "none", a["status"]]
+        for w in a["windows"]:
+            r += list(w["iae"]) if w["iae"] is not None else [None, None]
+        r += [float(v) for v in a["chattering_index"]] + [float(v) for v in a["saturated_fraction"]]
+        out.append(r)
+    return _csv_text(header, out)
+
+
+# ----------------------------------------------------------------------------------------------
+# figures
+
+
+@dataclass(frozen=True)
+class Figures:
+    """Rendered figures: file name → (matplotlib Figure, caption), per plant in order."""
+
+    by_plant: dict[str, list[tuple[str, Any, str]]]
+    investigation: tuple[str, Any, str] | None
+
+
+#: The paper's figure numbers: (number, Table 2 row, kind, caption).
+PAPER_FIGURES = (
+    (3, "ADRC", "tracking", "Fig. 3 — ADRC: positions vs references, errors, torques"),
+    (4, "proposed", "tracking", "Fig. 4 — proposed: positions vs references, errors, torques"),
+    (5, "ADRC", "estimates", "Fig. 5 — ADRC: Λ̂0…Λ̂3 and ξ̂0 against the true q, q̇, q̈, q⃛, ξ"),
+    (6, "proposed", "estimates", "Fig. 6 — proposed: Λ̂0…Λ̂3 and ξ̂0 against the true values"),
+)
+
+
+def figures(rep) -> Figures:
+    """Figures 3–6 per plant and the investigation figure."""
     from . import plots
 
-    figs: dict[str, list[str]] = {}
-    for p in plants:
-        figs[p] = []
-        for num, scheme, kind in ((3, "ADRC", "tracking"), (4, "proposed", "tracking"),
-                                  (5, "ADRC", "estimates"), (6, "proposed", "estimates")):
-            res = main[(p, scheme)]
+    out: dict[str, list] = {}
+    for p in rep.plan.plants:
+        out[p] = []
+        for num, row, kind, caption in PAPER_FIGURES:
+            res = rep.result(rep.plan.main[(p, row)])
             fig = plots.tracking_figure(res) if kind == "tracking" else plots.estimates_figure(res)
-            name = f"fig{num}_{scheme.lower()}_{kind}_{p}.png"
-            plots.save_figure(fig, out / name)
-            files.append(name)
-            figs[p].append(name)
-
-    # analysis (no simulation): margins and frozen loops
-    analysis: dict[str, Any] = {}
-    if investigate:
-        analysis["input_gain_margin"] = {
-            f"m={m}": input_gain_margin(m, 40.0, 9.0) for m in range(1, 6)}
-        analysis["input_gain_margin_m5_omega_o"] = {
-            f"ω_o={w:g}": input_gain_margin(5, w, 9.0) for w in (40.0, 60.0, 80.0, 100.0)}
-        tt = np.arange(0.0, 50.0, 0.1)
-        analysis["t"] = tt
-        for p in plants:
-            rb = _robot(p)
-            sc = RunSpec(p, "proposed", **base).scenario(rb, 50.0)
-            analysis[f"alpha_ratio_{p}"] = alpha_ratio(rb, sc, tt)
-            analysis[f"frozen_growth_m5_{p}"] = frozen_growth_rate(rb, sc, tt, m=5)
-            analysis[f"frozen_growth_m1_{p}"] = frozen_growth_rate(rb, sc, tt, m=1)
-        if "printed" in plants:
-            name = "investigation_printed.png"
-            _investigation_figure(out / name, analysis, runs, "printed")
-            files.append(name)
-            figs.setdefault("investigation", []).append(name)
-
-    inv_rows = []
-    for key, r in runs.items():
-        if key.startswith(("inv/", "invphys/")):
-            inv_rows.append({"plant": r.spec.plant, "label": r.spec.label, "spec": dataclasses.asdict(r.spec),
-                             "status": r.result.status, "wall_time_s": r.wall,
-                             "windows": r.windows,
-                             "saturated_fraction": {_wname(w): _sat_fraction(r.result, *w) for w in WINDOWS},
-                             "max_abs_tau_v": np.max(np.abs(r.result.tau_v), axis=0) if len(r.result.t) else None})
-    if investigate:
-        put("investigation.json", _json_dump({"runs": inv_rows, "analysis": {
-            k: v for k, v in analysis.items() if k.startswith("input_gain")}}))
-
-    abl_rows = []
-    if ablations:
-        for key, r in runs.items():
-            if not key.startswith("abl/"):
-                continue
-            res = r.result
-            abl_rows.append({"plant": r.spec.plant, "label": r.spec.label, "law": r.spec.scheme,
-                             "m": r.spec.order, "anti_windup": r.spec.anti_windup,
-                             "status": res.status, "windows": r.windows,
-                             "total_iae": [_sum(w["iae"]) for w in r.windows],
-                             "chattering_index": _metrics.chattering(res),
-                             "saturated_fraction": np.mean(res.tau_cmd != res.tau, axis=0) if len(res.t) else None,
-                             "wall_time_s": r.wall})
-        put("ablations.json", _json_dump(abl_rows))
-        header = ["plant", "label", "law", "m", "anti_windup", "status"]
-        for w in WINDOWS:
-            header += [f"iae_q1_{w[0]:g}_{w[1]:g}", f"iae_q2_{w[0]:g}_{w[1]:g}"]
-        header += ["chattering_q1", "chattering_q2", "saturated_q1", "saturated_q2"]
-        crow = []
-        for a in abl_rows:
-            row = [a["plant"], a["label"], a["law"], a["m"], a["anti_windup"] or "none", a["status"]]
-            for w in a["windows"]:
-                row += list(w["iae"]) if w["iae"] is not None else [None, None]
-            row += [float(v) for v in a["chattering_index"]] + [float(v) for v in a["saturated_fraction"]]
-            crow.append(row)
-        put("ablations.csv", _csv_text(header, crow))
-
-    wall_total = time.perf_counter() - t_all
-    meta = {
-        "command": command, "created_unix": time.time(), "wall_time_total_s": wall_total,
-        "versions": versions(), "platform": platform.platform(), "cpu_count": os.cpu_count(),
-        "robots": {p: _robot_meta(p) for p in plants},
-        "scenario": {"name": "paper (DESIGN.md §3)", "duration_s": full, "dt_s": 1e-4,
-                     "torque_limit_Nm": 100.0, "windows": [list(w) for w in WINDOWS],
-                     "variation": variation},
-        "controllers": {"proposed": {"law": "CSMC", "m": 5, "omega_o": 40.0, "omega_c": 9.0,
-                                     "lambda": 2500.0, "anti_windup": None},
-                        "ADRC": {"law": "ADRC", "m": 1, "omega_o": 40.0, "omega_c": 9.0}},
-        "start": start, "discretization": discretization, "log_every": log_every, "jobs": jobs,
-        "seed": 0, "noise_std": 0.0, "metrics": "flexjoint.metrics.integrate_abs_error, rectangle rule",
-        "runs": [{"key": k, "spec": dataclasses.asdict(r.spec), "status": r.result.status,
-                  "wall_time_s": r.wall, "sim_wall_time_s": r.result.meta.get("wall_time_s"),
-                  "shared_with_identical_run": r.shared}
-                 for k, r in runs.items()],
-        "files": sorted(set(files + ["metadata.json", "report.md"])),
-    }
-    put("metadata.json", _json_dump(meta))
-    md = _report_md(rows, main, specs, runs, analysis, abl_rows, figs, meta, plants, base, full, inv_dur)
-    put("report.md", md)
-    return {"out": str(out), "rows": rows, "files": files, "wall_time_s": time.perf_counter() - t_all,
-            "runs": {k: {"status": r.result.status, "windows": r.windows, "wall": r.wall} for k, r in runs.items()},
-            "ablations": abl_rows}
+            out[p].append((f"fig{num}_{row.lower()}_{kind}_{p}.png", fig, caption))
+    inv = None
+    if rep.plan.investigation and rep.analysis:
+        inv = ("investigation_printed.png", investigation_figure(rep, "printed"),
+               "(a) eig(α α0⁻¹) along q_r(t) against the chain-model stability interval, and the frozen "
+               "full-plant growth rate; (b) max |e| of the proposed scheme: faithful, without ΔJ, with "
+               "anti-windup, without d1/d2, and ADRC; (c) the faithful run's commanded torque.")
+    return Figures(out, inv)
 
 
-def _timed_run(spec: RunSpec, duration: float, log_every: int, progress):
-    t0 = time.perf_counter()
-    res = run_spec(spec, duration=duration, log_every=log_every, progress=progress)
-    return res, time.perf_counter() - t0
+def _inv(rep, label: str):
+    """The investigation variant with this label (None if the plan has none)."""
+    return next((v for v in rep.plan.investigation if v.label == label), None)
 
 
-def _investigation_figure(path: Path, analysis: dict, runs: dict, plant: str) -> None:
+def investigation_figure(rep, plant: str = "printed"):
+    """Three panels: α/α0 against the margins with the frozen growth rate; max |e| of variants;
+    the faithful run's commanded torque."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from .plots import save_figure
-
-    t = analysis["t"]
-    ar = analysis[f"alpha_ratio_{plant}"]
-    lo5, hi5 = analysis["input_gain_margin"]["m=5"]
-    lo1, hi1 = analysis["input_gain_margin"]["m=1"]
+    a_ = rep.analysis
+    t, ar = a_["t"], a_[f"alpha_ratio_{plant}"]
+    lo5, hi5 = a_["input_gain_margin"][5]
+    lo1, hi1 = a_["input_gain_margin"][1]
+    lim = a_[f"torque_limit_{plant}"]
     fig = Figure(figsize=(9.0, 8.5), layout="constrained")
     FigureCanvasAgg(fig)
     a, b, c = fig.subplots(3, 1, sharex=True)
@@ -680,107 +292,188 @@ def _investigation_figure(path: Path, analysis: dict, runs: dict, plant: str) ->
         a.axhline(v, color="tab:gray", lw=0.8, ls=":")
     a.plot([], [], color="tab:gray", ls=":", label=f"ESO m=1 bounds ({lo1:.2f}, {hi1:.2f})")
     a.set_ylabel("α/α0")
-    a.set_title("(a) true/nominal input gain and the chain-model stability interval (ω_o = 40, ω_c = 9)",
-                loc="left", fontsize=9)
+    a.set_title(f"(a) true/nominal input gain and the chain-model stability interval "
+                f"(ω_o = {a_['omega_o']:g}, ω_c = {a_['omega_c']:g})", loc="left", fontsize=9)
     a.legend(fontsize=7, loc="upper left")
-    g5 = analysis[f"frozen_growth_m5_{plant}"]
-    g1 = analysis[f"frozen_growth_m1_{plant}"]
     a2 = a.twinx()
-    a2.plot(t, g5, color="tab:red", lw=0.8, label="frozen full-plant max Re, m=5 [1/s]")
-    a2.plot(t, g1, color="tab:gray", lw=0.8, label="same, ESO m=1")
+    a2.plot(t, a_[f"frozen_growth_m5_{plant}"], color="tab:red", lw=0.8, label="frozen full-plant max Re, m=5 [1/s]")
+    a2.plot(t, a_[f"frozen_growth_m1_{plant}"], color="tab:gray", lw=0.8, label="same, ESO m=1")
     a2.axhline(0, color="tab:red", lw=0.5, ls="--")
     a2.set_ylabel("max Re λ [1/s]", color="tab:red")
     a2.legend(fontsize=7, loc="lower right")
-    for key, label, color in (("inv/ADRC", "ADRC (as Table 2)", "tab:gray"),
-                              ("inv/anti-windup clamp", "anti-windup clamp", "tab:purple"),
-                              ("inv/faithful (as Table 2)", "faithful (as Table 2)", "tab:red"),
-                              ("inv/no d1, d2", "no d1, d2", "tab:orange"),
-                              ("inv/no ΔJ (J = J0)", "no ΔJ (J = J0)", "tab:green")):
-        r = runs.get(key)
-        if r is None or not len(r.result.t):
+    for label, color in (("ADRC (as Table 2)", "tab:gray"), ("anti-windup clamp", "tab:purple"),
+                         ("faithful (as Table 2)", "tab:red"), ("no d1, d2", "tab:orange"),
+                         ("no ΔJ (J = J0)", "tab:green")):
+        v = _inv(rep, label)
+        if v is None or not len(rep.result(v.case).t):
             continue
-        e = np.abs(r.result.error).max(axis=1)
-        b.semilogy(r.result.t, np.maximum(e, 1e-7), color=color, lw=0.7, label=label)
+        r = rep.result(v.case)
+        b.semilogy(r.t, np.maximum(np.abs(r.error).max(axis=1), 1e-7), color=color, lw=0.7, label=label)
     b.set_ylabel("max_j |e_j| [rad]")
-    b.set_title("(b) proposed scheme on the printed plant, variants", loc="left", fontsize=9)
+    b.set_title(f"(b) proposed scheme on the {plant} plant, variants", loc="left", fontsize=9)
     b.legend(fontsize=7, loc="lower left", ncol=3)
-    r = runs.get("inv/faithful (as Table 2)")
-    if r is not None and len(r.result.t):
-        for j in range(r.result.n):
-            c.plot(r.result.t, r.result.tau_cmd[:, j], lw=0.5, alpha=0.6, label=f"τ_cmd,{j + 1}")
-        c.axhline(100, color="k", lw=0.5, ls="--")
-        c.axhline(-100, color="k", lw=0.5, ls="--")
-        c.set_ylim(-400, 400)
-        c.legend(fontsize=7, loc="upper left")
+    v = _inv(rep, "faithful (as Table 2)")
+    r = rep.result(v.case)
+    for j in range(r.n):
+        c.plot(r.t, r.tau_cmd[:, j], lw=0.5, alpha=0.6, label=f"τ_cmd,{j + 1}")
+    for s in (1, -1):
+        c.axhline(s * lim, color="k", lw=0.5, ls="--")
+    c.set_ylim(-4 * lim, 4 * lim)
+    c.legend(fontsize=7, loc="upper left")
     c.set_ylabel("τ_cmd [N·m]")
-    c.set_title("(c) faithful proposed scheme: commanded torque (limit ±100 dashed)", loc="left", fontsize=9)
+    c.set_title(f"(c) faithful proposed scheme: commanded torque (limit ±{lim:g} dashed)", loc="left", fontsize=9)
     c.set_xlabel("t [s]")
     for ax in (a, b, c):
         ax.grid(True, lw=0.3)
-    save_figure(fig, path)
+    return fig
+
+
+# ----------------------------------------------------------------------------------------------
+# metadata
+
+
+def _robot_meta(case) -> dict:
+    from .experiments.run import robot_for
+
+    r = robot_for(case)
+    d = {"plant": _plant_of(case), "name": r.name, "links": r.links.kind, "n": r.n,
+         "joint_names": list(r.joint_names), "K": r.K.tolist(), "J": r.J.tolist(), "B": r.B.tolist(),
+         "body_masses": np.asarray(r.links.body_masses).tolist(),
+         "gravity_at_q0_Nm": np.asarray(r.gravity(np.zeros(r.n))).tolist()}
+    params = getattr(r.links, "params", None)
+    if params:
+        d["closed_form_params"] = dict(params)
+    return d
+
+
+def _base(rep):
+    return next(iter(rep.plan.main.values()))
+
+
+def metadata(rep, files: list[str]) -> dict:
+    """``metadata.json``: command, versions, machine, robots, scenario, controllers, every run."""
+    from ._io import versions
+
+    c = _base(rep)
+    table = rep.runs.table
+    labels = {}
+    for v in rep.plan.investigation + rep.plan.physical_checks:
+        labels.setdefault(v.case.case_id, v.label)
+    for vs in rep.plan.ablations.values():
+        for v in vs:
+            labels.setdefault(v.case.case_id, v.label)
+    for (p, s), case in rep.plan.main.items():
+        labels[case.case_id] = f"{p}/{s}"
+    return {
+        "command": rep.command, "created_unix": time.time(), "wall_time_total_s": rep.wall_time_s,
+        "executor": rep.runs.executor, "versions": versions(), "platform": platform.platform(),
+        "cpu_count": os.cpu_count(),
+        "robots": {p: _robot_meta(rep.plan.main[(p, "proposed")]) for p in rep.plan.plants},
+        "scenario": {"name": "paper, Section 4", "duration_s": rep.plan.duration, "dt_s": c.dt,
+                     "torque_limit_Nm": c.torque_limit, "windows": [list(w) for w in paper.WINDOWS],
+                     "variation": c.variation},
+        "controllers": {row: {"law": paper.SCHEMES[case.scheme].law, "m": case.order, "omega_o": case.omega_o,
+                              "omega_c": case.omega_c, **({"lambda": case.lam, "anti_windup": None}
+                                                          if case.scheme == "csmc" else {})}
+                        for (p, row), case in rep.plan.main.items() if p == rep.plan.plants[0]},
+        "start": c.start, "discretization": c.discretization, "log_every": c.log_every, "seed": c.seed,
+        "noise_std": c.noise_std, "metrics": "flexjoint.metrics.integrate_abs_error, rectangle rule",
+        "runs": [{"case_id": r["case_id"], "label": labels.get(r["case_id"], ""), "plant": _plant_of_robot(r["robot"]),
+                  "scheme": r["scheme"], "status": r["status"], "wall_time_s": r["wall_time_s"]}
+                 for _, r in table.iterrows()],
+        "files": sorted(set(files + ["metadata.json", "report.md"])),
+    }
+
+
+def _plant_of_robot(robot: str) -> str:
+    return next((p for p, src in paper.PLANTS.items() if src == robot), robot)
+
+
+def _json_text(obj) -> str:
+    from .metrics import _json
+
+    return json.dumps(_json(obj), indent=2, ensure_ascii=False, allow_nan=False) + "\n"
 
 
 # ----------------------------------------------------------------------------------------------
 # report.md
 
 
-def _report_md(rows, main, specs, runs, analysis, abl_rows, figs, meta, plants, base, full, inv_dur) -> str:
-    L: list[str] = []
-    add = L.append
-    start, disc, var = base["start"], base["discretization"], base["variation"]
-    add("# flexjoint reproduce — the paper's Section 4 comparison\n")
-    add(f"Generated by `{meta.get('command') or 'flexjoint reproduce'}` in {meta['wall_time_total_s']:.0f} s "
-        f"(flexjoint {meta['versions'].get('flexjoint')}).\n")
-    add("**Where every number comes from.** Scenario: the paper's Section 4 test (DESIGN.md §3: "
-        "ΔK = 5 cos 0.5t, ΔJ = 0.2 sin 0.2t, Δm = 0.2 sin 0.5t; d1 = 2 on [10, 20), 2d on [20, 30); "
-        "d2 = 7 on [30, 40), 7d on [40, 50); d = exp(−sin²10t) cos²5t; q_r1 = sin t, "
-        "q_r2 = 0.5 sin t + 0.5 sin 1.5t; |τ| ≤ 100 N·m; fixed step dt = 0.1 ms, plant RK4, ZOH torque"
-        f"), {full:g} s. Initial state: **{start}** "
-        + ("(q = q_r(0), q̇ = 0, motors at static equilibrium — the paper does not say; `--start reference` "
-           "starts exactly on the reference through the flatness map)" if start == "rest" else
-           "(exactly on the reference through the flatness map; `--start rest` is the default)")
-        + f". GPIO discretization: **{disc}**. Parameter variation: **{var}**"
-        + (" (faithful)" if var == "paper" else " (NOT the paper's: an explanatory option)")
-        + f". Errors logged every {meta['log_every']} control periods "
-        f"({meta['log_every'] * 0.1:g} ms); IAE = ∫|e| dt, ITAE = ∫(t − t0)|e| dt per window "
-        "[t0, t1), rectangle rule on the logged samples (`flexjoint.metrics`).\n")
-    for p in plants:
-        add(f"- **{p}** plant: {PLANT_TEXT[p]}.")
-    add(f"- **proposed**: {SCHEME_TEXT['proposed']}; faithful law (S from eq. 12 with the applied "
-        "torque, no anti-windup).")
-    add(f"- **ADRC**: {SCHEME_TEXT['ADRC']}.\n")
+def _scenario_text(c) -> str:
+    s = paper.SECTION4
+    (dk, wk), (dj, wj), (dm, wm) = s["delta_K"], s["delta_J"], s["delta_mass"]
+    d1, d1a, d1b = s["d1"]
+    d2, d2a, d2b = s["d2"]
+    iv = lambda w: f"[{w[0]:g}, {w[1]:g})"  # noqa: E731
+    return (f"ΔK = {dk:g} cos {wk:g}t, ΔJ = {dj:g} sin {wj:g}t, Δm = {dm:g} sin {wm:g}t; d1 = {d1:g} on {iv(d1a)}, "
+            f"{d1:g}d on {iv(d1b)}; d2 = {d2:g} on {iv(d2a)}, {d2:g}d on {iv(d2b)}; d = exp(−sin²10t) cos²5t; "
+            f"q_r1 = sin t, q_r2 = 0.5 sin t + 0.5 sin 1.5t; |τ| ≤ {c.torque_limit:g} N·m; fixed step "
+            f"dt = {c.dt * 1e3:g} ms, plant RK4, ZOH torque")
 
-    # Table 2
-    add("## Table 2, ours vs. the paper\n")
-    for p in plants:
-        add(f"### {p} plant (start {start}, GPIO {disc}, variation {var})\n")
+
+def _scheme_text(case) -> str:
+    if case.scheme == "csmc":
+        return (f"GPIO (m = {case.order}, ω_o = {case.omega_o:g}) + CSMC (ω_c = {case.omega_c:g}, "
+                f"λ = {case.lam:g}), eqs. (6), (12)–(13)")
+    return f"ESO (GPIO m = {case.order}, ω_o = {case.omega_o:g}) + eq. (22), ω_c = {case.omega_c:g}"
+
+
+def _header_md(rep) -> list[str]:
+    c = _base(rep)
+    L = ["# flexjoint reproduce — the paper's Section 4 comparison\n",
+         f"Generated by `{rep.command}` in {rep.wall_time_s:.0f} s of computation on {rep.runs.executor}.\n"]
+    start = ("(q = q_r(0), q̇ = 0, motors at static equilibrium — the paper does not say; `--start reference` "
+             "starts exactly on the reference through the flatness map)" if c.start == "rest" else
+             "(exactly on the reference through the flatness map; `--start rest` is the default)")
+    L.append(f"**Where every number comes from.** Scenario: the paper's Section 4 test ({_scenario_text(c)}), "
+             f"{rep.plan.duration:g} s. Initial state: **{c.start}** {start}. GPIO discretization: "
+             f"**{c.discretization}**. Parameter variation: **{c.variation}**"
+             + (" (faithful)" if c.variation == "paper" else " (NOT the paper's: an explanatory option)")
+             + f". Errors logged every {c.log_every} control periods ({c.log_every * c.dt * 1e3:g} ms); "
+             "IAE = ∫|e| dt, ITAE = ∫(t − t0)|e| dt per window [t0, t1), rectangle rule on the logged samples "
+             "(`flexjoint.metrics`).\n")
+    for p in rep.plan.plants:
+        L.append(f"- **{p}** plant: {paper.PLANT_TEXT[p]}.")
+    p0 = rep.plan.plants[0]
+    L.append(f"- **proposed**: {_scheme_text(rep.plan.main[(p0, 'proposed')])}; faithful law (S from eq. 12 "
+             "with the applied torque, no anti-windup).")
+    L.append(f"- **ADRC**: {_scheme_text(rep.plan.main[(p0, 'ADRC')])}.\n")
+    return L
+
+
+def _table2_md(rep, rows) -> list[str]:
+    c = _base(rep)
+    L = ["## Table 2, ours vs. the paper\n"]
+    for p in rep.plan.plants:
+        L.append(f"### {p} plant (start {c.start}, GPIO {c.discretization}, variation {c.variation})\n")
         trs = []
         for r in rows:
             if r["plant"] != p:
                 continue
-            ri, rt = _ratio(r["iae"], r["paper_iae"]), _ratio(r["itae"], r["paper_itae"])
             ours = (r["iae"] or [None, None]) + (r["itae"] or [None, None])
             pap = (r["paper_iae"] or [None, None]) + (r["paper_itae"] or [None, None])
-            rat = (ri or [None, None]) + (rt or [None, None])
+            rat = (_ratio(r["iae"], r["paper_iae"]) or [None, None]) + (_ratio(r["itae"], r["paper_itae"]) or [None, None])
             trs.append([r["scheme"], _wname(r["window"])] +
-                       [f"{_f(o)} / {_f(pp)} ({_fr(q)}×)" if pp is not None else _f(o)
+                       [f"{_f(o)} / {_f(pp)} ({'—' if q is None else f'{q:.2f}'}×)" if pp is not None else _f(o)
                         for o, pp, q in zip(ours, pap, rat)])
-        hdr = ["scheme", "window", "IAE q1", "IAE q2", "ITAE q1", "ITAE q2"]
-        add(("Cells: ours / paper (ratio ours/paper).\n\n" if p == "printed" else
-             "The paper has no values for this plant.\n\n") + _md_table(hdr, trs) + "\n")
+        L.append(("Cells: ours / paper (ratio ours/paper).\n\n" if p == "printed" else
+                  "The paper has no values for this plant.\n\n")
+                 + _md_table(["scheme", "window", "IAE q1", "IAE q2", "ITAE q1", "ITAE q2"], trs) + "\n")
         for s in ("proposed", "ADRC"):
-            res = main[(p, s)]
-            if not res.ok:
-                add(f"*{s} on the {p} plant stopped early: {res.status}.*\n")
+            st = _status(rep, rep.plan.main[(p, s)])
+            if st != "ok":
+                L.append(f"*{s} on the {p} plant stopped early: {st}.*\n")
+    return L
 
-    # comparisons
-    add("## What the numbers show\n")
-    for p in plants:
-        cells, wins, losses = 0, 0, []
-        for w in WINDOWS:
-            rp = next((r for r in rows if r["plant"] == p and r["scheme"] == "proposed" and r["window"] == list(w)), None)
-            ra = next((r for r in rows if r["plant"] == p and r["scheme"] == "ADRC" and r["window"] == list(w)), None)
-            if not rp or not ra or rp["iae"] is None or ra["iae"] is None:
+
+def _comparison_md(rep, rows) -> list[str]:
+    L = ["## What the numbers show\n"]
+    get = lambda p, s, w: next((r for r in rows if r["plant"] == p and r["scheme"] == s and r["window"] == list(w)), None)  # noqa: E731
+    for p in rep.plan.plants:
+        cells, wins, losses, bad_w = 0, 0, [], []
+        for w in paper.WINDOWS:
+            rp, ra = get(p, "proposed", w), get(p, "ADRC", w)
+            if rp["iae"] is None or ra["iae"] is None:
                 continue
             for metric in ("iae", "itae"):
                 for j in range(2):
@@ -788,32 +481,28 @@ def _report_md(rows, main, specs, runs, analysis, abl_rows, figs, meta, plants, 
                     if rp[metric][j] < ra[metric][j]:
                         wins += 1
                     else:
-                        losses.append(f"{metric.upper()} q{j + 1} {_wname(w)} "
-                                      f"({_f(rp[metric][j])} vs ADRC {_f(ra[metric][j])})")
-        add(f"- **{p} plant**: the proposed scheme beats ADRC in **{wins} of {cells}** cells"
-            + (f"; it does not in: {'; '.join(losses)}." if losses else "."))
+                        losses.append(f"{metric.upper()} q{j + 1} {_wname(w)} ({_f(rp[metric][j])} vs ADRC {_f(ra[metric][j])})")
+                        if w not in bad_w:
+                            bad_w.append(w)
+        L.append(f"- **{p} plant**: the proposed scheme beats ADRC in **{wins} of {cells}** cells"
+                 + (f"; it does not in: {'; '.join(losses)}." if losses else "."))
         if losses:
-            bad_w = sorted({tuple(float(x) for x in c.split(" ")[2].split("–")) for c in losses})
-            sat = "; ".join(f"{_wname(w)}: proposed [{', '.join(f'{v:.2f}' for v in _sat_fraction(main[(p, 'proposed')], *w))}]"
-                            f", ADRC [{', '.join(f'{v:.2f}' for v in _sat_fraction(main[(p, 'ADRC')], *w))}]"
+            mp, ma = rep.result(rep.plan.main[(p, "proposed")]), rep.result(rep.plan.main[(p, "ADRC")])
+            sat = "; ".join(f"{_wname(w)}: proposed {_vec(_sat(mp, *w), '{:.2f}')}, ADRC {_vec(_sat(ma, *w), '{:.2f}')}"
                             for w in bad_w)
-            why = (f"  Why: in those windows the proposed scheme's loop leaves its stability margin and "
-                   f"runs into the torque limit (share of saturated samples {sat}); ADRC's ESO loop has a "
-                   "much wider margin (investigation below).")
-            alt = runs.get("inv/no ΔJ (J = J0)" if p == "printed" else "invphys/no ΔJ (J = J0)")
+            why = (f"  Why: in those windows the proposed scheme's loop leaves its stability margin and runs into "
+                   f"the torque limit (share of saturated samples {sat}); ADRC's ESO loop has a much wider margin "
+                   "(investigation below).")
+            group = rep.plan.investigation if p == "printed" else rep.plan.physical_checks
+            alt = next((v for v in group if v.label == "no ΔJ (J = J0)"), None)
             if alt is not None:
-                cmp = []
-                for w in bad_w:
-                    k = [list(x) for x in WINDOWS].index(list(w))
-                    wa = alt.windows[k]["iae"] if k < len(alt.windows) else None
-                    ra = next(r for r in rows if r["plant"] == p and r["scheme"] == "ADRC" and r["window"] == list(w))
-                    if wa is not None:
-                        cmp.append(f"{_wname(w)} IAE [{_f(wa[0])}, {_f(wa[1])}] vs ADRC [{_f(ra['iae'][0])}, {_f(ra['iae'][1])}]")
+                cmp = [f"{_wname(w)} IAE {_fv(_vals(rep, alt.case, 'iae', w))} vs ADRC {_fv(get(p, 'ADRC', w)['iae'])}"
+                       for w in bad_w if _vals(rep, alt.case, "iae", w) is not None]
                 if cmp:
                     why += (" With ΔJ removed (the explanatory variant, proposed scheme only) the same windows give "
                             + "; ".join(cmp) + ".")
-            add(why)
-    if "printed" in plants:
+            L.append(why)
+    if "printed" in rep.plan.plants:
         within, outside = [], []
         for r in rows:
             if r["plant"] != "printed" or r["scheme"] != "proposed" or r["iae"] is None:
@@ -821,279 +510,384 @@ def _report_md(rows, main, specs, runs, analysis, abl_rows, figs, meta, plants, 
             for metric in ("iae", "itae"):
                 for j, q in enumerate(_ratio(r[metric], r[f"paper_{metric}"]) or []):
                     tag = f"{metric.upper()} q{j + 1} {_wname(r['window'])}: {q:.2f}×"
-                    (within if 0.5 <= q <= 2.0 else outside).append(tag)
-        add(f"- **Within 2× of the paper** (proposed, printed): {len(within)} of {len(within) + len(outside)} "
-            f"numbers ({'; '.join(within) or 'none'}).")
+                    (within if 1 / WITHIN_FACTOR <= q <= WITHIN_FACTOR else outside).append(tag)
+        L.append(f"- **Within {WITHIN_FACTOR:g}× of the paper** (proposed, printed): {len(within)} of "
+                 f"{len(within) + len(outside)} numbers ({'; '.join(within) or 'none'}).")
         if outside:
-            add(f"- **Not within 2×**: {'; '.join(outside)}. A ratio below 0.5 means our error is "
-                "smaller than the paper's; above 2 larger. The 10–30 s window is explained in the "
-                "investigation below.")
-            z = runs.get("inv/GPIO zoh") or runs.get("inv/GPIO matched")
-            if any("30–50" in o for o in outside) and z is not None and len(z.windows) > 2 and z.windows[2]["iae"]:
-                zz = z.windows[2]["iae"]
-                add(f"- **30–50 s** (d2 = 7, then 7d): our error is smaller than the paper's. We have no "
-                    "evidence of what the paper's error there consists of; the window is sensitive to the "
-                    f"observer's discretization — with the {z.spec.discretization} GPIO it is "
-                    f"[{_f(zz[0])}, {_f(zz[1])}], {zz[0] / 0.0032:.1f}× and {zz[1] / 0.0146:.1f}× the paper's — "
-                    "so a factor of a few either way is within what implementation details decide.")
-        if full < 50.0:
-            add(f"- The runs are {full:g} s long (duration override): windows past {full:g} s are empty "
-                "and the covered part of a window is shorter than the paper's; ratios are not comparable.")
-    add("")
-
-    # saturation table
-    add("### Torque saturation (share of samples with τ_cmd ≠ τ, per window, [q1, q2])\n")
+            L.append(f"- **Not within {WITHIN_FACTOR:g}×**: {'; '.join(outside)}. A ratio below {1 / WITHIN_FACTOR:g} "
+                     f"means our error is smaller than the paper's; above {WITHIN_FACTOR:g} larger. The 10–30 s "
+                     "window is explained in the investigation below.")
+            z = _inv(rep, "GPIO zoh") or _inv(rep, "GPIO matched")
+            w3 = paper.WINDOWS[2]
+            zz = _vals(rep, z.case, "iae", w3) if z is not None else None
+            if any(_wname(w3) in o for o in outside) and zz is not None:
+                cell = paper.table2_cell("proposed", w3)[0]
+                L.append(f"- **{_wname(w3)}**: our error is smaller than the paper's. We have no evidence of what the "
+                         "paper's error there consists of; the window is sensitive to the observer's discretization — "
+                         f"with the {z.case.discretization} GPIO it is {_fv(zz)}, {zz[0] / cell[0]:.1f}× and "
+                         f"{zz[1] / cell[1]:.1f}× the paper's — so a factor of a few either way is within what "
+                         "implementation details decide.")
+        if rep.plan.duration < paper.SECTION4["duration"]:
+            L.append(f"- The runs are {rep.plan.duration:g} s long (duration override): windows past "
+                     f"{rep.plan.duration:g} s are empty and the covered part of a window is shorter than the "
+                     "paper's; ratios are not comparable.")
+    L.append("")
+    L.append("### Torque saturation (share of samples with τ_cmd ≠ τ, per window, [q1, q2])\n")
     srows = []
-    for p in plants:
-        for s in ("proposed", "ADRC"):
-            res = main[(p, s)]
-            srows.append([p, s] + ["[" + ", ".join(f"{v:.3f}" for v in _sat_fraction(res, *w)) + "]" for w in WINDOWS]
-                         + ["[" + ", ".join(f"{v:.0f}" for v in np.max(np.abs(res.tau_cmd), axis=0)) + "]"
-                            if len(res.t) else "—"])
-    add(_md_table(["plant", "scheme"] + [_wname(w) for w in WINDOWS] + ["max |τ_cmd| [N·m]"], srows) + "\n")
-
-    # figures
-    add("## Figures\n")
-    captions = {3: "Fig. 3 — ADRC: positions vs references, errors, torques",
-                4: "Fig. 4 — proposed: positions vs references, errors, torques",
-                5: "Fig. 5 — ADRC: Λ̂0…Λ̂3 and ξ̂0 against the true q, q̇, q̈, q⃛, ξ",
-                6: "Fig. 6 — proposed: Λ̂0…Λ̂3 and ξ̂0 against the true values"}
-    for p in plants:
-        add(f"### {p} plant (start {start}, GPIO {disc})\n")
-        for name in figs.get(p, []):
-            num = int(name[3])
-            add(f"![{captions[num]} ({p})]({name})\n\n*{captions[num]}, {p} plant.*\n")
-
-    # investigation
-    if analysis:
-        add(_investigation_md(runs, analysis, plants, inv_dur, base))
-
-    # ablations
-    if abl_rows:
-        add(_ablations_md(abl_rows, meta, plants))
-
-    # metadata
-    add("## Run metadata\n")
-    v = meta["versions"]
-    add("- Versions: " + ", ".join(f"{k} {val}" for k, val in v.items()) + f"; {meta['platform']}, "
-        f"{meta['cpu_count']} CPUs.")
-    for p, rm in meta["robots"].items():
-        add(f"- Robot `{rm['name']}` ({p}, links `{rm['links']}`): n = {rm['n']}, joints {rm['joint_names']}, "
-            f"K = {rm['K']} N·m/rad, J = {rm['J']} kg·m², B = {rm['B']} N·m·s/rad, body masses "
-            f"{rm['body_masses']} kg, G(q = 0) = [{', '.join(f'{g:.1f}' for g in rm['gravity_at_q0_Nm'])}] N·m.")
-    add("- Controllers: proposed CSMC m = 5, ω_o = 40, ω_c = 9, λ = 2500, anti-windup none; "
-        "ADRC m = 1, ω_o = 40, ω_c = 9. Gains: L from (s + ω_o)^{m+4}, H from (s + ω_c)^4.")
-    add(f"- Start {start}; GPIO {disc}; dt = 1e-4 s; duration {full:g} s; log_every {meta['log_every']}; "
-        "seed 0 (no measurement noise: the runs are deterministic).")
-    add(f"- Wall time: {meta['wall_time_total_s']:.1f} s in total; per run:\n")
-    wr = [[r["key"], r["spec"]["plant"], f"{r['wall_time_s']:.1f}" + (" (shared)" if r["shared_with_identical_run"] else ""),
-           r["status"] if r["status"] == "ok" else "stopped"] for r in meta["runs"]]
-    add(_md_table(["run", "plant", "wall [s]", "status"], wr) + "\n")
-    add("The first run includes numba's compilation (cached on disk afterwards). Files: "
-        + ", ".join(f"`{f}`" for f in meta["files"]) + ". Every file is written atomically.\n")
-    return "\n".join(L) + "\n"
+    for (p, s), case in rep.plan.main.items():
+        res = rep.result(case)
+        srows.append([p, s, *(_vec(_sat(res, *w), "{:.3f}") for w in paper.WINDOWS),
+                      _vec(np.max(np.abs(res.tau_cmd), axis=0), "{:.0f}") if len(res.t) else "—"])
+    L.append(_md_table(["plant", "scheme", *(_wname(w) for w in paper.WINDOWS), "max |τ_cmd| [N·m]"], srows) + "\n")
+    return L
 
 
-def _inv_table(runs, prefix: str) -> str:
+def _figures_md(rep, figs: Figures) -> list[str]:
+    c = _base(rep)
+    L = ["## Figures\n"]
+    for p, items in figs.by_plant.items():
+        L.append(f"### {p} plant (start {c.start}, GPIO {c.discretization})\n")
+        for name, _, caption in items:
+            L.append(f"![{caption} ({p})]({name})\n\n*{caption}, {p} plant.*\n")
+    return L
+
+
+def _describe(case, base) -> str:
+    """The fields in which a variant differs from its base run."""
+    bits = [f"{case.scheme} m={case.order} ω_o={case.omega_o:g}"]
+    for k, text in (("anti_windup", "aw={}"), ("discretization", "{}"), ("start", "start={}"),
+                    ("variation", "var={}"), ("disturbance_scale", "d×{:g}")):
+        v = getattr(case, k)
+        if v != getattr(base, k) or k in ("discretization", "start", "variation"):
+            bits.append(text.format(v))
+    bits.append("τmax=" + ("∞" if case.torque_limit is None else f"{case.torque_limit:g}"))
+    return " ".join(bits)
+
+
+def _stretch(rep, plant: str) -> tuple[float, float] | None:
+    """The first stretch inside 10–30 s where α/α0 exceeds the GPIO(m = 5) loop's upper margin."""
+    a = rep.analysis
+    t, ar = a["t"], a[f"alpha_ratio_{plant}"]
+    hi5 = a["input_gain_margin"][5][1]
+    w = paper.WINDOWS[1]
+    segs = _segments(t, (ar[:, -1] > hi5) & (t >= w[0]) & (t < w[1]), 0.1)
+    return (float(segs[0][0]), float(segs[0][1])) if segs else None
+
+
+def _abs_err_in(res, t0, t1) -> np.ndarray:
+    m = (res.t >= t0) & (res.t < t1)
+    return np.abs(res.error[m]).max(axis=1) if np.any(m) else np.array([np.nan])
+
+
+def _iae_share(res, a, b, w) -> float:
+    """Share of the window's IAE (both joints) that falls in [a, b)."""
+    e = np.abs(res.error).sum(axis=1)
+    inw = (res.t >= w[0]) & (res.t < w[1])
+    ins = inw & (res.t >= a) & (res.t < b)
+    return float(e[ins].sum() / e[inw].sum()) if e[inw].sum() > 0 else math.nan
+
+
+def _investigation_md(rep, figs: Figures) -> list[str]:  # noqa: C901  (one section of prose, each number computed)
+    """The investigation section: every claim next to the number that supports it."""
+    plan, a = rep.plan, rep.analysis
+    faithful = _inv(rep, "faithful (as Table 2)").case
+    w1, w2, w3 = paper.WINDOWS
+    pap1 = paper.table2_cell("proposed", w1)[0]
+    pap2 = paper.table2_cell("proposed", w2)[0]
+    L = ["## Investigation: why the proposed scheme's 10–30 s window departs from the paper\n",
+         f"Each variant changes one thing from the faithful run (printed plant, {plan.investigation_duration:g} s, "
+         f"start {faithful.start}, GPIO {faithful.discretization}); IAE [q1, q2]. The paper's proposed scheme: "
+         f"{_wname(w1)} {_fv(list(pap1))}, {_wname(w2)} {_fv(list(pap2))}.\n"]
+    st = _stretch(rep, "printed")
+    sa, sb = st if st is not None else w2
     rows = []
-    for key, r in runs.items():
-        if not key.startswith(prefix):
-            continue
-        res = r.result
-        cells = []
-        for w in r.windows:
-            cells.append("[" + ", ".join(_f(v) for v in w["iae"]) + "]" if w["iae"] is not None else "—")
-        sat = _sat_fraction(res, 20.0, 28.0) if len(res.t) else [math.nan] * 2
-        rows.append([r.spec.label, r.spec.describe()] + cells +
-                    ["[" + ", ".join(f"{v:.2f}" for v in sat) + "]",
-                     "ok" if res.ok else res.status.split(";")[0]])
-    hdr = ["variant", "spec", *[f"IAE {_wname(w)}" for w in WINDOWS], "sat. share 20–28 s", "status"]
-    return _md_table(hdr, rows)
+    for v in plan.investigation:
+        res = rep.result(v.case)
+        rows.append([v.label, _describe(v.case, faithful), *(_fv(_vals(rep, v.case, "iae", w)) for w in paper.WINDOWS),
+                     _vec(_sat(res, sa, sb), "{:.2f}") if len(res.t) else "—",
+                     "ok" if _status(rep, v.case) == "ok" else _status(rep, v.case).split(";")[0]])
+    L.append(_md_table(["variant", "spec", *(f"IAE {_wname(w)}" for w in paper.WINDOWS),
+                        f"sat. share {sa:.1f}–{sb:.1f} s", "status"], rows) + "\n")
+    fres = rep.result(faithful)
+    ff = _vals(rep, faithful, "iae", w2)
+    outside = np.r_[_abs_err_in(fres, w2[0], sa), _abs_err_in(fres, sb, w2[1])]
+    lim = a["torque_limit_printed"]
+    m_s = (fres.t >= sa) & (fres.t < sb)
+    tau_peak = float(np.max(np.abs(fres.tau_cmd[m_s]))) if np.any(m_s) else math.nan
+    if ff is not None and np.isfinite(outside).any():
+        L.append(f"**Where the error is.** α/α0 leaves the GPIO(m = 5) loop's margin on {sa:.1f}–{sb:.1f} s (analysis "
+             f"below); {100 * _iae_share(fres, sa, sb, w2):.1f} % of the faithful run's {_wname(w2)} IAE falls there "
+             f"(figure below, panel b). Elsewhere in the window max |e| stays within "
+             f"{np.nanmin(outside):.1e}–{np.nanmax(outside):.1e} rad. In {sa:.1f}–{sb:.1f} s the commanded torque "
+             f"reaches {tau_peak:.0f} N·m, {tau_peak / lim:.1f}× the ±{lim:g} N·m limit (panel c), and the torque "
+             f"is saturated on {_vec(_sat(fres, sa, sb), '{:.2f}')} of the samples.\n")
+    nd = _inv(rep, "no d1, d2")
+    if nd is not None and ff is not None:
+        x = _vals(rep, nd.case, "iae", w2)
+        if x is not None:
+            L.append(f"**It is not the time-varying d1.** With d1 = d2 = 0 the window is still {_fv(x)} (faithful "
+                     f"{_fv(ff)}, {_x(x[0], ff[0])}× and {_x(x[1], ff[1])}× of it).\n")
+    nl = _inv(rep, "no torque limit")
+    aw = _inv(rep, "anti-windup clamp")
+    lam_v = next((v for v in plan.ablations.get("printed", ()) if v.case.lam != faithful.lam and v.case.scheme == "csmc"), None)
+    if nl is not None:
+        st_nl = _status(rep, nl.case)
+        txt = (f"**It is not caused by saturation either: saturation bounds it.** Without the torque limit the same run "
+               + (f"diverges: {st_nl.split(';')[0]}." if st_nl != "ok" else "stays bounded."))
+        x = _vals(rep, aw.case, "iae", w2) if aw is not None else None
+        if x is not None and ff is not None:
+            txt += f" Anti-windup (clamp) gives {_fv(x)} ({_x(x[0], ff[0])}× and {_x(x[1], ff[1])}× the faithful run)."
+        txt += (" Unsaturated, S = −τ_v (eq. 14) and τ_v only chatters by ±λ·dt, so the sliding term plays no part; "
+                "under saturation τ_v winds up")
+        if lam_v is not None:
+            txt += f" (λ = {lam_v.case.lam:g} instead of {faithful.lam:g}: {_wname(w2)} {_fv(_vals(rep, lam_v.case, 'iae', w2))}, ablations)"
+        L.append(txt + ".\n")
+    mg = a["input_gain_margin"]
+    lo5, hi5 = mg[5]
+    lo1, hi1 = mg[1]
+    L.append("**It is the input-gain error α/α0 exceeding the GPIO(m = 5) loop's margin.** The controller uses "
+             "α0 = M0⁻¹K0J0⁻¹; the lumped disturbance ξ = q⁗ − α0τ then contains (α − α0)τ, so the observer feeds "
+             f"back on the law's own torque. On the chain Λ⁗ = α τ with the paper's gains (ω_o = {a['omega_o']:g}, "
+             f"ω_c = {a['omega_c']:g}), the loop GPIO(m) + eq. (13) (unsaturated, τ_v = 0) is stable only for α/α0 in:\n")
+    L.append(_md_table(["GPIO order", "stable α/α0 interval"], [[f"m={m}", f"({x:.3f}, {y:.3f})"] for m, (x, y) in mg.items()]) + "\n")
+    wid = {m: y - x for m, (x, y) in mg.items()}
+    L.append(f"The higher the order, the narrower: the interval is {wid[1]:.3f} wide for m = 1 and {wid[5]:.3f} for "
+             "m = 5 (the higher-order GPIO's ξ-estimate has more phase lead and a resonant peak near ω_o). Raising ω_o "
+             "hardly widens it for m = 5: " + ", ".join(f"ω_o={w:g} ({x:.3f}, {y:.3f})" for w, (x, y) in
+                                                        a["input_gain_margin_m5_omega_o"].items()) + ".\n")
+    t, ar = a["t"], a["alpha_ratio_printed"]
+    sel = (t >= sa) & (t < sb)
+    J, J0 = a["J_printed"], a["J0_printed"]
+    k = int(np.argmin(J[:, 0]))
+    jr = float(J0[0] / J[k, 0])
+    other = float(ar.max() / jr - 1.0)
+    g5, g1 = a["frozen_growth_m5_printed"], a["frozen_growth_m1_printed"]
+    L.append(f"Along the reference, the paper's own variations give α/α0 ∈ [{ar.min():.3f}, {ar.max():.3f}]; in "
+             f"{sa:.1f}–{sb:.1f} s it reaches [{ar[sel].min():.3f}, {ar[sel].max():.3f}] — ΔJ has its minimum "
+             f"J = {J[k, 0]:.3g} kg·m² (J0/J = {jr:.3f}) at t = {t[k]:.1f} s, and ΔK, Δm add {100 * other:.0f} % on top. "
+             f"That is beyond the m = 5 upper bound {hi5:.3f} and inside the ESO's ({lo1:.2f}, {hi1:.2f}). The "
+             "frozen-time linearization of the full flexible plant (true M, K, J, B, gravity stiffness) with GPIO "
+             f"m = 5 has its largest growth rate {g5.max():.1f} 1/s (at t = {t[g5.argmax()]:.1f} s; unstable on "
+             f"{_seg_text(_segments(t, g5 > 0, 0.1))}); with the ESO the maximum is {g1.max():.2f} 1/s.")
+    nj = _inv(rep, "no ΔJ (J = J0)")
+    x = _vals(rep, nj.case, "iae", w2) if nj is not None else None
+    L.append("The run confirms it: with ΔJ removed "
+             + (f"the {_wname(w2)} window drops to {_fv(x)}, {_x(x[0], pap2[0])}× and {_x(x[1], pap2[1])}× the "
+                f"paper's, and the torque saturates on {_vec(_sat(rep.result(nj.case), sa, sb), '{:.2f}')} of the "
+                f"samples in {sa:.1f}–{sb:.1f} s." if x else "(not run).") + "\n")
+    if figs.investigation is not None:
+        name, _, caption = figs.investigation
+        L.append(f"![investigation]({name})\n\n*{caption}*\n")
+    L += _ruled_out_md(rep, faithful, pap1)
+    L.append(f"**Conclusion.** Our faithful implementation, with the paper's ΔJ acting on the plant's motor inertia and "
+             f"the nominal α0 in the law, leaves the stability region of the m = 5 GPIO loop during {sa:.1f}–{sb:.1f} s; "
+             "the torque limit turns the divergence into a bounded, saturated oscillation that ends when J(t) "
+             f"recovers. The paper's {_wname(w2)} numbers {_fv(list(pap2))} are those of a loop that stayed stable "
+             f"there. The simplest explanation consistent with them is that the input gain the paper's controller saw "
+             f"did not drift by {100 * (ar.max() - 1):+.0f} % — e.g. ΔJ not acting on the plant's J θ̈ term, or the "
+             "true α used in the law. We cannot tell which from the paper. The faithful law and scenario stay the "
+             "default; `--variation paper-no-dJ` is the explanatory option (every other choice unchanged), and both "
+             "are reported here.\n")
+    return L
 
 
-def _investigation_md(runs, analysis, plants, inv_dur, base) -> str:
-    L = []
-    add = L.append
-    add("## Investigation: why the proposed scheme's 10–30 s window departs from the paper\n")
-    add(f"Each variant changes one thing from the faithful run (printed plant, {inv_dur:g} s, "
-        f"start {base['start']}, GPIO {base['discretization']}); IAE [q1, q2]. The paper's proposed "
-        "scheme: 0–10 s [0.0839, 0.1003], 10–30 s [0.0075, 0.0754].\n")
-    if "printed" in plants:
-        add(_inv_table(runs, "inv/") + "\n")
+def _ruled_out_md(rep, faithful, pap1) -> list[str]:
+    w1, w2, w3 = paper.WINDOWS
+    bits = []
+    discs = [v for v in rep.plan.investigation if v.label.startswith("GPIO ")]
+    ref = _vals(rep, faithful, "iae", w2)
+    devs = [abs(_vals(rep, v.case, "iae", w2)[j] / ref[j] - 1) for v in discs for j in range(2)
+            if ref is not None and _vals(rep, v.case, "iae", w2) is not None]
+    if devs:
+        dev = max(devs)
+        per = "; ".join(f"{v.case.discretization}: {_wname(w1)} {_fv(_vals(rep, v.case, 'iae', w1))}, "
+                        f"{_wname(w3)} {_fv(_vals(rep, v.case, 'iae', w3))}" for v in discs)
+        bits.append(f"the GPIO discretization (the {_wname(w2)} IAE differs from the {faithful.discretization} one "
+                    f"by at most {100 * dev:.0f} %; {per}, against {faithful.discretization} "
+                    f"{_fv(_vals(rep, faithful, 'iae', w1))} and {_fv(_vals(rep, faithful, 'iae', w3))})")
+    sv = next((v for v in rep.plan.investigation if v.label.startswith("start ")), None)
+    a0, b0 = _vals(rep, faithful, "iae", w1), (_vals(rep, sv.case, "iae", w1) if sv is not None else None)
+    if a0 is not None and b0 is not None:
+        bits.append(f"the start (it changes {_wname(w1)}: from {faithful.start} {_fv(a0)}, "
+                    f"{_x(a0[0], pap1[0])}× and {_x(a0[1], pap1[1])}× the paper's; from {sv.case.start} {_fv(b0)}, "
+                    f"{_x(b0[0], pap1[0])}× and {_x(b0[1], pap1[1])}×; the {_wname(w2)} window moves from "
+                    f"{_fv(_vals(rep, faithful, 'iae', w2))} to {_fv(_vals(rep, sv.case, 'iae', w2))})")
+    ov = next((v for v in rep.plan.investigation if v.label.startswith("ω_o")), None)
+    x = _vals(rep, ov.case, "iae", w2) if ov is not None else None
+    if x is not None and ref is not None:
+        pap2 = paper.table2_cell("proposed", w2)[0]
+        bits.append(f"the observer bandwidth (ω_o = {ov.case.omega_o:g} gives {_wname(w2)} {_fv(x)}: "
+                    f"{_x(x[0], ref[0])}× and {_x(x[1], ref[1])}× the faithful run, still {_x(x[0], pap2[0])}× and "
+                    f"{_x(x[1], pap2[1])}× the paper's)")
+    bits.append("the window definitions (the error lives inside 10–30 s under any reading of the paper's prose)")
+    return ["**Other candidates, ruled out by the table:** " + "; ".join(bits) + ".\n"]
 
-        def w2(label):
-            r = runs.get(f"inv/{label}")
-            return None if r is None or len(r.windows) < 2 else r.windows[1]["iae"]
 
-        def first(label):
-            r = runs.get(f"inv/{label}")
-            return None if r is None or not r.windows else r.windows[0]["iae"]
+def _physical_md(rep) -> list[str]:
+    plan, a = rep.plan, rep.analysis
+    mp_case, ma_case = plan.main[("physical", "proposed")], plan.main[("physical", "ADRC")]
+    g0, gmax, lim = a["gravity_q0_physical"], a["gravity_max_physical"], a["torque_limit_physical"]
+    mp = rep.result(mp_case)
+    xi = np.abs(mp.xi[np.isfinite(mp.xi)]) if mp.xi.size else np.array([np.nan])
+    L = ["### Physical two-link plant: saturation\n",
+         f"The physical arm holds |G(q = 0)| = {_vec(np.abs(g0), '{:.1f}')} N·m at rest (max along the reference "
+         f"{_vec(gmax, '{:.1f}')} N·m) against the ±{lim:g} N·m limit: joint 1 has {lim - abs(g0[0]):.0f} N·m left for "
+         "the control action. ξ = q⁗ − α0τ holds −α0 times all of gravity, Coriolis and damping, so the GPIO tracks a "
+         f"signal of median |ξ| {np.median(xi):.1e} and max {xi.max():.1e} rad/s⁴ (the faithful run), and transients "
+         "saturate.\n"]
+    rows = []
+    for label, case in [("proposed (as Table 2)", mp_case), ("ADRC (as Table 2)", ma_case),
+                        *[(v.label, v.case) for v in plan.physical_checks]]:
+        res = rep.result(case)
+        rows.append([label, *(_fv(_vals(rep, case, "iae", w)) for w in paper.WINDOWS),
+                     *(_vec(_sat(res, *w), "{:.2f}") for w in paper.WINDOWS),
+                     "ok" if _status(rep, case) == "ok" else _status(rep, case).split(";")[0]])
+    L.append(_md_table(["variant", *(f"IAE {_wname(w)}" for w in paper.WINDOWS),
+                        *(f"sat. {_wname(w)}" for w in paper.WINDOWS), "status"], rows) + "\n")
+    nl = next((v for v in plan.physical_checks if v.label == "no torque limit"), None)
+    nj = next((v for v in plan.physical_checks if v.label == "no ΔJ (J = J0)"), None)
+    w1 = paper.WINDOWS[0]
+    x, b = (_vals(rep, nl.case, "iae", w1), _vals(rep, mp_case, "iae", w1)) if nl else (None, None)
+    if x and b:
+        early = mp.t < 2.0
+        L.append(f"**{_wname(w1)} is set by saturation.** Starting from rest, the proposed scheme commands up to "
+                 f"{_vec(np.max(np.abs(mp.tau_cmd[early]), axis=0), '{:.0f}')} N·m in the first 2 s; without the limit "
+                 f"the {_wname(w1)} IAE is {_fv(x)} instead of {_fv(b)}. Unlimited, the run then "
+                 f"{_status(rep, nl.case).split(';')[0]}: the same margin problem as on the printed plant.")
+    if nj is not None:
+        shr = [f"{_wname(w)} {np.mean(np.array(_vals(rep, mp_case, 'iae', w)) / np.array(_vals(rep, nj.case, 'iae', w))):.1f}×"
+               for w in paper.WINDOWS[1:] if _vals(rep, nj.case, "iae", w) and _vals(rep, mp_case, "iae", w)]
+        if shr:
+            L.append(f" With ΔJ removed the windows shrink by (mean over the joints) {', '.join(shr)}.\n")
+    g5, g1, t = a["frozen_growth_m5_physical"], a["frozen_growth_m1_physical"], a["t"]
+    ar = a["alpha_ratio_physical"]
+    unst = np.interp(mp.t, t, g5) > 0 if len(mp.t) else np.zeros(0, bool)
+    med = float(np.median(np.abs(mp.error[unst]).max(axis=1))) if np.any(unst) else math.nan
+    L.append(f"On this plant α/α0 ranges over [{ar.min():.3f}, {ar.max():.3f}] and the frozen full-plant loop with GPIO "
+             f"m = 5 is unstable on {np.count_nonzero(g5 > 0) * 0.1:.1f} s of {t[-1] + 0.1:g} s (max growth "
+             f"{g5.max():.1f} 1/s at t = {t[g5.argmax()]:.1f} s; ESO m = 1: {np.count_nonzero(g1 > 0) * 0.1:.1f} s, max "
+             f"{g1.max():.2f} 1/s). The linearization is about a non-equilibrium point (motion and Coriolis ignored, "
+             f"{abs(g0[0]):.0f} N·m of gravity on joint 1): over the times it flags as unstable the faithful run's median "
+             f"max |e| is {med:.1e} rad, so here it is not predictive; the simulations are the evidence. Windows where a "
+             "loop runs saturated and unstable are sensitive to rounding-level changes (see the reference tolerances "
+             "of the regression test); stable windows agree to 4 digits. The physical plant is reported as it is: it "
+             f"is not the paper's plant, and the paper's gains were not designed for {abs(g0[0]):.0f} N·m of gravity.\n")
+    return L
 
-        lwr = runs.get("abl/printed/CSMC m=5 λ=250")
-        lw = lwr.windows[1]["iae"] if lwr is not None and len(lwr.windows) > 1 else None
-        ff, nj, nd, nl = w2("faithful (as Table 2)"), w2("no ΔJ (J = J0)"), w2("no d1, d2"), runs.get("inv/no torque limit")
-        add("**Where the error is.** The 10–30 s IAE of the faithful run comes from 20–28 s (see "
-            "the figure below, panel b): the error is 10⁻⁶–10⁻³ rad before 20 s and after 28 s. In "
-            "20–28 s the commanded torque is several times the ±100 N·m limit (panel c) and the torque "
-            "is saturated a large share of the time.\n")
-        if nd is not None and ff is not None:
-            add(f"**It is not the time-varying d1.** With d1 = d2 = 0 the window is still "
-                f"[{_f(nd[0])}, {_f(nd[1])}] (faithful [{_f(ff[0])}, {_f(ff[1])}]). The high-frequency 2d "
-                "pattern starts at 20 s and excites the mode, but it does not cause it.\n")
-        if nl is not None:
-            add(f"**It is not caused by saturation either: saturation bounds it.** Without the torque limit "
-                f"the same run {('diverges: ' + nl.result.status.split(';')[0]) if not nl.result.ok else 'stays bounded'}. "
-                "Anti-windup (clamp) does not help (table), nor does the sliding gain: unsaturated, S = −τ_v "
-                "(eq. 14) and τ_v only chatters by ±λ·dt, so the sliding term plays no part; under "
-                "saturation τ_v winds up, but freezing it changes little"
-                + (f" (λ = 250 instead of 2500: 10–30 s [{_f(lw[0])}, {_f(lw[1])}], ablations)" if lw else "")
-                + ".\n")
-        mg = analysis["input_gain_margin"]
-        lo5, hi5 = mg["m=5"]
-        lo1, hi1 = mg["m=1"]
-        ar = analysis["alpha_ratio_printed"]
-        t = analysis["t"]
-        sel = (t >= 20.0) & (t < 28.0)
-        g5 = analysis["frozen_growth_m5_printed"]
-        g1 = analysis["frozen_growth_m1_printed"]
-        add("**It is the input-gain error α/α0 exceeding the GPIO(m = 5) loop's margin.** The "
-            "controller uses α0 = M0⁻¹K0J0⁻¹; the lumped disturbance ξ = q⁗ − α0τ then contains "
-            "(α − α0)τ, so the observer feeds back on the law's own torque. On the chain Λ⁗ = α τ with "
-            "the paper's gains (ω_o = 40, ω_c = 9), the loop GPIO(m) + eq. (13) (unsaturated, τ_v = 0) "
-            "is stable only for α/α0 in:\n")
-        add(_md_table(["GPIO order", "stable α/α0 interval"],
-                      [[k, f"({a:.3f}, {b:.3f})"] for k, (a, b) in mg.items()]) + "\n")
-        add("The higher the order, the narrower: the m = 5 GPIO's ξ-estimate has a resonant gain of "
-            "about 5 near ω_o (phase lead for fast tracking), the ESO's (m = 1) none. Raising ω_o hardly "
-            "widens it for m = 5: " + ", ".join(f"{k} ({a:.3f}, {b:.3f})" for k, (a, b) in
-                                                   analysis["input_gain_margin_m5_omega_o"].items()) + ".\n")
-        add(f"Along the reference, the paper's own variations give α/α0 ∈ [{ar.min():.3f}, {ar.max():.3f}]; "
-            f"in 20–28 s it reaches [{ar[sel].min():.3f}, {ar[sel].max():.3f}] — ΔJ = 0.2 sin 0.2t has its "
-            "minimum J = 0.8 (J0/J = 1.25) at t = 23.6 s, and ΔK, Δm add ~10 %. That is beyond the "
-            f"m = 5 upper bound {hi5:.3f} and well inside the ESO's ({lo1:.2f}, {hi1:.2f}). The frozen-time "
-            "linearization of the full flexible plant (true M, K, J, B, gravity stiffness) with GPIO "
-            f"m = 5 has its largest growth rate {g5.max():.1f} 1/s (at t = {t[g5.argmax()]:.1f} s; "
-            f"unstable on {_segments(t, g5 > 0, 0.1)}); with the ESO the maximum is {g1.max():.2f} 1/s. "
-            "(The short weakly unstable stretches outside 20–28 s sit on the low-gain side, α/α0 < "
-            f"{lo5:.3f}, and stay small in the runs.) The run confirms it: with ΔJ removed "
-            + (f"the 10–30 s window drops to [{_f(nj[0])}, {_f(nj[1])}], "
-               f"{nj[0] / 0.0075:.2f}× and {nj[1] / 0.0754:.2f}× the paper's" if nj else "(not run)")
-            + ", and the saturation disappears.\n")
-        add("![investigation](investigation_printed.png)\n\n*(a) eig(α α0⁻¹) along q_r(t) against the "
-            "chain-model stability interval, and the frozen full-plant growth rate; (b) max |e| of the "
-            "proposed scheme: faithful, without ΔJ, with anti-windup, without d1/d2, and ADRC; "
-            "(c) the faithful run's commanded torque.*\n")
-        add("**Other candidates, ruled out by the table:** the GPIO discretization (matched/zoh/euler "
-            "give the same window to within tens of percent; zoh is worse in 0–10 s and 30–50 s through "
-            "its half-sample lag), the start (it changes only 0–10 s: from rest our 0–10 s IAE is close "
-            "to the paper's, from the reference it is ~10× smaller — so the paper most plausibly started "
-            "at rest), the window definitions (the error lives in 20–28 s, inside 10–30 s under any "
-            "reading of the prose), and the observer bandwidth (ω_o = 80 reduces the window "
-            "but does not remove it).\n")
-        add("**Conclusion.** Our faithful implementation, with the paper's ΔJ acting on the plant's motor "
-            "inertia and the nominal α0 in the law, leaves the small stability region of the m = 5 "
-            "GPIO loop during 20–28 s; the torque limit turns the divergence into a bounded, saturated "
-            "oscillation that ends when J(t) recovers. The paper's 10–30 s numbers (0.0075, 0.0754) "
-            "are those of a loop that stayed stable there. The simplest explanation consistent with "
-            "them is that the input gain the paper's controller saw did not drift by +25 % — e.g. ΔJ "
-            "not acting on the plant's J θ̈ term, or the true α used in the law. We cannot tell which "
-            "from the paper. The faithful law and scenario stay the default; `--variation paper-no-dJ` "
-            "is the explanatory option (every other choice unchanged), and both are reported here.\n")
-    phys = [k for k in runs if k.startswith("invphys/")]
-    if "physical" in plants and phys:
-        add("### Physical two-link plant: saturation\n")
-        rm = _robot("physical")
-        g0 = np.asarray(rm.gravity(np.zeros(rm.n)))
-        sc = RunSpec("physical", "proposed", **base).scenario(rm, 50.0)
-        tt = np.arange(0.0, 50.0, 0.05)
-        qr = sc.reference(tt)
-        gmax = np.max(np.abs([rm.gravity(q) for q in qr]), axis=0)
-        add(f"The physical arm holds |G(q = 0)| = [{', '.join(f'{abs(g):.1f}' for g in g0)}] N·m at rest "
-            f"(max along the reference [{', '.join(f'{g:.1f}' for g in gmax)}] N·m) against the ±100 N·m limit: "
-            f"joint 1 has {100 - abs(g0[0]):.0f} N·m left for the control action. ξ holds all of gravity "
-            "(DESIGN.md §4), so the GPIO tracks a 10³–10⁴ rad/s⁴ signal, and every transient saturates.\n")
+
+def _ablations_md(rep, abl_rows) -> list[str]:
+    c = _base(rep)
+    L = ["## Ablations\n",
+         "Same scenario, start and discretization as Table 2, full duration. IAE [q1, q2] per window; chattering "
+         "index = total variation of the applied torque per second [N·m/s] on the logged samples (every "
+         f"{c.log_every} periods: a lower bound of the full-rate value, `flexjoint.metrics.chattering`).\n"]
+    for p in rep.plan.plants:
+        L.append(f"### {p} plant\n")
+        mine = [a for a in abl_rows if a["plant"] == p]
         rows = []
-        for key in ["physical/proposed", "physical/ADRC"] + phys:
-            r = runs[key]
-            res = r.result
-            cells = ["[" + ", ".join(_f(v) for v in w["iae"]) + "]" if w["iae"] is not None else "—" for w in r.windows]
-            sat = ["[" + ", ".join(f"{v:.2f}" for v in _sat_fraction(res, *w)) + "]" for w in WINDOWS]
-            rows.append([r.spec.label if key.startswith("invphys") else f"{r.spec.scheme} (as Table 2)",
-                         *cells, *sat, "ok" if res.ok else res.status.split(";")[0]])
-        add(_md_table(["variant", *[f"IAE {_wname(w)}" for w in WINDOWS],
-                       *[f"sat. {_wname(w)}" for w in WINDOWS], "status"], rows) + "\n")
-        nl = runs.get("invphys/no torque limit")
-        mp = runs["physical/proposed"]
-        if nl is not None and nl.windows and nl.windows[0]["iae"] and mp.windows[0]["iae"]:
-            a, b = nl.windows[0]["iae"], mp.windows[0]["iae"]
-            add(f"**0–10 s is set by saturation.** Starting from rest, the proposed scheme commands up to "
-                f"[{', '.join(f'{v:.0f}' for v in np.max(np.abs(mp.result.tau_cmd[mp.result.t < 2.0]), axis=0))}] N·m "
-                f"in the first 2 s; without the limit the 0–10 s IAE is [{_f(a[0])}, {_f(a[1])}] instead of "
-                f"[{_f(b[0])}, {_f(b[1])}]. Unlimited, the run then diverges in the 20–28 s stretch "
-                f"({nl.result.status.split(';')[0]}): the same margin problem as on the printed plant. "
-                "With ΔJ removed the 10–30 s and 30–50 s windows shrink by ~10× (table).\n")
-        g5 = analysis.get("frozen_growth_m5_physical")
-        ar = analysis.get("alpha_ratio_physical")
-        if g5 is not None:
-            t = analysis["t"]
-            add(f"On this plant α/α0 ranges over [{ar.min():.3f}, {ar.max():.3f}] and the frozen full-plant "
-                f"loop with GPIO m = 5 is unstable on {np.count_nonzero(g5 > 0) * 0.1:.1f} s of 50 s (max "
-                f"growth {g5.max():.1f} 1/s at t = {t[g5.argmax()]:.1f} s; ESO m = 1: "
-                f"{np.count_nonzero(analysis['frozen_growth_m1_physical'] > 0) * 0.1:.1f} s, max "
-                f"{analysis['frozen_growth_m1_physical'].max():.2f} 1/s). On this plant the linearization "
-                "(about a non-equilibrium point, motion and Coriolis ignored, 78 N·m of gravity stiffness) also "
-                "flags stretches where the runs track to 10⁻³ rad, so here it is not predictive; the "
-                "simulations are the evidence. Numbers from windows where a loop runs saturated and "
-                "unstable are sensitive to rounding-level changes: a change in how the simulator forms its "
-                "time grid (k·dt instead of t0 + k·dt) moved the proposed scheme's physical 30–50 s IAE from "
-                "[1.11, 2.25] to [1.22, 2.51], while the stable windows agreed to 4 digits. The physical plant is reported as it is: it is not "
-                "the paper's plant, and the paper's gains were not designed for 78 N·m of gravity.\n")
-    return "\n".join(L) + "\n"
-
-
-def _ablations_md(abl_rows, meta, plants) -> str:
-    L = []
-    add = L.append
-    add("## Ablations\n")
-    add("Same scenario, start and discretization as Table 2, full duration. IAE [q1, q2] per window; "
-        "chattering index = total variation of the applied torque per second [N·m/s] on the logged "
-        f"samples (every {meta['log_every']} periods: a lower bound of the full-rate value, "
-        "`flexjoint.metrics.chattering`).\n")
-    for p in plants:
-        add(f"### {p} plant\n")
-        rows = []
-        for a in abl_rows:
-            if a["plant"] != p:
-                continue
-            cells = ["[" + ", ".join(_f(v) for v in w["iae"]) + "]" if w["iae"] is not None else "—" for w in a["windows"]]
+        for a in mine:
             tot = sum(v for v in a["total_iae"] if v is not None)
-            rows.append([a["label"], *cells, _f(tot), "[" + ", ".join(f"{v:.0f}" for v in a["chattering_index"]) + "]",
-                         "[" + ", ".join(f"{v:.3f}" for v in a["saturated_fraction"]) + "]",
+            rows.append([a["label"], *(_fv(w["iae"]) for w in a["windows"]), _f(tot),
+                         _vec(a["chattering_index"], "{:.0f}"), _vec(a["saturated_fraction"], "{:.3f}"),
                          "ok" if a["status"] == "ok" else a["status"].split(";")[0]])
-        add(_md_table(["run", *[f"IAE {_wname(w)}" for w in WINDOWS], "ΣIAE", "chattering [N·m/s]",
-                       "sat. share", "status"], rows) + "\n")
-        get = {a["label"]: a for a in abl_rows if a["plant"] == p}
-        a1, a5, c5 = get.get("ADRC m=1"), get.get("ADRC m=5"), get.get("CSMC m=5")
+        L.append(_md_table(["run", *(f"IAE {_wname(w)}" for w in paper.WINDOWS), "ΣIAE", "chattering [N·m/s]",
+                            "sat. share", "status"], rows) + "\n")
+        by = {(a["law"], a["m"], a["anti_windup"], a["lam"] if a["law"] == "CSMC" else None): a for a in mine}
+        a1, a5 = by.get(("ADRC", 1, None, None)), by.get(("ADRC", 5, None, None))
+        c5 = by.get(("CSMC", 5, None, c.lam))
         if a1 and a5 and c5:
-            add("**Observer vs. sliding term** (per window, IAE summed over both joints): ADRC m = 1 → "
-                "ADRC m = 5 is the observer's share, ADRC m = 5 → CSMC m = 5 the sliding term's "
-                "(same GPIO, same H; unsaturated they are the same law by eq. 14).\n")
+            L.append("**Observer vs. sliding term** (per window, IAE summed over both joints): ADRC m = 1 → ADRC m = 5 "
+                     "is the observer's share, ADRC m = 5 → CSMC m = 5 the sliding term's (same GPIO, same H; "
+                     "unsaturated they are the same law by eq. 14).\n")
             rr = []
-            for k, w in enumerate(WINDOWS):
-                x1, x5, xc = (_sum(a["windows"][k]["iae"]) for a in (a1, a5, c5))
+            for k, w in enumerate(paper.WINDOWS):
+                x1, x5, xc = (a["total_iae"][k] for a in (a1, a5, c5))
                 if None in (x1, x5, xc):
                     continue
                 rr.append([_wname(w), _f(x1), _f(x5), _f(xc), _f(x1 - x5), _f(x5 - xc)])
-            add(_md_table(["window", "ADRC m=1", "ADRC m=5", "CSMC m=5", "observer (m=1 → 5)",
-                           "sliding term"], rr) + "\n")
-            add("A positive entry is an improvement. Where the loop is inside its margin, the whole gain over "
-                "ADRC comes from the observer order; the sliding term's contribution is zero to rounding "
-                "except where the torque saturates (there τ_v ≠ −S winds up).\n")
-        ranked = sorted((sum(v for v in a["total_iae"] if v is not None), a["label"]) for a in abl_rows
-                        if a["plant"] == p and a["status"] == "ok")
-        if ranked:
-            add(f"Smallest total IAE on this plant: **{ranked[0][1]}** (ΣIAE {_f(ranked[0][0])}); the paper's "
-                f"choice CSMC m = 5 has {_f(next((v for v, k in ranked if k == 'CSMC m=5'), None))}. A higher "
-                "order tracks ξ better where the loop is stable and has a narrower input-gain margin "
-                "(investigation).\n")
+            L.append(_md_table(["window", "ADRC m=1", "ADRC m=5", "CSMC m=5", "observer (m=1 → 5)", "sliding term"], rr)
+                     + "\n")
+            L.append("A positive entry is an improvement.\n")
+        ranked = sorted((sum(v for v in a["total_iae"] if v is not None), a["label"]) for a in mine if a["status"] == "ok")
+        if ranked and c5:
+            L.append(f"Smallest total IAE on this plant: **{ranked[0][1]}** (ΣIAE {_f(ranked[0][0])}); the paper's "
+                     f"choice CSMC m = 5 has {_f(sum(v for v in c5['total_iae'] if v is not None))}.\n")
+    return L
+
+
+def _metadata_md(rep, meta) -> list[str]:
+    c = _base(rep)
+    L = ["## Run metadata\n",
+         "- Versions: " + ", ".join(f"{k} {v}" for k, v in meta["versions"].items())
+         + f"; {meta['platform']}, {meta['cpu_count']} CPUs; executor: {meta['executor']}."]
+    for p, rm in meta["robots"].items():
+        L.append(f"- Robot `{rm['name']}` ({p}, links `{rm['links']}`): n = {rm['n']}, joints {rm['joint_names']}, "
+                 f"K = {rm['K']} N·m/rad, J = {rm['J']} kg·m², B = {rm['B']} N·m·s/rad, body masses "
+                 f"{rm['body_masses']} kg, G(q = 0) = {_vec(rm['gravity_at_q0_Nm'], '{:.1f}')} N·m.")
+    p0 = rep.plan.plants[0]
+    L.append(f"- Controllers: proposed {_scheme_text(rep.plan.main[(p0, 'proposed')])}, anti-windup none; ADRC "
+             f"{_scheme_text(rep.plan.main[(p0, 'ADRC')])}. Gains: L from (s + ω_o)^(m+4), H from (s + ω_c)^4.")
+    L.append(f"- Start {c.start}; GPIO {c.discretization}; dt = {c.dt:g} s; duration {rep.plan.duration:g} s; "
+             f"log_every {c.log_every}; seed {c.seed} (no measurement noise: the runs are deterministic).")
+    L.append(f"- Wall time: {rep.wall_time_s:.1f} s of computation; per run (one row per distinct case):\n")
+    L.append(_md_table(["case", "label", "plant", "scheme", "wall [s]", "status"],
+                       [[r["case_id"], r["label"], r["plant"], r["scheme"], f"{r['wall_time_s']:.1f}",
+                         r["status"] if r["status"] == "ok" else "stopped"] for r in meta["runs"]]) + "\n")
+    L.append("The first run in each process includes numba's compilation (cached on disk afterwards). Files: "
+             + ", ".join(f"`{f}`" for f in meta["files"]) + ". Every file is written atomically.\n")
+    return L
+
+
+def report_markdown(rep, rows, figs: Figures, abl_rows, meta) -> str:
+    """The whole ``report.md``."""
+    L = _header_md(rep) + _table2_md(rep, rows) + _comparison_md(rep, rows) + _figures_md(rep, figs)
+    if rep.plan.investigation and rep.analysis:
+        L += _investigation_md(rep, figs)
+    if rep.plan.physical_checks and rep.analysis:
+        L += _physical_md(rep)
+    if abl_rows:
+        L += _ablations_md(rep, abl_rows)
+    L += _metadata_md(rep, meta)
     return "\n".join(L) + "\n"
+
+
+# ----------------------------------------------------------------------------------------------
+# render everything, then write
+
+
+def render(rep) -> dict[str, bytes | str]:
+    """Every output file's content (file name → text or PNG bytes), nothing written."""
+    from .plots import figure_png
+
+    out: dict[str, bytes | str] = {}
+    rows = table2_rows(rep)
+    out["table2.json"] = _json_text(rows)
+    out["table2.csv"] = table2_csv(rep, rows)
+    out["runs.csv"] = rep.runs.table.to_csv(index=False)
+    figs = figures(rep)
+    for items in figs.by_plant.values():
+        for name, fig, _ in items:
+            out[name] = figure_png(fig)
+    if figs.investigation is not None:
+        out[figs.investigation[0]] = figure_png(figs.investigation[1])
+    if rep.plan.investigation or rep.plan.physical_checks:
+        out["investigation.json"] = _json_text(investigation_data(rep))
+    abl = ablation_rows(rep)
+    if abl:
+        out["ablations.json"] = _json_text(abl)
+        out["ablations.csv"] = ablations_csv(abl)
+    meta = metadata(rep, list(out))
+    out["metadata.json"] = _json_text(meta)
+    out["report.md"] = report_markdown(rep, rows, figs, abl, meta)
+    return out
+
+
+def write(files: dict[str, bytes | str], out: str | os.PathLike) -> list[str]:
+    """Write rendered files into ``out`` (created), each atomically; returns the names."""
+    from ._io import atomic_write
+
+    d = Path(out)
+    d.mkdir(parents=True, exist_ok=True)
+    for name, data in files.items():
+        atomic_write(d / name, data)
+    return list(files)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import os
 import shlex
 import sys
 import time
@@ -31,7 +30,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
             "the plant as printed in the paper and on the physical two-link arm, and write table2.csv, "
             "table2.json, figures (PNG, Figs. 3-6 per plant), metadata.json and report.md to --out. "
             "Default: start at rest, 'matched' GPIO, the paper's parameter variation, plus the 10-30 s "
-            "investigation runs (about 2 minutes on 2 cores)."
+            "investigation runs (about 4 minutes on 2 shared cores). Runs on a local process pool, or on "
+            "Dask with --scheduler / --dask-local."
         ),
     )
     p.add_argument("--out", default="flexjoint-out", metavar="DIR", help="output directory (default: flexjoint-out/)")
@@ -53,32 +53,50 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help="simulated time [s] instead of the paper's 50 (for quick checks and tests)")
     p.add_argument("--log-every", type=positive_int, default=10, metavar="K",
                    help="log every K-th control period (default 10: 1 ms samples)")
-    p.add_argument("--jobs", type=positive_int, default=min(2, os.cpu_count() or 1), metavar="N",
-                   help="runs in N parallel processes (default min(2, CPUs)); results do not depend on it")
+    ex = p.add_mutually_exclusive_group()
+    ex.add_argument("--jobs", "--workers", dest="jobs", type=positive_int, default=None, metavar="N",
+                    help="runs in a local pool of N processes (default min(2, CPUs)); results do not depend on it")
+    ex.add_argument("--scheduler", default=None, metavar="ADDR", help="run on a Dask cluster: tcp://HOST:PORT")
+    ex.add_argument("--dask-local", type=positive_int, default=None, metavar="N",
+                    help="run on a Dask LocalCluster of N worker processes on 127.0.0.1")
     p.add_argument("--quiet", action="store_true", help="no per-run lines and no progress bars")
     p.set_defaults(func=run)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the comparison; returns the exit code (0, or 1 if a main run stopped early)."""
-    from ..report import reproduce
+    """Plan, compute (every run, then the analysis), render, write; returns the exit code (0, or
+    3 if a main run stopped early or raised)."""
+    from .. import report
+    from ..errors import EXIT_OK, EXIT_RUN_FAILED
+    from ..experiments import make_executor
+    from ..experiments.reproduce import compute, reproduce_plan
 
     plants = ("printed", "physical") if args.plant == "both" else (args.plant,)
-    echo = (lambda s: None) if args.quiet else (lambda s: print(s, file=sys.stderr, flush=True))
     t0 = time.perf_counter()
+    rp = reproduce_plan(plants, start=args.start, discretization=args.discretization, variation=args.variation,
+                        ablations=args.ablations, investigate=args.investigate, duration=args.duration,
+                        log_every=args.log_every)
     command = "flexjoint " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if sys.argv[1:2] == ["reproduce"] else ["reproduce"]))
-    summary = reproduce(
-        args.out, plants=plants, start=args.start, discretization=args.discretization,
-        variation=args.variation, ablations=args.ablations, investigate=args.investigate,
-        duration=args.duration, log_every=args.log_every, progress=False if args.quiet else None,
-        jobs=args.jobs,
-        echo=echo, command=command,
-    )
-    wall = time.perf_counter() - t0
+    echo = None
     if not args.quiet:
-        print(f"wrote {len(summary['files'])} files to {summary['out']}/ in {wall:.1f} s "
-              f"(report: {summary['out']}/report.md)", file=sys.stderr)
-    bad = [k for k, r in summary["runs"].items() if "/" in k and k.split("/")[0] in plants
-           and k.split("/")[1] in ("proposed", "ADRC") and r["status"] != "ok"]
-    return 1 if bad else 0
+        total, done = len(rp.plan()), [0]
+
+        def echo(case, row):
+            done[0] += 1
+            iae = " ".join(
+                "[" + ", ".join(f"{row.get(f'iae_{w[0]:g}_{w[1]:g}_q{j}', float('nan')):.4f}" for j in (1, 2)) + "]"
+                for w in case.metric_windows)
+            print(f"[{done[0]:2d}/{total}] {case.robot:14s} {case.scheme:5s} {case.case_id} {case.duration:4.0f} s "
+                  f"in {row['wall_time_s']:5.1f} s  IAE/window {iae}"
+                  + ("" if row["status"] == "ok" else f"  ({row['status']} {row.get('error', '')})"),
+                  file=sys.stderr, flush=True)
+    with make_executor(args.jobs, args.scheduler, args.dask_local) as ex:
+        rep = compute(rp, ex, progress=False, on_row=echo, command=command)
+    files = report.render(rep)
+    report.write(files, args.out)
+    if not args.quiet:
+        print(f"wrote {len(files)} files to {args.out}/ in {time.perf_counter() - t0:.1f} s "
+              f"(report: {args.out}/report.md)", file=sys.stderr)
+    bad = [c for c in rp.main.values() if rep.row(c)["status"] != "ok"]
+    return EXIT_RUN_FAILED if bad else EXIT_OK
