@@ -78,7 +78,10 @@ def _f(x, nd=4) -> str:
 
 
 def _vec(v, fmt="{:.4f}") -> str:
-    return "—" if v is None else "[" + ", ".join(_f(x) if fmt == "f" else fmt.format(x) for x in v) + "]"
+    """``[a, b]`` with ``fmt`` per element ("—" for a missing vector or a NaN element)."""
+    if v is None:
+        return "—"
+    return "[" + ", ".join("—" if not math.isfinite(float(x)) else fmt.format(x) for x in v) + "]"
 
 
 def _fv(v) -> str:
@@ -752,8 +755,9 @@ def _physical_md(rep) -> list[str]:
         early = mp.t < 2.0
         L.append(f"**{_wname(w1)} is set by saturation.** Starting from rest, the proposed scheme commands up to "
                  f"{_vec(np.max(np.abs(mp.tau_cmd[early]), axis=0), '{:.0f}')} N·m in the first 2 s; without the limit "
-                 f"the {_wname(w1)} IAE is {_fv(x)} instead of {_fv(b)}. Unlimited, the run then "
-                 f"{_status(rep, nl.case).split(';')[0]}: the same margin problem as on the printed plant.")
+                 f"the {_wname(w1)} IAE is {_fv(x)} instead of {_fv(b)}."
+                 + (f" Unlimited, the run then stops ({_status(rep, nl.case).split(';')[0]}): the same margin problem "
+                    "as on the printed plant." if _status(rep, nl.case) != "ok" else ""))
     if nj is not None:
         shr = [f"{_wname(w)} {np.mean(np.array(_vals(rep, mp_case, 'iae', w)) / np.array(_vals(rep, nj.case, 'iae', w))):.1f}×"
                for w in paper.WINDOWS[1:] if _vals(rep, nj.case, "iae", w) and _vals(rep, mp_case, "iae", w)]
