@@ -40,6 +40,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     ex.add_argument("--scheduler", default=None, metavar="ADDR", help="join a running Dask scheduler, tcp://HOST:PORT")
     ex.add_argument("--dask-local", type=positive_int, default=None, metavar="N",
                     help="start a Dask LocalCluster of N worker processes on 127.0.0.1")
+    p.add_argument("--batch", type=positive_int, default=16, metavar="N",
+                   help="cases per Parquet part (a part is also written every 5 s and on Ctrl-C; default 16)")
     p.add_argument("--resume", action="store_true", help="run only the cases missing from DIR/results/")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary lines")
     p.set_defaults(func=run)
@@ -84,7 +86,8 @@ def run(args: argparse.Namespace) -> int:
     executor = make_executor(args.workers, args.scheduler, args.dask_local)
     say(f"flexjoint sweep: {len(plan)} cases on {executor.describe()} → {out}/results/")
     try:
-        rs = collect(plan, executor, store=out / "results", resume=args.resume, progress=not args.quiet)
+        rs = collect(plan, executor, store=out / "results", resume=args.resume, progress=not args.quiet,
+                     batch_rows=args.batch)
     except KeyboardInterrupt:
         from ..experiments import read_results
 

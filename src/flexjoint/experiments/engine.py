@@ -69,7 +69,7 @@ def plan_columns(plan: Plan) -> list[str]:
 
 def collect(plan: Plan, executor: Executor | None = None, *, store: str | None = None, resume: bool = False,
             keep: bool = False, progress: bool | None = None,
-            on_row: Callable[[Case, dict], None] | None = None) -> RunSet:
+            on_row: Callable[[Case, dict], None] | None = None, batch_rows: int = 16) -> RunSet:
     """Run every case of ``plan`` (only the missing ones with ``resume``) and return a RunSet.
 
     Parameters
@@ -89,11 +89,13 @@ def collect(plan: Plan, executor: Executor | None = None, *, store: str | None =
         A tqdm bar on stderr (default: when stderr is a terminal).
     on_row : callable, optional
         Called with ``(case, row)`` as each case finishes (in this process).
+    batch_rows : int
+        Rows per Parquet part in ``store`` (a part is also written every 5 s and at the end).
     """
     import pandas as pd
 
     cols = plan_columns(plan)
-    st = ResultStore(store, cols) if store is not None else None
+    st = ResultStore(store, cols, batch_rows=batch_rows) if store is not None else None
     todo = plan
     if st is not None:
         done = st.case_ids()

@@ -1,0 +1,277 @@
+"""The experiment engine: cases and their ids, plans, spec validation, the case function's metrics
+against a direct computation, Parquet persistence and resume, the study renderers' boundary
+logic, and ``flexjoint sweep`` end to end on short runs (the Dask executor: test_dask.py)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+
+from flexjoint import cli, controllers, paper
+from flexjoint.errors import InvalidArgument, InvalidArgumentType, ResultFileError
+from flexjoint.experiments import Case, LocalExecutor, Plan, ResultStore, collect, execute, run_case
+from flexjoint.experiments import spec as sp
+from flexjoint.experiments import studies
+from flexjoint.experiments.run import metric_columns
+
+SHORT = dict(robot="paper-printed", duration=0.05)
+
+
+# ---------------------------------------------------------------------------------------------
+# paper.py
+
+
+def test_scheme_factories_build_the_papers_laws():
+    csmc = paper.scheme("proposed").controller(2)
+    adrc = paper.scheme("ADRC").controller(2)
+    assert isinstance(csmc, controllers.CSMC) and isinstance(adrc, controllers.ADRC)
+    # default orders: GPIO m = 5 for the proposed scheme, the ESO (m = 1) for ADRC
+    assert csmc.make_observer(2, 1e-4).m == 5 and adrc.make_observer(2, 1e-4).m == 1
+    assert isinstance(paper.scheme("smc").controller(2), controllers.SMC)
+    assert isinstance(paper.scheme("blsmc").controller(2), controllers.BLSMC)
+    with pytest.raises(InvalidArgument, match="scheme"):
+        paper.scheme("pid")
+
+
+def test_table2_has_every_cell_once():
+    assert {k[0] for k in paper.TABLE2} == set(paper.PAPER_SCHEMES)
+    assert {k[1] for k in paper.TABLE2} == set(paper.WINDOWS)
+    assert all(len(iae) == 2 and len(itae) == 2 for iae, itae in paper.TABLE2.values())
+
+
+# ---------------------------------------------------------------------------------------------
+# Case and Plan
+
+
+def test_case_id_is_the_hash_of_canonical_json():
+    c = Case(**SHORT, scheme="adrc")
+    d = c.to_dict()
+    text = json.dumps(d, sort_keys=True, separators=(",", ":"))
+    assert c.case_id == hashlib.sha256(text.encode()).hexdigest()[:16]
+    assert Case.from_dict(json.loads(c.to_json())) == c and hash(Case.from_dict(d)) == hash(c)
+    # defaults resolve: the order ADRC uses by default is the same case as order=1 given
+    assert Case(**SHORT, scheme="adrc", order=1).case_id == c.case_id
+    assert Case(**SHORT, scheme="ADRC").case_id == c.case_id  # the paper's row name
+    assert Case(**SHORT, scheme="adrc", omega_o=41.0).case_id != c.case_id
+
+
+def test_case_id_is_the_same_in_another_process():
+    c = Case(**SHORT, stiffness=(100.0, 120.0), lock=("a",), windows=((0.0, 0.05),))
+    code = ("from flexjoint.experiments import Case; import json, sys; "
+            "print(Case.from_dict(json.loads(sys.argv[1])).case_id)")
+    env = {**os.environ, "PYTHONHASHSEED": "123"}
+    out = subprocess.run([sys.executable, "-c", code, c.to_json()], capture_output=True, text=True, env=env,
+                         check=True)
+    assert out.stdout.strip() == c.case_id
+
+
+@pytest.mark.parametrize("kw, key", [
+    ({"scheme": "pid"}, "scheme"), ({"order": 0}, "order"), ({"omega_o": -1.0}, "omega_o"),
+    ({"start": "moving"}, "start"), ({"duration": 0.00015}, "duration"), ({"log_every": 0}, "log_every"),
+    ({"torque_limit": 0.0}, "torque_limit"), ({"variation": "wild"}, "variation"),
+    ({"stiffness": (-1.0,)}, "stiffness"), ({"windows": ((2.0, 1.0),)}, "windows"),
+])
+def test_case_validation_names_the_field(kw, key):
+    with pytest.raises(InvalidArgument) as exc:
+        Case(**{**SHORT, **kw})
+    assert exc.value.argument == key
+
+
+def test_case_type_errors():
+    with pytest.raises(InvalidArgumentType, match="omega_c"):
+        Case(**SHORT, omega_c="fast")
+
+
+def test_plan_drops_duplicates_and_resumes():
+    a, b = Case(**SHORT), Case(**SHORT, scheme="adrc")
+    p = Plan.of([a, b, Case(**SHORT)])
+    assert len(p) == 2 and p.case_ids == (a.case_id, b.case_id)
+    assert p.without({a.case_id}).cases == (b,)
+
+
+# ---------------------------------------------------------------------------------------------
+# the case function
+
+
+@pytest.fixture(scope="module")
+def short_runs():
+    plan = Plan.of([Case(**SHORT), Case(**SHORT, scheme="adrc"),
+                    Case(**SHORT, motor_inertia=(0.1,))])  # J − 0.2 < 0: the paper variation raises
+    return plan, collect(plan, LocalExecutor(1), keep=True, progress=False)
+
+
+def test_metrics_against_a_direct_sum(short_runs):
+    plan, rs = short_runs
+    case = plan.cases[0]
+    res = rs.result(case)
+    row = rs.row(case)
+    dt = case.dt * case.log_every  # sample period of the logged errors
+    inw = (res.t >= 0.0) & (res.t < 10.0)
+    e = np.abs(res.ref[:, 0] - res.q)[inw]
+    # rectangle rule: each sample's |e| holds for one logging period [t_k, t_k + Δ); ∫(t − t0) over
+    # it is Δ (t_k − t0 + Δ/2). Sums of ~50 positive terms: agreement to a few ulp, rtol 1e-12.
+    np.testing.assert_allclose([row["iae_0_10_q1"], row["iae_0_10_q2"]], e.sum(axis=0) * dt, rtol=1e-12)
+    np.testing.assert_allclose([row["itae_0_10_q1"], row["itae_0_10_q2"]],
+                               (e * (res.t[inw] - 0.0 + dt / 2)[:, None]).sum(axis=0) * dt, rtol=1e-12)
+    assert np.isnan(row["iae_10_30_q1"])  # a window the run does not reach
+    last = res.t >= res.t[-1] + dt - 1.0 - 1e-12
+    np.testing.assert_allclose(row["max_abs_error_last_1s_q2"], np.abs(res.ref[last, 0, 1] - res.q[last, 1]).max())
+    sat = np.mean(res.tau_cmd[inw] != res.tau[inw], axis=0)
+    np.testing.assert_allclose([row["sat_0_10_q1"], row["sat_0_10_q2"]], sat)
+    assert row["status"] == "ok" and row["error"] == "" and row["t_end"] == pytest.approx(case.duration)
+
+
+def test_failing_case_is_an_error_row(short_runs):
+    plan, rs = short_runs
+    row = rs.row(plan.cases[2])
+    assert row["status"] == "error" and "non-positive" in row["error"]
+    assert np.isnan(row["iae_0_10_q1"])
+    assert list(rs.table["case_id"]) == list(plan.case_ids)  # plan order, one row each
+
+
+def test_run_case_is_pure():
+    c = Case(**SHORT, scheme="adrc")
+    a, b = run_case(c), run_case(c)
+    a.pop("wall_time_s"), b.pop("wall_time_s")
+    assert pd.Series(a).equals(pd.Series(b))  # NaN == NaN here: same keys, same values bit for bit
+
+
+# ---------------------------------------------------------------------------------------------
+# persistence
+
+
+def test_store_parts_read_as_one_table_and_resume(tmp_path, short_runs):
+    plan, _ = short_runs
+    store = tmp_path / "results"
+    first = Plan.of(plan.cases[:1])
+    t1 = execute(first, LocalExecutor(1), store=store, progress=False)
+    assert len(t1) == 1 and len(list(store.glob("part-*.parquet"))) == 1
+    with pytest.raises(InvalidArgument, match="resume"):
+        execute(plan, LocalExecutor(1), store=store, progress=False)
+    # a crash leaves a hidden temporary file: readers ignore it
+    (store / ".part-999999-dead.parquet.tmp").write_bytes(b"partial")
+    seen = []
+    t2 = execute(plan, LocalExecutor(1), store=store, resume=True, progress=False,
+                 on_row=lambda c, r: seen.append(c.case_id))
+    assert seen == list(plan.case_ids[1:])  # only the missing cases ran
+    whole = pd.read_parquet(store)
+    assert sorted(whole["case_id"]) == sorted(plan.case_ids) and len(whole) == len(plan)
+    assert list(t2["case_id"]) == list(plan.case_ids)
+    # every part has the explicit schema (no column typed by its first value)
+    schemas = {str(pq.read_schema(p)) for p in store.glob("part-*.parquet")}
+    assert len(schemas) == 1
+
+
+def test_store_refuses_other_columns(tmp_path, short_runs):
+    plan, _ = short_runs
+    execute(Plan.of(plan.cases[:1]), LocalExecutor(1), store=tmp_path, progress=False)
+    with pytest.raises(ResultFileError, match="other columns"):
+        ResultStore(tmp_path, metric_columns(Case(**SHORT, windows=((0.0, 0.01),)), 2))
+
+
+# ---------------------------------------------------------------------------------------------
+# specs
+
+
+def _spec(**kw):
+    return {"robot": "paper-printed", "scheme": "csmc", "duration": 0.05, **kw}
+
+
+@pytest.mark.parametrize("spec, key", [
+    (_spec(colour="red"), "colour"),
+    (_spec(grid={"omega_x": [1]}), "grid.omega_x"),
+    (_spec(grid={"omega_o": []}), "grid.omega_o"),
+    (_spec(grid={"omega_o": 40}), "grid.omega_o"),
+    (_spec(grid={"order": [1.5]}), "grid.order"),
+    (_spec(duration="long"), "duration"),
+    (_spec(scheme=["csmc", "pid"]), "scheme"),
+    (_spec(random={"n": 0, "stiffness_scale": [0.8, 1.2]}), "random.n"),
+    (_spec(random={"n": 3, "stiffness_scale": [1.2, 0.8]}), "random.stiffness_scale"),
+    (_spec(random={"n": 3}), "random"),
+    (_spec(grid={"mass_scale": [1.0]}, random={"n": 2, "mass_scale": [0.9, 1.1]}), "random.mass_scale"),
+    (_spec(study={"nme": "x"}), "study.nme"),
+    (_spec(grid={"omega_o": [-40.0]}), "omega_o"),
+])
+def test_spec_errors_name_the_key(spec, key):
+    with pytest.raises((InvalidArgument, InvalidArgumentType)) as exc:
+        sp.parse_spec(spec)
+    assert exc.value.argument == key
+
+
+def test_spec_grid_and_random_plan():
+    spec = sp.parse_spec(_spec(scheme=["csmc", "adrc"], grid={"omega_o": [40, 80], "input_gain_scale": [0.5, 2.0]},
+                               random={"n": 3, "seed": 7, "stiffness_scale": [0.8, 1.2]}))
+    plan = sp.plan_from_spec(spec)
+    assert len(plan) == 2 * 2 * 2 * 3
+    # the same draws for every scheme and grid point (common random numbers), inside the range
+    draws = {c.scheme: sorted({c.stiffness_scale for c in plan if c.scheme == c.scheme}) for c in plan}
+    ks = sorted({c.stiffness_scale for c in plan})
+    assert len(ks) == 3 and all(0.8 <= k <= 1.2 for k in ks) and draws["csmc"] == draws["adrc"]
+    rng = np.random.default_rng(7)
+    np.testing.assert_array_equal(sorted(rng.uniform(0.8, 1.2, 3)), ks)
+    assert {round(c.motor_inertia_scale, 12) for c in plan} == {2.0, 0.5}  # r = α/α0 → J scale 1/r
+    assert sp.plan_from_spec(spec).case_ids == plan.case_ids  # deterministic
+
+
+def test_shipped_studies_parse():
+    for name in studies.STUDIES:
+        spec, _ = sp.load_spec(studies.study_path(name))
+        assert len(sp.plan_from_spec(spec)) > 0 and spec["study"]["name"] == name
+
+
+def test_robustness_boundary_midpoints():
+    r = np.round(np.arange(0.5, 2.01, 0.1), 10)
+    ok = (r > 0.75) & (r < 1.35)
+    lo, hi = studies.robustness_boundary(r, ok)
+    assert lo == pytest.approx(0.75) and hi == pytest.approx(1.35)
+    assert studies.robustness_boundary(r, np.ones_like(ok)) == (-np.inf, np.inf)
+
+
+def test_tuning_study_needs_design():
+    from flexjoint import design, scenarios
+
+    spec, _ = sp.load_spec(studies.study_path("tuning"))
+    if callable(getattr(design, "design", None)) and hasattr(scenarios, "arm_scenario"):
+        studies.check_study(spec)  # available: no error
+    else:
+        with pytest.raises(InvalidArgument, match="does not have yet"):
+            studies.check_study(spec)
+
+
+# ---------------------------------------------------------------------------------------------
+# flexjoint sweep
+
+
+def test_sweep_end_to_end(tmp_path):
+    spec = tmp_path / "s.toml"
+    spec.write_text('robot = "paper-printed"\nscheme = ["csmc", "adrc"]\nduration = 0.05\n'
+                    '[grid]\nomega_o = [40, 60]\n')
+    out = tmp_path / "out"
+    assert cli.main(["sweep", str(spec), "--out", str(out), "--workers", "1", "--quiet"]) == 0
+    assert {"results", "summary.csv", "summary.md", "spec.toml", "iae.png"} <= set(os.listdir(out))
+    assert (out / "spec.toml").read_text() == spec.read_text()
+    table = pd.read_parquet(out / "results")
+    summary = pd.read_csv(out / "summary.csv")
+    assert len(table) == len(summary) == 4 and set(table["status"]) == {"ok"}
+    # nothing left to do: --resume runs no case and rewrites the same summary
+    assert cli.main(["sweep", str(spec), "--out", str(out), "--workers", "1", "--quiet", "--resume"]) == 0
+    assert len(pd.read_parquet(out / "results")) == 4
+    # a changed spec cannot resume into the same folder
+    spec.write_text(spec.read_text().replace("60", "80"))
+    assert cli.main(["sweep", str(spec), "--out", str(out), "--quiet", "--resume"]) == 1
+
+
+def test_sweep_bad_spec_exits_1(tmp_path, capsys):
+    spec = tmp_path / "bad.toml"
+    spec.write_text('robot = "paper-printed"\n[grid]\nomega_o = []\n')
+    assert cli.main(["sweep", str(spec), "--out", str(tmp_path / "o")]) == 1
+    assert "grid.omega_o" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()  # validated before anything was written
