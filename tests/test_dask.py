@@ -2,7 +2,8 @@
 mocks): the same sweep gives the same table as the local pool; a worker killed by its pid
 mid-sweep loses no case and duplicates none; SIGINT to a real ``flexjoint sweep`` and then
 ``--resume`` loses no case and runs none twice; a case that raises is a row with status "error";
-``flexjoint reproduce --dask-local`` gives the local Table 2."""
+``flexjoint reproduce --scheduler`` gives the local Table 2; ``flexjoint sweep --dask-local`` the
+local summary."""
 
 from __future__ import annotations
 
@@ -40,15 +41,21 @@ def dask_ex():
     ex.close()
 
 
+@pytest.fixture(scope="module")
+def local_table():
+    """The 8-case plan on the local pool of 2 spawned processes."""
+    t0 = time.perf_counter()
+    t = collect(_plan(), LocalExecutor(2), progress=False).table
+    return t, time.perf_counter() - t0
+
+
 def _same(a: pd.DataFrame, b: pd.DataFrame) -> None:
     pd.testing.assert_frame_equal(a.drop(columns="wall_time_s"), b.drop(columns="wall_time_s"), check_exact=True)
 
 
-def test_dask_table_identical_to_local(dask_ex):
+def test_dask_table_identical_to_local(dask_ex, local_table):
     plan = _plan()
-    t0 = time.perf_counter()
-    local = collect(plan, LocalExecutor(2), progress=False).table
-    t_local = time.perf_counter() - t0
+    local, t_local = local_table
     t0 = time.perf_counter()
     dask = collect(plan, dask_ex, progress=False).table
     t_dask = time.perf_counter() - t0
@@ -67,28 +74,35 @@ def test_dask_error_case_is_a_row(dask_ex):
     assert (t["status"] == "ok").sum() == 1
 
 
-def test_worker_killed_mid_sweep():
-    ex = DaskExecutor(n_workers=2)
-    try:
-        plan = _plan(duration=1.0)
-        pids = list(ex.worker_pids().values())
-        assert len(pids) == 2 and os.getpid() not in pids
-        killed = []
+def test_reproduce_on_dask_scheduler_matches_local(tmp_path, dask_ex):
+    args = ["reproduce", "--plant", "printed", "--duration", "0.5", "--no-investigation", "--quiet"]
+    assert cli.main(args + ["--out", str(tmp_path / "local"), "--jobs", "1"]) == 0
+    assert cli.main(args + ["--out", str(tmp_path / "dask"), "--scheduler", dask_ex.address]) == 0
+    a = json.loads((tmp_path / "local" / "table2.json").read_text())
+    b = json.loads((tmp_path / "dask" / "table2.json").read_text())
+    assert a == b and any(r["iae"] for r in a)
+    meta = json.loads((tmp_path / "dask" / "metadata.json").read_text())
+    assert meta["executor"].startswith("dask cluster at tcp://127.0.0.1")
 
-        def kill_one(case, row):
-            if not killed:  # the first case is in: the other worker is mid-case now
-                os.kill(pids[0], signal.SIGKILL)
-                killed.append(pids[0])
 
-        rs = collect(plan, ex, progress=False, on_row=kill_one, store=None)
-        assert killed
-        t = rs.table
-        assert sorted(t["case_id"]) == sorted(plan.case_ids)  # every case exactly once
-        assert t["case_id"].is_unique and set(t["status"]) == {"ok"}
-        # the results do not depend on which worker ran a case
-        _same(t, collect(plan, LocalExecutor(1), progress=False).table)
-    finally:
-        ex.close()
+def test_worker_killed_mid_sweep(dask_ex, local_table):
+    """Last of the cluster tests: the nanny restarts the killed worker."""
+    ex = dask_ex
+    plan = _plan()
+    pids = list(ex.worker_pids().values())
+    assert len(pids) == 2 and os.getpid() not in pids
+    killed = []
+
+    def kill_one(case, row):
+        if not killed:  # the first case is in: the other worker is mid-case now
+            os.kill(pids[0], signal.SIGKILL)
+            killed.append(pids[0])
+
+    t = collect(plan, ex, progress=False, on_row=kill_one).table
+    assert killed and pids[0] not in ex.worker_pids().values()
+    assert sorted(t["case_id"]) == sorted(plan.case_ids)  # every case exactly once
+    assert t["case_id"].is_unique and set(t["status"]) == {"ok"}
+    _same(t, local_table[0])  # the results do not depend on which worker ran a case
 
 
 def _rows_in_parts(results: Path) -> list[str]:
@@ -126,12 +140,11 @@ def test_sigint_then_resume(tmp_path):
     assert len(pd.read_parquet(out / "results")) == 8
 
 
-def test_reproduce_on_dask_matches_local(tmp_path):
-    args = ["reproduce", "--plant", "printed", "--duration", "0.5", "--no-investigation", "--quiet"]
-    assert cli.main(args + ["--out", str(tmp_path / "local"), "--jobs", "1"]) == 0
-    assert cli.main(args + ["--out", str(tmp_path / "dask"), "--dask-local", "2"]) == 0
-    a = json.loads((tmp_path / "local" / "table2.json").read_text())
-    b = json.loads((tmp_path / "dask" / "table2.json").read_text())
-    assert a == b and any(r["iae"] for r in a)
-    meta = json.loads((tmp_path / "dask" / "metadata.json").read_text())
-    assert meta["executor"].startswith("dask")
+def test_sweep_dask_local_matches_workers(tmp_path):
+    spec = tmp_path / "s.toml"
+    spec.write_text('robot = "paper-printed"\nscheme = ["csmc", "adrc"]\nduration = 0.1\n')
+    for name, opt in (("local", ["--workers", "1"]), ("dask", ["--dask-local", "1"])):
+        assert cli.main(["sweep", str(spec), "--out", str(tmp_path / name), "--quiet", *opt]) == 0
+    a, b = (pd.read_csv(tmp_path / n / "summary.csv") for n in ("local", "dask"))
+    _same(a, b)
+    assert "dask LocalCluster of 1" in (tmp_path / "dask" / "summary.md").read_text()
