@@ -233,7 +233,8 @@ def ablations_csv(rows: list[dict]) -> str:
 
 @dataclass(frozen=True)
 class Figures:
-    """Rendered figures: file name → (matplotlib Figure, caption), per plant in order."""
+    """The figures of a reproduction: ``(file name, draw, caption)`` per plant in order, where
+    ``draw()`` returns the matplotlib Figure (drawn only when the images are rendered)."""
 
     by_plant: dict[str, list[tuple[str, Any, str]]]
     investigation: tuple[str, Any, str] | None
@@ -257,11 +258,11 @@ def figures(rep) -> Figures:
         out[p] = []
         for num, row, kind, caption in PAPER_FIGURES:
             res = rep.result(rep.plan.main[(p, row)])
-            fig = plots.tracking_figure(res) if kind == "tracking" else plots.estimates_figure(res)
-            out[p].append((f"fig{num}_{row.lower()}_{kind}_{p}.png", fig, caption))
+            draw = plots.tracking_figure if kind == "tracking" else plots.estimates_figure
+            out[p].append((f"fig{num}_{row.lower()}_{kind}_{p}.png", lambda d=draw, r=res: d(r), caption))
     inv = None
     if rep.plan.investigation and rep.analysis:
-        inv = ("investigation_printed.png", investigation_figure(rep, "printed"),
+        inv = ("investigation_printed.png", lambda: investigation_figure(rep, "printed"),
                "(a) eig(α α0⁻¹) along q_r(t) against the chain-model stability interval, and the frozen "
                "full-plant growth rate; (b) max |e| of the proposed scheme: faithful, without ΔJ, with "
                "anti-windup, without d1/d2, and ADRC; (c) the faithful run's commanded torque.")
@@ -859,8 +860,9 @@ def report_markdown(rep, rows, figs: Figures, abl_rows, meta) -> str:
 # render everything, then write
 
 
-def render(rep) -> dict[str, bytes | str]:
-    """Every output file's content (file name → text or PNG bytes), nothing written."""
+def render(rep, *, images: bool = True) -> dict[str, bytes | str]:
+    """Every output file's content (file name → text or PNG bytes), nothing written; without
+    ``images`` the PNGs are left out (the text still names them)."""
     from .plots import figure_png
 
     out: dict[str, bytes | str] = {}
@@ -869,18 +871,18 @@ def render(rep) -> dict[str, bytes | str]:
     out["table2.csv"] = table2_csv(rep, rows)
     out["runs.csv"] = rep.runs.table.to_csv(index=False)
     figs = figures(rep)
-    for items in figs.by_plant.values():
-        for name, fig, _ in items:
-            out[name] = figure_png(fig)
-    if figs.investigation is not None:
-        out[figs.investigation[0]] = figure_png(figs.investigation[1])
+    drawn = [item for items in figs.by_plant.values() for item in items]
+    drawn += [figs.investigation] if figs.investigation is not None else []
+    for name, draw, _ in drawn:
+        if images:
+            out[name] = figure_png(draw())
     if rep.plan.investigation or rep.plan.physical_checks:
         out["investigation.json"] = _json_text(investigation_data(rep))
     abl = ablation_rows(rep)
     if abl:
         out["ablations.json"] = _json_text(abl)
         out["ablations.csv"] = ablations_csv(abl)
-    meta = metadata(rep, list(out))
+    meta = metadata(rep, list(out) + [name for name, _, _ in drawn])
     out["metadata.json"] = _json_text(meta)
     out["report.md"] = report_markdown(rep, rows, figs, abl, meta)
     return out
