@@ -218,7 +218,7 @@ def _sig4(ref: float) -> float:
 
 def _tolerance(ref_file: dict, key: str, ref: float) -> tuple[float, str]:
     per_cell = ref_file.get("tolerances", {}).get("cells", {})
-    if key in per_cell:
+    if key in per_cell and per_cell[key]["rel"] * abs(ref) > _sig4(ref):
         return per_cell[key]["rel"] * abs(ref), per_cell[key]["why"]
     return _sig4(ref), "4 significant digits"
 
