@@ -275,3 +275,37 @@ def test_sweep_bad_spec_exits_1(tmp_path, capsys):
     assert cli.main(["sweep", str(spec), "--out", str(tmp_path / "o")]) == 1
     assert "grid.omega_o" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()  # validated before anything was written
+
+
+def _synthetic_robustness():
+    """A robustness table whose runs are stable exactly inside the linear margin."""
+    from flexjoint.design import input_gain_margin
+
+    recs = []
+    rs = np.round(np.arange(0.5, 2.0001, 0.05), 10)
+    for m in (1, 3, 5):
+        lo, hi = input_gain_margin(m, 40.0, 9.0)
+        for r in rs:
+            ok = lo < r < hi
+            recs.append({"order": m, "motor_inertia_scale": 1.0 / r, "omega_o": 40.0, "omega_c": 9.0,
+                         "scheme": "csmc", "status": "ok" if ok else "diverged at t = 1 s",
+                         "max_abs_error_last_1s_q1": 1e-3 if ok else np.nan,
+                         "max_abs_error_last_1s_q2": 1e-3 if ok else np.nan, "iae_0_10_q1": 0.1})
+    return pd.DataFrame(recs)
+
+
+def test_robustness_renderer_agrees_with_a_margin_shaped_table():
+    text, figs = studies.render_robustness(_synthetic_robustness(), {"stable_error": 0.1})
+    rows = [line for line in text.splitlines() if line.startswith("| ") and line[2].isdigit()]
+    assert len(rows) == 3 and all(line.rstrip(" |").endswith("yes") for line in rows), text
+    assert "robustness.png" in figs
+
+
+def test_montecarlo_quantiles():
+    rng = np.random.default_rng(3)
+    t = pd.DataFrame({"scheme": ["csmc"] * 50 + ["adrc"] * 50, "status": ["ok"] * 99 + ["error"],
+                      "iae_0_10_q1": rng.lognormal(size=100), "iae_0_10_q2": rng.lognormal(size=100)})
+    s = studies.montecarlo_summary(t, (0.25, 0.5))
+    row = s[(s.scheme == "adrc") & (s.joint == "q2")].iloc[0]
+    assert row["runs"] == 49 and row["failed"] == 1
+    assert row["q50"] == np.quantile(t["iae_0_10_q2"][50:99], 0.5)

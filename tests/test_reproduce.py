@@ -27,9 +27,9 @@ REFERENCE = Path(__file__).parent / "reference" / "table2.json"
 
 @pytest.fixture(scope="module")
 def rep():
-    """The printed plant with its investigation, 2 s (the first window only, partly)."""
+    """The printed plant with its investigation, 1 s (the first window only, partly)."""
     with LocalExecutor(2) as ex:
-        return compute(reproduce_plan(("printed",), duration=2.0), ex, progress=False)
+        return compute(reproduce_plan(("printed",), duration=1.0), ex, progress=False)
 
 
 @pytest.fixture(scope="module")
@@ -80,7 +80,7 @@ def test_table2_json_schema(out):
         assert tuple(r["window"]) in paper.WINDOWS
         cell = paper.TABLE2[(r["scheme"], tuple(r["window"]))]
         assert r["paper_iae"] == list(cell[0]) and r["paper_itae"] == list(cell[1])
-        if r["window"][0] < 2.0:  # the 2 s run covers part of the first window only
+        if r["window"][0] < 1.0:  # the 1 s run covers part of the first window only
             assert all(v > 0 and math.isfinite(v) for v in r["iae"] + r["itae"])
         else:
             assert r["iae"] is None and r["itae"] is None

@@ -87,6 +87,7 @@ class LocalExecutor(Executor):
         warm_up(cases[0])
         self._pool = cf.ProcessPoolExecutor(max_workers=min(self.workers, len(cases)),
                                             mp_context=mp.get_context("spawn"))
+        finished = False
         try:
             futs = {self._pool.submit(run_case, c, keep): c for c in cases}
             for fut in cf.as_completed(futs):
@@ -98,12 +99,18 @@ class LocalExecutor(Executor):
                     continue
                 row, res = out if keep else (out, None)
                 yield c, row, res
+            finished = True
         finally:
-            self.close()
+            self.close(terminate=not finished)
 
-    def close(self) -> None:
+    def close(self, terminate: bool = False) -> None:
+        """Shut the pool down; with ``terminate`` (an interrupted run) stop the running cases too
+        instead of waiting for them."""
         if self._pool is not None:
+            procs = list(getattr(self._pool, "_processes", {}).values()) if terminate else []
             self._pool.shutdown(wait=False, cancel_futures=True)
+            for p in procs:  # the executor has no public way to stop running work
+                p.terminate()
             self._pool = None
 
 
