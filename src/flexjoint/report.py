@@ -269,9 +269,24 @@ def figures(rep) -> Figures:
     return Figures(out, inv)
 
 
-def _inv(rep, label: str):
-    """The investigation variant with this label (None if the plan has none)."""
-    return next((v for v in rep.plan.investigation if v.label == label), None)
+def _variant(rep, group: str = "investigation", **changes):
+    """The variant of ``group`` ("investigation": printed plant; "physical": its checks) whose
+    case is the plant's proposed main run with exactly ``changes`` (and any duration); no
+    changes: the main run itself. None if the plan has no such run."""
+    plant = "printed" if group == "investigation" else "physical"
+    variants = rep.plan.investigation if group == "investigation" else rep.plan.physical_checks
+    base = rep.plan.main.get((plant, "proposed"))
+    if base is None:
+        return None
+    return next((v for v in variants if v.case.replace(duration=base.duration) == base.replace(**changes)), None)
+
+
+def _varying(rep, field: str) -> list:
+    """The investigation variants that change only ``field`` of the faithful run."""
+    base = rep.plan.main[("printed", "proposed")]
+    return [v for v in rep.plan.investigation
+            if getattr(v.case, field) != getattr(base, field)
+            and v.case.replace(duration=base.duration, **{field: getattr(base, field)}) == base]
 
 
 def investigation_figure(rep, plant: str = "printed"):
@@ -305,19 +320,18 @@ def investigation_figure(rep, plant: str = "printed"):
     a2.axhline(0, color="tab:red", lw=0.5, ls="--")
     a2.set_ylabel("max Re λ [1/s]", color="tab:red")
     a2.legend(fontsize=7, loc="lower right")
-    for label, color in (("ADRC (as Table 2)", "tab:gray"), ("anti-windup clamp", "tab:purple"),
-                         ("faithful (as Table 2)", "tab:red"), ("no d1, d2", "tab:orange"),
-                         ("no ΔJ (J = J0)", "tab:green")):
-        v = _inv(rep, label)
+    adrc = next((v for v in rep.plan.investigation if v.case == rep.plan.main[(plant, "ADRC")]), None)
+    for v, color in ((adrc, "tab:gray"), (_variant(rep, anti_windup="clamp"), "tab:purple"),
+                     (_variant(rep), "tab:red"), (_variant(rep, disturbance_scale=0.0), "tab:orange"),
+                     (_variant(rep, variation="paper-no-dJ"), "tab:green")):
         if v is None or not len(rep.result(v.case).t):
             continue
         r = rep.result(v.case)
-        b.semilogy(r.t, np.maximum(np.abs(r.error).max(axis=1), 1e-7), color=color, lw=0.7, label=label)
+        b.semilogy(r.t, np.maximum(np.abs(r.error).max(axis=1), 1e-7), color=color, lw=0.7, label=v.label)
     b.set_ylabel("max_j |e_j| [rad]")
     b.set_title(f"(b) proposed scheme on the {plant} plant, variants", loc="left", fontsize=9)
     b.legend(fontsize=7, loc="lower left", ncol=3)
-    v = _inv(rep, "faithful (as Table 2)")
-    r = rep.result(v.case)
+    r = rep.result(rep.plan.main[(plant, "proposed")])
     for j in range(r.n):
         c.plot(r.t, r.tau_cmd[:, j], lw=0.5, alpha=0.6, label=f"τ_cmd,{j + 1}")
     for s in (1, -1):
@@ -497,8 +511,7 @@ def _comparison_md(rep, rows) -> list[str]:
             why = (f"  Why: in those windows the proposed scheme's loop leaves its stability margin and runs into "
                    f"the torque limit (share of saturated samples {sat}); ADRC's ESO loop has a much wider margin "
                    "(investigation below).")
-            group = rep.plan.investigation if p == "printed" else rep.plan.physical_checks
-            alt = next((v for v in group if v.label == "no ΔJ (J = J0)"), None)
+            alt = _variant(rep, "investigation" if p == "printed" else "physical", variation="paper-no-dJ")
             if alt is not None:
                 cmp = [f"{_wname(w)} IAE {_fv(_vals(rep, alt.case, 'iae', w))} vs ADRC {_fv(get(p, 'ADRC', w)['iae'])}"
                        for w in bad_w if _vals(rep, alt.case, "iae", w) is not None]
@@ -521,7 +534,7 @@ def _comparison_md(rep, rows) -> list[str]:
             L.append(f"- **Not within {WITHIN_FACTOR:g}×**: {'; '.join(outside)}. A ratio below {1 / WITHIN_FACTOR:g} "
                      f"means our error is smaller than the paper's; above {WITHIN_FACTOR:g} larger. The 10–30 s "
                      "window is explained in the investigation below.")
-            z = _inv(rep, "GPIO zoh") or _inv(rep, "GPIO matched")
+            z = _variant(rep, discretization="zoh") or _variant(rep, discretization="matched")
             w3 = paper.WINDOWS[2]
             zz = _vals(rep, z.case, "iae", w3) if z is not None else None
             if any(_wname(w3) in o for o in outside) and zz is not None:
@@ -594,7 +607,7 @@ def _iae_share(res, a, b, w) -> float:
 def _investigation_md(rep, figs: Figures) -> list[str]:  # noqa: C901  (one section of prose, each number computed)
     """The investigation section: every claim next to the number that supports it."""
     plan, a = rep.plan, rep.analysis
-    faithful = _inv(rep, "faithful (as Table 2)").case
+    faithful = plan.main[("printed", "proposed")]
     w1, w2, w3 = paper.WINDOWS
     pap1 = paper.table2_cell("proposed", w1)[0]
     pap2 = paper.table2_cell("proposed", w2)[0]
@@ -625,14 +638,14 @@ def _investigation_md(rep, figs: Figures) -> list[str]:  # noqa: C901  (one sect
              f"{np.nanmin(outside):.1e}–{np.nanmax(outside):.1e} rad. In {sa:.1f}–{sb:.1f} s the commanded torque "
              f"reaches {tau_peak:.0f} N·m, {tau_peak / lim:.1f}× the ±{lim:g} N·m limit (panel c), and the torque "
              f"is saturated on {_vec(_sat(fres, sa, sb), '{:.2f}')} of the samples.\n")
-    nd = _inv(rep, "no d1, d2")
+    nd = _variant(rep, disturbance_scale=0.0)
     if nd is not None and ff is not None:
         x = _vals(rep, nd.case, "iae", w2)
         if x is not None:
             L.append(f"**It is not the time-varying d1.** With d1 = d2 = 0 the window is still {_fv(x)} (faithful "
                      f"{_fv(ff)}, {_x(x[0], ff[0])}× and {_x(x[1], ff[1])}× of it).\n")
-    nl = _inv(rep, "no torque limit")
-    aw = _inv(rep, "anti-windup clamp")
+    nl = _variant(rep, torque_limit=None)
+    aw = _variant(rep, anti_windup="clamp")
     lam_v = next((v for v in plan.ablations.get("printed", ()) if v.case.lam != faithful.lam and v.case.scheme == "csmc"), None)
     if nl is not None:
         st_nl = _status(rep, nl.case)
@@ -673,12 +686,13 @@ def _investigation_md(rep, figs: Figures) -> list[str]:  # noqa: C901  (one sect
              "frozen-time linearization of the full flexible plant (true M, K, J, B, gravity stiffness) with GPIO "
              f"m = 5 has its largest growth rate {g5.max():.1f} 1/s (at t = {t[g5.argmax()]:.1f} s; unstable on "
              f"{_seg_text(_segments(t, g5 > 0, 0.1))}); with the ESO the maximum is {g1.max():.2f} 1/s.")
-    nj = _inv(rep, "no ΔJ (J = J0)")
+    nj = _variant(rep, variation="paper-no-dJ")
     x = _vals(rep, nj.case, "iae", w2) if nj is not None else None
     L.append("The run confirms it: with ΔJ removed "
              + (f"the {_wname(w2)} window drops to {_fv(x)}, {_x(x[0], pap2[0])}× and {_x(x[1], pap2[1])}× the "
                 f"paper's, and the torque saturates on {_vec(_sat(rep.result(nj.case), sa, sb), '{:.2f}')} of the "
-                f"samples in {sa:.1f}–{sb:.1f} s." if x else "(not run).") + "\n")
+                f"samples in {sa:.1f}–{sb:.1f} s." if x else
+                "(not run)." if nj is None else f"(the run does not reach {_wname(w2)}).") + "\n")
     if figs.investigation is not None:
         name, _, caption = figs.investigation
         L.append(f"![investigation]({name})\n\n*{caption}*\n")
@@ -698,7 +712,7 @@ def _investigation_md(rep, figs: Figures) -> list[str]:  # noqa: C901  (one sect
 def _ruled_out_md(rep, faithful, pap1) -> list[str]:
     w1, w2, w3 = paper.WINDOWS
     bits = []
-    discs = [v for v in rep.plan.investigation if v.label.startswith("GPIO ")]
+    discs = _varying(rep, "discretization")
     ref = _vals(rep, faithful, "iae", w2)
     devs = [abs(_vals(rep, v.case, "iae", w2)[j] / ref[j] - 1) for v in discs for j in range(2)
             if ref is not None and _vals(rep, v.case, "iae", w2) is not None]
@@ -709,14 +723,14 @@ def _ruled_out_md(rep, faithful, pap1) -> list[str]:
         bits.append(f"the GPIO discretization (the {_wname(w2)} IAE differs from the {faithful.discretization} one "
                     f"by at most {100 * dev:.0f} %; {per}, against {faithful.discretization} "
                     f"{_fv(_vals(rep, faithful, 'iae', w1))} and {_fv(_vals(rep, faithful, 'iae', w3))})")
-    sv = next((v for v in rep.plan.investigation if v.label.startswith("start ")), None)
+    sv = next(iter(_varying(rep, "start")), None)
     a0, b0 = _vals(rep, faithful, "iae", w1), (_vals(rep, sv.case, "iae", w1) if sv is not None else None)
     if a0 is not None and b0 is not None:
         bits.append(f"the start (it changes {_wname(w1)}: from {faithful.start} {_fv(a0)}, "
                     f"{_x(a0[0], pap1[0])}× and {_x(a0[1], pap1[1])}× the paper's; from {sv.case.start} {_fv(b0)}, "
                     f"{_x(b0[0], pap1[0])}× and {_x(b0[1], pap1[1])}×; the {_wname(w2)} window moves from "
                     f"{_fv(_vals(rep, faithful, 'iae', w2))} to {_fv(_vals(rep, sv.case, 'iae', w2))})")
-    ov = next((v for v in rep.plan.investigation if v.label.startswith("ω_o")), None)
+    ov = next(iter(_varying(rep, "omega_o")), None)
     x = _vals(rep, ov.case, "iae", w2) if ov is not None else None
     if x is not None and ref is not None:
         pap2 = paper.table2_cell("proposed", w2)[0]
@@ -748,8 +762,8 @@ def _physical_md(rep) -> list[str]:
                      "ok" if _status(rep, case) == "ok" else _status(rep, case).split(";")[0]])
     L.append(_md_table(["variant", *(f"IAE {_wname(w)}" for w in paper.WINDOWS),
                         *(f"sat. {_wname(w)}" for w in paper.WINDOWS), "status"], rows) + "\n")
-    nl = next((v for v in plan.physical_checks if v.label == "no torque limit"), None)
-    nj = next((v for v in plan.physical_checks if v.label == "no ΔJ (J = J0)"), None)
+    nl = _variant(rep, "physical", torque_limit=None)
+    nj = _variant(rep, "physical", variation="paper-no-dJ")
     w1 = paper.WINDOWS[0]
     x, b = (_vals(rep, nl.case, "iae", w1), _vals(rep, mp_case, "iae", w1)) if nl else (None, None)
     if x and b:
