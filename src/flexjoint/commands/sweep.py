@@ -50,6 +50,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 def _spec(args):
     from ..errors import InvalidArgument
+    from ..experiments import plan_columns
     from ..experiments import spec as sp
     from ..experiments import studies
 
@@ -58,7 +59,9 @@ def _spec(args):
     path = args.spec if args.spec is not None else studies.study_path(args.study)
     spec, text = sp.load_spec(path)
     studies.check_study(spec)
-    return spec, text, sp.plan_from_spec(spec)
+    plan = sp.plan_from_spec(spec)
+    plan_columns(plan)  # loads every robot once: an unloadable robot is reported before anything is written
+    return spec, text, plan
 
 
 def run(args: argparse.Namespace) -> int:
