@@ -160,6 +160,7 @@ def test_pngs_valid(out):
             assert len(data) > 10_000, name
 
 
+@pytest.mark.slow
 def test_both_plants_ablations_options(out_both):
     rows = json.loads((out_both / "table2.json").read_text())
     assert {r["plant"] for r in rows} == {"printed", "physical"}
