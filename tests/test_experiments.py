@@ -309,3 +309,27 @@ def test_montecarlo_quantiles():
     row = s[(s.scheme == "adrc") & (s.joint == "q2")].iloc[0]
     assert row["runs"] == 49 and row["failed"] == 1
     assert row["q50"] == np.quantile(t["iae_0_10_q2"][50:99], 0.5)
+
+
+@pytest.mark.slow
+def test_robustness_upper_boundary_matches_the_linear_margin():
+    """The shipped robustness study's setting, near the upper edge only (m = 3…5, r = 1.15…1.35):
+    the simulated stability boundary on the printed plant lies within the grid step (0.05) of
+    the chain model's margin. (The lower edge does not: the printed plant stays stable ~0.1 below
+    the chain model's lower bound, e.g. m = 5 at r = 0.80, 0.85 — see the study's summary.)"""
+    from flexjoint.design import input_gain_margin
+
+    spec, _ = sp.load_spec(studies.study_path("robustness"))
+    rs = [1.15, 1.2, 1.25, 1.3, 1.35]
+    spec = sp.parse_spec({**{k: v for k, v in spec.items() if k not in ("grid", "study")},
+                          "scheme": spec["scheme"][0], "grid": {"order": [3, 4, 5], "input_gain_scale": rs}})
+    t = execute(sp.plan_from_spec(spec), LocalExecutor(2), progress=False)
+    ok = studies.stable(t, 0.1)
+    for m in (3, 4, 5):
+        sel = (t["order"] == m).to_numpy()
+        r = 1.0 / t["motor_inertia_scale"].to_numpy()[sel]
+        flags = ok[sel][np.argsort(r)]
+        stable_r = np.sort(r)[flags]
+        assert flags[0] and not flags[-1]  # the edge is inside the tested range
+        edge = 0.5 * (stable_r.max() + np.sort(r)[~flags].min())
+        assert abs(edge - input_gain_margin(m, 40.0, 9.0)[1]) <= 0.05, (m, edge)
