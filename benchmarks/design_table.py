@@ -37,7 +37,7 @@ import numpy as np
 from flexjoint import bench, scenarios, simulate
 from flexjoint._io import versions
 from flexjoint.design import design
-from flexjoint.robot import load
+from flexjoint.loading import load
 
 ROWS = (["two-link"] + [f"{k}_chain_{n}" for n in (2, 4, 8) for k in ("spatial", "planar")]
         + ["ur5", "panda", "z1", "xarm7", "ur10", "so100"]

@@ -132,7 +132,7 @@ def cli_message(text: str) -> str:
         return "--lock " + " ".join(names)
 
     text = re.sub(r"lock=\(([^)]*)\)", lock, text)
-    text = text.replace("flexjoint.robot.available_robots()", "'flexjoint info --list'")
+    text = text.replace("flexjoint.loading.available_robots()", "'flexjoint info --list'")
     text = re.sub(r"\b(stiffness|motor_inertia|motor_damping)\b(?= \()",
                   lambda m: OPTION_OF[m.group(1)], text)
     return text
