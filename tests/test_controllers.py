@@ -7,8 +7,10 @@ import pytest
 
 from flexjoint.controllers import (
     ADRC, BLSMC, CSMC, LAW_ADRC, LAW_BLSMC, LAW_CSMC, LAW_PYTHON, LAW_SMC, N_PARAMS, P_ANTI_WINDUP, P_C0,
-    P_ETA, P_LAMBDA, P_PHI, SMC, Controller, chattering_index, compiled_spec,
+    P_COMPENSATION, P_ETA, P_LAMBDA, P_PHI, SMC, Controller, chattering_index, law_command,
+    law_state_update, law_update, law_virtual_input,
 )
+from flexjoint.errors import InvalidArgument
 from flexjoint.gains import ControllerGains, ObserverGains
 
 EPS = np.finfo(float).eps
@@ -148,10 +150,8 @@ def test_params_layout_and_codes():
     assert [k.law_code for k in (ADRC.from_bandwidth(2), c, SMC.from_bandwidth(2), b)] == [LAW_ADRC, LAW_CSMC, LAW_SMC, LAW_BLSMC]
     assert ADRC.from_bandwidth(2).observer_gains.m == 1 and c.observer_gains.m == 5
     assert c.make_observer(2, 1e-4).Ad.shape == (2, 9, 9)
-    spec = compiled_spec(b, 2)
-    assert spec["law"] == LAW_BLSMC and spec["anti_windup"] == 0 and spec["csig"].shape == (3, 2)
-    np.testing.assert_array_equal(spec["phi"], [0.2, 0.2])
-    assert compiled_spec(c, 2)["anti_windup"] == 1 and list(compiled_spec(c, 2)["lam"]) == [100.0, 200.0]
+    assert list(c.params[P_COMPENSATION]) == [0.0, 0.0]
+    assert list(CSMC.from_bandwidth(2, compensation="model").params[P_COMPENSATION]) == [1.0, 1.0]
 
 
 def test_user_controller_interface():
@@ -167,8 +167,6 @@ def test_user_controller_interface():
     st = pd.reset(2)
     np.testing.assert_allclose(pd(0.0, np.zeros(2), np.ones((5, 2)), np.zeros((2, 5)), np.eye(2), st), [10, 10])
     assert pd.update(0, None, None, None, None, None, None, st, 1e-4) is st
-    with pytest.raises(ValueError, match="Python law"):
-        compiled_spec(pd, 2)
 
 
 def test_rejections():
@@ -190,3 +188,52 @@ def test_chattering_index():
     np.testing.assert_allclose(chattering_index(t, tau), [4 * 3.0 * 5, 0.0], rtol=1e-6)
     with pytest.raises(ValueError, match="increasing"):
         chattering_index(t[::-1], tau)
+
+
+def test_virtual_input_and_state_update_are_the_matrix_form_without_allocation():
+    """The allocation-free kernels the loop calls equal the matrix-form API: α0 τ = v, and the
+    update from u = α0 τ_a equals law_update (same arithmetic, bit for bit)."""
+    rng = np.random.default_rng(5)
+    for cls in (CSMC, ADRC, SMC, BLSMC):
+        c = cls.from_bandwidth(2)
+        for _ in range(10):
+            y, ref, z, a0 = random_inputs(rng)
+            st = rng.normal(size=(1, 2))
+            v = np.empty(2)
+            law_virtual_input(c.law_code, c.params, y, ref, z, st, v)
+            tau = law_command(c.law_code, c.params, y, ref, z, a0, st)
+            # solve rounding: cond(α0) · eps relative to |v|
+            np.testing.assert_allclose(a0 @ tau, v, rtol=0, atol=10 * np.linalg.cond(a0) * EPS * np.abs(v).max())
+            tau_a = np.clip(tau, -0.05, 0.05)
+            s1, s2 = st.copy(), st.copy()
+            law_update(c.law_code, c.params, 1e-4, y, ref, z, a0, tau, tau_a, s1)
+            law_state_update(c.law_code, c.params, 1e-4, y, ref, z, a0 @ tau_a, tau, tau_a, s2)
+            np.testing.assert_array_equal(s1, s2)
+
+
+def test_model_compensation_in_the_python_api():
+    """τ = α0⁻¹(τ_eq + τ_v) + Γ̂; S and the update use u = α0(τ_a − Γ̂)."""
+    rng = np.random.default_rng(7)
+    plain, comp = CSMC.from_bandwidth(2), CSMC.from_bandwidth(2, compensation="model")
+    assert comp.compensation == "model" and plain.compensation is None
+    assert ADRC.from_bandwidth(2, compensation="model").compensation == "model"
+    y, ref, z, a0 = random_inputs(rng)
+    st = rng.normal(size=(1, 2))
+    g = np.array([3.0, -1.5])
+    np.testing.assert_allclose(comp.compute(0, y, ref, z, a0, st, gamma_hat=g),
+                               plain.compute(0, y, ref, z, a0, st) + g, rtol=1e-14)
+    tau = comp.compute(0, y, ref, z, a0, st, gamma_hat=g)
+    np.testing.assert_allclose(comp.sliding_variable(y, ref, z, a0, tau, gamma_hat=g),
+                               plain.sliding_variable(y, ref, z, a0, tau - g), rtol=1e-12)
+    np.testing.assert_array_equal(comp.update(0, y, ref, z, a0, tau, tau, st, 1e-4, gamma_hat=g),
+                                  plain.update(0, y, ref, z, a0, tau - g, tau - g, st, 1e-4))
+    with pytest.raises(InvalidArgument, match="gamma_hat"):
+        comp.compute(0, y, ref, z, a0, st)
+    with pytest.raises(InvalidArgument, match="gamma_hat"):
+        comp.compute(0, y, ref, z, a0, st, gamma_hat=np.zeros(3))
+    for bad in ("full", "Model", 1):
+        with pytest.raises(InvalidArgument, match="compensation"):
+            CSMC.from_bandwidth(2, compensation=bad)
+        with pytest.raises(InvalidArgument, match="compensation"):
+            ADRC.from_bandwidth(2, compensation=bad)
+    assert "compensation='model'" in repr(comp)

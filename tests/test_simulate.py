@@ -108,9 +108,27 @@ def test_chattering_csmc_much_smaller_than_smc(printed):
     # … at the same tracking error (both ≈ 6.6e-3 rad on [1, 2) s): not by tracking worse
     e = {k: _last_second(r) for k, r in runs.items()}
     np.testing.assert_allclose(e["csmc"], e["smc"], rtol=0.2)
-    # and it is the shared controllers.chattering_index on the logged samples
+    # on a full-rate log the loop's own accumulation is the total variation of the logged torque
     r = runs["csmc"]
-    np.testing.assert_array_equal(mt.chattering(r), ctl.chattering_index(r.t, r.tau))
+    tv = np.abs(np.diff(r.tau, axis=0)).sum(axis=0)
+    np.testing.assert_allclose(r.torque_variation_end, tv, rtol=1e-12)  # summation order only
+    np.testing.assert_allclose(mt.chattering(r), tv / 2.0, rtol=1e-12)
+
+
+def test_chattering_index_does_not_depend_on_log_every(printed):
+    """The variation is summed at every control period in the loop, not read from the log."""
+    sc = scenarios.paper_scenario(printed, duration=1.2)
+    c = ctl.CSMC.from_bandwidth(2)
+    full = simulate(printed, c, sc, log_every=1, compute_xi=False)
+    dec = simulate(printed, c, sc, log_every=10, compute_xi=False)
+    windows = [(None, None), (0.0, 0.5), (0.5, 1.2), (0.2, 0.7)]  # edges on the 1 ms log grid
+    for w in windows:
+        a, b = mt.chattering(full, *w), mt.chattering(dec, *w)
+        np.testing.assert_allclose(b, a, rtol=1e-12, err_msg=str(w))  # same sums, same numbers
+    # the decimated log alone sees less (triangle inequality), what the old reading gave
+    assert np.all(np.abs(np.diff(dec.tau, axis=0)).sum(axis=0) < dec.torque_variation_end)
+    m = mt.metrics(dec)
+    np.testing.assert_allclose(m["chattering_index"], mt.chattering(full), rtol=1e-12)
 
 
 UR5_SPRING = {"stiffness": 1000.0, "motor_inertia": 1.0, "motor_damping": 1.0}
@@ -278,10 +296,40 @@ class PositiveFeedback(OpenLoopTorque):
 
 def test_a_destabilized_loop_blows_up_and_stops(printed):
     sc = scenarios.nominal_scenario(printed, duration=5.0, torque_limit=None, dt=1e-3)
-    res = simulate(printed, PositiveFeedback(2), sc, compute_xi=False)
+    res = simulate(printed, PositiveFeedback(2), sc, compute_xi=False, tracking_bound=None)
     assert not res.ok and "diverged at t =" in res.status and "beyond |x| ≤ 1e+06" in res.status
     assert 0 < res.t.size < 5000
     assert np.all(np.isfinite(res.q)) and np.abs(res.q).max() > 1.0
+    # with the default tracking bound the same run stops earlier, as tracking lost
+    lost = simulate(printed, PositiveFeedback(2), sc, compute_xi=False)
+    assert lost.status.startswith("tracking lost at t = ") and not lost.ok
+    assert lost.t.size < res.t.size
+
+
+def test_tracking_lost_under_saturation_with_a_finite_state(printed):
+    """τ saturated at 5 N·m keeps the state finite while the error grows: "tracking lost", the
+    joint, |e| and the bound named; the samples before are kept."""
+    sc = scenarios.nominal_scenario(printed, duration=5.0, torque_limit=5.0, dt=1e-3)
+    res = simulate(printed, PositiveFeedback(2), sc, compute_xi=False)
+    m = re.fullmatch(r"tracking lost at t = ([0-9.]+) s: joint (joint[12]), \|e\| = ([0-9.e+-]+) rad "
+                     r"\(bound ([0-9.e+-]+) rad\); kept the (\d+) samples logged before", res.status)
+    assert m, res.status
+    t_lost, joint, e, bound = float(m[1]), m[2], float(m[3]), float(m[4])
+    assert not res.ok and np.all(np.isfinite(res.q))
+    # the automatic bound: 10 × the reference's peak excursion (sin t: 1 rad on [0, 5] s, joint 2
+    # 0.5 sin t + 0.5 sin 1.5t: its peak over the sampled grid), floor 0.1 rad
+    j = int(joint[-1]) - 1
+    tt = np.arange(5000) * 1e-3
+    q_r = sc.reference(tt)
+    assert bound == pytest.approx(10 * np.abs(q_r[:, j] - q_r[0, j]).max(), rel=1e-3)
+    assert e > bound and res.meta["tracking_bound"][j] == pytest.approx(bound, rel=1e-3)
+    assert res.t.size == int(m[5]) == round(t_lost / 1e-3)
+    assert np.all(np.abs(res.error) <= np.array(res.meta["tracking_bound"]))  # kept samples within
+    # an explicit bound, and None disables the check
+    tight = simulate(printed, PositiveFeedback(2), sc, compute_xi=False, tracking_bound=0.5)
+    assert tight.status.startswith("tracking lost") and tight.t.size < res.t.size
+    free = simulate(printed, PositiveFeedback(2), sc, compute_xi=False, tracking_bound=None)
+    assert free.t.size > res.t.size
 
 
 # ----------------------------------------------------------------------------------------------
@@ -400,3 +448,125 @@ def test_cli_diverging_run_exit_code_and_partial_files(tmp_path, capsys):
     assert m["ok"] is False and "diverged" in m["status"]
     res = SimulationResult.from_npz(out / "result.npz")
     assert 0 < res.t.size < 5000 and res.status == m["status"]
+
+
+# ----------------------------------------------------------------------------------------------
+# model compensation (beyond the paper)
+
+
+@pytest.fixture(scope="module")
+def stiff_ur5():
+    """UR5 with K = 1000 N·m/rad, J = 1 kg·m², B = 1 N·m·s/rad: elastic modes up to ≈ 250 rad/s."""
+    return flexjoint.load("ur5", **UR5_SPRING)
+
+
+def test_model_compensation_tracks_where_the_plain_law_is_lost(stiff_ur5):
+    """Nominal scenario (amplitude 0.3 rad, exact model, no disturbance, no torque limit), CSMC
+    m = 5, ω_c = 15, ω_o = 200 rad/s: below the fastest elastic mode, so the plain GPIO cannot
+    follow ξ ∋ −α0Γ (terms ω_e² q̈); with Γ̂ removed it only has the estimation residual."""
+    sc = scenarios.nominal_scenario(stiff_ur5, amplitude=0.3, duration=2.0, torque_limit=None)
+    comp = simulate(stiff_ur5, ctl.CSMC.from_bandwidth(6, omega_c=15.0, omega_o=200.0,
+                                                       compensation="model"), sc, log_every=10)
+    plain = simulate(stiff_ur5, ctl.CSMC.from_bandwidth(6, omega_c=15.0, omega_o=200.0), sc,
+                     log_every=10, compute_xi=False)
+    assert comp.ok, comp.status
+    assert not plain.ok and plain.status.startswith("tracking lost")
+    assert np.all(_last_second(comp) < 1e-3)  # measured: max 3.8e-4 rad (wrist 3)
+    assert comp.meta["compensation"] == "model"
+
+
+def test_model_compensation_leaves_the_observer_almost_nothing_to_estimate(stiff_ur5):
+    """Exact model, no disturbance: the GPIO estimates ξ + α0Γ̂ = α0(Γ̂ − Γ), which vanishes with
+    the estimation errors of Λ̂1…Λ̂3; the plain law's ξ̂0 carries all of −α0Γ. ω_o = 500 rad/s,
+    where both track (measured on [1, 2) s: max|ξ̂0| ≤ 1.6 rad/s⁴ against max|ξ| up to 3.3e4)."""
+    sc = scenarios.nominal_scenario(stiff_ur5, amplitude=0.3, duration=2.0, torque_limit=None)
+    runs = {comp: simulate(stiff_ur5, ctl.CSMC.from_bandwidth(6, omega_c=15.0, omega_o=500.0,
+                                                              compensation=comp), sc, log_every=10)
+            for comp in ("model", None)}
+    for r in runs.values():
+        assert r.ok, r.status
+    m = runs["model"].t >= 1.0
+    xi = np.abs(runs["model"].xi[m]).max(axis=0)
+    assert np.all(np.abs(runs["model"].xi_hat[m]).max(axis=0) < 1e-3 * xi)
+    # without compensation ξ̂0 follows the whole ξ (within 1 %)
+    np.testing.assert_allclose(np.abs(runs[None].xi_hat[m]).max(axis=0),
+                               np.abs(runs[None].xi[m]).max(axis=0), rtol=0.01)
+
+
+# ----------------------------------------------------------------------------------------------
+# argument validation and result files
+
+
+@pytest.mark.parametrize("kw, argument", [
+    ({"noise_std": -1e-3}, "noise_std"), ({"noise_std": float("nan")}, "noise_std"),
+    ({"quantization": -1.0}, "quantization"), ({"quantization": float("inf")}, "quantization"),
+    ({"log_every": 2.5}, "log_every"), ({"substeps": 2.5}, "substeps"), ({"log_every": 0}, "log_every"),
+    ({"substeps": True}, "substeps"), ({"x0": np.zeros(7)}, "x0"), ({"x0": [np.nan] * 8}, "x0"),
+    ({"duration": 1e8}, "duration"), ({"tracking_bound": -1.0}, "tracking_bound"),
+    ({"tracking_bound": "loose"}, "tracking_bound"), ({"on_divergence": "ignore"}, "on_divergence"),
+    ({"state_bound": 0.0}, "state_bound"), ({"chunk": 0}, "chunk"), ({"start": "moving"}, "start"),
+])
+def test_invalid_arguments_are_named(printed, kw, argument):
+    from flexjoint.errors import InvalidArgument
+
+    sc = scenarios.nominal_scenario(printed, duration=0.01)
+    with pytest.raises(InvalidArgument, match=f"^{argument}: ") as info:
+        simulate(printed, ctl.CSMC.from_bandwidth(2), sc, **kw)
+    assert info.value.argument == argument
+    if argument == "duration":
+        assert "GB" in str(info.value) and "log_every" in str(info.value)  # says why and the fix
+
+
+def test_wrong_kinds_of_robot_and_controller(printed):
+    from flexjoint.errors import InvalidArgumentType
+
+    sc = scenarios.nominal_scenario(printed, duration=0.01)
+    with pytest.raises(InvalidArgumentType, match=r"robot: .*flexjoint\.load\('ur5'\)"):
+        simulate("ur5", ctl.CSMC.from_bandwidth(2), sc)
+    with pytest.raises(InvalidArgumentType, match=r"controller: is None.*CSMC\.from_bandwidth\(2\)"):
+        simulate(printed, None, sc)
+    with pytest.raises(InvalidArgumentType, match="scenario"):
+        simulate(printed, ctl.CSMC.from_bandwidth(2), "paper")
+
+
+@pytest.fixture(scope="module")
+def small_npz(printed, tmp_path_factory):
+    res = simulate(printed, ctl.CSMC.from_bandwidth(2), scenarios.nominal_scenario(printed, duration=0.02))
+    return res, res.to_npz(tmp_path_factory.mktemp("npz") / "r.npz")
+
+
+def test_npz_keeps_the_torque_variation(small_npz):
+    res, path = small_npz
+    back = SimulationResult.from_npz(path)
+    np.testing.assert_array_equal(back.torque_variation, res.torque_variation)
+    np.testing.assert_array_equal(back.torque_variation_end, res.torque_variation_end)
+    np.testing.assert_array_equal(mt.chattering(back), mt.chattering(res))
+
+
+def test_from_npz_bad_files_raise_result_file_error(small_npz, tmp_path):
+    from flexjoint.errors import ResultFileError
+
+    _, good = small_npz
+    data = good.read_bytes()
+    cases = {
+        "empty.npz": b"",
+        "truncated.npz": data[: len(data) // 2],
+        "text.npz": b"not a zip file at all\n" * 10,
+    }
+    for name, content in cases.items():
+        (tmp_path / name).write_bytes(content)
+    np.savez(tmp_path / "foreign.npz", a=np.zeros(3))
+    np.save(tmp_path / "single.npy", np.zeros(3))
+    with np.load(good) as f:
+        arrays = {k: f[k] for k in f.files}
+    np.savez(tmp_path / "inconsistent.npz", **{**arrays, "tau": arrays["tau"][:-1]})
+    np.savez(tmp_path / "objects.npz", **{**arrays, "meta": np.array([{"a": 1}], dtype=object)})
+    np.savez(tmp_path / "badmeta.npz", **{**arrays, "meta": np.array("{not json")})
+    for name in (*cases, "foreign.npz", "single.npy", "inconsistent.npz", "objects.npz",
+                 "badmeta.npz", "missing.npz"):
+        path = tmp_path / name
+        with pytest.raises(ResultFileError) as info:
+            SimulationResult.from_npz(path)
+        msg = str(info.value)
+        assert str(path) in msg, msg
+        assert "pickled" not in msg and "BadZipFile" not in msg.replace("(BadZipFile)", ""), msg

@@ -37,13 +37,30 @@ CSMC within one sample (the order the compiled loop must follow)
     has the sign of the excess ``τ_j − τ_a,j`` (it would push further into saturation; this uses
     ``diag(α_0⁻¹) = diag(J_0 K_0⁻¹ M_0) > 0``). The faithful law (``None``) is the default.
 
+Model compensation (``compensation="model"``, CSMC and ADRC; beyond the paper)
+    ξ = q⁗ − α_0 τ holds −α_0 Γ even with an exact model and no disturbance (Γ of
+    ``τ = J K⁻¹ M(q) q⁗ + Γ``, the flatness map of :mod:`flexjoint.flatness`): gravity, Coriolis,
+    damping and the elastic terms of order ω_e² q̈, which move as fast as the elastic modes. With
+    compensation the law removes the nominal model's share: ``Γ̂ = Γ(y, Λ̂_1, Λ̂_2, Λ̂_3)`` from the
+    exact flatness map with the nominal parameters (no disturbance), the command is
+    ``τ = α_0⁻¹(τ_eq + τ_v) + Γ̂`` and the observer input is ``u = α_0 (τ_a − Γ̂)``, so the GPIO
+    estimates only ``ξ + α_0 Γ̂`` (the model mismatch and the disturbances; ≈ 0 with an exact model)
+    and ``S = τ_eq − u``. The simulator computes Γ̂ each period (:mod:`flexjoint.simulate`); the
+    Python methods take it as ``gamma_hat``.
+
 Numeric description for the compiled loop
     ``law_code`` (int, table above; ``LAW_PYTHON = −1`` for a user law), ``params`` float64
     ``(N_PARAMS, n)`` with rows ``P_H0…P_H3`` = H_0…H_3, ``P_C0…P_C2`` = c_0…c_2, ``P_LAMBDA``,
-    ``P_ANTI_WINDUP`` (0 none, 1 clamp), ``P_ETA``, ``P_PHI`` (unused rows are 0), controller
-    state float64 ``(N_STATE, n)`` (row ``S_TAU_V`` = τ_v), and the observer from
-    :meth:`Controller.make_observer`. :func:`law_command` and :func:`law_update` are numba
-    functions a compiled loop can call directly; the Python methods call the same functions.
+    ``P_ANTI_WINDUP`` (0 none, 1 clamp), ``P_ETA``, ``P_PHI``, ``P_COMPENSATION`` (0 none, 1
+    model) (unused rows are 0), controller state float64 ``(N_STATE, n)`` (row ``S_TAU_V`` = τ_v),
+    and the observer from :meth:`Controller.make_observer`.
+
+    One implementation serves the Python API and the compiled loop: :func:`law_virtual_input`
+    (``v = τ_eq + τ_v``, rad/s⁴, into a buffer) and :func:`law_state_update` (the post-saturation
+    update from the observer input ``u``) allocate nothing; the loop maps ``v`` to a torque with
+    the nominal mass matrix (``α_0⁻¹ v = diag(J_0/K_0) M_0 v``, no solve). :func:`law_command` and
+    :func:`law_update` are the same functions in the matrix form the Python methods use (given
+    ``α_0``).
 """
 
 from __future__ import annotations
@@ -55,6 +72,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .gains import ControllerGains, ObserverGains, binomial, hurwitz_check
+from .errors import InvalidArgument
 from .observers import GPIO
 
 __all__ = [
@@ -64,9 +82,11 @@ __all__ = [
     "SMC",
     "BLSMC",
     "chattering_index",
-    "compiled_spec",
     "law_command",
     "law_update",
+    "law_virtual_input",
+    "law_state_update",
+    "COMPENSATIONS",
     "LAW_PYTHON",
     "LAW_ADRC",
     "LAW_CSMC",
@@ -77,11 +97,13 @@ __all__ = [
 ]
 
 LAW_PYTHON, LAW_ADRC, LAW_CSMC, LAW_SMC, LAW_BLSMC = -1, 0, 1, 2, 3
-P_H0, P_H1, P_H2, P_H3, P_C0, P_C1, P_C2, P_LAMBDA, P_ANTI_WINDUP, P_ETA, P_PHI = range(11)
-N_PARAMS = 11
+P_H0, P_H1, P_H2, P_H3, P_C0, P_C1, P_C2, P_LAMBDA, P_ANTI_WINDUP, P_ETA, P_PHI, P_COMPENSATION = range(12)
+N_PARAMS = 12
 S_TAU_V = 0
 N_STATE = 1
 _ANTI_WINDUP = {None: 0.0, "clamp": 1.0}
+#: Accepted ``compensation`` values of CSMC and ADRC (None: the paper's law).
+COMPENSATIONS = (None, "model")
 
 
 # --------------------------------------------------------------------------------------------
@@ -89,18 +111,24 @@ _ANTI_WINDUP = {None: 0.0, "clamp": 1.0}
 # --------------------------------------------------------------------------------------------
 
 
+@numba.njit(cache=True, inline="always")
+def _tau_eq_j(params, j, y, ref_jets, z):
+    """τ_eq of eq. (13) for joint j (rad/s⁴)."""
+    return (
+        ref_jets[4, j]
+        + params[P_H3, j] * (ref_jets[3, j] - z[j, 3])
+        + params[P_H2, j] * (ref_jets[2, j] - z[j, 2])
+        + params[P_H1, j] * (ref_jets[1, j] - z[j, 1])
+        + params[P_H0, j] * (ref_jets[0, j] - y[j])
+        - z[j, 4]
+    )
+
+
 @numba.njit(cache=True)
 def _tau_eq(params, y, ref_jets, z, out):
     """τ_eq of eq. (13) per joint into ``out`` (n,), rad/s⁴."""
     for j in range(y.shape[0]):
-        out[j] = (
-            ref_jets[4, j]
-            + params[P_H3, j] * (ref_jets[3, j] - z[j, 3])
-            + params[P_H2, j] * (ref_jets[2, j] - z[j, 2])
-            + params[P_H1, j] * (ref_jets[1, j] - z[j, 1])
-            + params[P_H0, j] * (ref_jets[0, j] - y[j])
-            - z[j, 4]
-        )
+        out[j] = _tau_eq_j(params, j, y, ref_jets, z)
 
 
 @numba.njit(cache=True)
@@ -115,8 +143,10 @@ def _sigma(params, j, y, ref_jets, z):
 
 
 @numba.njit(cache=True)
-def law_command(code, params, y, ref_jets, z, alpha0, state):
-    """Torque command ``τ = α_0⁻¹(τ_eq + τ_v)`` (N·m, before saturation), numba.
+def law_virtual_input(code, params, y, ref_jets, z, state, out):
+    """Virtual input ``v = τ_eq + τ_v`` of eq. (13) (rad/s⁴) into ``out`` (n,); allocates nothing.
+
+    The torque command is ``τ = α_0⁻¹ v`` (plus ``Γ̂`` with model compensation).
 
     Parameters
     ----------
@@ -129,53 +159,63 @@ def law_command(code, params, y, ref_jets, z, alpha0, state):
         ``Λ_r, Λ̇_r, …, Λ_r⁗`` at this sample.
     z : float64 (n, m+4)
         GPIO state, row j = joint j's ``(Λ̂_0…Λ̂_3, ξ̂_0, …)``.
-    alpha0 : float64 (n, n)
-        ``α_0(q) = M_0(q)⁻¹ K_0 J_0⁻¹`` (1/(kg·m²)).
     state : float64 (N_STATE, n)
         Controller state (row ``S_TAU_V`` = τ_v for CSMC).
-
-    Returns
-    -------
-    float64 (n,)
+    out : float64 (n,)
     """
     n = y.shape[0]
-    v = np.empty(n)
-    _tau_eq(params, y, ref_jets, z, v)
-    if code == LAW_CSMC:
-        for j in range(n):
-            v[j] += state[S_TAU_V, j]
-    elif code == LAW_SMC:
-        for j in range(n):
-            v[j] += params[P_ETA, j] * np.sign(_sigma(params, j, y, ref_jets, z))
-    elif code == LAW_BLSMC:
-        for j in range(n):
+    for j in range(n):
+        v = _tau_eq_j(params, j, y, ref_jets, z)
+        if code == LAW_CSMC:
+            v += state[S_TAU_V, j]
+        elif code == LAW_SMC:
+            v += params[P_ETA, j] * np.sign(_sigma(params, j, y, ref_jets, z))
+        elif code == LAW_BLSMC:
             r = _sigma(params, j, y, ref_jets, z) / params[P_PHI, j]
-            v[j] += params[P_ETA, j] * min(1.0, max(-1.0, r))
+            v += params[P_ETA, j] * min(1.0, max(-1.0, r))
+        out[j] = v
+
+
+@numba.njit(cache=True)
+def law_command(code, params, y, ref_jets, z, alpha0, state):
+    """Torque command ``τ = α_0⁻¹(τ_eq + τ_v)`` (N·m, before saturation), numba, matrix form.
+
+    :func:`law_virtual_input` followed by a solve with ``alpha0`` (n, n), ``α_0(q) =
+    M_0(q)⁻¹ K_0 J_0⁻¹`` (1/(kg·m²)); the other arguments as there. Model compensation adds Γ̂
+    outside (:meth:`Controller.compute`). Returns float64 (n,).
+    """
+    v = np.empty(y.shape[0])
+    law_virtual_input(code, params, y, ref_jets, z, state, v)
     return np.linalg.solve(alpha0, v)
 
 
 @numba.njit(cache=True)
-def law_update(code, params, dt, y, ref_jets, z, alpha0, tau_command, tau_applied, state):
-    """Post-saturation update of the controller state, in place (numba).
+def law_state_update(code, params, dt, y, ref_jets, z, u, tau_command, tau_applied, state):
+    """Post-saturation update of the controller state, in place; allocates nothing (numba).
 
-    Only CSMC has state: ``S = τ_eq − α_0 τ_applied`` (eq. 12 with the applied torque) and
+    Only CSMC has state: ``S = τ_eq − u`` (eq. 12 with the applied torque; ``u = α_0 τ_applied``,
+    or ``α_0(τ_applied − Γ̂)`` with model compensation: the observer's input) and
     ``τ_v ← τ_v + dt λ sign(S)``, frozen per joint by ``anti_windup = clamp`` while saturated and
     pushing further (see the module docstring). Other laws: no-op. Arguments as in
-    :func:`law_command`, plus ``dt`` (s), ``tau_command`` and ``tau_applied`` (n,), N·m.
+    :func:`law_virtual_input`, plus ``dt`` (s), ``u`` (n,) rad/s⁴, ``tau_command`` and
+    ``tau_applied`` (n,) N·m.
     """
     if code != LAW_CSMC:
         return
-    n = y.shape[0]
-    S = np.empty(n)
-    _tau_eq(params, y, ref_jets, z, S)
-    S -= alpha0 @ tau_applied
-    for j in range(n):
-        sg = np.sign(S[j])
+    for j in range(y.shape[0]):
+        sg = np.sign(_tau_eq_j(params, j, y, ref_jets, z) - u[j])
         if params[P_ANTI_WINDUP, j] != 0.0:
             excess = tau_command[j] - tau_applied[j]
             if excess != 0.0 and sg * excess > 0.0:
                 continue
         state[S_TAU_V, j] += dt * params[P_LAMBDA, j] * sg
+
+
+@numba.njit(cache=True)
+def law_update(code, params, dt, y, ref_jets, z, alpha0, tau_command, tau_applied, state):
+    """:func:`law_state_update` in matrix form: ``u = alpha0 @ tau_applied`` (no compensation)."""
+    law_state_update(code, params, dt, y, ref_jets, z, alpha0 @ tau_applied, tau_command,
+                     tau_applied, state)
 
 
 # --------------------------------------------------------------------------------------------
@@ -274,21 +314,47 @@ class _EquivalentControl(Controller):
     def params(self) -> np.ndarray:
         return self._params.copy()
 
-    def compute(self, t, y, ref_jets, z, alpha0, state):
-        y, ref_jets, z, alpha0, state = _check_args(self.n, y, ref_jets, z, alpha0, state)
-        return law_command(self.law_code, self._params, y, ref_jets, z, alpha0, state)
+    #: ``None`` (the paper's law) or ``"model"`` (see the module docstring).
+    compensation: str | None = None
 
-    def update(self, t, y, ref_jets, z, alpha0, tau_command, tau_applied, state, dt):
+    def _gamma(self, gamma_hat) -> np.ndarray:
+        """Γ̂ (n,) N·m: required with ``compensation="model"``, ignored (zero) otherwise."""
+        if self.compensation is None:
+            return np.zeros(self.n)
+        if gamma_hat is None:
+            raise InvalidArgument("gamma_hat", f"{type(self).__name__} with compensation='model' needs Γ̂ "
+                                  "(n,) N·m, the nominal flatness map's Γ at (y, Λ̂1, Λ̂2, Λ̂3); "
+                                  "flexjoint.simulate computes it in the loop")
+        g = np.asarray(gamma_hat, dtype=float)
+        if g.shape != (self.n,) or not np.all(np.isfinite(g)):
+            raise InvalidArgument("gamma_hat", f"must be finite with shape ({self.n},), got shape {g.shape}")
+        return g
+
+    def compute(self, t, y, ref_jets, z, alpha0, state, gamma_hat=None):
+        """Torque command (n,) N·m; ``gamma_hat`` (n,) N·m is Γ̂ for ``compensation="model"``."""
+        y, ref_jets, z, alpha0, state = _check_args(self.n, y, ref_jets, z, alpha0, state)
+        g = self._gamma(gamma_hat)
+        return law_command(self.law_code, self._params, y, ref_jets, z, alpha0, state) + g
+
+    def update(self, t, y, ref_jets, z, alpha0, tau_command, tau_applied, state, dt, gamma_hat=None):
         y, ref_jets, z, alpha0, state = _check_args(self.n, y, ref_jets, z, alpha0, state)
         state = state.copy()
-        law_update(
-            self.law_code, self._params, float(dt), y, ref_jets, z, alpha0,
-            np.ascontiguousarray(tau_command, dtype=float), np.ascontiguousarray(tau_applied, dtype=float), state,
-        )
+        tau_a = np.ascontiguousarray(tau_applied, dtype=float)
+        u = np.ascontiguousarray(alpha0 @ (tau_a - self._gamma(gamma_hat)))
+        law_state_update(self.law_code, self._params, float(dt), y, ref_jets, z, u,
+                         np.ascontiguousarray(tau_command, dtype=float), tau_a, state)
         return state
 
+    def _set_compensation(self, compensation) -> None:
+        if compensation not in COMPENSATIONS:
+            raise InvalidArgument("compensation", f"must be None (the paper's law) or 'model' (remove "
+                                  f"the nominal model's share of ξ), got {compensation!r}")
+        self.compensation = compensation
+        self._params[P_COMPENSATION] = 0.0 if compensation is None else 1.0
+
     def __repr__(self) -> str:
-        return f"{type(self).__name__}(n={self.n}, m={self.observer_gains.m})"
+        comp = "" if self.compensation is None else f", compensation={self.compensation!r}"
+        return f"{type(self).__name__}(n={self.n}, m={self.observer_gains.m}{comp})"
 
 
 class ADRC(_EquivalentControl):
@@ -299,14 +365,22 @@ class ADRC(_EquivalentControl):
     H : ControllerGains
     L : ObserverGains
         Any order m; the paper's ADRC uses m = 1, ``(s + 40)^5``.
+    compensation : {None, "model"}
+        None (the paper's law, default) or model compensation (module docstring).
     """
 
     law_code = LAW_ADRC
 
+    def __init__(self, H: ControllerGains, L: ObserverGains, compensation: str | None = None) -> None:
+        super().__init__(H, L)
+        self._set_compensation(compensation)
+
     @classmethod
-    def from_bandwidth(cls, n: int, omega_c: float = 9.0, omega_o: float = 40.0, m: int = 1) -> "ADRC":
-        """Paper defaults: ω_c = 9, ω_o = 40 rad/s, ESO m = 1."""
-        return cls(ControllerGains.from_bandwidth(omega_c, n), ObserverGains.from_bandwidth(m, omega_o, n))
+    def from_bandwidth(cls, n: int, omega_c: float = 9.0, omega_o: float = 40.0, m: int = 1,
+                       compensation: str | None = None) -> "ADRC":
+        """Paper defaults: ω_c = 9, ω_o = 40 rad/s, ESO m = 1, no compensation."""
+        return cls(ControllerGains.from_bandwidth(omega_c, n), ObserverGains.from_bandwidth(m, omega_o, n),
+                   compensation)
 
 
 class CSMC(_EquivalentControl):
@@ -321,12 +395,16 @@ class CSMC(_EquivalentControl):
         ``λ`` (rad/s⁵), > 0; paper 2500.
     anti_windup : {None, "clamp"}
         None (faithful, default) or conditional integration of ``τ_v`` under saturation.
+    compensation : {None, "model"}
+        None (the paper's law, default) or model compensation (module docstring).
     """
 
     law_code = LAW_CSMC
 
-    def __init__(self, H: ControllerGains, L: ObserverGains, lam: ArrayLike = 2500.0, anti_windup: str | None = None) -> None:
+    def __init__(self, H: ControllerGains, L: ObserverGains, lam: ArrayLike = 2500.0, anti_windup: str | None = None,
+                 compensation: str | None = None) -> None:
         super().__init__(H, L)
+        self._set_compensation(compensation)
         if anti_windup not in _ANTI_WINDUP:
             raise ValueError(f"anti_windup must be None or 'clamp', got {anti_windup!r}")
         self.lam = _positive_per_joint(lam, self.n, "lam (λ)")
@@ -337,17 +415,18 @@ class CSMC(_EquivalentControl):
     @classmethod
     def from_bandwidth(
         cls, n: int, omega_c: float = 9.0, omega_o: float = 40.0, m: int = 5, lam: ArrayLike = 2500.0,
-        anti_windup: str | None = None,
+        anti_windup: str | None = None, compensation: str | None = None,
     ) -> "CSMC":
-        """Paper defaults: ω_c = 9, ω_o = 40 rad/s, m = 5, λ = 2500."""
-        return cls(ControllerGains.from_bandwidth(omega_c, n), ObserverGains.from_bandwidth(m, omega_o, n), lam, anti_windup)
+        """Paper defaults: ω_c = 9, ω_o = 40 rad/s, m = 5, λ = 2500, no compensation."""
+        return cls(ControllerGains.from_bandwidth(omega_c, n), ObserverGains.from_bandwidth(m, omega_o, n), lam,
+                   anti_windup, compensation)
 
-    def sliding_variable(self, y, ref_jets, z, alpha0, tau_applied) -> np.ndarray:
-        """``S`` of eq. (12) with the applied torque (rad/s⁴), shape (n,)."""
+    def sliding_variable(self, y, ref_jets, z, alpha0, tau_applied, gamma_hat=None) -> np.ndarray:
+        """``S`` of eq. (12) with the applied torque (rad/s⁴), shape (n,): ``τ_eq − α_0(τ_a − Γ̂)``."""
         y, ref_jets, z, alpha0, _ = _check_args(self.n, y, ref_jets, z, alpha0, np.zeros((N_STATE, self.n)))
         out = np.empty(self.n)
         _tau_eq(self._params, y, ref_jets, z, out)
-        return out - alpha0 @ np.asarray(tau_applied, dtype=float)
+        return out - alpha0 @ (np.asarray(tau_applied, dtype=float) - self._gamma(gamma_hat))
 
 
 class _SwitchingSMC(_EquivalentControl):
@@ -415,36 +494,6 @@ class BLSMC(_SwitchingSMC):
     ) -> "BLSMC":
         """ω_c = 9, ω_o = 40 rad/s, m = 5; η = 10 rad/s⁴, φ = 0.5 rad/s³."""
         return cls(ControllerGains.from_bandwidth(omega_c, n), ObserverGains.from_bandwidth(m, omega_o, n), eta, phi)
-
-
-def compiled_spec(controller: Controller, n: int) -> dict:
-    """A built-in law as named arrays for a compiled loop (views of :attr:`Controller.params`).
-
-    Returns
-    -------
-    dict
-        ``law`` (int code), ``H`` (4, n), ``csig`` (3, n) σ coefficients c_0…c_2, ``lam``,
-        ``eta``, ``phi`` (n,), ``anti_windup`` (int, 0 none / 1 clamp); float64, contiguous.
-
-    Raises
-    ------
-    ValueError
-        For a user law (``law_code == LAW_PYTHON``) or a joint-count mismatch.
-    """
-    if controller.law_code == LAW_PYTHON:
-        raise ValueError(f"{type(controller).__name__} is a Python law (law_code = LAW_PYTHON): no compiled form")
-    if controller.n != n:
-        raise ValueError(f"controller is built for n={controller.n} joints, not {n}")
-    p = np.ascontiguousarray(controller.params)
-    return {
-        "law": int(controller.law_code),
-        "H": np.ascontiguousarray(p[P_H0 : P_H3 + 1]),
-        "csig": np.ascontiguousarray(p[P_C0 : P_C2 + 1]),
-        "lam": p[P_LAMBDA].copy(),
-        "eta": p[P_ETA].copy(),
-        "phi": p[P_PHI].copy(),
-        "anti_windup": int(p[P_ANTI_WINDUP, 0]),
-    }
 
 
 def chattering_index(t: ArrayLike, tau: ArrayLike) -> np.ndarray:

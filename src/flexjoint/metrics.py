@@ -35,10 +35,10 @@ How the integral is taken from the log
 
 Other quantities
     *max |e| over the last second*: over the samples with ``t_k ≥ t_end − 1`` (``t_end = t_last + Δ``).
-    *Chattering index*: the total variation of the applied torque per second,
-    :func:`flexjoint.controllers.chattering_index`, on the logged samples. With
-    ``log_every > 1`` it is the variation of the decimated signal, a lower bound of the full-rate
-    value (a torque switching every control period is aliased, not removed).
+    *Chattering index*: the total variation of the applied torque per second, from the variation
+    the loop accumulates at every control period (:func:`chattering`), so it does not depend on
+    ``log_every``; results without it fall back to the logged samples
+    (:func:`flexjoint.controllers.chattering_index`, a lower bound when decimated).
 """
 
 from __future__ import annotations
@@ -245,17 +245,43 @@ def max_abs_error(result, last: float = 1.0) -> np.ndarray:
 
 def chattering(result, t0: float | None = None, t1: float | None = None) -> np.ndarray:
     """Chattering index: total variation of the applied torque per second [N·m/s], per joint,
-    over the logged samples in ``[t0, t1)`` (default the whole run); reuses
-    :func:`flexjoint.controllers.chattering_index`."""
+    over ``[t0, t1)`` (default the whole run).
+
+    With the loop's own accumulation (``result.torque_variation``, summed at *every* control
+    period by :func:`flexjoint.simulate.simulate`) it is ``(V(b) − V(a)) / (b − a)`` with
+    ``V(t) = Σ_{t_i < t} |τ_i − τ_{i−1}|``, ``a`` the first logged time ≥ t0 and ``b`` the first
+    logged time ≥ t1 (or the run's end): it does not depend on ``log_every`` when the window's
+    edges are on the log grid (the paper's windows and the whole run always are). A result without
+    it (built by hand, older files) falls back to the logged samples,
+    :func:`flexjoint.controllers.chattering_index` (a lower bound when ``log_every > 1``).
+    """
     t = np.asarray(result.t, float)
-    m = np.ones(t.shape, bool)
-    if t0 is not None:
-        m &= t >= t0
-    if t1 is not None:
-        m &= t < t1
-    if np.count_nonzero(m) < 2:
-        return np.full(result.q.shape[1], np.nan)
-    return _chattering_index(t[m], result.tau[m])
+    n = result.q.shape[1]
+    V = getattr(result, "torque_variation", None)
+    V_end = getattr(result, "torque_variation_end", None)
+    if V is None or V_end is None:
+        m = np.ones(t.shape, bool)
+        if t0 is not None:
+            m &= t >= t0
+        if t1 is not None:
+            m &= t < t1
+        if np.count_nonzero(m) < 2:
+            return np.full(n, np.nan)
+        return _chattering_index(t[m], result.tau[m])
+    if t.size == 0:
+        return np.full(n, np.nan)
+    t_end = float(result.t_end)
+    tol = 1e-9 * max(1.0, abs(t_end))  # log times are k·dt; window edges given in decimal
+
+    def at(x: float | None, default: int) -> tuple[float, np.ndarray]:
+        i = default if x is None else int(np.searchsorted(t, float(x) - tol))
+        return (float(t[i]), np.asarray(V[i], float)) if i < t.size else (t_end, np.asarray(V_end, float))
+
+    ta, Va = at(t0, 0)
+    tb, Vb = at(t1, t.size)
+    if not tb > ta:
+        return np.full(n, np.nan)
+    return (Vb - Va) / (tb - ta)
 
 
 def estimate_error(result, t0: float, t1: float, signal: str = "xi") -> dict[str, np.ndarray]:
@@ -354,7 +380,7 @@ def metrics(
         - ``max_abs_error_last`` [rad] and ``rms_error_last`` [rad] over ``last_interval``
           ``[t_end − last, t_end)``
         - ``max_abs_error`` [rad] over the whole run
-        - ``chattering_index`` [N·m/s] (total variation of τ per second, logged samples)
+        - ``chattering_index`` [N·m/s] (total variation of τ per second, :func:`chattering`)
         - ``max_abs_tau`` [N·m], ``saturated_fraction`` (share of samples with τ_cmd ≠ τ)
         - ``wall_time_s``: the simulator's wall time (``result.meta``)
     """

@@ -145,18 +145,39 @@ class Scenario:
         """Sample times ``k dt``, k = 0 … steps (s), shape (steps + 1,)."""
         return np.arange(self.steps + 1) * self.dt
 
-    def sample(self, t: ArrayLike, robot: Any) -> ScenarioSamples:
+    def sample(self, t: ArrayLike, robot: Any, *, reference: bool = True, plant: bool = True,
+               d1_order: int = 2) -> ScenarioSamples:
         """All signals on the time grid ``t`` (N,), for ``robot`` (``.n``, ``.K``, ``.J``, ``.links.n_bodies``).
+
+        The one sampler of a scenario: the simulator calls it for each chunk's period grid
+        (reference) and RK4 half-step grid (plant signals), for the initial state and for the
+        logged samples.
+
+        Parameters
+        ----------
+        t : array_like (N,)
+            Times [s].
+        robot
+            The nominal robot (nominal K, J where the scenario has no variation).
+        reference : bool
+            Evaluate the reference jets (else ``reference_jets`` is None).
+        plant : bool
+            Evaluate the true parameters (else ``stiffness``, ``motor_inertia``, ``mass_scale`` are
+            None). The disturbances are always evaluated.
+        d1_order : int
+            Highest derivative of d1 in ``d1_jets`` (0…2; the loop needs only the value).
 
         Returns
         -------
         ScenarioSamples
-            Shapes: reference_jets (5, N, n), d1_jets (3, N, n), d2 (N, n), stiffness (N, n),
-            motor_inertia (N, n), mass_scale (N, n_bodies); all float64.
+            Shapes: reference_jets (5, N, n), d1_jets (d1_order + 1, N, n), d2 (N, n), stiffness
+            (N, n), motor_inertia (N, n), mass_scale (N, n_bodies); all float64.
         """
         t = np.atleast_1d(np.asarray(t, dtype=float))
         if t.ndim != 1:
             raise ValueError(f"t must be 1-D, got shape {t.shape}")
+        if d1_order not in (0, 1, 2):
+            raise ValueError(f"d1_order must be 0, 1 or 2, got {d1_order!r}")
         n = self.n
         if robot.n != n:
             raise ValueError(f"scenario is for n={n} joints, robot has n={robot.n}")
@@ -169,14 +190,16 @@ class Scenario:
                 return np.broadcast_to(np.asarray(nominal, dtype=float), (t.size, width)).copy()
             return sig(t)
 
+        d1 = (self.d1.jets(t, d1_order) if self.d1 is not None
+              else np.zeros((d1_order + 1, t.size, n)))
         return ScenarioSamples(
             t=t,
-            reference_jets=self.reference.jets(t, 4),
-            d1_jets=self.d1.jets(t, 2) if self.d1 is not None else np.zeros((3, t.size, n)),
+            reference_jets=self.reference.jets(t, 4) if reference else None,
+            d1_jets=d1,
             d2=values(self.d2, 0.0, n),
-            stiffness=values(self.stiffness, robot.K, n),
-            motor_inertia=values(self.motor_inertia, robot.J, n),
-            mass_scale=values(self.mass_scale, 1.0, nb),
+            stiffness=values(self.stiffness, robot.K, n) if plant else None,
+            motor_inertia=values(self.motor_inertia, robot.J, n) if plant else None,
+            mass_scale=values(self.mass_scale, 1.0, nb) if plant else None,
         )
 
 

@@ -1,18 +1,68 @@
-"""Fixed-step sampled closed loop: plant (RK4) + GPIO + control law, zero-order hold.
+r"""Fixed-step sampled closed loop: plant (RK4) + GPIO + control law, zero-order hold.
 
-One control period ``dt`` (default 0.1 ms, the paper's sampling period) is, in order:
+One control period ``k`` (``dt``, default 0.1 ms, the paper's sampling period) is, in order:
 
-1. measure ``y = q(t_k)`` (+ optional noise, quantization);
-2. the law computes ``τ_cmd = α0(y)⁻¹ (τ_eq + τ_v)`` from the observer's estimates (eq. 13/22),
-   ``τ = sat(τ_cmd)`` is applied and held (ZOH) over ``[t_k, t_k + dt)``;
-3. the CSMC's ``S`` (eq. 12) is computed with the applied τ and ``τ_v`` is integrated;
-4. the GPIO (eq. 6) advances with ``u = α0(y) τ`` and ``y`` held over the period (its exact ZOH
-   or forward-Euler discretization);
-5. the true plant (eq. 1, time-varying K(t), J(t), mass scales, d1(t), d2(t) evaluated at the RK4
-   stage times) advances by RK4 with ``substeps`` steps.
+1. measure ``y = q(t_k)`` (+ optional noise, quantization); stop with "tracking lost" when
+   ``|q_r,j(t_k) − q_j(t_k)|`` passes the tracking bound (see below);
+2. the nominal mass matrix ``M_0(y)`` (CRBA) is factored in place (Cholesky, ``M_0 = L Lᵀ``); with
+   ``compensation="model"`` the law's ``Γ̂ = Γ(y, Λ̂_1, Λ̂_2, Λ̂_3)`` comes from the nominal flatness
+   map;
+3. the law computes ``τ_cmd = α_0⁻¹ v + Γ̂`` with ``v = τ_eq + τ_v`` (eq. 13/22) — no solve,
+   ``α_0⁻¹ v = diag(J_0/K_0) M_0 v = diag(J_0/K_0) L (Lᵀ v)``; ``τ = sat(τ_cmd)`` is applied and
+   held (ZOH) over ``[t_k, t_k + dt)``; the torque variation ``Σ|τ_k − τ_{k−1}|`` is accumulated;
+4. the observer input ``u = α_0(τ − Γ̂) = M_0⁻¹ (K_0/J_0 ∘ (τ − Γ̂))`` takes one Cholesky solve; the
+   CSMC's ``S = τ_eq − u`` (eq. 12, applied torque) is computed and ``τ_v`` integrated;
+5. the GPIO (eq. 6) advances with ``u`` and ``y`` (its matched, ZOH or Euler discretization);
+6. the true plant (eq. 1, time-varying K(t), J(t), mass scales, d1(t), d2(t) at the RK4 stage
+   times) advances by RK4 with ``substeps`` steps; a non-finite state or one beyond
+   ``state_bound`` stops the run ("diverged").
 
-The whole loop runs compiled (numba) in chunks; between chunks the scenario's signals are
-evaluated vectorized on the chunk's time grid, a progress bar advances and divergence is checked.
+One loop
+    Steps 1–6 are three compiled (numba) functions over named structures — :class:`LoopModel`
+    (what does not change during a run), :class:`LoopState` (what a period advances),
+    :class:`LoopLog` (the log buffers), :class:`SignalGrid` (one chunk's signals) and
+    :class:`LoopWorkspace` (scratch): :func:`_period_begin` (1–2), :func:`_period_apply`
+    (saturation, variation, ``u``, log) and :func:`_period_advance` (5–6). A built-in law (a
+    ``law_code``) runs them in the compiled :func:`_run_chunk` with
+    :func:`flexjoint.controllers.law_virtual_input` / ``law_state_update`` between them; a law
+    written in Python (``law_code = LAW_PYTHON``) runs the *same three functions* from a Python
+    loop (:func:`_run_chunk_python`) with ``Controller.compute``/``update`` between them. There is
+    one loop body, so the two paths cannot drift apart; a Python law pays one dispatch per
+    function and period, which is the price of calling Python at all. Nothing in the compiled
+    path allocates per period: every buffer lives in the workspace (the kernels' CRBA, Cholesky
+    and solve write into given arrays).
+
+Signals
+    The loop runs in chunks of ``chunk`` periods; before each chunk
+    :meth:`flexjoint.scenarios.Scenario.sample` (the only sampler) evaluates the scenario's
+    reference jets on the period grid and the true parameters and disturbances on the RK4
+    half-step grid, vectorized. Times are exact multiples (``k dt``), so the results do not depend
+    on the chunk size.
+
+Chattering
+    The loop accumulates the total variation ``V(t_k) = Σ_{i<k} |τ_i − τ_{i−1}|`` of the applied
+    torque at every control period and logs it at the log rate (``torque_variation``, plus the end
+    value ``torque_variation_end``), so the chattering index of any window on the log grid does not
+    depend on ``log_every`` (:func:`flexjoint.metrics.chattering`).
+
+Status
+    ``"ok"``; ``"diverged at t = … s: …"`` (non-finite state, or beyond ``state_bound``); or
+    ``"tracking lost at t = … s: joint <name>, |e| = … rad (bound …)"``. The default tracking
+    bound (``tracking_bound="auto"``) of joint j is ``max(10 R_j, 10 |e_j(0)|, 0.1)`` [rad, or m
+    for a prismatic joint], with ``R_j = max_t |q_r,j(t) − q_r,j(0)|`` the reference's peak
+    excursion over the run (position sampled on at most 100 001 points): a loop that tracks at all
+    stays within a fraction of the motion it is asked to make, while a loop whose error is ten
+    times the whole motion no longer follows the reference, even when saturation keeps the state
+    finite. The initial-error term keeps a run that starts off the reference from being called
+    lost at once, and the 0.1 floor covers references that hold still. A float or (n,) array gives
+    the bound directly; ``None`` disables the check.
+
+Ensembles
+    :func:`simulate_many` runs N :class:`Member` loops (one robot; own controller, scenario,
+    initial state, seed) chunk by chunk, each chunk of all members in one compiled call that
+    spreads the members over the cores (numba ``prange``), each member with its own workspace;
+    every member's numbers equal those of its single :func:`simulate` run.
+
 The true lumped disturbance ξ and the true Λ1…Λ3 need no feedback and are computed after the run
 from the logged states by the exact reverse flatness map (:func:`flexjoint.flatness.reverse`).
 """
@@ -20,211 +70,498 @@ from the logged states by the exact reverse flatness map (:func:`flexjoint.flatn
 from __future__ import annotations
 
 import json
+import math
+import numbers
 import os
 import sys
 import time
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
+from numba.typed import List as _TypedList
 
 from . import _kernels as _k
-from ._io import atomic_open
 from . import controllers as _ctl
+from . import flatness as _flat
 from . import observers as _obs
+from ._io import atomic_open
+from .errors import InvalidArgument, InvalidArgumentType, ResultFileError
 
-__all__ = ["SimulationResult", "SimulationDiverged", "simulate", "initial_state"]
-
+__all__ = ["SimulationResult", "SimulationDiverged", "Member", "simulate", "simulate_many",
+           "initial_state", "LoopModel", "LoopState", "LoopLog", "SignalGrid", "LoopWorkspace"]
 
 
 class SimulationDiverged(RuntimeError):
-    """Raised (only with ``on_divergence="raise"``) when the state leaves the allowed region."""
+    """Raised (only with ``on_divergence="raise"``) when a run stops early (diverged or tracking
+    lost)."""
+
+
+#: Loop status codes (``LoopState.counters[C_STATUS]``).
+ST_OK, ST_NONFINITE, ST_BOUND, ST_TRACKING, ST_NOMINAL_MASS = 0, 1, 2, 3, 4
+#: Counter slots: absolute period index of the next period, log rows written, status, joint.
+C_PERIOD, C_ROW, C_STATUS, C_JOINT = 0, 1, 2, 3
+#: Floor of the automatic tracking bound [rad] (or m): references that hold still.
+TRACKING_FLOOR = 0.1
+#: Factor of the automatic tracking bound on the reference's peak excursion.
+TRACKING_FACTOR = 10.0
 
 
 # ----------------------------------------------------------------------------------------------
-# compiled pieces
+# named structures of the loop (numba-compatible NamedTuples of arrays, like KernelModel)
+
+
+class LoopModel(NamedTuple):
+    """What stays fixed during a run (joints last; n joints, nb bodies, N = m + 4 observer states).
+
+    Attributes
+    ----------
+    plant, nominal : KernelModel
+        Link-side model of the true plant (its masses are scaled by ``SignalGrid.mass_scale``)
+        and of the controller (M_0, Γ̂).
+    K0, J0, B : (n,)
+        Nominal stiffness [N·m/rad], motor inertia [kg·m²]; motor damping [N·m·s/rad] (also the
+        plant's).
+    Ad, Bd : (n, N, N), (n, N, 2)
+        Discrete GPIO matrices (:class:`flexjoint.observers.GPIO`).
+    law : int
+        ``flexjoint.controllers.LAW_*`` code (``LAW_PYTHON`` for a law written in Python).
+    params : (N_PARAMS, n)
+        The law's numeric parameters (:attr:`flexjoint.controllers.Controller.params`).
+    compensate : bool
+        Model compensation (Γ̂) on.
+    flat_K, flat_J, flat_s : (3, n), (3, n), (3, nb)
+        Nominal parameter jets (value, rate, 2nd rate) for the nominal flatness map of Γ̂.
+    tau_limit : (n,)
+        Saturation |τ_j| ≤ tau_limit_j [N·m] (inf: none).
+    dt : float
+        Control period [s].
+    substeps : int
+        RK4 steps per period.
+    state_bound : float
+        Stop when any |x_c| exceeds it.
+    tracking_bound : (n,)
+        Stop when |q_r,j − q_j| exceeds it [rad] (inf: never).
+    quantization : float
+        Measurement quantization step [rad] (0: none).
+    log_every : int
+        Log every k-th period.
+    """
+
+    plant: Any
+    nominal: Any
+    K0: np.ndarray
+    J0: np.ndarray
+    B: np.ndarray
+    Ad: np.ndarray
+    Bd: np.ndarray
+    law: int
+    params: np.ndarray
+    compensate: bool
+    flat_K: np.ndarray
+    flat_J: np.ndarray
+    flat_s: np.ndarray
+    tau_limit: np.ndarray
+    dt: float
+    substeps: int
+    state_bound: float
+    tracking_bound: np.ndarray
+    quantization: float
+    log_every: int
+
+
+class LoopState(NamedTuple):
+    """What one period advances (updated in place).
+
+    Attributes
+    ----------
+    x : (4n,)
+        Plant state ``(q, q̇, θ, θ̇)`` at the current period's start.
+    z : (n, N)
+        GPIO state (row j: Λ̂_0…Λ̂_3, ξ̂_0… of joint j).
+    ctrl : (N_STATE, n)
+        Controller state (row ``S_TAU_V`` = τ_v).
+    tau_prev : (n,)
+        Torque applied in the previous period [N·m].
+    variation : (n,)
+        ``Σ_{i<k} |τ_i − τ_{i−1}|`` so far [N·m].
+    counters : (4,) int64
+        ``[C_PERIOD]`` absolute index of the next period, ``[C_ROW]`` log rows written,
+        ``[C_STATUS]`` ``ST_*`` code, ``[C_JOINT]`` joint (or state component) that stopped it.
+    error_at_stop : (1,)
+        |e| [rad] of the joint that lost tracking.
+    """
+
+    x: np.ndarray
+    z: np.ndarray
+    ctrl: np.ndarray
+    tau_prev: np.ndarray
+    variation: np.ndarray
+    counters: np.ndarray
+    error_at_stop: np.ndarray
+
+
+class LoopLog(NamedTuple):
+    """Log buffers, one row per logged period (R rows).
+
+    Attributes
+    ----------
+    t : (R,)
+        ``k dt`` [s].
+    x : (R, 4n)
+        Plant state at ``t``.
+    tau_cmd, tau : (R, n)
+        Commanded and applied torque [N·m], held over ``[t, t + dt)``.
+    z : (R, n, N)
+        GPIO state at ``t``.
+    S, tau_v : (R, n)
+        Sliding variable (CSMC's S of eq. 12, SMC/BLSMC's σ; else 0) and τ_v.
+    variation : (R, n)
+        Torque variation before ``t``, ``Σ_{i<k} |τ_i − τ_{i−1}|`` [N·m].
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    tau_cmd: np.ndarray
+    tau: np.ndarray
+    z: np.ndarray
+    S: np.ndarray
+    tau_v: np.ndarray
+    variation: np.ndarray
+
+
+class SignalGrid(NamedTuple):
+    """One chunk's signals (L periods): reference on the period grid, plant signals on the RK4
+    half-step grid ``t_k + i h/2`` (``h = dt/substeps``, ``2·substeps·L + 1`` points).
+
+    Attributes
+    ----------
+    reference : (L, 5, n)
+        ``q_r … q_r⁗`` at ``t_k``.
+    stiffness, motor_inertia : (G, n)
+        True K(t), J(t).
+    mass_scale : (G, nb)
+        True per-body mass scale.
+    d1, d2 : (G, n)
+        Link- and motor-side disturbance torques [N·m].
+    noise : (L, n)
+        Measurement noise [rad].
+    """
+
+    reference: np.ndarray
+    stiffness: np.ndarray
+    motor_inertia: np.ndarray
+    mass_scale: np.ndarray
+    d1: np.ndarray
+    d2: np.ndarray
+    noise: np.ndarray
+
+
+class LoopWorkspace(NamedTuple):
+    """Scratch of one loop (allocated once per run; never per period).
+
+    Attributes
+    ----------
+    aba : tuple
+        :func:`flexjoint._kernels.aba_workspace` (ABA and CRBA scratch).
+    stages : (5, 4n)
+        RK4 stage derivatives k1…k4 and the stage state.
+    rhs : (3, n)
+        Spring torque, link-side torque, link acceleration of one plant evaluation.
+    y : (n,)
+        Measured link position.
+    chol : (n, n)
+        Cholesky factor L of M_0(y) (lower; ``M_0 = L Lᵀ``).
+    ones : (nb,)
+        Unit mass scale (the nominal model).
+    v, tau_cmd, tau, u, gamma, tmp : (n,)
+        Virtual input τ_eq + τ_v [rad/s⁴], commanded and applied torque [N·m], observer input
+        α_0(τ − Γ̂) [rad/s⁴], Γ̂ [N·m], scratch.
+    z_next : (n, N)
+        Next GPIO state.
+    flat_in, flat_out : (5, n)
+        Jets (y, Λ̂_1, Λ̂_2, Λ̂_3, 0) into and (θ, θ̇, θ̈, τ, Γ) out of the nominal flatness map.
+    zero_d1, zero_d2 : (3, n), (n,)
+        Zero disturbances for the nominal map.
+    """
+
+    aba: Any
+    stages: np.ndarray
+    rhs: np.ndarray
+    y: np.ndarray
+    chol: np.ndarray
+    ones: np.ndarray
+    v: np.ndarray
+    tau_cmd: np.ndarray
+    tau: np.ndarray
+    u: np.ndarray
+    gamma: np.ndarray
+    tmp: np.ndarray
+    z_next: np.ndarray
+    flat_in: np.ndarray
+    flat_out: np.ndarray
+    zero_d1: np.ndarray
+    zero_d2: np.ndarray
 
 
 @njit(cache=True)
-def _plant_rhs(km, x, tau, Kt, Jt, B, st, d1, d2, out, ws, sc):
-    """ẋ of eq. (1) into ``out``; ``ws`` the ABA workspace, ``sc`` (3, n) scratch."""
+def _workspace(n, nb, nz):
+    """A :class:`LoopWorkspace` for n joints, nb bodies, N = nz observer states."""
+    return LoopWorkspace(_k.aba_workspace(n), np.zeros((5, 4 * n)), np.zeros((3, n)), np.zeros(n),
+                         np.zeros((n, n)), np.ones(nb), np.zeros(n), np.zeros(n), np.zeros(n),
+                         np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((n, nz)),
+                         np.zeros((5, n)), np.zeros((5, n)), np.zeros((3, n)), np.zeros(n))
+
+
+# ----------------------------------------------------------------------------------------------
+# compiled pieces of one period
+
+
+@njit(cache=True)
+def _plant_rhs(model, grid, g, x, tau, out, ws):
+    """ẋ of eq. (1) into ``out`` with the true parameters at half-step grid point ``g``."""
     n = tau.shape[0]
-    q = x[:n]
-    v = x[n : 2 * n]
-    spring, link, a = sc[0], sc[1], sc[2]
+    K, J, d1, d2 = grid.stiffness[g], grid.motor_inertia[g], grid.d1[g], grid.d2[g]
+    spring, link_torque, qdd = ws.rhs[0], ws.rhs[1], ws.rhs[2]
     for i in range(n):
-        spring[i] = Kt[i] * (x[2 * n + i] - q[i])
-        link[i] = spring[i] + d1[i]
-    _k.aba_into(km, q, v, link, st, True, ws, a)
+        spring[i] = K[i] * (x[2 * n + i] - x[i])
+        link_torque[i] = spring[i] + d1[i]
+    _k.aba_into(model.plant, x[:n], x[n:2 * n], link_torque, grid.mass_scale[g], True, ws.aba, qdd)
     for i in range(n):
-        out[i] = v[i]
-        out[n + i] = a[i]
+        out[i] = x[n + i]
+        out[n + i] = qdd[i]
         out[2 * n + i] = x[3 * n + i]
-        out[3 * n + i] = (tau[i] + d2[i] - B[i] * x[3 * n + i] - spring[i]) / Jt[i]
+        out[3 * n + i] = (tau[i] + d2[i] - model.B[i] * x[3 * n + i] - spring[i]) / J[i]
 
 
 @njit(cache=True)
-def _rk4_period(km, x, tau, B, Kg, Jg, sg, d1g, d2g, g0, nsub, h, ws):
-    """Advance x over one period with ``nsub`` RK4 steps; signals on the half-step grid.
-
-    ``ws`` = (ABA workspace, (6, 4n) stage buffers, (3, n) scratch)."""
+def _rk4_period(model, grid, i, x, tau, ws):
+    """Advance ``x`` over period ``i`` of the chunk with ``model.substeps`` RK4 steps (held τ)."""
     m = x.shape[0]
-    aw, st, sc = ws
-    k1, k2, k3, k4, xt = st[0], st[1], st[2], st[3], st[4]
-    for j in range(nsub):
-        b = g0 + 2 * j
-        _plant_rhs(km, x, tau, Kg[b], Jg[b], B, sg[b], d1g[b], d2g[b], k1, aw, sc)
+    h = model.dt / model.substeps
+    k1, k2, k3, k4, x_stage = ws.stages[0], ws.stages[1], ws.stages[2], ws.stages[3], ws.stages[4]
+    for j in range(model.substeps):
+        g = 2 * (model.substeps * i + j)  # grid index of the substep's start (then mid, end)
+        _plant_rhs(model, grid, g, x, tau, k1, ws)
         for c in range(m):
-            xt[c] = x[c] + 0.5 * h * k1[c]
-        _plant_rhs(km, xt, tau, Kg[b + 1], Jg[b + 1], B, sg[b + 1], d1g[b + 1], d2g[b + 1], k2,
-                   aw, sc)
+            x_stage[c] = x[c] + 0.5 * h * k1[c]
+        _plant_rhs(model, grid, g + 1, x_stage, tau, k2, ws)
         for c in range(m):
-            xt[c] = x[c] + 0.5 * h * k2[c]
-        _plant_rhs(km, xt, tau, Kg[b + 1], Jg[b + 1], B, sg[b + 1], d1g[b + 1], d2g[b + 1], k3,
-                   aw, sc)
+            x_stage[c] = x[c] + 0.5 * h * k2[c]
+        _plant_rhs(model, grid, g + 1, x_stage, tau, k3, ws)
         for c in range(m):
-            xt[c] = x[c] + h * k3[c]
-        _plant_rhs(km, xt, tau, Kg[b + 2], Jg[b + 2], B, sg[b + 2], d1g[b + 2], d2g[b + 2], k4,
-                   aw, sc)
+            x_stage[c] = x[c] + h * k3[c]
+        _plant_rhs(model, grid, g + 2, x_stage, tau, k4, ws)
         for c in range(m):
             x[c] += h / 6.0 * (k1[c] + 2.0 * k2[c] + 2.0 * k3[c] + k4[c])
 
 
 @njit(cache=True)
-def _rk4_workspace(n):
-    return (_k.aba_workspace(n), np.empty((6, 4 * n)), np.empty((3, n)))
+def _chol_mul(L, b, out):
+    """``out = L Lᵀ b`` (= M_0 b from its Cholesky factor); ``out`` must not alias ``b``."""
+    n = b.shape[0]
+    for i in range(n):
+        acc = 0.0
+        for k in range(i + 1):  # (Lᵀ b)_k for k ≤ i, times L[i, k]
+            s = 0.0
+            for r in range(k, n):
+                s += L[r, k] * b[r]
+            acc += L[i, k] * s
+        out[i] = acc
 
 
 @njit(cache=True)
-def _alpha0(km0, K0, J0, y, ones0):
-    """α0(y) = M0(y)⁻¹ K0 J0⁻¹ (n, n), eq. (4) with the nominal model."""
-    M0 = _k.crba(km0, y, ones0)
-    return np.linalg.solve(M0, np.diag(K0 / J0))
+def _gamma_hat(model, state, ws):
+    """Γ̂ = Γ(y, Λ̂_1, Λ̂_2, Λ̂_3) of the nominal flatness map into ``ws.gamma`` [N·m]."""
+    n = ws.y.shape[0]
+    for j in range(n):
+        ws.flat_in[0, j] = ws.y[j]
+        ws.flat_in[1, j] = state.z[j, 1]
+        ws.flat_in[2, j] = state.z[j, 2]
+        ws.flat_in[3, j] = state.z[j, 3]
+        ws.flat_in[4, j] = 0.0
+    _flat._forward_one(model.nominal, ws.flat_in, ws.zero_d1, ws.zero_d2, model.flat_K,
+                       model.flat_J, model.B, model.flat_s, ws.flat_out)
+    for j in range(n):
+        ws.gamma[j] = ws.flat_out[4, j]
 
 
 @njit(cache=True)
-def _measure(x, noise_row, quant, y):
-    for i in range(y.shape[0]):
-        yi = x[i] + noise_row[i]
-        if quant > 0.0:
-            yi = quant * np.round(yi / quant)
-        y[i] = yi
+def _period_begin(model, state, grid, i, ws):
+    """Steps 1–2 of period ``i`` of the chunk: measure, check tracking, factor M_0(y), Γ̂.
+
+    Returns the status (``ST_OK``, ``ST_TRACKING`` or ``ST_NOMINAL_MASS``)."""
+    n = ws.y.shape[0]
+    x = state.x
+    ref = grid.reference[i]
+    for j in range(n):
+        e = abs(ref[0, j] - x[j])
+        if e > model.tracking_bound[j]:
+            state.counters[C_STATUS] = ST_TRACKING
+            state.counters[C_JOINT] = j
+            state.error_at_stop[0] = e
+            return ST_TRACKING
+        yj = x[j] + grid.noise[i, j]
+        if model.quantization > 0.0:
+            yj = model.quantization * np.round(yj / model.quantization)
+        ws.y[j] = yj
+    _k.crba_into(model.nominal, ws.y, ws.ones, ws.aba, ws.chol)
+    if not _k.cholesky_into(ws.chol):
+        state.counters[C_STATUS] = ST_NOMINAL_MASS
+        return ST_NOMINAL_MASS
+    if model.compensate:
+        _gamma_hat(model, state, ws)
+    else:
+        ws.gamma[:] = 0.0
+    return ST_OK
 
 
 @njit(cache=True)
-def _saturate(tau_cmd, tau_lim, tau):
-    for i in range(tau.shape[0]):
-        tau[i] = min(tau_lim[i], max(-tau_lim[i], tau_cmd[i]))
+def _builtin_command(model, state, grid, i, ws):
+    """Step 3 for a built-in law: ``τ_cmd = diag(J_0/K_0) M_0 v + Γ̂`` into ``ws.tau_cmd``."""
+    _ctl.law_virtual_input(model.law, model.params, ws.y, grid.reference[i], state.z, state.ctrl,
+                           ws.v)
+    _chol_mul(ws.chol, ws.v, ws.tmp)
+    for j in range(ws.v.shape[0]):
+        ws.tau_cmd[j] = model.J0[j] / model.K0[j] * ws.tmp[j] + ws.gamma[j]
 
 
 @njit(cache=True)
-def _sliding(code, params, y, ref, z, alpha_tau, S):
-    """Logged sliding variable: CSMC's S (eq. 12, applied torque) or SMC/BLSMC's σ."""
-    if code == _ctl.LAW_CSMC:
-        _ctl._tau_eq(params, y, ref, z, S)
-        for i in range(S.shape[0]):
-            S[i] -= alpha_tau[i]
-    elif code == _ctl.LAW_SMC or code == _ctl.LAW_BLSMC:
-        for i in range(S.shape[0]):
-            S[i] = _ctl._sigma(params, i, y, ref, z)
+def _period_apply(model, state, log, grid, i, ws):
+    """Steps 3–4 after the command: saturate, accumulate the torque variation, the observer
+    input ``u = α_0(τ − Γ̂)``, and log the period (state and torque at ``t_k``)."""
+    n = ws.y.shape[0]
+    k = state.counters[C_PERIOD]
+    first = k == 0
+    logged = k % model.log_every == 0
+    row = state.counters[C_ROW]
+    if logged:
+        for j in range(n):
+            log.variation[row, j] = state.variation[j]  # V(t_k) = Σ_{i<k}: before this period's jump
+    for j in range(n):
+        tau = min(model.tau_limit[j], max(-model.tau_limit[j], ws.tau_cmd[j]))
+        ws.tau[j] = tau
+        if not first:
+            state.variation[j] += abs(tau - state.tau_prev[j])
+        state.tau_prev[j] = tau
+        ws.tmp[j] = model.K0[j] / model.J0[j] * (tau - ws.gamma[j])
+    _k.cho_solve_into(ws.chol, ws.tmp, ws.u)
+    if logged:
+        log.t[row] = k * model.dt  # not t0 + i dt: the same times whatever the chunking
+        log.x[row] = state.x
+        log.tau_cmd[row] = ws.tau_cmd
+        log.tau[row] = ws.tau
+        log.z[row] = state.z
+        ref = grid.reference[i]
+        for j in range(n):
+            if model.law == _ctl.LAW_CSMC:
+                log.S[row, j] = _ctl._tau_eq_j(model.params, j, ws.y, ref, state.z) - ws.u[j]
+            elif model.law == _ctl.LAW_SMC or model.law == _ctl.LAW_BLSMC:
+                log.S[row, j] = _ctl._sigma(model.params, j, ws.y, ref, state.z)
+            else:
+                log.S[row, j] = 0.0
+            log.tau_v[row, j] = state.ctrl[_ctl.S_TAU_V, j]
+        state.counters[C_ROW] = row + 1
 
 
 @njit(cache=True)
-def _check_state(x, bound):
-    """0 ok, 1 non-finite, 2 beyond the bound."""
-    big = False
+def _check_state(model, state):
+    """``ST_OK``, ``ST_NONFINITE`` or ``ST_BOUND`` (first offending component in ``C_JOINT``)."""
+    x = state.x
     for c in range(x.shape[0]):
         if not np.isfinite(x[c]):
-            return 1
-        if abs(x[c]) > bound:
-            big = True
-    return 2 if big else 0
+            state.counters[C_STATUS] = ST_NONFINITE
+            state.counters[C_JOINT] = c
+            return ST_NONFINITE
+    for c in range(x.shape[0]):
+        if abs(x[c]) > model.state_bound:
+            state.counters[C_STATUS] = ST_BOUND
+            state.counters[C_JOINT] = c
+            return ST_BOUND
+    return ST_OK
 
 
 @njit(cache=True)
-def _run_chunk(km, km0, K0, J0, B, x, z, cstate, Ad, Bd, code, params, tau_lim, dt, nsub,
-               ref, Kg, Jg, sg, d1g, d2g, noise, quant, bound, log_every, log_offset,
-               L_t, L_x, L_tc, L_ta, L_z, L_S, L_tv, t0, k0):
-    """Run ``ref.shape[0]`` periods of a built-in law. Returns (steps done, status, rows).
-
-    status: 0 ok, 1 non-finite state, 2 state bound exceeded.
-    """
-    n = K0.shape[0]
-    steps = ref.shape[0]
-    h = dt / nsub
-    y = np.empty(n)
-    tau = np.empty(n)
-    S = np.zeros(n)
-    znew = np.empty_like(z)
-    ones0 = np.ones(km0.mass.shape[0])
-    ws = _rk4_workspace(n)
-    row = log_offset
-    for k in range(steps):
-        _measure(x, noise[k], quant, y)
-        alpha0 = _alpha0(km0, K0, J0, y, ones0)
-        tau_cmd = _ctl.law_command(code, params, y, ref[k], z, alpha0, cstate)
-        _saturate(tau_cmd, tau_lim, tau)
-        alpha_tau = alpha0 @ tau
-        if (k0 + k) % log_every == 0:  # state at t_k, torque held over [t_k, t_k + dt)
-            _sliding(code, params, y, ref[k], z, alpha_tau, S)
-            L_t[row] = (k0 + k) * dt  # not t0 + k dt: the same times whatever the chunking
-            L_x[row] = x
-            L_tc[row] = tau_cmd
-            L_ta[row] = tau
-            L_S[row] = S
-            L_tv[row] = cstate[_ctl.S_TAU_V]
-            L_z[row] = z
-            row += 1
-        _ctl.law_update(code, params, dt, y, ref[k], z, alpha0, tau_cmd, tau, cstate)
-        _obs.gpio_step(Ad, Bd, z, alpha_tau, y, znew)
-        z[:, :] = znew
-        _rk4_period(km, x, tau, B, Kg, Jg, sg, d1g, d2g, 2 * nsub * k, nsub, h, ws)
-        status = _check_state(x, bound)
-        if status != 0:
-            return k + 1, status, row
-    return steps, 0, row
+def _period_advance(model, state, grid, i, ws):
+    """Steps 5–6: GPIO sample, plant RK4 over the period, state check. Returns the status."""
+    _obs.gpio_step(model.Ad, model.Bd, state.z, ws.u, ws.y, ws.z_next)
+    state.z[:, :] = ws.z_next
+    _rk4_period(model, grid, i, state.x, ws.tau, ws)
+    state.counters[C_PERIOD] += 1
+    return _check_state(model, state)
 
 
-def _run_chunk_python(controller, km, km0, K0, J0, B, x, z, cstate, Ad, Bd, tau_lim, dt,
-                      nsub, ref, Kg, Jg, sg, d1g, d2g, noise, quant, bound, log_every,
-                      log_offset, L_t, L_x, L_tc, L_ta, L_z, L_S, L_tv, t0, k0):
-    """Same loop for a user law written in Python (``Controller.compute``/``update``)."""
-    n = K0.shape[0]
-    h = dt / nsub
-    y = np.empty(n)
-    tau = np.empty(n)
-    znew = np.empty_like(z)
-    ones0 = np.ones(km0.mass.shape[0])
-    ws = _rk4_workspace(n)
-    row = log_offset
-    for k in range(ref.shape[0]):
-        t = (k0 + k) * dt
-        _measure(x, noise[k], quant, y)
-        alpha0 = _alpha0(km0, K0, J0, y, ones0)
-        tau_cmd = np.asarray(controller.compute(t, y.copy(), ref[k], z, alpha0, cstate), float)
-        _saturate(tau_cmd, tau_lim, tau)
-        alpha_tau = alpha0 @ tau
-        if (k0 + k) % log_every == 0:
-            L_t[row] = t
-            L_x[row] = x
-            L_tc[row] = tau_cmd
-            L_ta[row] = tau
-            L_S[row] = 0.0
-            L_tv[row] = cstate[0] if cstate.shape[0] else 0.0
-            L_z[row] = z
-            row += 1
-        new_state = controller.update(t, y.copy(), ref[k], z, alpha0, tau_cmd, tau.copy(),
-                                      cstate, dt)
-        if new_state is not None and new_state is not cstate:
-            cstate[...] = new_state  # Controller.update returns the new state (built-ins copy)
-        _obs.gpio_step(Ad, Bd, z, alpha_tau, y, znew)
-        z[:, :] = znew
-        _rk4_period(km, x, tau, B, Kg, Jg, sg, d1g, d2g, 2 * nsub * k, nsub, h, ws)
-        status = _check_state(x, bound)
-        if status != 0:
-            return k + 1, status, row
-    return ref.shape[0], 0, row
+@njit(cache=True)
+def _run_chunk(model, state, log, grid, ws):
+    """All periods of one chunk with a built-in law; returns the status (``ST_*``)."""
+    for i in range(grid.reference.shape[0]):
+        status = _period_begin(model, state, grid, i, ws)
+        if status != ST_OK:
+            return status
+        _builtin_command(model, state, grid, i, ws)
+        _period_apply(model, state, log, grid, i, ws)
+        _ctl.law_state_update(model.law, model.params, model.dt, ws.y, grid.reference[i], state.z,
+                              ws.u, ws.tau_cmd, ws.tau, state.ctrl)
+        status = _period_advance(model, state, grid, i, ws)
+        if status != ST_OK:
+            return status
+    return ST_OK
+
+
+@njit(cache=True, parallel=True)
+def _run_chunks_parallel(models, states, logs, grids, workspaces, statuses):
+    """:func:`_run_chunk` of every member at once, members spread over the cores."""
+    for b in prange(len(models)):
+        if statuses[b] == ST_OK and grids[b].reference.shape[0] > 0:
+            statuses[b] = _run_chunk(models[b], states[b], logs[b], grids[b], workspaces[b])
+
+
+def _alpha0_matrix(model, ws) -> np.ndarray:
+    """α_0(y) = M_0⁻¹ K_0 J_0⁻¹ (n, n) from the period's Cholesky factor (Python-law path)."""
+    n = ws.y.shape[0]
+    out = np.empty((n, n))
+    col = np.empty(n)
+    for j in range(n):
+        e = np.zeros(n)
+        e[j] = model.K0[j] / model.J0[j]
+        _k.cho_solve_into(ws.chol, e, col)
+        out[:, j] = col
+    return out
+
+
+def _run_chunk_python(controller, model, state, log, grid, ws, k_offset=None):
+    """The same periods for a law written in Python (``Controller.compute``/``update``)."""
+    gamma_kw = getattr(controller, "compensation", None) == "model"
+    for i in range(grid.reference.shape[0]):
+        status = _period_begin(model, state, grid, i, ws)
+        if status != ST_OK:
+            return status
+        t = float(state.counters[C_PERIOD]) * model.dt
+        alpha0 = _alpha0_matrix(model, ws)
+        ref = grid.reference[i]
+        kw = {"gamma_hat": ws.gamma.copy()} if gamma_kw else {}
+        tau_cmd = np.asarray(controller.compute(t, ws.y.copy(), ref, state.z.copy(), alpha0,
+                                                state.ctrl.copy(), **kw), dtype=float)
+        if tau_cmd.shape != ws.tau_cmd.shape:
+            raise InvalidArgument("controller", f"{type(controller).__name__}.compute returned shape "
+                                  f"{tau_cmd.shape}; it must return the torque command ({ws.y.shape[0]},)")
+        ws.tau_cmd[:] = tau_cmd
+        _period_apply(model, state, log, grid, i, ws)
+        new_state = controller.update(t, ws.y.copy(), ref, state.z.copy(), alpha0, ws.tau_cmd.copy(),
+                                      ws.tau.copy(), state.ctrl.copy(), model.dt, **kw)
+        if new_state is not None:
+            new_state = np.asarray(new_state, dtype=float)
+            if new_state.shape != state.ctrl.shape:
+                raise InvalidArgument("controller", f"{type(controller).__name__}.update returned shape "
+                                      f"{new_state.shape}; the state from reset() has {state.ctrl.shape}")
+            state.ctrl[...] = new_state  # Controller.update returns the new state
+        status = _period_advance(model, state, grid, i, ws)
+        if status != ST_OK:
+            return status
+    return ST_OK
 
 
 # ----------------------------------------------------------------------------------------------
@@ -246,7 +583,8 @@ class SimulationResult:
     ref : (T, 5, n)
         Reference jets ``q_r, q̇_r, …, q_r⁗``.
     estimates : (T, n, m+4)
-        Observer state ``Λ̂0…Λ̂3, ξ̂0…ξ̂_{m−1}`` per joint.
+        Observer state ``Λ̂0…Λ̂3, ξ̂0…ξ̂_{m−1}`` per joint (with model compensation ξ̂ estimates
+        ``ξ + α0 Γ̂``, the part of ξ the nominal model does not explain).
     S : (T, n)
         Sliding variable (CSMC: eq. 12 with the applied torque; SMC/BLSMC: σ); zeros for ADRC.
     tau_v : (T, n)
@@ -255,10 +593,16 @@ class SimulationResult:
         True ``q, q̇, q̈, q⃛, q⁗`` (reverse flatness map of the logged state).
     xi : (T, n)
         True lumped disturbance ξ = q⁗ − α0 τ (eq. 4).
+    joint_names : tuple of str
     status : str
-        ``"ok"`` or a message naming the time and signal where the run stopped.
+        ``"ok"``, ``"diverged at t = … s: …"`` or ``"tracking lost at t = … s: …"``.
     meta : dict
         Robot, controller, observer, scenario, dt, wall time, versions.
+    torque_variation : (T, n) or None
+        ``V(t_k) = Σ_{i<k} |τ_i − τ_{i−1}|`` [N·m], accumulated at every control period (not
+        from the log), logged before period k's own change.
+    torque_variation_end : (n,) or None
+        V at the end of the run [N·m] (all periods done).
     """
 
     t: np.ndarray
@@ -277,6 +621,8 @@ class SimulationResult:
     joint_names: tuple
     status: str = "ok"
     meta: dict = field(default_factory=dict)
+    torque_variation: np.ndarray | None = None
+    torque_variation_end: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -285,6 +631,16 @@ class SimulationResult:
     @property
     def ok(self) -> bool:
         return self.status == "ok"
+
+    @property
+    def t_end(self) -> float:
+        """End of the simulated interval [s]: periods done × dt (from ``meta``), else the last
+        sample plus one logging interval."""
+        if "steps_done" in self.meta and "dt" in self.meta:
+            return float(self.meta["steps_done"]) * float(self.meta["dt"])
+        if self.t.size >= 2:
+            return float(self.t[-1] + (self.t[-1] - self.t[-2]))
+        return float(self.t[-1]) if self.t.size else 0.0
 
     @property
     def error(self) -> np.ndarray:
@@ -298,12 +654,14 @@ class SimulationResult:
 
     _ARRAYS = ("t", "q", "dq", "theta", "dtheta", "tau_cmd", "tau", "ref", "estimates", "S",
                "tau_v", "true_jets", "xi")
+    _OPTIONAL = ("torque_variation", "torque_variation_end")
 
     def to_npz(self, path: str | os.PathLike) -> Path:
         """Write all arrays and the metadata (JSON) to ``path`` atomically."""
+        extra = {k: getattr(self, k) for k in self._OPTIONAL if getattr(self, k) is not None}
         with atomic_open(path) as fh:
             np.savez_compressed(
-                fh, **{k: getattr(self, k) for k in self._ARRAYS},
+                fh, **{k: getattr(self, k) for k in self._ARRAYS}, **extra,
                 joint_names=np.array(self.joint_names), status=np.array(self.status),
                 meta=np.array(json.dumps(self.meta, default=str)),
             )
@@ -311,10 +669,81 @@ class SimulationResult:
 
     @classmethod
     def from_npz(cls, path: str | os.PathLike) -> "SimulationResult":
-        with np.load(path, allow_pickle=False) as f:
-            kw = {k: f[k] for k in cls._ARRAYS}
-            return cls(**kw, joint_names=tuple(str(s) for s in f["joint_names"]),
-                       status=str(f["status"]), meta=json.loads(str(f["meta"])))
+        """Read a file written by :meth:`to_npz`.
+
+        Raises
+        ------
+        ResultFileError
+            The file is missing, empty, truncated, not an npz of this class (foreign), or its
+            arrays disagree in shape (inconsistent); the message names the file.
+        """
+        path = Path(path)
+
+        def bad(what: str) -> ResultFileError:
+            return ResultFileError(f"{path}: {what}; expected a result written by "
+                                   "SimulationResult.to_npz (flexjoint simulate's result.npz)")
+
+        if not path.is_file():
+            raise bad("no such file" if not path.exists() else "not a regular file")
+        if path.stat().st_size == 0:
+            raise bad("the file is empty")
+        try:
+            f = np.load(path, allow_pickle=False)
+        except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
+            raise bad(f"unreadable or truncated ({type(exc).__name__})") from None
+        if not isinstance(f, np.lib.npyio.NpzFile):
+            raise bad("not an npz archive (a single .npy array)")
+        try:
+            names = set(f.files)
+            missing = [k for k in (*cls._ARRAYS, "joint_names", "status", "meta") if k not in names]
+            if missing:
+                raise bad(f"foreign npz: missing {', '.join(missing)}")
+            kw = {k: np.asarray(f[k]) for k in cls._ARRAYS}
+            opt = {k: np.asarray(f[k]) for k in cls._OPTIONAL if k in names}
+            joint_names = tuple(str(s) for s in np.atleast_1d(f["joint_names"]))
+            status, meta_text = str(f["status"]), str(f["meta"])
+        except ResultFileError:
+            raise
+        except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as exc:
+            # truncated members, object arrays, corrupt data
+            raise bad("a member is truncated, corrupt or not a plain numeric/text array") from None
+        finally:
+            f.close()
+        try:
+            meta = json.loads(meta_text)
+        except json.JSONDecodeError:
+            raise bad("the metadata is not valid JSON") from None
+        res = cls(**kw, joint_names=joint_names, status=status,
+                  meta=meta if isinstance(meta, dict) else {}, **opt)
+        problem = res._inconsistency()
+        if problem:
+            raise bad(f"inconsistent arrays: {problem}")
+        return res
+
+    def _inconsistency(self) -> str:
+        """'' if the arrays agree in shape, else what disagrees."""
+        if self.t.ndim != 1 or self.q.ndim != 2:
+            return f"t has shape {self.t.shape} and q {self.q.shape} (need (T,) and (T, n))"
+        T, n = self.q.shape
+        want = {"t": (T,), "dq": (T, n), "theta": (T, n), "dtheta": (T, n), "tau_cmd": (T, n),
+                "tau": (T, n), "ref": (T, 5, n), "S": (T, n), "tau_v": (T, n),
+                "true_jets": (T, 5, n), "xi": (T, n)}
+        if self.torque_variation is not None:
+            want["torque_variation"] = (T, n)
+        if self.torque_variation_end is not None:
+            want["torque_variation_end"] = (n,)
+        for k, shape in want.items():
+            if getattr(self, k).shape != shape:
+                return f"{k} has shape {getattr(self, k).shape}, expected {shape}"
+        e = self.estimates
+        if e.ndim != 3 or e.shape[:2] != (T, n) or e.shape[2] < 5:
+            return f"estimates has shape {e.shape}, expected ({T}, {n}, m+4)"
+        if len(self.joint_names) != n:
+            return f"{len(self.joint_names)} joint names for n = {n} joints"
+        for k in self._ARRAYS:
+            if getattr(self, k).dtype.kind != "f":
+                return f"{k} is not a float array (dtype {getattr(self, k).dtype})"
+        return ""
 
     def to_pandas(self):
         """One row per logged sample, labelled columns (``q[joint]``, ``tau[joint]``, …)."""
@@ -342,70 +771,421 @@ class SimulationResult:
 
 
 # ----------------------------------------------------------------------------------------------
-# driver
-
-
-def _signal_grid(sig, tg, shape, default):
-    if sig is None:
-        return np.broadcast_to(np.asarray(default, float), (tg.shape[0],) + shape).copy()
-    if callable(sig) or hasattr(sig, "jets"):
-        val = np.asarray(sig(tg), float)
-    else:
-        val = np.asarray(sig, float)
-    val = np.broadcast_to(val, (tg.shape[0],) + shape) if val.shape != (tg.shape[0],) + shape \
-        else val
-    return np.ascontiguousarray(val, dtype=float)
+# driver: validation, one run's structures, chunk signals, result
 
 
 def initial_state(robot, scenario, start: str = "rest") -> np.ndarray:
     """Plant state at t = 0: ``"rest"`` (q = q_r(0), q̇ = 0, θ at static equilibrium) or
     ``"reference"`` (exactly on the reference through the flatness map, with the true
     parameters and disturbances at t = 0)."""
-    from . import flatness
-
+    if start not in ("rest", "reference"):
+        raise InvalidArgument("start", f"must be 'rest' or 'reference', got {start!r}")
     n = robot.n
-    r = np.asarray(scenario.reference.jets(0.0, 4), float)
-    plant = scenario.true_plant(robot) if hasattr(scenario, "true_plant") else None
-    params = flatness.parameters_of(plant if plant is not None else robot, 0.0)
-    d1 = _d1_jets(scenario, np.array([0.0]), n)[0]
-    d2 = _signal_grid(scenario.d2, np.array([0.0]), (n,), 0.0)[0]
+    s0 = scenario.sample(np.array([0.0]), robot)
+    r = s0.reference_jets[:, 0]
+    params = _flat.parameters_of(scenario.true_plant(robot), 0.0)
+    d1 = s0.d1_jets[:, 0].copy()
+    d2 = s0.d2[0]
     if start == "reference":
         jets = r
-    elif start == "rest":
+    else:
         jets = np.zeros((5, n))
         jets[0] = r[0]
-        d1 = d1.copy()
         d1[1:] = 0.0
-    else:
-        raise ValueError(f"start must be 'rest' or 'reference', got {start!r}")
-    fw = flatness.forward(robot, jets, d1, d2, params=params)
+    fw = _flat.forward(robot, jets, d1, d2, params=params)
     return np.concatenate([jets[0], jets[1], fw.theta, fw.dtheta])
 
 
-def _d1_jets(scenario, tg, n):
-    if scenario.d1 is None:
-        return np.zeros((tg.shape[0], 3, n))
-    if hasattr(scenario.d1, "jets"):
-        return np.moveaxis(np.asarray(scenario.d1.jets(tg, 2), float), 0, 1)
-    out = np.zeros((tg.shape[0], 3, n))
-    out[:, 0] = _signal_grid(scenario.d1, tg, (n,), 0.0)
-    return out
+@dataclass(frozen=True)
+class Member:
+    """One closed loop of an ensemble (:func:`simulate_many`); the robot is shared.
+
+    Parameters
+    ----------
+    controller : Controller
+        A built-in law (CSMC, ADRC, SMC, BLSMC; compiled): a law written in Python cannot run on
+        the compiled worker threads.
+    scenario : flexjoint.scenarios.Scenario
+        Reference, disturbances, true-parameter variation (the member's parameter errors), torque
+        limit, duration and dt.
+    observer : flexjoint.observers.GPIO, optional
+        Default: the controller's own observer for the scenario's dt.
+    x0 : (4n,), optional
+        Initial plant state; default from ``start``.
+    start : {"rest", "reference"}, optional
+        Default: the scenario's.
+    seed : int
+        Seed of the measurement noise.
+    duration : float, optional
+        Simulated time [s]; default the scenario's.
+    """
+
+    controller: Any
+    scenario: Any
+    observer: Any = None
+    x0: Any = None
+    start: str | None = None
+    seed: int = 0
+    duration: float | None = None
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, numbers.Integral) and not isinstance(v, bool)
+
+
+def _check_int(name: str, v, low: int = 1) -> int:
+    if not _is_int(v):
+        raise InvalidArgument(name, f"must be an integer ≥ {low}, got {v!r} ({type(v).__name__}); "
+                              "a fractional value is not rounded")
+    if int(v) < low:
+        raise InvalidArgument(name, f"must be an integer ≥ {low}, got {v}")
+    return int(v)
+
+
+def _check_nonneg(name: str, v, unit: str) -> float:
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        raise InvalidArgumentType(name, f"must be a number [{unit}], got {v!r}") from None
+    if not math.isfinite(f) or f < 0:
+        raise InvalidArgument(name, f"must be finite and ≥ 0 [{unit}], got {v!r}")
+    return f
+
+
+def _check_robot(robot) -> None:
+    if isinstance(robot, (str, os.PathLike)):
+        raise InvalidArgumentType("robot", f"got the name/path {str(robot)!r}; load the robot first: "
+                                  f"flexjoint.load({str(robot)!r})")
+    for attr in ("n", "kernel_model", "K", "J", "B", "links", "joint_names"):
+        if not hasattr(robot, attr):
+            raise InvalidArgumentType("robot", f"must be a FlexibleJointRobot (flexjoint.load(...)), "
+                                      f"got {type(robot).__name__}")
+
+
+def _check_controller(controller, n: int, argument: str = "controller") -> None:
+    if controller is None:
+        raise InvalidArgumentType(argument, "is None; give a control law, e.g. "
+                                  f"flexjoint.controllers.CSMC.from_bandwidth({n})")
+    if not isinstance(controller, _ctl.Controller):
+        raise InvalidArgumentType(argument, f"must be a flexjoint.controllers.Controller (CSMC, ADRC, "
+                                  f"SMC, BLSMC or a subclass), got {type(controller).__name__}")
+    if controller.n != n:
+        raise InvalidArgument(argument, f"is built for n = {controller.n} joints; the robot has n = {n}")
+
+
+def _check_scenario(scenario, robot, argument: str = "scenario") -> None:
+    from .scenarios import Scenario
+
+    if not isinstance(scenario, Scenario):
+        raise InvalidArgumentType(argument, "must be a flexjoint.scenarios.Scenario (e.g. "
+                                  f"scenarios.paper_scenario(robot)), got {type(scenario).__name__}")
+    if scenario.n != robot.n:
+        raise InvalidArgument(argument, f"is for n = {scenario.n} joints; robot '{robot.name}' has "
+                              f"n = {robot.n}")
+    nb = robot.links.n_bodies
+    if scenario.mass_scale is not None and scenario.mass_scale.shape != (nb,):
+        raise InvalidArgument(argument, f"mass_scale has shape {scenario.mass_scale.shape}; robot "
+                              f"'{robot.name}' has {nb} bodies")
+
+
+class _Options(NamedTuple):
+    """Validated options shared by every run of a call."""
+
+    substeps: int
+    log_every: int
+    noise_std: float
+    quantization: float
+    state_bound: float
+    tracking_bound: Any
+    on_divergence: str
+    chunk: int
+    compute_xi: bool
+
+
+def _options(substeps, log_every, noise_std, quantization, state_bound, tracking_bound,
+             on_divergence, chunk, compute_xi, progress) -> _Options:
+    substeps = _check_int("substeps", substeps)
+    log_every = _check_int("log_every", log_every)
+    chunk = _check_int("chunk", chunk)
+    noise_std = _check_nonneg("noise_std", noise_std, "rad")
+    quantization = _check_nonneg("quantization", quantization, "rad")
+    sb = _check_nonneg("state_bound", state_bound, "state units")
+    if sb <= 0:
+        raise InvalidArgument("state_bound", f"must be > 0, got {state_bound!r}")
+    if on_divergence not in ("stop", "raise"):
+        raise InvalidArgument("on_divergence", f"must be 'stop' or 'raise', got {on_divergence!r}")
+    if progress not in (None, True, False):
+        raise InvalidArgumentType("progress", f"must be None, True or False, got {progress!r}")
+    if compute_xi not in (True, False):
+        raise InvalidArgumentType("compute_xi", f"must be True or False, got {compute_xi!r}")
+    return _Options(substeps, log_every, noise_std, quantization, sb, tracking_bound, on_divergence,
+                    chunk, bool(compute_xi))
+
+
+def _tracking_bound(spec, scenario, robot, x0, steps: int, dt: float) -> np.ndarray:
+    """Per-joint tracking bound [rad] (module docstring, "Status"); inf disables it."""
+    n = robot.n
+    if spec is None:
+        return np.full(n, np.inf)
+    if isinstance(spec, str):
+        if spec != "auto":
+            raise InvalidArgument("tracking_bound", f"must be 'auto', None or a positive bound [rad] "
+                                  f"(scalar or ({n},)), got {spec!r}")
+        idx = np.unique(np.round(np.linspace(0, steps - 1, min(steps, 100_001))).astype(np.int64))
+        q_r = np.asarray(scenario.reference(idx * dt), float).reshape(idx.size, n)
+        excursion = np.abs(q_r - q_r[0]).max(axis=0)
+        e0 = np.abs(q_r[0] - x0[:n])
+        return np.maximum(TRACKING_FACTOR * np.maximum(excursion, e0), TRACKING_FLOOR)
+    try:
+        b = np.broadcast_to(np.asarray(spec, dtype=float), (n,)).copy()
+    except (TypeError, ValueError):
+        raise InvalidArgument("tracking_bound", f"must be 'auto', None or positive [rad] of shape () "
+                              f"or ({n},), got {spec!r}") from None
+    if np.any(np.isnan(b)) or np.any(b <= 0):
+        raise InvalidArgument("tracking_bound", f"must be > 0 [rad] (inf allowed), got {spec!r}")
+    return b
+
+
+def _memory_limit_bytes() -> float:
+    """Half the machine's physical memory (the log must fit with room to spare)."""
+    try:
+        return 0.5 * os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return 8e9
+
+
+class _Run:
+    """One closed loop's validated inputs and its loop structures (built by :func:`_prepare`)."""
+
+    robot: Any
+    controller: Any
+    scenario: Any
+    observer: Any
+    model: LoopModel
+    state: LoopState
+    log: LoopLog
+    ws: LoopWorkspace
+    steps: int
+    x0: np.ndarray
+    rng: np.random.Generator
+    seed: int
+    opts: _Options
+    status: str = "ok"
+    code: int = ST_OK
+
+
+def _prepare(robot, controller, scenario, observer, dt, duration, x0, start, seed, opts,
+             arg="") -> _Run:
+    """Validate one run's arguments and build its loop structures (no work before this passes)."""
+    n = robot.n
+    _check_controller(controller, n, arg + "controller")
+    _check_scenario(scenario, robot, arg + "scenario")
+    dt = float(scenario.dt if dt is None else dt)
+    duration = float(scenario.duration if duration is None else duration)
+    if not (math.isfinite(dt) and dt > 0):
+        raise InvalidArgument("dt", f"must be a positive number of seconds, got {dt}")
+    if not (math.isfinite(duration) and duration > 0):
+        raise InvalidArgument(arg + "duration", f"must be a positive number of seconds, got {duration}")
+    if duration / dt > 1e12:
+        raise InvalidArgument(arg + "duration", f"{duration} s at dt = {dt} s is {duration / dt:.3g} "
+                              "periods; too many to run")
+    steps = int(round(duration / dt))
+    if steps < 1 or abs(steps * dt - duration) > 1e-9 * duration:
+        raise InvalidArgument(arg + "duration", f"({duration} s) must be a positive integer multiple of "
+                              f"dt ({dt} s)")
+    if not _is_int(seed):
+        raise InvalidArgument(arg + "seed", f"must be an integer, got {seed!r}")
+    obs = observer if observer is not None else controller.make_observer(n, dt)
+    if not isinstance(obs, _obs.GPIO):
+        raise InvalidArgumentType(arg + "observer", f"must be a flexjoint.observers.GPIO, got "
+                                  f"{type(obs).__name__}")
+    if obs.n != n or abs(obs.dt - dt) > 1e-15 * dt:
+        raise InvalidArgument(arg + "observer", f"is for n = {obs.n}, dt = {obs.dt}; the run has "
+                              f"n = {n}, control period dt = {dt}")
+    nz = obs.order
+    n_log = (steps + opts.log_every - 1) // opts.log_every
+    row_bytes = 8 * (1 + 4 * n + 6 * n + n * nz + 11 * n)  # log + ref, jets, ξ after the run
+    if n_log * row_bytes > _memory_limit_bytes():
+        raise InvalidArgument(arg + "duration", f"{duration} s logged every {opts.log_every} period(s) "
+                              f"needs {n_log * row_bytes / 1e9:.1f} GB for the log, more than half this "
+                              "machine's memory; raise log_every or shorten the run")
+    if x0 is None:
+        start = scenario.start if start is None else start
+        if start not in ("rest", "reference"):
+            raise InvalidArgument(arg + "start", f"must be 'rest' or 'reference', got {start!r}")
+        x0 = initial_state(robot, scenario, start)
+    try:
+        x = np.array(x0, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidArgument(arg + "x0", f"must be a finite array of shape ({4 * n},) (q, q̇, θ, θ̇), "
+                              f"got {x0!r}") from None
+    if x.shape != (4 * n,) or not np.all(np.isfinite(x)):
+        raise InvalidArgument(arg + "x0", f"must be a finite array of shape ({4 * n},) (q, q̇, θ, θ̇), "
+                              f"got shape {x.shape}")
+    run = _Run()
+    run.robot, run.controller, run.scenario, run.observer = robot, controller, scenario, obs
+    run.steps, run.x0, run.seed, run.opts = steps, x.copy(), int(seed), opts
+    run.rng = np.random.default_rng(int(seed))
+    run.model = _loop_model(robot, controller, scenario, obs, dt, opts,
+                            _tracking_bound(opts.tracking_bound, scenario, robot, x, steps, dt))
+    ctrl_state = np.array(controller.reset(n), dtype=float, ndmin=2)
+    run.state = LoopState(x, np.ascontiguousarray(obs.initial_state(x[:n]), dtype=float),
+                          np.ascontiguousarray(ctrl_state), np.zeros(n), np.zeros(n),
+                          np.zeros(4, np.int64), np.zeros(1))
+    run.log = LoopLog(np.full(n_log, np.nan), np.full((n_log, 4 * n), np.nan),
+                      np.full((n_log, n), np.nan), np.full((n_log, n), np.nan),
+                      np.full((n_log, n, nz), np.nan), np.full((n_log, n), np.nan),
+                      np.full((n_log, n), np.nan), np.full((n_log, n), np.nan))
+    run.ws = _workspace(n, robot.links.n_bodies, nz)
+    return run
+
+
+def _loop_model(robot, controller, scenario, obs, dt, opts, tracking_bound) -> LoopModel:
+    n, nb = robot.n, robot.links.n_bodies
+    K0 = np.array(robot.K, dtype=float)
+    J0 = np.array(robot.J, dtype=float)
+    compensate = getattr(controller, "compensation", None) == "model"
+    flat_K = np.zeros((3, n))
+    flat_K[0] = K0
+    flat_J = np.zeros((3, n))
+    flat_J[0] = J0
+    flat_s = np.zeros((3, nb))
+    flat_s[0] = 1.0
+    km = robot.kernel_model
+    return LoopModel(
+        km, km, K0, J0, np.array(robot.B, dtype=float), np.array(obs.Ad, dtype=float),
+        np.array(obs.Bd, dtype=float), int(controller.law_code),
+        np.array(controller.params, dtype=float), bool(compensate), flat_K, flat_J, flat_s,
+        np.array(scenario.torque_limits, dtype=float), float(dt), int(opts.substeps),
+        float(opts.state_bound), np.ascontiguousarray(tracking_bound, dtype=float),
+        float(opts.quantization), int(opts.log_every))
+
+
+def _grid(run: _Run, length: int) -> SignalGrid:
+    """The scenario's signals for the next ``length`` periods (:meth:`Scenario.sample`)."""
+    n = run.robot.n
+    k0 = int(run.state.counters[C_PERIOD])
+    sub = run.model.substeps
+    dt = run.model.dt
+    tk = dt * np.arange(k0, k0 + length)  # exact multiples, independent of the chunk size
+    th = (dt / (2 * sub)) * np.arange(2 * sub * k0, 2 * sub * (k0 + length) + 1)
+    ref = run.scenario.sample(tk, run.robot, reference=True, plant=False).reference_jets
+    s = run.scenario.sample(th, run.robot, reference=False, plant=True, d1_order=0)
+    if run.opts.noise_std > 0:
+        noise = run.rng.normal(0.0, run.opts.noise_std, (length, n))
+    else:
+        noise = np.zeros((length, n))
+    c = np.ascontiguousarray
+    return SignalGrid(c(np.moveaxis(ref, 0, 1), dtype=float), c(s.stiffness, dtype=float),
+                      c(s.motor_inertia, dtype=float), c(s.mass_scale, dtype=float),
+                      c(s.d1_jets[0], dtype=float), c(s.d2, dtype=float), noise)
+
+
+def _empty_grid(run: _Run) -> SignalGrid:
+    n, nb = run.robot.n, run.robot.links.n_bodies
+    return SignalGrid(np.zeros((0, 5, n)), np.zeros((1, n)), np.zeros((1, n)), np.zeros((1, nb)),
+                      np.zeros((1, n)), np.zeros((1, n)), np.zeros((0, n)))
+
+
+def _status_text(run: _Run, code: int) -> str:
+    """Status string of a stopped run (the contract: "diverged at …" / "tracking lost at …")."""
+    n = run.robot.n
+    names = run.robot.joint_names
+    k = int(run.state.counters[C_PERIOD])
+    rows = int(run.state.counters[C_ROW])
+    t = k * run.model.dt
+    kept = f"kept the {rows} samples logged before"
+    if code == ST_TRACKING:
+        j = int(run.state.counters[C_JOINT])
+        return (f"tracking lost at t = {t:.4f} s: joint {names[j]}, |e| = "
+                f"{run.state.error_at_stop[0]:.4g} rad (bound {run.model.tracking_bound[j]:.4g} rad); "
+                f"{kept}")
+    if code == ST_NOMINAL_MASS:
+        return (f"diverged at t = {t:.4f} s: the nominal mass matrix M0(y) is not positive definite "
+                f"at the measured q; {kept}")
+    x = run.state.x
+    bound = run.model.state_bound
+    bad = np.where(~np.isfinite(x) | (np.abs(x) > bound))[0]
+    labels = [f"{('q', 'dq', 'theta', 'dtheta')[c // n]}[{names[c % n]}]" for c in bad[:4]]
+    what = "non-finite" if code == ST_NONFINITE else f"beyond |x| ≤ {bound:g}"
+    return f"diverged at t = {t:.4f} s: {', '.join(labels)} {what}; {kept}"
+
+
+def _finish(run: _Run, wall: float) -> SimulationResult:
+    """Cut the log, add the reference and the true ξ (reverse flatness map), build the result."""
+    robot, scenario, log = run.robot, run.scenario, run.log
+    n = robot.n
+    rows = int(run.state.counters[C_ROW])
+    sl = slice(0, rows)
+    t_log = log.t[sl].copy()
+    X = log.x[sl]
+    true_jets = np.full((rows, 5, n), np.nan)
+    xi = np.full((rows, n), np.nan)
+    if rows:
+        smp = scenario.sample(t_log, robot, plant=False)
+        ref_log = np.ascontiguousarray(np.moveaxis(smp.reference_jets, 0, 1))
+        if run.opts.compute_xi:
+            rv = _flat.reverse(robot, X, log.tau[sl], np.moveaxis(smp.d1_jets, 0, 1), smp.d2,
+                               plant=scenario.true_plant(robot), t=t_log)
+            true_jets, xi = rv.jets, rv.xi
+    else:
+        ref_log = np.zeros((0, 5, n))
+    controller = run.controller
+    meta = {
+        "robot": robot.name, "n": n, "controller": getattr(controller, "name", type(controller).__name__),
+        "compensation": getattr(controller, "compensation", None),
+        "observer": {"m": int(run.observer.m), "discretization": run.observer.discretization},
+        "dt": run.model.dt, "duration": run.steps * run.model.dt,
+        "steps_done": int(run.state.counters[C_PERIOD]), "substeps": run.model.substeps,
+        "log_every": run.model.log_every, "noise_std": run.opts.noise_std,
+        "quantization": run.opts.quantization, "seed": run.seed, "wall_time_s": wall,
+        "x0": run.x0.tolist(), "scenario": scenario.name or type(scenario).__name__,
+        "tracking_bound": [None if not math.isfinite(b) else float(b) for b in run.model.tracking_bound],
+    }
+    return SimulationResult(
+        t=t_log, q=X[:, :n].copy(), dq=X[:, n:2 * n].copy(), theta=X[:, 2 * n:3 * n].copy(),
+        dtheta=X[:, 3 * n:].copy(), tau_cmd=log.tau_cmd[sl].copy(), tau=log.tau[sl].copy(),
+        ref=ref_log, estimates=log.z[sl].copy(), S=log.S[sl].copy(), tau_v=log.tau_v[sl].copy(),
+        true_jets=true_jets, xi=xi, joint_names=tuple(robot.joint_names), status=run.status,
+        meta=meta, torque_variation=log.variation[sl].copy(),
+        torque_variation_end=run.state.variation.copy(),
+    )
+
+
+def _progress_bar(progress, duration, total, label):
+    if progress is None:
+        progress = duration > 5.0 and sys.stderr.isatty()
+    if not progress:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=label, unit="step", unit_scale=True, leave=False)
+
+
+def _advance_run(run: _Run, length: int) -> int:
+    """Run the next ``length`` periods of one run (compiled or Python law); returns the status."""
+    grid = _grid(run, length)
+    if run.model.law == _ctl.LAW_PYTHON:
+        return _run_chunk_python(run.controller, run.model, run.state, run.log, grid, run.ws)
+    return _run_chunk(run.model, run.state, run.log, grid, run.ws)
 
 
 def simulate(robot, controller, scenario, *, observer=None, dt: float | None = None,
              duration: float | None = None, x0=None, start: str | None = None,
              substeps: int = 1, log_every: int = 1, noise_std: float = 0.0,
              quantization: float = 0.0, seed: int = 0, state_bound: float = 1e6,
-             on_divergence: str = "stop", progress: bool | None = None,
-             chunk: int = 5000, compute_xi: bool = True) -> SimulationResult:
+             tracking_bound: Any = "auto", on_divergence: str = "stop",
+             progress: bool | None = None, chunk: int = 5000,
+             compute_xi: bool = True) -> SimulationResult:
     """Run the sampled closed loop of eq. (1) with a GPIO-based law (fixed step, ZOH).
 
     Parameters
     ----------
     robot : FlexibleJointRobot
-        The *nominal* robot: the controller's model (α0, M0) and the plant's link geometry.
-    controller
-        A built-in law from :mod:`flexjoint.controllers` (CSMC, ADRC, SMC, BLSMC).
+        The *nominal* robot: the controller's model (α0, M0, Γ̂) and the plant's link geometry.
+    controller : flexjoint.controllers.Controller
+        A built-in law (CSMC, ADRC, SMC, BLSMC; compiled) or a law written in Python
+        (``law_code = LAW_PYTHON``; same loop, called from Python each period).
     scenario : flexjoint.scenarios.Scenario
         Reference, disturbances, parameter variation, torque limit, duration, dt, start.
     observer : flexjoint.observers.GPIO, optional
@@ -413,155 +1193,145 @@ def simulate(robot, controller, scenario, *, observer=None, dt: float | None = N
     dt : float, optional
         Control (sampling) period [s]; default the scenario's (1e-4).
     duration : float, optional
-        Simulated time [s]; default the scenario's.
+        Simulated time [s]; default the scenario's; an integer multiple of dt.
     x0 : (4n,), optional
         Initial plant state; default from ``start``.
     start : {"rest", "reference"}, optional
         Initial state when ``x0`` is not given (default: the scenario's).
     substeps : int
-        RK4 steps per control period.
+        RK4 steps per control period (an integer ≥ 1).
     log_every : int
-        Log every k-th period (memory: ~ (10n + n(m+4)) floats per row).
+        Log every k-th period (an integer ≥ 1; memory ~ (22n + n(m+4)) floats per row).
     noise_std, quantization : float
-        Measurement noise standard deviation [rad] (seeded) and quantization step [rad].
+        Measurement noise standard deviation [rad] (seeded) and quantization step [rad], ≥ 0.
+    seed : int
+        Seed of the measurement noise.
     state_bound : float
-        A run stops when any state component exceeds this magnitude.
+        A run stops ("diverged") when any state component exceeds this magnitude.
+    tracking_bound : "auto", float, (n,) array or None
+        A run stops ("tracking lost") when ``|q_r,j − q_j|`` exceeds it [rad]; ``"auto"``: from
+        the reference (module docstring, "Status"); None: never.
     on_divergence : {"stop", "raise"}
-        Stop and return what was computed (status names time and signal), or raise.
+        Stop and return what was computed (status names time and signal), or raise
+        :class:`SimulationDiverged`.
     progress : bool, optional
         Progress bar (default: on for runs longer than 5 s when stderr is a terminal).
+    chunk : int
+        Periods per compiled call (signals are sampled per chunk; results do not depend on it).
     compute_xi : bool
         Compute the true ξ and jets after the run (reverse flatness map).
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    InvalidArgument, InvalidArgumentType
+        Before any work, for any invalid argument (the message names it).
     """
     t_wall = time.perf_counter()
-    n = robot.n
-    dt = float(scenario.dt if dt is None else dt)
-    duration = float(scenario.duration if duration is None else duration)
-    if not (np.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt must be a positive number of seconds, got {dt}")
-    if not (np.isfinite(duration) and duration > 0):
-        raise ValueError(f"duration must be positive, got {duration}")
-    if int(substeps) < 1 or int(log_every) < 1:
-        raise ValueError("substeps and log_every must be integers ≥ 1")
-    if on_divergence not in ("stop", "raise"):
-        raise ValueError(f"on_divergence must be 'stop' or 'raise', got {on_divergence!r}")
-    substeps, log_every = int(substeps), int(log_every)
-    if getattr(controller, "n", n) != n:
-        raise ValueError(f"controller is built for n = {controller.n} joints; robot "
-                         f"'{robot.name}' has n = {n}")
-    compiled = controller.law_code != _ctl.LAW_PYTHON
-    params = np.ascontiguousarray(controller.params, dtype=float) if compiled else None
-    obs = observer if observer is not None else controller.make_observer(n, dt)
-    if abs(obs.dt - dt) > 1e-15 * dt:
-        raise ValueError(f"observer.dt = {obs.dt} differs from the control period dt = {dt}")
-    Ad = np.ascontiguousarray(obs.Ad, float)
-    Bd = np.ascontiguousarray(obs.Bd, float)
-    nz = Ad.shape[1]
-    steps = int(round(duration / dt))
-    if steps < 1 or abs(steps * dt - duration) > 1e-9 * duration:
-        raise ValueError(f"duration ({duration} s) must be a positive integer multiple of dt ({dt} s)")
-    km = robot.kernel_model
-    K0 = np.ascontiguousarray(robot.K, float)
-    J0 = np.ascontiguousarray(robot.J, float)
-    B = np.ascontiguousarray(robot.B, float)
-    nb = robot.links.n_bodies
-    plant = scenario.true_plant(robot) if hasattr(scenario, "true_plant") else None
-    lim = scenario.torque_limit
-    tau_lim = np.full(n, np.inf) if lim is None else np.broadcast_to(np.asarray(lim, float),
-                                                                      (n,)).copy()
-    if x0 is None:
-        x0 = initial_state(robot, scenario, start or getattr(scenario, "start", "rest"))
-    x = np.array(x0, dtype=float)
-    if x.shape != (4 * n,) or not np.all(np.isfinite(x)):
-        raise ValueError(f"x0 must be a finite array of shape ({4 * n},), got {x.shape}")
-    z = np.ascontiguousarray(obs.initial_state(x[:n]), dtype=float)
-    cstate = np.ascontiguousarray(controller.reset(n), dtype=float)
-    rng = np.random.default_rng(seed)
-    n_log = (steps + log_every - 1) // log_every
-    L_t = np.full(n_log, np.nan)
-    L_x = np.full((n_log, 4 * n), np.nan)
-    L_tc = np.full((n_log, n), np.nan)
-    L_ta = np.full((n_log, n), np.nan)
-    L_z = np.full((n_log, n, nz), np.nan)
-    L_S = np.full((n_log, n), np.nan)
-    L_tv = np.full((n_log, n), np.nan)
-    if progress is None:
-        progress = duration > 5.0 and sys.stderr.isatty()
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=steps, desc=f"simulate {robot.name}", unit="step", unit_scale=True,
-                   leave=False)
-    status = "ok"
-    row = 0
-    k0 = 0
-    while k0 < steps:
-        L = min(chunk, steps - k0)
-        t0 = k0 * dt
-        tk = dt * np.arange(k0, k0 + L)  # exact multiples, independent of the chunk size
-        ref = np.ascontiguousarray(np.moveaxis(scenario.reference.jets(tk, 4), 0, 1), float)
-        tg = (dt / (2 * substeps)) * np.arange(2 * substeps * k0, 2 * substeps * (k0 + L) + 1)
-        if plant is not None:
-            Kg = _signal_grid(plant.stiffness, tg, (n,), K0)
-            Jg = _signal_grid(plant.motor_inertia, tg, (n,), J0)
-            sg = _signal_grid(plant.mass_scale, tg, (nb,), 1.0)
-        else:
-            Kg = np.broadcast_to(K0, (tg.shape[0], n)).copy()
-            Jg = np.broadcast_to(J0, (tg.shape[0], n)).copy()
-            sg = np.ones((tg.shape[0], nb))
-        d1g = _signal_grid(scenario.d1, tg, (n,), 0.0)
-        d2g = _signal_grid(scenario.d2, tg, (n,), 0.0)
-        noise = rng.normal(0.0, noise_std, (L, n)) if noise_std > 0 else np.zeros((L, n))
-        common = (km, km, K0, J0, B, x, z, cstate, Ad, Bd)
-        tail = (tau_lim, dt, substeps, ref, Kg, Jg, sg, d1g, d2g, noise, float(quantization),
-                float(state_bound), log_every, row, L_t, L_x, L_tc, L_ta, L_z, L_S, L_tv, t0, k0)
-        if compiled:
-            done, code, row = _run_chunk(*common, int(controller.law_code), params, *tail)
-        else:
-            done, code, row = _run_chunk_python(controller, *common, *tail)
-        k0 += done
+    _check_robot(robot)
+    opts = _options(substeps, log_every, noise_std, quantization, state_bound, tracking_bound,
+                    on_divergence, chunk, compute_xi, progress)
+    run = _prepare(robot, controller, scenario, observer, dt, duration, x0, start, seed, opts)
+    bar = _progress_bar(progress, run.steps * run.model.dt, run.steps, f"simulate {robot.name}")
+    try:
+        while run.state.counters[C_PERIOD] < run.steps:
+            k0 = int(run.state.counters[C_PERIOD])
+            code = _advance_run(run, min(opts.chunk, run.steps - k0))
+            if bar is not None:
+                bar.update(int(run.state.counters[C_PERIOD]) - k0)
+            if code != ST_OK:
+                run.code, run.status = code, _status_text(run, code)
+                break
+    finally:
         if bar is not None:
-            bar.update(done)
-        if code != 0:
-            t_bad = k0 * dt
-            bad = np.where(~np.isfinite(x) | (np.abs(x) > state_bound))[0]
-            names = [f"{('q', 'dq', 'theta', 'dtheta')[c // n]}[{robot.joint_names[c % n]}]"
-                     for c in bad[:4]]
-            what = "non-finite" if code == 1 else f"beyond |x| ≤ {state_bound:g}"
-            status = (f"diverged at t = {t_bad:.4f} s: {', '.join(names)} {what}; "
-                      f"kept the {row} samples logged before")
-            break
-    if bar is not None:
-        bar.close()
-    wall = time.perf_counter() - t_wall
-    sl = slice(0, row)
-    t_log = L_t[sl]
-    Xl = L_x[sl]
-    ref_log = np.moveaxis(scenario.reference.jets(t_log, 4), 0, 1) if row else np.zeros((0, 5, n))
-    true_jets = np.full((row, 5, n), np.nan)
-    xi = np.full((row, n), np.nan)
-    if compute_xi and row:
-        from . import flatness
-
-        d1j = _d1_jets(scenario, t_log, n)
-        d2l = _signal_grid(scenario.d2, t_log, (n,), 0.0)
-        rv = flatness.reverse(robot, Xl, L_ta[sl], d1j, d2l, plant=plant, t=t_log)
-        true_jets, xi = rv.jets, rv.xi
-    meta = {
-        "robot": robot.name, "n": n, "controller": getattr(controller, "name", type(controller).__name__),
-        "observer": {"m": int(nz - 4), "discretization": getattr(obs, "discretization", "?")},
-        "dt": dt, "duration": duration, "steps_done": int(k0), "substeps": substeps,
-        "log_every": log_every, "noise_std": noise_std, "quantization": quantization,
-        "seed": seed, "wall_time_s": wall, "x0": x0.tolist() if hasattr(x0, "tolist") else x0,
-        "scenario": getattr(scenario, "name", type(scenario).__name__),
-    }
-    res = SimulationResult(
-        t=t_log, q=Xl[:, :n], dq=Xl[:, n:2 * n], theta=Xl[:, 2 * n:3 * n], dtheta=Xl[:, 3 * n:],
-        tau_cmd=L_tc[sl], tau=L_ta[sl], ref=ref_log, estimates=L_z[sl], S=L_S[sl],
-        tau_v=L_tv[sl], true_jets=true_jets, xi=xi, joint_names=tuple(robot.joint_names),
-        status=status, meta=meta,
-    )
-    if status != "ok" and on_divergence == "raise":
-        raise SimulationDiverged(status)
+            bar.close()
+    res = _finish(run, time.perf_counter() - t_wall)
+    if not res.ok and opts.on_divergence == "raise":
+        raise SimulationDiverged(res.status)
     return res
+
+
+def simulate_many(robot, members, *, substeps: int = 1, log_every: int = 1,
+                  noise_std: float = 0.0, quantization: float = 0.0, state_bound: float = 1e6,
+                  tracking_bound: Any = "auto", on_divergence: str = "stop",
+                  progress: bool | None = None, chunk: int = 20000,
+                  compute_xi: bool = True) -> list[SimulationResult]:
+    """Run N independent closed loops on one robot in one compiled call per chunk, on all cores.
+
+    Each member (:class:`Member`: controller, scenario, observer, x0, start, seed, duration) is
+    the loop :func:`simulate` would run with the same arguments; the members advance chunk by
+    chunk, each chunk of all members in one compiled call whose iterations (members) numba spreads
+    over the cores (``prange``), each member with its own state, log and workspace. Every member's
+    numbers equal those of its single :func:`simulate` run (same loop code, same signals).
+
+    Parameters
+    ----------
+    robot : FlexibleJointRobot
+        Shared by all members (their parameter errors come from their scenarios).
+    members : sequence of Member
+        At least one; built-in laws only.
+    substeps, log_every, noise_std, quantization, state_bound, tracking_bound, on_divergence,
+    progress, chunk, compute_xi
+        As for :func:`simulate`, shared by all members. ``on_divergence="raise"`` raises after
+        all members ran if any stopped early.
+
+    Returns
+    -------
+    list of SimulationResult
+        One per member, in order; ``meta["wall_time_s"]`` is the ensemble's wall time.
+    """
+    t_wall = time.perf_counter()
+    _check_robot(robot)
+    if isinstance(members, Member) or not hasattr(members, "__iter__"):
+        raise InvalidArgumentType("members", "must be a sequence of simulate.Member, got "
+                                  f"{type(members).__name__}")
+    members = list(members)
+    if not members:
+        raise InvalidArgument("members", "is empty; give at least one simulate.Member")
+    opts = _options(substeps, log_every, noise_std, quantization, state_bound, tracking_bound,
+                    on_divergence, chunk, compute_xi, progress)
+    runs = []
+    for b, m in enumerate(members):
+        arg = f"members[{b}]."
+        if not isinstance(m, Member):
+            raise InvalidArgumentType(f"members[{b}]", f"must be a simulate.Member, got {type(m).__name__}")
+        if m.controller is not None and getattr(m.controller, "law_code", None) == _ctl.LAW_PYTHON:
+            raise InvalidArgument(arg + "controller", f"{type(m.controller).__name__} is a law written "
+                                  "in Python; ensembles run compiled laws only (use simulate for it)")
+        runs.append(_prepare(robot, m.controller, m.scenario, m.observer, None, m.duration, m.x0,
+                             m.start, m.seed, opts, arg))
+    total = sum(r.steps for r in runs)
+    bar = _progress_bar(progress, max(r.steps * r.model.dt for r in runs), total,
+                        f"simulate_many {robot.name} ×{len(runs)}")
+    models, states, logs, workspaces = (_TypedList([getattr(r, a) for r in runs])
+                                        for a in ("model", "state", "log", "ws"))
+    statuses = np.zeros(len(runs), np.int64)
+    try:
+        while True:
+            active = [b for b, r in enumerate(runs)
+                      if statuses[b] == ST_OK and r.state.counters[C_PERIOD] < r.steps]
+            if not active:
+                break
+            before = sum(int(r.state.counters[C_PERIOD]) for r in runs)
+            grids = _TypedList([
+                _grid(r, min(opts.chunk, r.steps - int(r.state.counters[C_PERIOD])))
+                if b in active else _empty_grid(r) for b, r in enumerate(runs)])
+            _run_chunks_parallel(models, states, logs, grids, workspaces, statuses)
+            if bar is not None:
+                bar.update(sum(int(r.state.counters[C_PERIOD]) for r in runs) - before)
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - t_wall
+    results = []
+    for b, r in enumerate(runs):
+        if statuses[b] != ST_OK:
+            r.code, r.status = int(statuses[b]), _status_text(r, int(statuses[b]))
+        results.append(_finish(r, wall))
+    if opts.on_divergence == "raise" and any(not res.ok for res in results):
+        bad = next(b for b, res in enumerate(results) if not res.ok)
+        raise SimulationDiverged(f"members[{bad}]: {results[bad].status}")
+    return results
