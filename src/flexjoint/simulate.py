@@ -514,7 +514,8 @@ def _run_chunk(model, state, log, grid, ws):
 @njit(cache=True, parallel=True)
 def _run_chunks_parallel(models, states, logs, grids, workspaces, statuses):
     """:func:`_run_chunk` of every member at once, members spread over the cores."""
-    for b in prange(len(models)):
+    for i in prange(len(models)):
+        b = np.int64(i)
         if statuses[b] == ST_OK and grids[b].reference.shape[0] > 0:
             statuses[b] = _run_chunk(models[b], states[b], logs[b], grids[b], workspaces[b])
 
