@@ -1,28 +1,40 @@
-"""Wall time of the compiled closed loop (``flexjoint.simulate``) on the paper's scenario.
+"""Speed of the compiled closed loop (``flexjoint.simulate``) as ratios to Pinocchio's own C++ ABA.
 
 Run::
 
-    /work/venv/bin/python benchmarks/bench_simulate.py [--repeats 3] [--duration 50]
-        [--python-seconds 2] [--skip-ur5] [--out benchmarks/results/simulate.json]
+    PYTHONPATH=src /work/venv/bin/python benchmarks/bench_simulate.py [--quick]
+        [--paper-duration 50] [--many-duration 10] [--chains 8 16 32 64]
+        [--out benchmarks/results/simulate.json]
 
-What is measured (all on the paper scenario, ``scenarios.paper_scenario``: Table 1 parameters
-varying, d1/d2 windows, τ ∈ [−100, 100], dt = 0.1 ms, start at rest, ``log_every = 10``):
+Every target is a ratio against a reference measured in the same run, so a shared or slow
+machine moves both sides together (absolute times are reported too, with the machine and its load):
 
-- ``two-link``: the Pinocchio-URDF two-link (``flexjoint.load()``, physical), 50 s = 500 000
-  steps, per controller (CSMC, ADRC on the ESO, SMC, BLSMC; the paper's gains, ``from_bandwidth``).
-- ``ur5``: example-robot-data UR5, K = 1000 N·m/rad, J = 1 kg·m², B = 1 N·m·s/rad, CSMC with
-  ω_c = 15, ω_o = 1000 rad/s, m = 5, λ = 2500, τ_max = (150, 150, 150, 28, 28, 28) N·m,
-  reference amplitude 0.3 rad, ``variation="relative"`` (the gains the tests use).
+- ``aba_ref_us``: Pinocchio's C++ ABA per state, ``pin.abaInParallel`` with 1 thread on a batch of
+  4096 random states (best of 5).
+- ``plant_rk4_us``: one RK4 plant period of the loop (four link-side ABAs with the spring–motor
+  layer, true parameters from the signal grid), a compiled loop over ``simulate._rk4_period``;
+  target ≤ 4.5 × ABA.
+- ``control_period_us``: the whole control period of ``simulate._run_chunk`` (measurement,
+  tracking check, CRBA + in-place Cholesky of M0, CSMC with GPIO m = 5, α0 τ by one Cholesky
+  solve, GPIO sample, RK4 plant period, state check, logging every period) over a chunk of
+  periods on a sampled nominal scenario; target ≤ 7 × ABA, on the two-link (physical, URDF), ur5,
+  panda (fingers locked) and generated spatial chains (``chains.load_chain``); the step exponent
+  (log-log slope of the control period over the chains' n) ≤ 1.2. The split reports the time of
+  each piece measured alone (``alpha0_us`` CRBA + Cholesky, ``law_us`` CSMC command and update
+  with the α0 τ solve, ``observer_us``, ``plant_rk4_us``) and ``overhead_us`` = the period minus
+  their sum (the loop's own cost: measurement, checks, logging, argument passing).
+- ``paper``: the paper's 50 s scenario (``scenarios.paper_scenario``, CSMC with the paper's gains,
+  from rest, ``log_every = 10``), two-link physical (URDF) and the printed plant: wall time of
+  ``simulate`` (target ≤ 1.5 s on a quiet machine) and the speed-up over a plain NumPy +
+  ``pin.aba`` loop doing the same per-step work, timed over ``--python-seconds`` and
+  extrapolated (target ≥ 40×; physical two-link only, the printed plant has no URDF).
+- ``ensemble``: ``simulate_many`` of 16 paper runs (physical two-link, CSMC, ``--many-duration``
+  s each) against the same 16 runs one after another with ``simulate``; target throughput ratio
+  ≥ 1.7 on 2 cores.
 
-Per case: one warm-up run (numba compile or on-disk cache load; reported separately, short
-duration), then the median of ``--repeats`` timed runs. Two times are reported: ``loop`` (the
-simulator's own ``meta["wall_time_s"]``: the compiled loop, the chunked signal evaluation and
-logging) and ``total`` (``simulate(...)`` call including the post-run reverse flatness map for ξ).
-
-Also: a plain Python/NumPy loop doing the same per-step work with Pinocchio (``pin.aba`` in RK4,
-``pin.crba`` for α0, NumPy law and GPIO) over ``--python-seconds`` simulated seconds, extrapolated
-to the run length; and a per-step breakdown of the compiled loop (plant RK4 step, α0, law,
-observer) from tight numba loops over each piece.
+Spring data for the example-robot-data arms (they carry none): K = 1000 N·m/rad, J = 1 kg·m²,
+B = 1 N·m·s/rad; the timing scenario holds a zero reference (no motion) so that no arm diverges
+within the timed chunk with the paper's gains; speed does not depend on the gains.
 """
 
 from __future__ import annotations
@@ -38,70 +50,134 @@ from pathlib import Path
 import numpy as np
 
 import flexjoint
-
+from flexjoint import chains
 from flexjoint import controllers as ctl
 from flexjoint import scenarios
+from flexjoint import simulate as sim
 from flexjoint._io import versions, write_json
-from flexjoint.simulate import simulate
 
 HERE = Path(__file__).resolve().parent
-UR5_SPRING = {"stiffness": 1000.0, "motor_inertia": 1.0, "motor_damping": 1.0}
-UR5_LIMITS = (150.0, 150.0, 150.0, 28.0, 28.0, 28.0)
-TARGET_S = {"two-link": 10.0, "ur5": 30.0}
+ARM_SPRING = {"stiffness": 1000.0, "motor_inertia": 1.0, "motor_damping": 1.0}
+PANDA_FINGERS = ("panda_finger_joint1", "panda_finger_joint2")
+TARGETS = {"plant_rk4_over_aba": 4.5, "control_period_over_aba": 7.0, "step_exponent": 1.2,
+           "paper_50s_s": 1.5, "paper_speedup_over_plain": 40.0, "ensemble_throughput_ratio": 1.7}
 
 
-def make_controller(name: str, n: int, **kw):
-    cls = {"csmc": ctl.CSMC, "adrc": ctl.ADRC, "smc": ctl.SMC, "blsmc": ctl.BLSMC}[name]
-    return cls.from_bandwidth(n, **kw)
+def aba_reference_us(robot, batch: int = 4096, repeats: int = 5) -> float:
+    """Pinocchio's C++ ABA per state [µs]: ``pin.abaInParallel``, 1 thread, ``batch`` states."""
+    import pinocchio as pin
 
-
-def cases(skip_ur5: bool):
-    two = flexjoint.load()
-    for name in ("csmc", "adrc", "smc", "blsmc"):
-        yield "two-link", name, two, make_controller(name, 2), scenarios.paper_scenario
-    if not skip_ur5:
-        ur5 = flexjoint.load("ur5", **UR5_SPRING)
-
-        def ur5_scenario(robot, duration, **kw):
-            return scenarios.paper_scenario(robot, duration=duration, amplitude=0.3, variation="relative",
-                                            torque_limit=np.array(UR5_LIMITS), **kw)
-
-        yield "ur5", "csmc", ur5, make_controller("csmc", 6, omega_c=15.0, omega_o=1000.0), ur5_scenario
-
-
-def time_case(robot, controller, make_scenario, duration: float, repeats: int, log_every: int):
-    t = time.perf_counter()
-    warm = simulate(robot, controller, make_scenario(robot, duration=0.05), log_every=log_every,
-                    progress=False)
-    warm_s = time.perf_counter() - t
-    loops, totals, status = [], [], None
+    model = robot.links.model
+    pool = pin.ModelPool(model, 1)
+    rng = np.random.default_rng(0)
+    q = np.asfortranarray(rng.uniform(-1.0, 1.0, (model.nq, batch)))
+    v = np.asfortranarray(rng.normal(size=(model.nv, batch)))
+    tau = np.asfortranarray(rng.normal(size=(model.nv, batch)))
+    a = np.asfortranarray(np.zeros((model.nv, batch)))
+    pin.abaInParallel(1, pool, q, v, tau, a)
+    best = np.inf
     for _ in range(repeats):
         t = time.perf_counter()
-        res = simulate(robot, controller, make_scenario(robot, duration=duration), log_every=log_every,
-                       progress=False)
-        totals.append(time.perf_counter() - t)
-        loops.append(res.meta["wall_time_s"])
-        status = res.status
-    e_last = np.abs(res.error[res.t >= res.t[-1] - 1.0]).max(axis=0)
-    return {
-        "warmup_s": warm_s,
-        "warmup_status": warm.status,
-        "loop_s": statistics.median(loops),
-        "total_s": statistics.median(totals),
-        "loop_runs_s": loops,
-        "total_runs_s": totals,
-        "status": status,
-        "steps": int(round(duration / 1e-4)),
-        "max_abs_error_last_1s": e_last.tolist(),
-    }
+        pin.abaInParallel(1, pool, q, v, tau, a)
+        best = min(best, time.perf_counter() - t)
+    return best / batch * 1e6
 
 
-# ----------------------------------------------------------------------------------------------
-# plain Python/NumPy loop with Pinocchio
+def _timing_run(robot, periods: int):
+    """A prepared loop (GPIO m = 5 + CSMC) on a still reference, and its sampled signal grid."""
+    n = robot.n
+    sc = scenarios.nominal_scenario(robot, amplitude=0.0, duration=periods * 1e-4, torque_limit=None)
+    opts = sim._options(1, 1, 0.0, 0.0, np.inf, None, "stop", periods, False, False)
+    run = sim._prepare(robot, ctl.CSMC.from_bandwidth(n), sc, None, None, None, None, "rest", 0, opts)
+    return run, sim._grid(run, periods)
+
+
+def _compiled_pieces():
+    from numba import njit
+
+    @njit(cache=True)
+    def rk4_loop(model, grid, x0, tau, ws, reps):
+        x = x0.copy()
+        for _ in range(reps):
+            x[:] = x0
+            sim._rk4_period(model, grid, 0, x, tau, ws)
+        return x[0]
+
+    @njit(cache=True)
+    def alpha0_loop(model, ws, reps):
+        acc = 0.0
+        for _ in range(reps):
+            sim._k.crba_into(model.nominal, ws.y, ws.ones, ws.aba, ws.chol)
+            sim._k.cholesky_into(ws.chol)
+            acc += ws.chol[0, 0]
+        return acc
+
+    @njit(cache=True)
+    def law_loop(model, state, grid, ws, reps):
+        acc = 0.0
+        ctrl0 = state.ctrl.copy()
+        for _ in range(reps):
+            sim._builtin_command(model, state, grid, 0, ws)
+            for j in range(ws.tau.shape[0]):
+                ws.tau[j] = ws.tau_cmd[j]
+                ws.tmp[j] = model.K0[j] / model.J0[j] * ws.tau[j]
+            sim._k.cho_solve_into(ws.chol, ws.tmp, ws.u)
+            sim._ctl.law_state_update(model.law, model.params, model.dt, ws.y, grid.reference[0],
+                                      state.z, ws.u, ws.tau_cmd, ws.tau, state.ctrl)
+            state.ctrl[:, :] = ctrl0
+            acc += ws.u[0]
+        return acc
+
+    @njit(cache=True)
+    def observer_loop(model, state, ws, reps):
+        for _ in range(reps):
+            sim._obs.gpio_step(model.Ad, model.Bd, state.z, ws.u, ws.y, ws.z_next)
+        return ws.z_next[0, 0]
+
+    return rk4_loop, alpha0_loop, law_loop, observer_loop
+
+
+def control_period(robot, periods: int = 20000, reps: int = 20000) -> dict:
+    """Whole control period and its split [µs] (module docstring)."""
+    rk4_loop, alpha0_loop, law_loop, observer_loop = _compiled_pieces()
+    run, grid = _timing_run(robot, periods)
+    x0 = run.state.x.copy()
+    sim._period_begin(run.model, run.state, grid, 0, run.ws)  # y, M0 factor for the pieces
+    tau = np.zeros(robot.n)
+    out = {}
+    for name, fn, args in (
+        ("plant_rk4_us", rk4_loop, (run.model, grid, x0, tau, run.ws)),
+        ("alpha0_us", alpha0_loop, (run.model, run.ws)),
+        ("law_us", law_loop, (run.model, run.state, grid, run.ws)),
+        ("observer_us", observer_loop, (run.model, run.state, run.ws)),
+    ):
+        fn(*args, 3)  # compile / load
+        best = np.inf
+        for _ in range(3):
+            t = time.perf_counter()
+            fn(*args, reps)
+            best = min(best, time.perf_counter() - t)
+        out[name] = best / reps * 1e6
+    sim._period_begin(run.model, run.state, grid, 0, run.ws)
+    best = np.inf
+    for _ in range(3):
+        run, grid = _timing_run(robot, periods)
+        t = time.perf_counter()
+        code = sim._run_chunk(run.model, run.state, run.log, grid, run.ws)
+        wall = time.perf_counter() - t
+        done = int(run.state.counters[sim.C_PERIOD])
+        best = min(best, wall / max(done, 1))
+    out["control_period_us"] = best * 1e6
+    out["periods_timed"] = done
+    out["status_code"] = int(code)
+    parts = out["plant_rk4_us"] + out["alpha0_us"] + out["law_us"] + out["observer_us"]
+    out["kernels_us"] = parts
+    out["overhead_us"] = out["control_period_us"] - parts
+    return out
 
 
 def python_loop(robot, controller, scenario, seconds: float) -> dict:
-    """Same per-step work as the compiled loop, written with NumPy and ``pin.aba``/``pin.crba``."""
+    """Same per-step work as the compiled loop, in NumPy with ``pin.aba``/``pin.crba`` [s]."""
     import pinocchio as pin
 
     links = robot.links
@@ -115,20 +191,14 @@ def python_loop(robot, controller, scenario, seconds: float) -> dict:
     H = params[ctl.P_H0:ctl.P_H3 + 1]
     lam = params[ctl.P_LAMBDA]
     K0, J0, B = np.array(robot.K), np.array(robot.J), np.array(robot.B)
-    plant = scenario.true_plant(robot)
-    from flexjoint.simulate import initial_state
-
-    x = initial_state(robot, scenario, "rest")
+    x = sim.initial_state(robot, scenario, "rest")
     z = obs.initial_state(x[:n])
     tau_v = np.zeros(n)
     lim = scenario.torque_limits
     tg = (dt / 2) * np.arange(2 * steps + 1)
     ref = np.moveaxis(scenario.reference.jets(dt * np.arange(steps), 4), 0, 1)
-    Kg = plant.stiffness(tg)
-    Jg = plant.motor_inertia(tg)
-    sg = plant.mass_scale(tg)
-    d1g = scenario.d1(tg)
-    d2g = scenario.d2(tg)
+    s = scenario.sample(tg, robot, reference=False, d1_order=0)
+    Kg, Jg, sg, d1g, d2g = s.stiffness, s.motor_inertia, s.mass_scale, s.d1_jets[0], s.d2
 
     def rhs(xx, tau, a):
         q, v, th, w = xx[:n], xx[n:2 * n], xx[2 * n:3 * n], xx[3 * n:]
@@ -158,88 +228,76 @@ def python_loop(robot, controller, scenario, seconds: float) -> dict:
         k4 = rhs(x + dt * k3, tau, a + 2)
         x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     wall = time.perf_counter() - t0
-    return {"simulated_s": seconds, "steps": steps, "wall_s": wall, "per_step_us": wall / steps * 1e6,
-            "final_q": x[:n].tolist()}
+    return {"simulated_s": seconds, "steps": steps, "wall_s": wall, "per_step_us": wall / steps * 1e6}
 
 
-# ----------------------------------------------------------------------------------------------
-# per-step breakdown of the compiled loop
-
-
-def breakdown(robot, controller, reps: int = 200_000) -> dict:
-    from numba import njit
-
-    from flexjoint import observers as _obs
-    from flexjoint import simulate as sim
-
-    @njit
-    def plant_loop(km, x, tau, B, Kg, Jg, sg, d1g, d2g, reps, h):
-        ws = sim._rk4_workspace(tau.shape[0])
-        for _ in range(reps):
-            sim._rk4_period(km, x, tau, B, Kg, Jg, sg, d1g, d2g, 0, 1, h, ws)
-            x[0] = 0.0 * x[0] + 0.1  # keep the state bounded and the call live
-        return x[1]
-
-    @njit
-    def alpha_loop(km, K0, J0, y, ones, reps):
-        acc = 0.0
-        for _ in range(reps):
-            acc += sim._alpha0(km, K0, J0, y, ones)[0, 0]
-        return acc
-
-    @njit
-    def law_loop(code, params, y, ref, z, alpha0, state, lim, reps, dt):
-        tau = np.empty(y.shape[0])
-        acc = 0.0
-        for _ in range(reps):
-            cmd = ctl.law_command(code, params, y, ref, z, alpha0, state)
-            sim._saturate(cmd, lim, tau)
-            ctl.law_update(code, params, dt, y, ref, z, alpha0, cmd, tau, state)
-            acc += tau[0]
-        return acc
-
-    @njit
-    def obs_loop(Ad, Bd, z, u, y, reps):
-        out = np.empty_like(z)
-        for _ in range(reps):
-            _obs.gpio_step(Ad, Bd, z, u, y, out)
-        return out[0, 0]
-
-    n = robot.n
-    km = robot.kernel_model
-    nb = robot.links.n_bodies
-    K0, J0, B = (np.ascontiguousarray(a, float) for a in (robot.K, robot.J, robot.B))
-    x = np.zeros(4 * n)
-    x[:n] = 0.1
-    tau = np.ones(n)
-    Kg = np.tile(K0, (3, 1))
-    Jg = np.tile(J0, (3, 1))
-    sg = np.ones((3, nb))
-    d = np.zeros((3, n))
-    y = np.full(n, 0.1)
-    obs = controller.make_observer(n, 1e-4)
-    z = obs.initial_state(y)
-    ref = np.zeros((5, n))
-    alpha0 = sim._alpha0(km, K0, J0, y, np.ones(nb))
-    state = controller.reset(n)
-    lim = np.full(n, 100.0)
-    params = np.ascontiguousarray(controller.params)
+def paper_runs(duration: float, python_seconds: float, repeats: int) -> dict:
     out = {}
-    for label, fn, args in (
-        ("plant_rk4", plant_loop, (km, x, tau, B, Kg, Jg, sg, d, d)),
-        ("alpha0", alpha_loop, (km, K0, J0, y, np.ones(nb))),
-        ("law", law_loop, (int(controller.law_code), params, y, ref, z, alpha0, state, lim)),
-        ("observer", obs_loop, (np.ascontiguousarray(obs.Ad), np.ascontiguousarray(obs.Bd), z, np.zeros(n), y)),
-    ):
-        tail = (reps, 1e-4) if label in ("plant_rk4", "law") else (reps,)
-        fn(*args, 10, *tail[1:])  # compile
-        t = time.perf_counter()
-        fn(*args, *tail)
-        out[label + "_us"] = (time.perf_counter() - t) / reps * 1e6
+    for name in ("two-link", "paper-printed"):
+        robot = flexjoint.load() if name == "two-link" else flexjoint.load(name)
+        c = ctl.CSMC.from_bandwidth(2)
+        sim.simulate(robot, c, scenarios.paper_scenario(robot, duration=0.01), progress=False)  # warm
+        walls, loops = [], []
+        for _ in range(repeats):
+            t = time.perf_counter()
+            res = sim.simulate(robot, c, scenarios.paper_scenario(robot, duration=duration), log_every=10,
+                               progress=False)
+            walls.append(time.perf_counter() - t)
+            loops.append(res.meta["wall_time_s"])
+        row = {"robot": name, "duration_s": duration, "status": res.status,
+               "wall_s": min(walls), "wall_runs_s": walls, "loop_s": min(loops),
+               "us_per_step": min(loops) / (duration / 1e-4) * 1e6}
+        if name == "two-link" and python_seconds > 0:
+            py = python_loop(robot, c, scenarios.paper_scenario(robot), python_seconds)
+            py["extrapolated_s"] = py["wall_s"] * duration / python_seconds
+            row["plain_loop"] = py
+            row["speedup_over_plain"] = py["extrapolated_s"] / row["wall_s"]
+        out[name] = row
     return out
 
 
-# ----------------------------------------------------------------------------------------------
+def ensemble(duration: float, members: int = 16) -> dict:
+    robot = flexjoint.load()
+    c = ctl.CSMC.from_bandwidth(2)
+    sc = scenarios.paper_scenario(robot, duration=duration)
+    ms = [sim.Member(c, sc, seed=b) for b in range(members)]
+    warm = [sim.Member(c, scenarios.paper_scenario(robot, duration=0.01))] * 2
+    sim.simulate_many(robot, warm, log_every=10, compute_xi=False, progress=False)
+    t = time.perf_counter()
+    for m in ms:
+        sim.simulate(robot, m.controller, m.scenario, seed=m.seed, log_every=10, compute_xi=False,
+                     progress=False)
+    sequential = time.perf_counter() - t
+    t = time.perf_counter()
+    res = sim.simulate_many(robot, ms, log_every=10, compute_xi=False, progress=False)
+    parallel = time.perf_counter() - t
+    import numba
+
+    return {"robot": "two-link", "controller": "csmc", "members": members, "duration_s": duration,
+            "numba_threads": int(numba.get_num_threads()), "sequential_s": sequential,
+            "simulate_many_s": parallel, "throughput_ratio": sequential / parallel,
+            "all_ok": all(r.ok for r in res)}
+
+
+def arms(chain_ns) -> list:
+    rows = [("two-link", lambda: flexjoint.load()),
+            ("ur5", lambda: flexjoint.load("ur5", **ARM_SPRING)),
+            ("panda", lambda: flexjoint.load("panda", lock=PANDA_FINGERS, **ARM_SPRING))]
+    rows += [(f"spatial-{n}", (lambda n=n: chains.load_chain(n, "spatial"))) for n in chain_ns]
+    out = []
+    for name, make in rows:
+        robot = make()
+        aba = aba_reference_us(robot)
+        cp = control_period(robot)
+        row = {"robot": name, "n": robot.n, "aba_ref_us": aba, **cp,
+               "plant_rk4_over_aba": cp["plant_rk4_us"] / aba,
+               "control_period_over_aba": cp["control_period_us"] / aba}
+        out.append(row)
+        print(f"  {name:11s} n={robot.n:3d}  ABA {aba:7.3f} µs  RK4 {cp['plant_rk4_us']:8.2f} µs "
+              f"({row['plant_rk4_over_aba']:5.1f}×)  period {cp['control_period_us']:8.2f} µs "
+              f"({row['control_period_over_aba']:5.1f}×)  [α0 {cp['alpha0_us']:.2f}, law {cp['law_us']:.2f}, "
+              f"obs {cp['observer_us']:.2f}, overhead {cp['overhead_us']:.2f}]", flush=True)
+    return out
 
 
 def _cpu() -> str:
@@ -254,71 +312,51 @@ def _cpu() -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--duration", type=float, default=50.0, help="simulated seconds per run")
-    ap.add_argument("--log-every", type=int, default=10)
-    ap.add_argument("--python-seconds", type=float, default=2.0, help="simulated seconds of the Python loop")
-    ap.add_argument("--skip-ur5", action="store_true")
+    ap.add_argument("--paper-duration", type=float, default=50.0)
+    ap.add_argument("--many-duration", type=float, default=10.0)
+    ap.add_argument("--python-seconds", type=float, default=1.0)
+    ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--chains", type=int, nargs="*", default=[8, 16, 32, 64])
+    ap.add_argument("--quick", action="store_true", help="short runs (10 s paper, 2 s ensemble, chains 8 16)")
     ap.add_argument("--out", type=Path, default=HERE / "results" / "simulate.json")
     args = ap.parse_args(argv)
-    if args.repeats < 1:
-        ap.error("--repeats must be ≥ 1")
+    if args.quick:
+        args.paper_duration, args.many_duration, args.chains = 10.0, 2.0, [8, 16]
+    import numba
 
     report = {
         "benchmark": "simulate",
         "command": " ".join([Path(sys.executable).name, *sys.argv]),
         "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "machine": {"platform": platform.platform(), "cpu": _cpu(), "cpu_count": os.cpu_count(),
-                    "numba_threads": int(__import__("numba").config.NUMBA_NUM_THREADS),
-                    "load_average_at_start": list(os.getloadavg())},
+                    "numba_threads": int(numba.get_num_threads()),
+                    "load_average_at_start": list(os.getloadavg()),
+                    "note": "shared machine: compare the ratios (same run), not the absolute times"},
         "versions": versions(),
-        "settings": {"duration_s": args.duration, "dt_s": 1e-4, "log_every": args.log_every,
-                     "repeats": args.repeats, "scenario": "paper", "start": "rest",
-                     "ur5": {**UR5_SPRING, "torque_limit": UR5_LIMITS, "amplitude": 0.3,
-                             "variation": "relative", "omega_c": 15.0, "omega_o": 1000.0}},
-        "targets_s": TARGET_S,
-        "runs": [],
+        "targets": TARGETS,
     }
-    print(f"{'robot':9s} {'law':6s} {'warm-up s':>9s} {'loop s':>8s} {'total s':>8s} {'µs/step':>8s} "
-          f"{'target':>7s}  status")
-    for robot_name, law, robot, controller, make in cases(args.skip_ur5):
-        r = time_case(robot, controller, make, args.duration, args.repeats, args.log_every)
-        r.update({"robot": robot_name, "controller": law, "target_s": TARGET_S[robot_name] * args.duration / 50.0})
-        r["meets_target"] = r["loop_s"] <= r["target_s"]
-        report["runs"].append(r)
-        print(f"{robot_name:9s} {law:6s} {r['warmup_s']:9.2f} {r['loop_s']:8.2f} {r['total_s']:8.2f} "
-              f"{r['loop_s'] / r['steps'] * 1e6:8.2f} {r['target_s']:7.1f}  {r['status']}", flush=True)
-
-    two = flexjoint.load()
-    csmc = make_controller("csmc", 2)
-    if args.python_seconds > 0:
-        py = python_loop(two, csmc, scenarios.paper_scenario(two), args.python_seconds)
-        py["extrapolated_s"] = py["wall_s"] * args.duration / args.python_seconds
-        compiled = next(r for r in report["runs"] if r["robot"] == "two-link" and r["controller"] == "csmc")
-        py["speedup_of_compiled"] = py["extrapolated_s"] / compiled["loop_s"]
-        report["python_loop"] = {"robot": "two-link", "controller": "csmc", **py}
-        print(f"\nplain Python/NumPy + pin.aba loop (two-link, CSMC): {py['wall_s']:.2f} s for "
-              f"{args.python_seconds:g} s simulated ({py['per_step_us']:.1f} µs/step) → "
-              f"{py['extrapolated_s']:.0f} s for {args.duration:g} s; compiled loop is "
-              f"{py['speedup_of_compiled']:.0f}× faster")
-
-    report["breakdown_us_per_step"] = {}
-    print("\nper-step breakdown of the compiled loop [µs] (tight numba loops over each piece):")
-    bd_cases = [("two-link", two, csmc)]
-    if not args.skip_ur5:
-        bd_cases.append(("ur5", flexjoint.load("ur5", **UR5_SPRING),
-                         make_controller("csmc", 6, omega_c=15.0, omega_o=1000.0)))
-    for name, robot, controller in bd_cases:
-        bd = breakdown(robot, controller)
-        bd["sum_us"] = sum(bd.values())
-        run = next(r for r in report["runs"] if r["robot"] == name and r["controller"] == "csmc")
-        bd["measured_loop_us"] = run["loop_s"] / run["steps"] * 1e6
-        report["breakdown_us_per_step"][name] = bd
-        print(f"  {name:9s} " + ", ".join(f"{k[:-3]} {v:.2f}" for k, v in bd.items()))
-
+    print("per state / per control period (ratios to Pinocchio's C++ ABA in the same run):")
+    report["arms"] = arms(args.chains)
+    ch = [r for r in report["arms"] if r["robot"].startswith("spatial-")]
+    if len(ch) >= 2:
+        slope = np.polyfit(np.log([r["n"] for r in ch]), np.log([r["control_period_us"] for r in ch]), 1)[0]
+        report["step_exponent"] = float(slope)
+        print(f"  step exponent over the spatial chains: {slope:.2f}")
+    print("paper scenario (CSMC, paper gains, from rest, log_every = 10):")
+    report["paper"] = paper_runs(args.paper_duration, args.python_seconds, args.repeats)
+    for name, row in report["paper"].items():
+        extra = (f", {row['speedup_over_plain']:.0f}× the plain NumPy + pin.aba loop "
+                 f"({row['plain_loop']['per_step_us']:.0f} µs/step)") if "speedup_over_plain" in row else ""
+        print(f"  {name:14s} {row['duration_s']:g} s simulated in {row['wall_s']:.2f} s "
+              f"({row['us_per_step']:.2f} µs/step){extra}  {row['status']}", flush=True)
+    report["ensemble"] = ensemble(args.many_duration)
+    e = report["ensemble"]
+    print(f"ensemble: 16 × {e['duration_s']:g} s paper runs: sequential {e['sequential_s']:.2f} s, "
+          f"simulate_many {e['simulate_many_s']:.2f} s on {e['numba_threads']} threads → "
+          f"throughput × {e['throughput_ratio']:.2f}")
     report["machine"]["load_average_at_end"] = list(os.getloadavg())
     write_json(args.out, report)
-    print(f"\nwrote {args.out}")
+    print(f"wrote {args.out}")
     return 0
 
 

@@ -321,20 +321,22 @@ def _workspace(n, nb, nz):
 
 
 @njit(cache=True)
-def _plant_rhs(model, grid, g, x, tau, out, ws):
-    """ẋ of eq. (1) into ``out`` with the true parameters at half-step grid point ``g``."""
+def _plant_rhs(plant, B, K, J, mass_scale, d1, d2, g, x, tau, out, spring, link_torque, qdd, aba_ws):
+    """ẋ of eq. (1) into ``out`` with the true parameters at half-step grid point ``g``.
+
+    ``K, J, mass_scale, d1, d2`` are the chunk's grids (:class:`SignalGrid`), ``spring``,
+    ``link_torque``, ``qdd`` (n,) scratch, ``aba_ws`` the ABA workspace (arrays, not the
+    structures: this runs four times per RK4 step)."""
     n = tau.shape[0]
-    K, J, d1, d2 = grid.stiffness[g], grid.motor_inertia[g], grid.d1[g], grid.d2[g]
-    spring, link_torque, qdd = ws.rhs[0], ws.rhs[1], ws.rhs[2]
     for i in range(n):
-        spring[i] = K[i] * (x[2 * n + i] - x[i])
-        link_torque[i] = spring[i] + d1[i]
-    _k.aba_into(model.plant, x[:n], x[n:2 * n], link_torque, grid.mass_scale[g], True, ws.aba, qdd)
+        spring[i] = K[g, i] * (x[2 * n + i] - x[i])
+        link_torque[i] = spring[i] + d1[g, i]
+    _k.aba_into(plant, x[:n], x[n:2 * n], link_torque, mass_scale[g], True, aba_ws, qdd)
     for i in range(n):
         out[i] = x[n + i]
         out[n + i] = qdd[i]
         out[2 * n + i] = x[3 * n + i]
-        out[3 * n + i] = (tau[i] + d2[i] - model.B[i] * x[3 * n + i] - spring[i]) / J[i]
+        out[3 * n + i] = (tau[i] + d2[g, i] - B[i] * x[3 * n + i] - spring[i]) / J[g, i]
 
 
 @njit(cache=True)
@@ -342,19 +344,25 @@ def _rk4_period(model, grid, i, x, tau, ws):
     """Advance ``x`` over period ``i`` of the chunk with ``model.substeps`` RK4 steps (held τ)."""
     m = x.shape[0]
     h = model.dt / model.substeps
+    plant, B = model.plant, model.B
+    K, J, s, d1, d2 = grid.stiffness, grid.motor_inertia, grid.mass_scale, grid.d1, grid.d2
     k1, k2, k3, k4, x_stage = ws.stages[0], ws.stages[1], ws.stages[2], ws.stages[3], ws.stages[4]
+    spring, link_torque, qdd, aba_ws = ws.rhs[0], ws.rhs[1], ws.rhs[2], ws.aba
     for j in range(model.substeps):
         g = 2 * (model.substeps * i + j)  # grid index of the substep's start (then mid, end)
-        _plant_rhs(model, grid, g, x, tau, k1, ws)
+        _plant_rhs(plant, B, K, J, s, d1, d2, g, x, tau, k1, spring, link_torque, qdd, aba_ws)
         for c in range(m):
             x_stage[c] = x[c] + 0.5 * h * k1[c]
-        _plant_rhs(model, grid, g + 1, x_stage, tau, k2, ws)
+        _plant_rhs(plant, B, K, J, s, d1, d2, g + 1, x_stage, tau, k2, spring, link_torque, qdd,
+                   aba_ws)
         for c in range(m):
             x_stage[c] = x[c] + 0.5 * h * k2[c]
-        _plant_rhs(model, grid, g + 1, x_stage, tau, k3, ws)
+        _plant_rhs(plant, B, K, J, s, d1, d2, g + 1, x_stage, tau, k3, spring, link_torque, qdd,
+                   aba_ws)
         for c in range(m):
             x_stage[c] = x[c] + h * k3[c]
-        _plant_rhs(model, grid, g + 2, x_stage, tau, k4, ws)
+        _plant_rhs(plant, B, K, J, s, d1, d2, g + 2, x_stage, tau, k4, spring, link_torque, qdd,
+                   aba_ws)
         for c in range(m):
             x[c] += h / 6.0 * (k1[c] + 2.0 * k2[c] + 2.0 * k3[c] + k4[c])
 
@@ -910,9 +918,12 @@ def _options(substeps, log_every, noise_std, quantization, state_bound, tracking
     chunk = _check_int("chunk", chunk)
     noise_std = _check_nonneg("noise_std", noise_std, "rad")
     quantization = _check_nonneg("quantization", quantization, "rad")
-    sb = _check_nonneg("state_bound", state_bound, "state units")
-    if sb <= 0:
-        raise InvalidArgument("state_bound", f"must be > 0, got {state_bound!r}")
+    try:
+        sb = float(state_bound)
+    except (TypeError, ValueError):
+        raise InvalidArgumentType("state_bound", f"must be a number, got {state_bound!r}") from None
+    if not sb > 0:  # inf allowed (no bound), NaN refused
+        raise InvalidArgument("state_bound", f"must be > 0 (inf: no bound), got {state_bound!r}")
     if on_divergence not in ("stop", "raise"):
         raise InvalidArgument("on_divergence", f"must be 'stop' or 'raise', got {on_divergence!r}")
     if progress not in (None, True, False):
