@@ -288,7 +288,8 @@ def arms(chain_ns) -> list:
     for name, make in rows:
         robot = make()
         aba = aba_reference_us(robot)
-        cp = control_period(robot)
+        scale = max(1, robot.n // 4)  # keep each timing at ~constant wall time
+        cp = control_period(robot, periods=max(1000, 20000 // scale), reps=max(500, 20000 // scale))
         row = {"robot": name, "n": robot.n, "aba_ref_us": aba, **cp,
                "plant_rk4_over_aba": cp["plant_rk4_us"] / aba,
                "control_period_over_aba": cp["control_period_us"] / aba}

@@ -237,7 +237,9 @@ class Controller(ABC):
     ``α_0(q)``; ``state`` the array returned by :meth:`reset` / the last :meth:`update`.
 
     A user law keeps ``law_code = LAW_PYTHON`` (the simulator then calls it from Python); the
-    built-ins set a code and :attr:`params` for the compiled loop.
+    built-ins set a code and :attr:`params` for the compiled loop. A law whose
+    :attr:`compensation` is ``"model"`` also receives ``gamma_hat=Γ̂`` (n,) N·m in both calls, and
+    the observer is fed ``u = α_0(τ_applied − Γ̂)`` (module docstring).
 
     Attributes
     ----------
@@ -248,6 +250,8 @@ class Controller(ABC):
 
     law_code: int = LAW_PYTHON
     observer_gains: ObserverGains
+    #: ``None`` (the paper's law) or ``"model"`` (see the module docstring).
+    compensation: str | None = None
 
     @property
     def n(self) -> int:
@@ -313,9 +317,6 @@ class _EquivalentControl(Controller):
     @property
     def params(self) -> np.ndarray:
         return self._params.copy()
-
-    #: ``None`` (the paper's law) or ``"model"`` (see the module docstring).
-    compensation: str | None = None
 
     def _gamma(self, gamma_hat) -> np.ndarray:
         """Γ̂ (n,) N·m: required with ``compensation="model"``, ignored (zero) otherwise."""

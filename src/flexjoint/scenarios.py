@@ -1,7 +1,9 @@
 """Closed-loop scenarios: reference, disturbances, true-parameter variation, limits, timing.
 
 A :class:`Scenario` holds :mod:`flexjoint.signals` objects; :meth:`Scenario.sample` evaluates all
-of them on a time grid (vectorized) into the arrays the simulator's compiled loop consumes.
+of them on a time grid (vectorized) into the arrays the simulator's compiled loop consumes; it is
+the only sampler of a scenario's signals (the simulator calls it per chunk, for the initial state
+and for the logged samples).
 The parameter signals give the *true* plant value at time t and are named as the arguments of
 ``flexjoint.TruePlant`` (``mass_scale``, ``stiffness``, ``motor_inertia``); ``None`` = nominal.
 
@@ -31,18 +33,18 @@ class ScenarioSamples(NamedTuple):
     Attributes
     ----------
     t : (N,) s
-    reference_jets : (5, N, n)
-        ``q_r, q̇_r, q̈_r, q⃛_r, q_r⁗`` (rad·s⁻ᵏ).
-    d1_jets : (3, N, n)
+    reference_jets : (5, N, n) or None
+        ``q_r, q̇_r, q̈_r, q⃛_r, q_r⁗`` (rad·s⁻ᵏ); None when not asked for.
+    d1_jets : (d1_order + 1, N, n), default (3, N, n)
         Link-side disturbance ``d1, ḋ1, d̈1`` (N·m·s⁻ᵏ); jets piecewise (steps not differentiated).
     d2 : (N, n)
         Motor-side disturbance (N·m).
-    stiffness : (N, n)
+    stiffness : (N, n) or None
         True K(t) (N·m/rad).
-    motor_inertia : (N, n)
+    motor_inertia : (N, n) or None
         True J(t) (kg·m²).
-    mass_scale : (N, n_bodies)
-        True per-body mass factor (1 = nominal).
+    mass_scale : (N, n_bodies) or None
+        True per-body mass factor (1 = nominal). The three are None when not asked for.
     """
 
     t: np.ndarray

@@ -541,7 +541,7 @@ def _alpha0_matrix(model, ws) -> np.ndarray:
     return out
 
 
-def _run_chunk_python(controller, model, state, log, grid, ws, k_offset=None):
+def _run_chunk_python(controller, model, state, log, grid, ws):
     """The same periods for a law written in Python (``Controller.compute``/``update``)."""
     gamma_kw = getattr(controller, "compensation", None) == "model"
     for i in range(grid.reference.shape[0]):
