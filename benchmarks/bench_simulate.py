@@ -33,8 +33,10 @@ machine moves both sides together (absolute times are reported too, with the mac
   ≥ 1.7 on 2 cores.
 
 Spring data for the example-robot-data arms (they carry none): K = 1000 N·m/rad, J = 1 kg·m²,
-B = 1 N·m·s/rad; the timing scenario holds a zero reference (no motion) so that no arm diverges
-within the timed chunk with the paper's gains; speed does not depend on the gains.
+B = 1 N·m·s/rad; the timing scenario holds a zero reference (no motion, from rest) with CSMC
+ω_o = 1000, ω_c = 15 rad/s, m = 5 so that no arm diverges within the timed chunk (the paper's
+ω_o = 40 does on ur5); the cost of a period does not depend on the gains. ``status_code`` 0 and
+``periods_timed`` record that the chunk ran through.
 """
 
 from __future__ import annotations
@@ -88,7 +90,8 @@ def _timing_run(robot, periods: int):
     n = robot.n
     sc = scenarios.nominal_scenario(robot, amplitude=0.0, duration=periods * 1e-4, torque_limit=None)
     opts = sim._options(1, 1, 0.0, 0.0, np.inf, None, "stop", periods, False, False)
-    run = sim._prepare(robot, ctl.CSMC.from_bandwidth(n), sc, None, None, None, None, "rest", 0, opts)
+    law = ctl.CSMC.from_bandwidth(n, omega_c=15.0, omega_o=1000.0)  # holds still on every arm here
+    run = sim._prepare(robot, law, sc, None, None, None, None, "rest", 0, opts)
     return run, sim._grid(run, periods)
 
 
@@ -137,7 +140,7 @@ def _compiled_pieces():
     return rk4_loop, alpha0_loop, law_loop, observer_loop
 
 
-def control_period(robot, periods: int = 20000, reps: int = 20000) -> dict:
+def control_period(robot, periods: int = 5000, reps: int = 20000) -> dict:
     """Whole control period and its split [µs] (module docstring)."""
     rk4_loop, alpha0_loop, law_loop, observer_loop = _compiled_pieces()
     run, grid = _timing_run(robot, periods)
@@ -289,7 +292,7 @@ def arms(chain_ns) -> list:
         robot = make()
         aba = aba_reference_us(robot)
         scale = max(1, robot.n // 4)  # keep each timing at ~constant wall time
-        cp = control_period(robot, periods=max(1000, 20000 // scale), reps=max(500, 20000 // scale))
+        cp = control_period(robot, periods=max(1000, 5000 // scale), reps=max(500, 20000 // scale))
         row = {"robot": name, "n": robot.n, "aba_ref_us": aba, **cp,
                "plant_rk4_over_aba": cp["plant_rk4_us"] / aba,
                "control_period_over_aba": cp["control_period_us"] / aba}

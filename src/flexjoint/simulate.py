@@ -30,7 +30,9 @@ One loop
     one loop body, so the two paths cannot drift apart; a Python law pays one dispatch per
     function and period, which is the price of calling Python at all. Nothing in the compiled
     path allocates per period: every buffer lives in the workspace (the kernels' CRBA, Cholesky
-    and solve write into given arrays).
+    and solve write into given arrays). The period functions are inlined into the compiled loop
+    (numba ``inline="always"``): a call that receives the structures pays the reference counting
+    of every array in them (≈ 1 µs a call here), which inlining removes.
 
 Signals
     The loop runs in chunks of ``chunk`` periods; before each chunk
@@ -339,7 +341,7 @@ def _plant_rhs(plant, B, K, J, mass_scale, d1, d2, g, x, tau, out, spring, link_
         out[3 * n + i] = (tau[i] + d2[g, i] - B[i] * x[3 * n + i] - spring[i]) / J[g, i]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rk4_period(model, grid, i, x, tau, ws):
     """Advance ``x`` over period ``i`` of the chunk with ``model.substeps`` RK4 steps (held τ)."""
     m = x.shape[0]
@@ -381,7 +383,7 @@ def _chol_mul(L, b, out):
         out[i] = acc
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _gamma_hat(model, state, ws):
     """Γ̂ = Γ(y, Λ̂_1, Λ̂_2, Λ̂_3) of the nominal flatness map into ``ws.gamma`` [N·m]."""
     n = ws.y.shape[0]
@@ -397,7 +399,7 @@ def _gamma_hat(model, state, ws):
         ws.gamma[j] = ws.flat_out[4, j]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _period_begin(model, state, grid, i, ws):
     """Steps 1–2 of period ``i`` of the chunk: measure, check tracking, factor M_0(y), Γ̂.
 
@@ -427,7 +429,7 @@ def _period_begin(model, state, grid, i, ws):
     return ST_OK
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _builtin_command(model, state, grid, i, ws):
     """Step 3 for a built-in law: ``τ_cmd = diag(J_0/K_0) M_0 v + Γ̂`` into ``ws.tau_cmd``."""
     _ctl.law_virtual_input(model.law, model.params, ws.y, grid.reference[i], state.z, state.ctrl,
@@ -437,7 +439,7 @@ def _builtin_command(model, state, grid, i, ws):
         ws.tau_cmd[j] = model.J0[j] / model.K0[j] * ws.tmp[j] + ws.gamma[j]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _period_apply(model, state, log, grid, i, ws):
     """Steps 3–4 after the command: saturate, accumulate the torque variation, the observer
     input ``u = α_0(τ − Γ̂)``, and log the period (state and torque at ``t_k``)."""
@@ -475,7 +477,7 @@ def _period_apply(model, state, log, grid, i, ws):
         state.counters[C_ROW] = row + 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _check_state(model, state):
     """``ST_OK``, ``ST_NONFINITE`` or ``ST_BOUND`` (first offending component in ``C_JOINT``)."""
     x = state.x
@@ -492,7 +494,7 @@ def _check_state(model, state):
     return ST_OK
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _period_advance(model, state, grid, i, ws):
     """Steps 5–6: GPIO sample, plant RK4 over the period, state check. Returns the status."""
     _obs.gpio_step(model.Ad, model.Bd, state.z, ws.u, ws.y, ws.z_next)
