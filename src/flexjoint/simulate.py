@@ -344,9 +344,10 @@ def _plant_rhs(plant, B, K, J, mass_scale, d1, d2, g, x, tau, out, spring, link_
 @njit(cache=True, inline="always")
 def _rk4_period(model, grid, i, x, tau, ws):
     """Advance ``x`` over period ``i`` of the chunk with ``model.substeps`` RK4 steps (held τ)."""
-    m = x.shape[0]
-    h = model.dt / model.substeps
+    m = x.shape[0]  # state size 4n
+    h = model.dt / model.substeps  # RK4 step
     plant, B = model.plant, model.B
+    # true stiffness, motor inertia, body mass scales, disturbances on the half-step grid
     K, J, s, d1, d2 = grid.stiffness, grid.motor_inertia, grid.mass_scale, grid.d1, grid.d2
     k1, k2, k3, k4, x_stage = ws.stages[0], ws.stages[1], ws.stages[2], ws.stages[3], ws.stages[4]
     spring, link_torque, qdd, aba_ws = ws.rhs[0], ws.rhs[1], ws.rhs[2], ws.aba
@@ -371,15 +372,17 @@ def _rk4_period(model, grid, i, x, tau, ws):
 
 @njit(cache=True)
 def _chol_mul(L, b, out):
-    """``out = L Lᵀ b`` (= M_0 b from its Cholesky factor); ``out`` must not alias ``b``."""
+    """``out = L Lᵀ b`` (= M_0 b from its Cholesky factor) in O(n²); ``out`` must not alias ``b``."""
     n = b.shape[0]
-    for i in range(n):
+    for k in range(n):  # w = Lᵀ b into out
         acc = 0.0
-        for k in range(i + 1):  # (Lᵀ b)_k for k ≤ i, times L[i, k]
-            s = 0.0
-            for r in range(k, n):
-                s += L[r, k] * b[r]
-            acc += L[i, k] * s
+        for r in range(k, n):
+            acc += L[r, k] * b[r]
+        out[k] = acc
+    for i in range(n - 1, -1, -1):  # out = L w, bottom-up: row i reads w[0..i] not yet overwritten
+        acc = 0.0
+        for k in range(i + 1):
+            acc += L[i, k] * out[k]
         out[i] = acc
 
 
