@@ -259,6 +259,33 @@ def paper_runs(duration: float, python_seconds: float, repeats: int) -> dict:
     return out
 
 
+def parallel_capacity(threads: int = 2) -> float:
+    """Speed-up of a trivial CPU-bound numba ``prange`` loop on ``threads`` threads over 1: what
+    the machine gives a parallel loop right now (≈ 2 on two free cores; 1 when they are taken)."""
+    import numba
+    from numba import njit, prange
+
+    @njit(parallel=True)
+    def spin(n):
+        out = np.zeros(8)
+        for i in prange(8):
+            acc = 0.0
+            for k in range(n):
+                acc += np.sin(k * 1e-3 + i)
+            out[i] = acc
+        return out
+
+    spin(10)
+    times = {}
+    for th in (1, threads):
+        numba.set_num_threads(th)
+        t = time.perf_counter()
+        spin(4_000_000)
+        times[th] = time.perf_counter() - t
+    numba.set_num_threads(threads)
+    return times[1] / times[threads]
+
+
 def ensemble(duration: float, members: int = 16) -> dict:
     robot = flexjoint.load()
     c = ctl.CSMC.from_bandwidth(2)
@@ -279,6 +306,7 @@ def ensemble(duration: float, members: int = 16) -> dict:
     return {"robot": "two-link", "controller": "csmc", "members": members, "duration_s": duration,
             "numba_threads": int(numba.get_num_threads()), "sequential_s": sequential,
             "simulate_many_s": parallel, "throughput_ratio": sequential / parallel,
+            "parallel_capacity": parallel_capacity(),
             "all_ok": all(r.ok for r in res)}
 
 
@@ -357,7 +385,8 @@ def main(argv=None) -> int:
     e = report["ensemble"]
     print(f"ensemble: 16 × {e['duration_s']:g} s paper runs: sequential {e['sequential_s']:.2f} s, "
           f"simulate_many {e['simulate_many_s']:.2f} s on {e['numba_threads']} threads → "
-          f"throughput × {e['throughput_ratio']:.2f}")
+          f"throughput × {e['throughput_ratio']:.2f} (a trivial prange loop gains "
+          f"× {e['parallel_capacity']:.2f} on this machine now)")
     report["machine"]["load_average_at_end"] = list(os.getloadavg())
     write_json(args.out, report)
     print(f"wrote {args.out}")
