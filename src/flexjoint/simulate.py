@@ -1068,7 +1068,10 @@ def _loop_model(robot, controller, scenario, obs, dt, opts, tracking_bound) -> L
     flat_J[0] = J0
     flat_s = np.zeros((3, nb))
     flat_s[0] = 1.0
-    km = robot.kernel_model
+    # a private copy per run: ensemble members on different threads never share an array, so the
+    # reference counts the compiled code updates on every kernel call do not bounce between cores
+    km = type(robot.kernel_model)(*(np.array(a) if isinstance(a, np.ndarray) else a
+                                    for a in robot.kernel_model))
     return LoopModel(
         km, km, K0, J0, np.array(robot.B, dtype=float), np.array(obs.Ad, dtype=float),
         np.array(obs.Bd, dtype=float), int(controller.law_code),
