@@ -570,3 +570,57 @@ def test_from_npz_bad_files_raise_result_file_error(small_npz, tmp_path):
         msg = str(info.value)
         assert str(path) in msg, msg
         assert "pickled" not in msg and "BadZipFile" not in msg.replace("(BadZipFile)", ""), msg
+
+
+_ALLOC_SCRIPT = r'''
+import sys
+import numpy as np
+from numba import njit
+from numba.core.runtime import rtsys
+import flexjoint
+from flexjoint import controllers as ctl, scenarios, simulate as sim
+
+robot = flexjoint.load()
+sc = scenarios.paper_scenario(robot, duration=0.1)
+opts = sim._options(1, 1, 0.0, 0.0, 1e6, "auto", "stop", 1000, False, False)
+run = sim._prepare(robot, ctl.CSMC.from_bandwidth(2), sc, None, None, None, None, "rest", 0, opts)
+grid = sim._grid(run, 1000)
+sim._period_begin(run.model, run.state, grid, 0, run.ws)
+
+
+@njit
+def loop_parts(model, state, log, grid, ws, reps):
+    for _ in range(reps):
+        sim._builtin_command(model, state, grid, 0, ws)
+        state.counters[sim.C_ROW] = 0
+        sim._period_apply(model, state, log, grid, 0, ws)
+        sim._ctl.law_state_update(model.law, model.params, model.dt, ws.y, grid.reference[0],
+                                  state.z, ws.u, ws.tau_cmd, ws.tau, state.ctrl)
+        sim._obs.gpio_step(model.Ad, model.Bd, state.z, ws.u, ws.y, ws.z_next)
+        sim._check_state(model, state)
+    return 0
+
+
+counts = []
+for reps in (1, 10, 1000):
+    a0 = rtsys.get_allocation_stats().alloc
+    loop_parts(run.model, run.state, run.log, grid, run.ws, reps)
+    counts.append(rtsys.get_allocation_stats().alloc - a0)
+print(*counts)
+'''
+
+
+def test_the_loop_allocates_nothing_per_period():
+    """Law command (τ = diag(J0/K0) M0 v), saturation, variation, α0 τ (Cholesky solve), logging,
+    CSMC update, GPIO sample and state check: the heap allocations of a call do not grow with the
+    number of periods (NRT statistics; the constant is the boxing of the arguments). The kernels'
+    CRBA and ABA are measured separately (kernel contract)."""
+    import subprocess
+    import sys
+
+    env = dict(os.environ, NUMBA_NRT_STATS="1")
+    out = subprocess.run([sys.executable, "-c", _ALLOC_SCRIPT], capture_output=True, text=True,
+                         env=env, timeout=900, check=True).stdout.split()
+    one, ten, thousand = (int(v) for v in out[-3:])
+    assert ten > 0  # the statistics are on: boxing the structures' arrays allocates per call
+    assert thousand == ten and one <= ten  # no growth with the number of periods
