@@ -51,7 +51,8 @@ def measure(robot, **options) -> tuple[np.ndarray, np.ndarray]:
     """(y, q), both (T, n): what the loop measured and the true link position at those samples."""
     law = Recorder(robot.n)
     sc = nominal_scenario(robot, duration=DURATION, dt=DT, torque_limit=None)
-    res = simulate(robot, law, sc, progress=False, compute_xi=False, **options)
+    res = simulate(robot, law, sc, progress=False, compute_xi=False, tracking_bound=None,
+                   **options)  # zero torque: the arm falls; tracking is not what this measures
     assert res.ok, res.status
     y = np.array(law.measured)
     assert y.shape == res.q.shape == (round(DURATION / DT), robot.n)
