@@ -215,3 +215,17 @@ def test_metrics_nonfinite_become_null_and_max_error():
     one = _result(t[:1], e[:1], np.zeros((1, 2)), 0.1)
     assert mt.metrics(one)["chattering_index"] == [None, None]
     assert mt.metrics(_result(t[:0], e[:0], np.zeros((0, 2)), 0.1))["iae"] is None
+
+
+def test_rectangle_rule_ignores_a_nan_sample_outside_the_window():
+    """Samples 0.1 s apart, e = [0, 1, 2, nan, 4], window [0, 0.25): the rectangles of the samples
+    at 0, 0.1 and 0.2 cover 0.1, 0.1 and 0.05 s, so IAE = 0·0.1 + 1·0.1 + 2·0.05 = 0.2 and
+    ITAE = 1·(0.2² − 0.1²)/2 + 2·(0.25² − 0.2²)/2 = 0.0375 exactly; the NaN at 0.3 s is outside."""
+    from flexjoint.metrics import integrate_abs_error
+
+    t = 0.1 * np.arange(5)
+    e = np.array([0.0, 1.0, 2.0, np.nan, 4.0])
+    iae, itae, covered = integrate_abs_error(t, e, 0.0, 0.25)
+    assert iae == pytest.approx(0.2, rel=1e-15, abs=1e-16)  # a few roundings of 0.1-multiples
+    assert itae == pytest.approx(0.0375, rel=1e-14)
+    assert covered == pytest.approx(0.25, rel=1e-15)

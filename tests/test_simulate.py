@@ -577,3 +577,26 @@ def test_the_loop_allocates_nothing_per_period():
     one, ten, thousand = (int(v) for v in out[-3:])
     assert ten > 0  # the statistics are on: boxing the structures' arrays allocates per call
     assert thousand == ten and one <= ten  # no growth with the number of periods
+
+
+def test_a_nan_command_is_a_divergence_not_a_saturated_torque(printed):
+    """A law that returns NaN from t = 0.05 s: with a torque limit the NaN must not be clipped to
+    −τ_max (which would look like a healthy saturated run), and the post-run ξ and the metrics
+    must come back for the finite rows instead of raising."""
+    base = ctl.CSMC.from_bandwidth(2)
+
+    class NaNLaw(ctl.Controller):
+        observer_gains = base.observer_gains
+
+        def compute(self, t, y, ref_jets, z, alpha0, state, **kw):
+            return np.full(2, np.nan) if t >= 0.05 else np.zeros(2)
+
+    from flexjoint import metrics as mt
+
+    for limit in (100.0, None):
+        sc = scenarios.nominal_scenario(printed, duration=0.1, dt=1e-3, torque_limit=limit)
+        res = simulate(printed, NaNLaw(), sc, progress=False)
+        assert res.status.startswith("diverged at t = 0.05"), res.status
+        assert np.isnan(res.tau[-1]).all() and np.isfinite(res.xi[:-1]).all()
+        m = mt.metrics(res)
+        assert m["ok"] is False and m["iae"] is not None

@@ -152,8 +152,9 @@ def integrate_abs_error(
         hi = np.clip(right, t0, t1)
         w = hi - lo  # |I_k ∩ [t0, t1)|
         w2 = 0.5 * ((hi - t0) ** 2 - (lo - t0) ** 2)  # ∫ (t − t0) over it
-        iae_v = w @ a
-        itae_v = w2 @ a
+        inside = w > 0  # samples outside the window do not count (0·NaN would poison the sum)
+        iae_v = w[inside] @ a[inside]
+        itae_v = w2[inside] @ a[inside]
         covered = float(np.sum(w))
     else:
         if t.size < 2:

@@ -455,7 +455,9 @@ def _period_apply(model, state, log, grid, i, ws):
         for j in range(n):
             log.variation[row, j] = state.variation[j]  # V(t_k) = Σ_{i<k}: before this period's jump
     for j in range(n):
-        tau = min(model.tau_limit[j], max(-model.tau_limit[j], ws.tau_cmd[j]))
+        tau = ws.tau_cmd[j]
+        if tau == tau:  # a NaN command stays NaN (min/max would turn it into −τ_max): the plant
+            tau = min(model.tau_limit[j], max(-model.tau_limit[j], tau))  # state then diverges
         ws.tau[j] = tau
         if not first:
             state.variation[j] += abs(tau - state.tau_prev[j])
@@ -1144,10 +1146,13 @@ def _finish(run: _Run, wall: float) -> SimulationResult:
     if rows:
         smp = scenario.sample(t_log, robot, plant=False)
         ref_log = np.ascontiguousarray(np.moveaxis(smp.reference_jets, 0, 1))
-        if run.opts.compute_xi:
-            rv = _flat.reverse(robot, X, log.tau[sl], np.moveaxis(smp.d1_jets, 0, 1), smp.d2,
-                               plant=scenario.true_plant(robot), t=t_log)
-            true_jets, xi = rv.jets, rv.xi
+        # rows with a non-finite state or torque (the last rows of a diverged run) keep NaN
+        fin = np.all(np.isfinite(X), axis=1) & np.all(np.isfinite(log.tau[sl]), axis=1)
+        if run.opts.compute_xi and fin.any():
+            d1j = np.moveaxis(smp.d1_jets, 0, 1)
+            rv = _flat.reverse(robot, X[fin], log.tau[sl][fin], d1j[fin], smp.d2[fin],
+                               plant=scenario.true_plant(robot), t=t_log[fin])
+            true_jets[fin], xi[fin] = rv.jets, rv.xi
     else:
         ref_log = np.zeros((0, 5, n))
     controller = run.controller
