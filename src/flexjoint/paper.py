@@ -108,18 +108,19 @@ class Scheme:
 
     def controller(self, n: int, *, omega_o: float = GAINS["omega_o"], omega_c: float = GAINS["omega_c"],
                    order: int | None = None, lam: float = GAINS["lam"], anti_windup: str | None = None,
-                   eta: float = GAINS["eta"], phi: float = GAINS["phi"]):
+                   eta: float = GAINS["eta"], phi: float = GAINS["phi"], compensation: str | None = None):
         """The law for ``n`` joints (gains from bandwidths; ``lam``/``anti_windup`` are CSMC's,
-        ``eta`` SMC/BLSMC's, ``phi`` BLSMC's; the others ignore them)."""
+        ``eta`` SMC/BLSMC's, ``phi`` BLSMC's, ``compensation`` (``None`` or ``"model"``, beyond
+        the paper) CSMC's and ADRC's; the others ignore them)."""
         from . import controllers as ctl
 
         m = int(self.order if order is None else order)
         kw = {"omega_c": float(omega_c), "omega_o": float(omega_o), "m": m}
         if self.name == "csmc":
             aw = None if anti_windup in (None, "none") else anti_windup
-            return ctl.CSMC.from_bandwidth(n, lam=float(lam), anti_windup=aw, **kw)
+            return ctl.CSMC.from_bandwidth(n, lam=float(lam), anti_windup=aw, compensation=compensation, **kw)
         if self.name == "adrc":
-            return ctl.ADRC.from_bandwidth(n, **kw)
+            return ctl.ADRC.from_bandwidth(n, compensation=compensation, **kw)
         if self.name == "smc":
             return ctl.SMC.from_bandwidth(n, eta=float(eta), **kw)
         return ctl.BLSMC.from_bandwidth(n, eta=float(eta), phi=float(phi), **kw)

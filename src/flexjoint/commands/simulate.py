@@ -33,19 +33,19 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import _io
+from .. import _io, paper
 from ..errors import EXIT_OK, EXIT_RUN_FAILED, InvalidArgument
 from ._robot_args import (add_robot_arguments, floats, nonnegative_float, nonnegative_int,
                           per_joint, positive_float, positive_int, robot_from_args)
 
 #: Exit code of a run that diverged or lost tracking (:data:`flexjoint.errors.EXIT_RUN_FAILED`).
 EXIT_DIVERGED = EXIT_RUN_FAILED
-CONTROLLERS = ("csmc", "adrc", "smc", "blsmc")
+CONTROLLERS = tuple(paper.SCHEMES)
 SCENARIOS = ("paper", "arm", "none")
 #: The paper's Section 4 arm under its built-in names: these keep the paper's gains and scenario.
 PAPER_ARMS = ("two-link", "two-link-closed-form", "paper-printed")
 #: The paper's gains (Section 4).
-PAPER_GAINS = {"omega_o": 40.0, "omega_c": 9.0, "lam": 2500.0}
+PAPER_GAINS = {k: paper.GAINS[k] for k in ("omega_o", "omega_c", "lam")}
 
 
 def _windows(text: str) -> list[tuple[float, float]]:
@@ -104,6 +104,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help="GPIO order m (default 5; 1 (the ESO) for adrc)")
     c.add_argument("--lam", type=positive_float, default=None, help="CSMC gain λ [rad/s⁵]")
     c.add_argument("--anti-windup", choices=("none", "clamp"), default="none", help="CSMC anti-windup (default none)")
+    c.add_argument("--compensation", choices=("none", "model"), default="none",
+                   help="csmc/adrc beyond the paper: 'model' removes the nominal model's share −α0Γ̂ of ξ "
+                        "(exact flatness map on the GPIO's estimates), so the GPIO estimates only the "
+                        "mismatch and the disturbances (default none)")
     c.add_argument("--eta", type=positive_float, default=10.0, help="SMC/BLSMC switching gain η [rad/s⁴] (default 10)")
     c.add_argument("--phi", type=positive_float, default=0.5, help="BLSMC boundary layer φ [rad/s³] (default 0.5)")
     c.add_argument("--torque-limit", type=floats, default=None, metavar="TAU",
@@ -152,7 +156,7 @@ def build(args: argparse.Namespace):
     settings = {
         "robot": robot.name, "controller": law, "gains": args.gains, "observer_order": m,
         "discretization": args.discretization, "omega_c": gains["omega_c"], "omega_o": gains["omega_o"],
-        "lam": gains["lam"], "anti_windup": args.anti_windup, "eta": args.eta, "phi": args.phi,
+        "lam": gains["lam"], "anti_windup": args.anti_windup, "compensation": args.compensation, "eta": args.eta, "phi": args.phi,
         "torque_limit": lim, "scenario": args.scenario, "variation": variation, "amplitude": args.amplitude,
         "disturbance_scale": args.disturbance_scale, "duration": scenario.duration, "dt": args.dt,
         "start": args.start, "log_every": args.log_every, "substeps": args.substeps, "noise": args.noise,
@@ -346,7 +350,8 @@ def _gains(args: argparse.Namespace, robot, scenario, law: str, m: int):
     from ..design import design
 
     d = design(robot, scheme="adrc" if law == "adrc" else "csmc", order=m, dt=args.dt, scenario=scenario,
-               discretization=args.discretization, **given)
+               discretization=args.discretization,
+               compensation=None if args.compensation == "none" else args.compensation, **given)
     if not d.dt_ok:
         print(f"flexjoint simulate: warning: --dt {args.dt:g} s is too coarse for the design's ω_o = "
               f"{d.omega_o:.4g} rad/s (ω_o·dt = {d.omega_o_dt:.3g}); the design proposes --dt {d.dt_suggested:g}",
@@ -356,17 +361,13 @@ def _gains(args: argparse.Namespace, robot, scenario, law: str, m: int):
 
 
 def _controller(law: str, n: int, m: int, gains: dict, args: argparse.Namespace):
-    from .. import controllers as ctl
-
-    kw = {"omega_c": gains["omega_c"], "omega_o": gains["omega_o"], "m": m}
-    if law == "csmc":
-        return ctl.CSMC.from_bandwidth(n, **kw, lam=gains["lam"],
-                                       anti_windup=None if args.anti_windup == "none" else args.anti_windup)
-    if law == "adrc":
-        return ctl.ADRC.from_bandwidth(n, **kw)
-    if law == "smc":
-        return ctl.SMC.from_bandwidth(n, **kw, eta=args.eta)
-    return ctl.BLSMC.from_bandwidth(n, **kw, eta=args.eta, phi=args.phi)
+    """The law from :data:`flexjoint.paper.SCHEMES` with the resolved gains."""
+    compensation = None if args.compensation == "none" else args.compensation
+    if compensation is not None and law not in ("csmc", "adrc"):
+        raise InvalidArgument("--compensation", f"'model' is built for csmc and adrc, not {law}")
+    return paper.scheme(law).controller(
+        n, omega_o=gains["omega_o"], omega_c=gains["omega_c"], order=m, lam=gains["lam"],
+        anti_windup=args.anti_windup, eta=args.eta, phi=args.phi, compensation=compensation)
 
 
 def run(args: argparse.Namespace) -> int:
