@@ -21,6 +21,7 @@ from scipy.integrate import solve_ivp
 import flexjoint
 from flexjoint import _kernels as K
 from flexjoint import flatness
+from flexjoint.errors import InvalidArgument
 from flexjoint.signals import Sinusoids
 
 ERD_SPRING = dict(stiffness=200.0, motor_inertia=0.5, motor_damping=1.0)
@@ -126,19 +127,31 @@ def test_rate_terms_match_time_derivative_of_theta(name, ur5):
                                 params=_params_at(robot, t, Ks, Js, ss))
 
     t0, h = 1.3, 2e-3
-    fs = [th(t0 + k * h).theta for k in (-2, -1, 0, 1, 2)]
-    d1_fd = (fs[0] - 8 * fs[1] + 8 * fs[3] - fs[4]) / (12 * h)
-    d2_fd = (-fs[0] + 16 * fs[1] - 30 * fs[2] + 16 * fs[3] - fs[4]) / (12 * h * h)
+
+    def stencils(step):
+        fs = [th(t0 + k * step).theta for k in (-2, -1, 0, 1, 2)]
+        d1_fd = (fs[0] - 8 * fs[1] + 8 * fs[3] - fs[4]) / (12 * step)
+        d2_fd = (-fs[0] + 16 * fs[1] - 30 * fs[2] + 16 * fs[3] - fs[4]) / (12 * step**2)
+        return d1_fd, d2_fd, max(np.abs(f).max() for f in fs)
+
+    d1_fd, d2_fd, big = stencils(h)
+    d1_2h, d2_2h, _ = stencils(2 * h)
     r = th(t0)
-    scale = 1.0 + np.abs(r.ddtheta).max()
-    assert np.abs(r.dtheta - d1_fd).max() < 1e-6 * scale
-    assert np.abs(r.ddtheta - d2_fd).max() < 1e-4 * scale
+    # Tolerances of the 5-point stencils themselves: truncation ∝ h⁴, so the error at h is
+    # (D(2h) − D(h)) / 15 (Richardson; × 4 for safety), plus rounding: the map's θ carries
+    # ≲ 64 ulps of |θ| (a few dozen operations), amplified by Σ|c|/12 = 1.5 / h and 64/12 / h².
+    eps = np.finfo(float).eps
+    tol1 = 4 * np.abs(d1_2h - d1_fd).max() / 15 + 64 * eps * big * 1.5 / h
+    tol2 = 4 * np.abs(d2_2h - d2_fd).max() / 15 + 64 * eps * big * (64 / 12) / h**2
+    assert tol1 < 1e-8 and tol2 < 1e-5  # the stencils resolve far below the old 1e-6 / 1e-4
+    assert np.abs(r.dtheta - d1_fd).max() < tol1
+    assert np.abs(r.ddtheta - d2_fd).max() < tol2
     # and the rates matter: freezing them changes θ̇ by far more than the tolerance
     frozen = flatness.FlatParameters(K=np.vstack([Ks(t0)[None], np.zeros((2, n))]),
                                      J=np.vstack([Js(t0)[None], np.zeros((2, n))]), B=robot.B,
                                      s=np.vstack([ss(t0)[None], np.zeros((2, robot.links.n_bodies))]))
     rf = flatness.forward(robot, sig.jets(t0, 4), d1.jets(t0, 2), params=frozen)
-    assert np.abs(rf.dtheta - d1_fd).max() > 100 * 1e-6 * scale
+    assert np.abs(rf.dtheta - d1_fd).max() > 100 * tol1
 
 
 @pytest.mark.parametrize("name", ["two-link", "paper-printed", "two-link-closed-form", "ur5"])
@@ -221,19 +234,44 @@ def test_open_loop_plant_follows_the_flat_trajectory(name, ur5):
 
 def test_bad_shapes_and_values_raise():
     robot = flexjoint.load()
-    with pytest.raises(ValueError, match="jets must have shape"):
+    with pytest.raises(InvalidArgument, match="jets: must have shape"):
         flatness.forward(robot, np.zeros((4, 2)))
-    with pytest.raises(ValueError, match="NaN or inf"):
-        flatness.forward(robot, np.full((5, 2), np.nan))
-    with pytest.raises(ValueError, match="d1_jets"):
+    with pytest.raises(InvalidArgument, match="jets: contains NaN or inf"):
+        flatness.forward(robot, np.full((5, 2), np.nan))  # a plain array: the fast path's check
+    with pytest.raises(InvalidArgument, match="jets: contains NaN or inf"):
+        flatness.forward(robot, np.full((5, 2), np.inf).tolist())  # a list: the full path's
+    with pytest.raises(InvalidArgument, match="d1_jets"):
         flatness.forward(robot, np.zeros((5, 2)), d1_jets=np.zeros((2, 2)))
-    with pytest.raises(ValueError, match="x must have shape"):
+    with pytest.raises(InvalidArgument, match="d2: contains NaN"):
+        flatness.forward(robot, np.zeros((5, 2)), d2=np.array([0.0, np.nan]))
+    with pytest.raises(InvalidArgument, match="jets: must be a float array"):
+        flatness.forward(robot, "not an array")
+    with pytest.raises(InvalidArgument, match="x: must have shape"):
         flatness.reverse(robot, np.zeros(6), np.zeros(2))
-    with pytest.raises(ValueError, match="tau"):
+    with pytest.raises(InvalidArgument, match="tau"):
         flatness.reverse(robot, np.zeros(8), np.zeros(3))
-    with pytest.raises(ValueError, match="q must have shape"):
+    with pytest.raises(InvalidArgument, match="q: must have shape"):
         flatness.alpha(robot, np.zeros(3))
     bad = flatness.FlatParameters(K=np.zeros((3, 2)), J=np.ones((3, 2)), B=robot.B,
                                   s=np.ones((3, 2)))
-    with pytest.raises(ValueError, match="positive"):
+    with pytest.raises(InvalidArgument, match="params.K: must be positive"):
         flatness.forward(robot, np.zeros((5, 2)), params=bad)
+
+
+@pytest.mark.parametrize("name", ["two-link", "paper-printed"])
+def test_single_call_fast_path_equals_the_validating_path(name):
+    """The plain-array single call (buffers, no copies) gives the batch path's numbers exactly,
+    with and without disturbances, and odd input (a list, Fortran order, float32) the same."""
+    robot = flexjoint.load(name)
+    rng = np.random.default_rng(7)
+    jets = rng.normal(size=(5, 2))
+    d1 = rng.normal(size=(3, 2))
+    d2 = rng.normal(size=2)
+    for args in ((), (d1,), (d1, d2)):
+        single = flatness.forward(robot, jets, *args)
+        batch = flatness.forward(robot, jets[None], *(a[None] for a in args))
+        for key in ("theta", "dtheta", "ddtheta", "tau", "gamma"):
+            np.testing.assert_array_equal(getattr(single, key), getattr(batch, key)[0])
+    ref = flatness.forward(robot, jets)
+    for odd in (jets.tolist(), np.asfortranarray(jets)):
+        np.testing.assert_array_equal(flatness.forward(robot, odd).tau, ref.tau)

@@ -26,6 +26,7 @@ import numpy as np
 from numba import njit, prange
 
 from . import _kernels as _k
+from .errors import InvalidArgument
 
 __all__ = ["FlatParameters", "ForwardResult", "ReverseResult", "alpha", "forward", "reverse",
            "parameters_of"]
@@ -119,9 +120,9 @@ def _signal_jets(sig, t, order, nominal):
         out[0] = base
         return out
     if order > 0:
-        raise ValueError(
-            "a parameter given as a plain callable has no derivatives; give a flexjoint.signals "
-            "Signal (with .jets) for the rate terms"
+        raise InvalidArgument(
+            "plant", "a parameter given as a plain callable has no derivatives; give a "
+            "flexjoint.signals Signal (with .jets) for the rate terms"
         )
     return np.asarray(sig(t), float)[None]
 
@@ -141,7 +142,8 @@ def parameters_of(plant, t=None) -> FlatParameters:
     if not hasattr(plant, "nominal"):
         return _constant_parameters(plant)
     if t is None:
-        raise ValueError("t is required to evaluate a TruePlant's parameters")
+        raise InvalidArgument("t", "is required to evaluate a TruePlant's parameters; give the "
+                                   "time [s] (a float or an (N,) array)")
     robot = plant.nominal
     nb = robot.links.n_bodies
     K = _signal_jets(plant.stiffness, t, 2, robot.K)
@@ -258,19 +260,183 @@ def _reverse_batch(km, km0, x, tau, d1j, d2, Kj, Jj, B, sj, K0, J0):
 
 
 # ----------------------------------------------------------------------------------------------
+# single-call fast path: the robot's kernel model and nominal parameters in two flat buffers
+#
+# Calling a compiled function with a KernelModel from Python costs ≈ 6 µs (numba types every
+# field of the tuple on each call); two flat arrays cost ≈ 0.3 µs. The buffers are built once
+# per robot and unpacked into a KernelModel of views inside the compiled code.
+
+
+def _pack_buffers(robot):
+    """``(fbuf, ibuf)``: every array of ``robot.kernel_model`` and the nominal parameter jets
+    ``K, J (3, n), B (n,), s (3, nb)`` flattened (float64 / int64), in the order
+    :func:`_unpack` reads them, then ``4 n`` zeros (no disturbance: d1 jets (3, n), d2 (n,))."""
+    km = robot.kernel_model
+    p = _constant_parameters(robot)
+    n = km.parent.shape[0]
+    nb = km.mass.shape[0]
+    ibuf = np.concatenate([np.array([km.kind, n, nb, km.dof.shape[0]], np.int64), km.parent,
+                           km.jtype, km.dof]).astype(np.int64)
+    parts = (km.S, km.plac_R, km.plac_p, km.mass, km.lever, km.inertia, km.gravity, km.cf,
+             km.axis, km.jsign, km.hcom, km.inertia_o, p.K, p.J, p.B, p.s, np.zeros(4 * n))
+    fbuf = np.concatenate([np.asarray(a, np.float64).ravel() for a in parts])
+    fbuf.setflags(write=False)
+    ibuf.setflags(write=False)
+    return fbuf, ibuf
+
+
+@njit(cache=True, inline="always")
+def _take(buf, o, size):
+    return buf[o : o + size], o + size
+
+
+@njit(cache=True)
+def _unpack(fbuf, ibuf):
+    """The KernelModel and nominal ``(K, J, B, s)`` of :func:`_pack_buffers`, as views."""
+    kind, n, nb, nd = ibuf[0], ibuf[1], ibuf[2], ibuf[3]
+    parent = ibuf[4 : 4 + n]
+    jtype = ibuf[4 + n : 4 + 2 * n]
+    dof = ibuf[4 + 2 * n : 4 + 2 * n + nd]
+    o = 0
+    S, o = _take(fbuf, o, 6 * n)
+    R, o = _take(fbuf, o, 9 * n)
+    pp, o = _take(fbuf, o, 3 * n)
+    mass, o = _take(fbuf, o, nb)
+    lever, o = _take(fbuf, o, 3 * nb)
+    inertia, o = _take(fbuf, o, 9 * nb)
+    grav, o = _take(fbuf, o, 3)
+    cf, o = _take(fbuf, o, 5)
+    axis, o = _take(fbuf, o, 3 * n)
+    jsign, o = _take(fbuf, o, n)
+    hcom, o = _take(fbuf, o, 3 * nb)
+    Io, o = _take(fbuf, o, 6 * nb)
+    K, o = _take(fbuf, o, 3 * n)
+    J, o = _take(fbuf, o, 3 * n)
+    B, o = _take(fbuf, o, n)
+    s, o = _take(fbuf, o, 3 * nb)
+    km = _k.KernelModel(kind, parent, jtype, S.reshape((n, 6)), R.reshape((n, 3, 3)),
+                        pp.reshape((n, 3)), mass, lever.reshape((nb, 3)),
+                        inertia.reshape((nb, 3, 3)), grav, cf, dof, axis.reshape((n, 3)), jsign,
+                        hcom.reshape((nb, 3)), Io.reshape((nb, 6)))
+    return km, K.reshape((3, n)), J.reshape((3, n)), B, s.reshape((3, nb))
+
+
+@njit(cache=True, inline="always")
+def _all_finite(a):
+    for v in a.ravel():
+        if not np.isfinite(v):
+            return False
+    return True
+
+
+@njit(cache=True)
+def _forward_nominal0(fbuf, ibuf, qj, out):
+    """:func:`_forward_nominal` without disturbances (two arguments fewer to type per call)."""
+    if not _all_finite(qj):
+        return False
+    km, K, J, B, s = _unpack(fbuf, ibuf)
+    n = qj.shape[1]
+    z = fbuf[fbuf.shape[0] - 4 * n :]  # the zeros _pack_buffers appends
+    _forward_one(km, qj, z[: 3 * n].reshape((3, n)), z[3 * n :], K, J, B, s, out)
+    return True
+
+
+@njit(cache=True)
+def _forward_nominal(fbuf, ibuf, qj, d1j, d2, out):
+    """:func:`_forward_one` with the robot's nominal parameters from the buffers; ``False``
+    (nothing computed) when an input is not finite (the caller then reports which)."""
+    if not (_all_finite(qj) and _all_finite(d1j) and _all_finite(d2)):
+        return False
+    km, K, J, B, s = _unpack(fbuf, ibuf)
+    _forward_one(km, qj, d1j, d2, K, J, B, s, out)
+    return True
+
+
+def _fast_arrays(robot):
+    """Cached ``(n, fbuf, ibuf, zero d1 jets (3, n), zero d2 (n,))`` of a robot.
+
+    Keyed by ``id(robot)`` (a plain dict lookup is 5× cheaper than a ``WeakKeyDictionary``'s);
+    a finalizer drops the entry when the robot is collected, so an id is never reused stale.
+    """
+    cache = _FAST.get(id(robot))
+    if cache is None:
+        n = robot.n
+        fbuf, ibuf = _pack_buffers(robot)
+        z1, z2 = np.zeros((3, n)), np.zeros(n)
+        z1.setflags(write=False)
+        z2.setflags(write=False)
+        cache = (n, fbuf, ibuf, z1, z2)
+        _FAST[id(robot)] = cache
+        weakref.finalize(robot, _FAST.pop, id(robot), None)
+    return cache
+
+
+_FAST: dict = {}
+
+
+def _forward_result(out) -> "ForwardResult":
+    """A :class:`ForwardResult` of the rows of ``out`` (5, n) without the frozen dataclass's
+    per-field ``object.__setattr__`` (the documented way around ``frozen``, as ``__post_init__``
+    would do it): a third of the single-call overhead otherwise."""
+    res = object.__new__(ForwardResult)
+    theta, dtheta, ddtheta, tau, gamma = out
+    res.__dict__.update(theta=theta, dtheta=dtheta, ddtheta=ddtheta, tau=tau, gamma=gamma)
+    return res
+
+
+_F64 = np.dtype(np.float64)
+
+
+def _plain(a, shape) -> bool:
+    """``a`` is a C-contiguous native float64 ndarray of exactly ``shape`` (the fast path's
+    input; anything else takes the validating path)."""
+    return type(a) is np.ndarray and a.dtype is _F64 and a.shape == shape and \
+        a.flags.c_contiguous
+
+
+def _forward_fast(robot, jets, d1_jets, d2):
+    """The single-jet, nominal-parameter :func:`forward` without Python-side validation copies;
+    ``None`` when the input is not of the plain kind (the full path then validates)."""
+    n, fbuf, ibuf, z1, z2 = _fast_arrays(robot)
+    if not _plain(jets, (5, n)):
+        return None
+    if d1_jets is None and d2 is None:
+        out = np.empty((5, n))
+        if not _forward_nominal0(fbuf, ibuf, jets, out):
+            return None
+        return _forward_result(out)
+    if d1_jets is None:
+        d1_jets = z1
+    elif not _plain(d1_jets, (3, n)):
+        return None
+    if d2 is None:
+        d2 = z2
+    elif not _plain(d2, (n,)):
+        return None
+    out = np.empty((5, n))
+    if not _forward_nominal(fbuf, ibuf, jets, d1_jets, d2, out):
+        return None
+    return _forward_result(out)
+
+
+# ----------------------------------------------------------------------------------------------
 # public API
 
 
 def _as_batch(name, a, tail, N, single):
     """Validate ``a`` of shape ``tail`` or ``(N, *tail)``; return (1 or N, *tail) float64."""
-    a = np.asarray(a, dtype=float)
+    try:
+        a = np.asarray(a, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidArgument(name, f"must be a float array of shape {tail}; got "
+                                    f"{type(a).__name__} ({exc})") from None
     if a.shape == tail:
         a = a.reshape((1,) + tail)
     elif single or a.shape != (N,) + tail:
         exp = f"{tail}" if single else f"{tail} or {(N,) + tail}"
-        raise ValueError(f"{name} must have shape {exp}, got {a.shape}")
+        raise InvalidArgument(name, f"must have shape {exp}, got {a.shape}")
     if not np.isfinite(a).all():
-        raise ValueError(f"{name} contains NaN or inf")
+        raise InvalidArgument(name, "contains NaN or inf; give finite values")
     return np.ascontiguousarray(a)
 
 
@@ -293,11 +459,16 @@ _NOMINAL: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 def _prepare(robot, lead_name, lead, lead_tail, d1_jets, d2, params):
     n = robot.n
-    lead = np.asarray(lead, dtype=float)
+    try:
+        lead = np.asarray(lead, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidArgument(lead_name, f"must be a float array of shape {lead_tail}; got "
+                                         f"{type(lead).__name__} ({exc})") from None
     single = lead.shape == lead_tail
     if not single and (lead.ndim != len(lead_tail) + 1 or lead.shape[1:] != lead_tail):
-        raise ValueError(
-            f"{lead_name} must have shape {lead_tail} or (N, {', '.join(map(str, lead_tail))}) "
+        raise InvalidArgument(
+            lead_name,
+            f"must have shape {lead_tail} or (N, {', '.join(map(str, lead_tail))}) "
             f"for robot '{robot.name}' with n = {n}, got {lead.shape}"
         )
     N = 1 if single else lead.shape[0]
@@ -312,8 +483,10 @@ def _prepare(robot, lead_name, lead, lead_tail, d1_jets, d2, params):
     Jj = _as_batch("params.J", params.J, (3, n), N, single)
     sj = _as_batch("params.s", params.s, (3, nb), N, single)
     B = _as_batch("params.B", params.B, (n,), 1, True)[0]
-    if np.any(Kj[:, 0] <= 0) or np.any(Jj[:, 0] <= 0):
-        raise ValueError("params.K and params.J must be positive (value row of the jets)")
+    if np.any(Kj[:, 0] <= 0):
+        raise InvalidArgument("params.K", "must be positive (the value row of the jets) [N·m/rad]")
+    if np.any(Jj[:, 0] <= 0):
+        raise InvalidArgument("params.J", "must be positive (the value row of the jets) [kg·m²]")
     return single, N, lead, d1j, d2a, Kj, Jj, B, sj
 
 
@@ -340,6 +513,10 @@ def forward(robot, jets, d1_jets=None, d2=None, *, params: FlatParameters | None
     ForwardResult
         ``theta, dtheta, ddtheta, tau, gamma``, each (n,) or (N, n).
     """
+    if params is None:  # the common single call: plain float64 arrays, nominal parameters
+        res = _forward_fast(robot, jets, d1_jets, d2)
+        if res is not None:
+            return res
     n = robot.n
     single, N, qj, d1j, d2a, Kj, Jj, B, sj = _prepare(robot, "jets", jets, (5, n), d1_jets, d2,
                                                       params)
@@ -410,7 +587,7 @@ def alpha(robot, q, mass_scale=None) -> np.ndarray:
     q = np.asarray(q, float)
     single = q.shape == (n,)
     if not single and (q.ndim != 2 or q.shape[1] != n):
-        raise ValueError(f"q must have shape ({n},) or (N, {n}), got {q.shape}")
+        raise InvalidArgument("q", f"must have shape ({n},) or (N, {n}), got {q.shape}")
     qb = _as_batch("q", q, (n,), 1 if single else q.shape[0], single)
     s = np.ones(robot.links.n_bodies) if mass_scale is None else np.asarray(mass_scale, float)
     KJ = np.asarray(robot.K, float) / np.asarray(robot.J, float)

@@ -1,0 +1,331 @@
+"""The compiled link-side kernels, one by one, against Pinocchio and the closed forms.
+
+Each kernel (:func:`crba` / :func:`crba_into`, :func:`aba_into`, :func:`rnea` / :func:`rnea_into`,
+:func:`minv_mul`, :func:`id_jets`, the Cholesky pair and the α0 helpers) is compared at seeded
+random states with an independent computation: ``pin.crba`` (upper triangle, symmetrized here),
+``pin.aba``, ``pin.rnea``, ``pin.computeRNEADerivatives``, ``inv(pin.crba)``, finite differences in
+time, ``numpy.linalg.cholesky`` / ``solve``, and :class:`flexjoint.links.ClosedFormLinks`.
+
+Robots: example-robot-data ur5, panda with its two finger joints locked, a generated spatial
+chain (n = 16, :mod:`flexjoint.chains`), and a tree built here with every joint kind the
+kernels resolve (revolute/prismatic, axis along ±x/±y/±z or unaligned, rotated placements,
+off-centre centres of mass, full inertias), with per-body mass scales.
+
+Tolerances: the kernels and Pinocchio evaluate the same sums in different orders, so forward
+quantities (M, ID) agree to ``c · n · eps · scale`` with ``scale`` the magnitude of the summed
+terms; solved quantities (q̈, M⁻¹y, Cholesky solves) add the conditioning, ``c · n · eps ·
+cond(M) · scale``. ``c = 64`` covers the few dozen roundings per body of a spatial transform.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from numba import njit
+
+import flexjoint
+from flexjoint import _kernels as K
+from flexjoint import chains
+from flexjoint.links import ClosedFormLinks
+
+EPS = np.finfo(float).eps
+C = 64.0
+ARM_SPRING = dict(stiffness=1000.0, motor_inertia=0.5, motor_damping=1.0)
+
+
+def _rpy(rng):
+    return pin.rpy.rpyToMatrix(*rng.uniform(-np.pi, np.pi, 3))
+
+
+def _inertia(rng):
+    """A physically valid body inertia: principal moments obeying the triangle inequality."""
+    a, b = rng.uniform(0.01, 0.05, 2)
+    c = rng.uniform(abs(a - b) + 1e-3, a + b - 1e-3)
+    R = _rpy(rng)
+    return pin.Inertia(rng.uniform(0.5, 3.0), rng.uniform(-0.1, 0.1, 3),
+                       R @ np.diag([a, b, c]) @ R.T)
+
+
+def all_joint_kinds_model() -> pin.Model:
+    """A 7-joint tree with every joint kind the kernels resolve differently.
+
+    Parents (0 = base): 1 → base, 2 → 1, 3 → 2, 4 → 2 (a branch), 5 → 4, 6 → 1, 7 → 6.
+    """
+    rng = np.random.default_rng(11)
+    joints = [
+        (0, pin.JointModelRZ()),                                             # aligned revolute
+        (1, pin.JointModelRevoluteUnaligned(np.array([0.0, 0.6, 0.8]))),     # unaligned revolute
+        (2, pin.JointModelPrismaticUnaligned(np.array([0.6, 0.0, 0.8]))),    # unaligned prismatic
+        (2, pin.JointModelPX()),                                             # aligned prismatic
+        (4, pin.JointModelRevoluteUnaligned(np.array([0.0, -1.0, 0.0]))),    # −y: aligned, sign −1
+        (1, pin.JointModelPrismaticUnaligned(np.array([0.0, 0.0, -1.0]))),   # −z prismatic
+        (6, pin.JointModelRX()),
+    ]
+    model = pin.Model()
+    for k, (parent, jm) in enumerate(joints):
+        placement = pin.SE3(_rpy(rng), rng.uniform(-0.3, 0.3, 3))
+        jid = model.addJoint(parent, jm, placement, f"j{k + 1}")
+        model.appendBodyToJoint(jid, _inertia(rng), pin.SE3.Identity())
+    return model
+
+
+@pytest.fixture(scope="module")
+def models():
+    """name → Pinocchio model."""
+    return {
+        "ur5": flexjoint.load("ur5", **ARM_SPRING).links.model,
+        "panda": flexjoint.load("panda", lock=("panda_finger_joint1", "panda_finger_joint2"),
+                                **ARM_SPRING).links.model,
+        "chain16": chains.load_chain(16, "spatial").links.model,
+        "all-kinds": all_joint_kinds_model(),
+    }
+
+
+NAMES = ["ur5", "panda", "chain16", "all-kinds"]
+
+
+def _scaled(model, s):
+    """A copy of ``model`` with body i's mass and rotational inertia scaled by ``s[i]``."""
+    m = model.copy()
+    for j in range(1, m.njoints):
+        Y = m.inertias[j]
+        m.inertias[j] = pin.Inertia(Y.mass * s[j - 1], Y.lever, Y.inertia * s[j - 1])
+    return m
+
+
+def _states(n, seed, count=4):
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        yield (rng.uniform(-1.5, 1.5, n), rng.normal(0, 1.0, n), rng.normal(0, 2.0, n),
+               rng.normal(0, 5.0, n), rng.uniform(0.5, 1.5, n))
+
+
+def _pin_M(model, data, q):
+    M = pin.crba(model, data, q)
+    return np.triu(M) + np.triu(M, 1).T  # Pinocchio fills the upper triangle only
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_crba_and_crba_into_match_pinocchio(name, models):
+    model = models[name]
+    km = K.pack_pinocchio(model)
+    n = model.nv
+    ws = K.aba_workspace(n)
+    M = np.full((n, n), np.nan)
+    for q, v, a, tau, s in _states(n, 1):
+        sm = _scaled(model, s)
+        ref = _pin_M(sm, sm.createData(), q)
+        K.crba_into(km, q, s, ws, M)
+        # forward sums of ≤ n transformed inertias: c · n · eps · max|M|
+        assert np.abs(M - ref).max() <= C * n * EPS * np.abs(ref).max()
+        np.testing.assert_array_equal(M, M.T)
+        np.testing.assert_array_equal(K.crba(km, q, s), M)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_rnea_and_rnea_into_match_pinocchio(name, models):
+    model = models[name]
+    km = K.pack_pinocchio(model)
+    n = model.nv
+    ws = K.aba_workspace(n)
+    out = np.empty(n)
+    for q, v, a, tau, s in _states(n, 2):
+        sm = _scaled(model, s)
+        data = sm.createData()
+        ref = pin.rnea(sm, data, q, v, a)
+        # the size of the summed terms: |M||a| + |C v + G|
+        scale = (np.abs(_pin_M(sm, data, q)) @ np.abs(a)).max() + \
+            np.abs(pin.rnea(sm, data, q, v, 0 * a)).max()
+        K.rnea_into(km, q, v, a, s, True, ws, out)
+        assert np.abs(out - ref).max() <= C * n * EPS * scale
+        np.testing.assert_array_equal(K.rnea(km, q, v, a, s, True), out)
+        sm.gravity = pin.Motion.Zero()  # grav=False is the model without gravity
+        K.rnea_into(km, q, v, a, s, False, ws, out)
+        assert np.abs(out - pin.rnea(sm, sm.createData(), q, v, a)).max() <= C * n * EPS * scale
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_aba_and_minv_mul_match_pinocchio(name, models):
+    model = models[name]
+    km = K.pack_pinocchio(model)
+    n = model.nv
+    ws = K.aba_workspace(n)
+    out = np.empty(n)
+    for q, v, a, tau, s in _states(n, 3):
+        sm = _scaled(model, s)
+        data = sm.createData()
+        M = _pin_M(sm, data, q)
+        cond = np.linalg.cond(M)
+        ref = pin.aba(sm, data, q, v, tau)
+        K.aba_into(km, q, v, tau, s, True, ws, out)
+        # a solve: c · n · eps · cond(M) · |q̈|
+        assert np.abs(out - ref).max() <= C * n * EPS * cond * np.abs(ref).max()
+        np.testing.assert_array_equal(K.aba(km, q, v, tau, s, True), out)
+        x = K.minv_mul(km, q, tau, s)
+        ref = np.linalg.inv(M) @ tau
+        assert np.abs(x - ref).max() <= C * n * EPS * cond * np.abs(ref).max()
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_id_jets_orders_0_and_1_match_pinocchio(name, models):
+    model = models[name]
+    km = K.pack_pinocchio(model)
+    n = model.nv
+    data = model.createData()
+    rng = np.random.default_rng(4)
+    sj = np.zeros((2, n))
+    sj[0] = 1.0
+    for _ in range(3):
+        qj = rng.normal(0, 0.8, (4, n))
+        ID = K.id_jets(km, qj, sj, True)
+        tau = pin.rnea(model, data, qj[0], qj[1], qj[2])
+        dq, dv, da = pin.computeRNEADerivatives(model, data, qj[0], qj[1], qj[2])
+        da = np.triu(da) + np.triu(da, 1).T
+        d_id = dq @ qj[1] + dv @ qj[2] + da @ qj[3]  # the chain rule, exact
+        scale0 = np.abs(da) @ np.abs(qj[2]) + np.abs(pin.rnea(model, data, qj[0], qj[1], 0 * qj[2]))
+        scale1 = np.abs(dq) @ np.abs(qj[1]) + np.abs(dv) @ np.abs(qj[2]) + np.abs(da) @ np.abs(qj[3])
+        assert np.abs(ID[0] - tau).max() <= C * n * EPS * scale0.max()
+        assert np.abs(ID[1] - d_id).max() <= C * n * EPS * scale1.max()
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_id_jets_order_2_matches_finite_differences(name, models):
+    """d²/dt² ID along q(t) = Σ_k q_k t^k / k! against a 5-point stencil of ``pin.rnea``."""
+    model = models[name]
+    km = K.pack_pinocchio(model)
+    n = model.nv
+    data = model.createData()
+    rng = np.random.default_rng(5)
+    qj = rng.normal(0, 0.5, (5, n))
+    s_jets = rng.normal(0, 0.1, (3, n))
+    s_jets[0] += 1.0
+    fact = np.array([1.0, 1.0, 2.0, 6.0, 24.0])
+
+    def ID(t):
+        p = lambda d: sum(qj[k] * t ** (k - d) / fact[k - d] for k in range(d, 5))  # noqa: E731
+        s = s_jets[0] + s_jets[1] * t + s_jets[2] * t * t / 2
+        sm = _scaled(model, s)
+        return pin.rnea(sm, sm.createData(), p(0), p(1), p(2))
+
+    def stencil(h):
+        f = [ID(k * h) for k in (-2, -1, 0, 1, 2)]
+        return (-f[0] + 16 * f[1] - 30 * f[2] + 16 * f[3] - f[4]) / (12 * h * h), f
+
+    h = 2e-3
+    d2, f = stencil(h)
+    d2_2h, _ = stencil(2 * h)
+    exact = K.id_jets(km, qj, s_jets, True)[2]
+    # truncation ∝ h⁴: Richardson's (D(2h) − D(h)) / 15, × 4; rounding: each rnea carries
+    # ≲ c · n · eps · |ID| amplified by the stencil's Σ|c| / 12 = 64 / 12 over h²
+    tol = 4 * np.abs(d2_2h - d2).max() / 15 + \
+        C * n * EPS * max(np.abs(x).max() for x in f) * (64 / 12) / h**2
+    assert np.abs(exact - d2).max() <= tol
+    assert tol < 1e-4 * (1.0 + np.abs(exact).max())  # the check has teeth
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_cholesky_pair_and_alpha0_helpers(name, models):
+    model = models[name]
+    km = K.pack_pinocchio(model)
+    n = model.nv
+    ws = K.aba_workspace(n)
+    rng = np.random.default_rng(6)
+    kj = rng.uniform(100.0, 2000.0, n)  # K0 / J0 [1/s² per unit inertia]
+    ones = np.ones(n)
+    L = np.empty((n, n))
+    out = np.empty(n)
+    A = np.empty((n, n))
+    for q, v, a, x, s in _states(n, 7, count=3):
+        M = _pin_M(model, model.createData(), q)
+        cond = np.linalg.cond(M)
+        assert K.alpha0_factor_into(km, q, ones, ws, L)
+        ref_L = np.linalg.cholesky(M)
+        assert np.abs(L - ref_L).max() <= C * n * EPS * cond * np.abs(ref_L).max()
+        np.testing.assert_array_equal(np.triu(L, 1), 0.0)
+        Lc = M.copy()
+        assert K.cholesky_into(Lc)
+        tol = C * n * EPS * cond * np.abs(np.linalg.solve(M, x)).max()
+        K.cho_solve_into(Lc, x, out)
+        assert np.abs(out - np.linalg.solve(M, x)).max() <= tol
+        ref = np.linalg.solve(M, kj * x)
+        K.alpha0_mul_into(L, kj, x, out)
+        assert np.abs(out - ref).max() <= C * n * EPS * cond * np.abs(ref).max()
+        K.alpha0_inv_mul_into(L, kj, x, out)  # a product: no conditioning, |M||x| / kj
+        assert np.abs(out - (M @ x) / kj).max() <= C * n * EPS * ((np.abs(M) @ np.abs(x)) / kj).max()
+        K.alpha0_matrix_into(L, kj, A)
+        ref = np.linalg.solve(M, np.diag(kj))
+        assert np.abs(A - ref).max() <= C * n * EPS * cond * np.abs(ref).max()
+    indefinite = np.eye(n)
+    indefinite[-1, -1] = -1.0
+    assert not K.cholesky_into(indefinite)
+
+
+@pytest.mark.parametrize("kind", ["paper-printed", "two-link-physical"])
+def test_closed_forms_match_closed_form_links(kind):
+    from flexjoint.links import TABLE1_LINK_PARAMS
+
+    links = ClosedFormLinks(kind, TABLE1_LINK_PARAMS)
+    km = K.closed_form_model(kind, dict(links.params))
+    ws = K.aba_workspace(2)
+    out = np.empty(2)
+    M = np.empty((2, 2))
+    for q, v, a, tau, s in _states(2, 8):
+        Mr = links.mass_matrix(q, s)
+        K.crba_into(km, q, s, ws, M)
+        assert np.abs(M - Mr).max() <= C * EPS * np.abs(Mr).max()
+        ref = links.inverse_dynamics(q, v, a, s)
+        K.rnea_into(km, q, v, a, s, True, ws, out)
+        scale = (np.abs(Mr) @ np.abs(a)).max() + np.abs(links.inverse_dynamics(q, v, 0 * a, s)).max()
+        assert np.abs(out - ref).max() <= C * EPS * scale
+        sj = np.vstack([s, np.zeros(2)])
+        qj = np.vstack([q, v, a, np.zeros(2)])
+        assert np.abs(K.id_jets(km, qj, sj, True)[0] - ref).max() <= C * EPS * scale
+        ref = links.forward_dynamics(q, v, tau, s)
+        K.aba_into(km, q, v, tau, s, True, ws, out)
+        cond = np.linalg.cond(Mr)
+        assert np.abs(out - ref).max() <= C * EPS * cond * np.abs(ref).max()
+
+
+@njit
+def _per_call_loop(km, q, v, a, tau, s, ws, out, L, kj, times):
+    for _ in range(times):
+        K.aba_into(km, q, v, tau, s, True, ws, out)
+        K.crba_into(km, q, s, ws, L)
+        K.rnea_into(km, q, v, a, s, True, ws, out)
+        K.alpha0_factor_into(km, q, s, ws, L)
+        K.alpha0_mul_into(L, kj, tau, out)
+        K.alpha0_inv_mul_into(L, kj, tau, out)
+
+
+def test_per_call_kernels_allocate_nothing(models):
+    """``aba_into``, ``crba_into``, ``rnea_into`` and the α0 helpers allocate no NRT memory:
+    a compiled loop of 1 or 21 rounds allocates the same (only the call's argument boxing)."""
+    try:
+        from numba.core.runtime import _nrt_python as nrt
+        from numba.core.runtime import rtsys
+
+        nrt.memsys_enable_stats()
+    except (ImportError, AttributeError):  # pragma: no cover - numba internals moved
+        pytest.skip("numba's NRT allocation statistics are not available")
+    for name in ("ur5", "all-kinds"):
+        km = K.pack_pinocchio(models[name])
+        n = km.parent.shape[0]
+        args = (km, *next(_states(n, 9))[:4], np.ones(n), K.aba_workspace(n), np.empty(n),
+                np.empty((n, n)), np.ones(n))
+        _per_call_loop(*args, 1)  # compile
+        counts = []
+        for times in (1, 21):
+            before = rtsys.get_allocation_stats().alloc
+            _per_call_loop(*args, times)
+            counts.append(rtsys.get_allocation_stats().alloc - before)
+        assert counts[0] == counts[1], counts
+
+
+def test_joint_kinds_are_resolved_once_when_packing(models):
+    """``dof``: the motion component of an axis-aligned joint (signed by ``jsign``), −1 else."""
+    km = K.pack_pinocchio(models["all-kinds"])
+    # RZ → ω_z, unaligned revolute, unaligned prismatic, PX → v_x, revolute −y → ω_y (sign −1),
+    # prismatic −z → v_z (sign −1), RX → ω_x
+    np.testing.assert_array_equal(km.dof, [5, -1, -1, 0, 4, 2, 3])
+    np.testing.assert_array_equal(km.jsign, [1, 1, 1, 1, -1, -1, 1])
