@@ -32,7 +32,8 @@ compiled loop; ``forward_overhead_us`` their difference. At n = 4 and 6 (spatial
 lambdified SymPy map (``flexjoint.symbolic.derive(robot).numeric()``) on the same single jet gives
 ``symbolic_us`` and ``numeric_speedup = symbolic_us / forward_us``.
 
-Statistics: every number is the median over ``repeats`` timed repetitions (each over the whole
+Statistics: every number is the median (``--statistic min``: the minimum) over ``repeats`` timed
+repetitions (each over the whole
 batch, or over ``calls`` calls for the single-call timings). The machine (CPU, cores, load
 average before and after) and the package versions are recorded; the machine may be shared, so
 compare ratios, not absolute times, across runs.
@@ -140,6 +141,10 @@ def _loop_forward(km, qj, d1j, d2, Kj, Jj, B, sj, out):
 # timing helpers
 
 
+#: "median" or "min" of the repetitions (set by --statistic; min resists a loaded machine).
+STATISTIC = "median"
+
+
 def _median_time(fn, repeats: int) -> float:
     fn()  # warm-up (compile or cache load)
     times = []
@@ -147,7 +152,7 @@ def _median_time(fn, repeats: int) -> float:
         t0 = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+    return min(times) if STATISTIC == "min" else statistics.median(times)
 
 
 def _single_call_us(fn, repeats: int, calls: int) -> float:
@@ -301,7 +306,7 @@ def run(quick: bool) -> dict:
     repeats = 7 if quick else 21
     calls = 200 if quick else 2000
     result = {"machine_before": machine(), "versions": versions(), "batch": batch,
-              "repeats": repeats, "threads": 1,
+              "repeats": repeats, "statistic": STATISTIC, "threads": 1,
               "note": "rk4 is a compiled RK4 step written in this benchmark (4 aba_into + the "
                       "plant arithmetic of eq. (1)); ratios are against pin.abaInParallel "
                       "(1 thread) timed in the same run; the machine may be shared.",
@@ -328,7 +333,12 @@ def main(argv=None) -> int:
                     help="where to write the JSON result (default: %(default)s)")
     ap.add_argument("--quick", action="store_true",
                     help="fewer repeats, chains n = 8, 16 only, symbolic at n = 4 only")
+    ap.add_argument("--statistic", choices=("median", "min"), default="median",
+                    help="statistic of the repetitions (default %(default)s; 'min' is the "
+                         "least disturbed by other load on a shared machine)")
     args = ap.parse_args(argv)
+    global STATISTIC
+    STATISTIC = args.statistic
     result = run(args.quick)
     path = Path(args.json)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -920,13 +920,12 @@ def aba_workspace(n):
     """Scratch of :func:`aba_into`, :func:`crba_into`, :func:`rnea_into` (allocate once, reuse).
 
     A tuple ``(X (n, 12), V (n, 6), C (n, 6), IA (n, 6, 6), P (n, 6), U (n, 6), Du (n, 2),
-    A (n, 6), W (5, 3, 3))``: placements, velocities, bias accelerations, articulated (or
-    composite) inertias (upper triangles), bias forces, ``U = IA S``, ``(1/D, u)``,
-    accelerations, 3×3 scratch.
+    A (n, 6))``: placements, velocities, bias accelerations, articulated (or composite)
+    inertias (upper triangles only), bias forces (RNEA: body forces), ``U = IA S``,
+    ``(1/D, u)``, accelerations.
     """
     return (np.empty((n, 12)), np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6, 6)),
-            np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 2)), np.empty((n, 6)),
-            np.empty((5, 3, 3)))
+            np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 2)), np.empty((n, 6)))
 
 
 @njit(cache=True, error_model="numpy")
@@ -940,7 +939,7 @@ def aba(km, q, v, tau, s, grav=True):
 @njit(cache=True, error_model="numpy", inline="always")
 def _aba_forward_pass(km, q, v, s, ws):
     """ABA pass 1: placements, velocities, bias accelerations, body inertias and bias forces."""
-    X, V, C, IA, P, U, Du, A, W = ws
+    X, V, C, IA, P, U, Du, A = ws
     for i in range(km.dof.shape[0]):
         _placement_into(km, i, q[i], X)
         pa = km.parent[i]
@@ -969,7 +968,7 @@ def _aba_forward_pass(km, q, v, s, ws):
 @njit(cache=True, error_model="numpy", inline="always")
 def _aba_backward_pass(km, tau, ws):
     """ABA pass 2: articulated inertias and bias forces, leaf to root."""
-    X, V, C, IA, P, U, Du, A, W = ws
+    X, V, C, IA, P, U, Du, A = ws
     for i in range(km.dof.shape[0] - 1, -1, -1):
         _inertia_times_s(km, i, IA, U, i)
         D = _s_dot(km, i, U, i)
@@ -1012,7 +1011,7 @@ def _aba_backward_pass(km, tau, ws):
 @njit(cache=True, error_model="numpy", inline="always")
 def _aba_acceleration_pass(km, grav, ws, qdd):
     """ABA pass 3: accelerations, root to leaf (the base accelerates at ``−g`` with gravity)."""
-    X, V, C, IA, P, U, Du, A, W = ws
+    X, V, C, IA, P, U, Du, A = ws
     g0, g1, g2 = km.gravity[0], km.gravity[1], km.gravity[2]  # read outside any branch
     for i in range(km.dof.shape[0]):
         pa = km.parent[i]
@@ -1079,7 +1078,7 @@ def crba_into(km, q, s, ws, M):
     ``M[j, i] = S_jᵀ F`` for every ancestor j. ``ws`` from :func:`aba_workspace`; ``s`` (nb,)
     per-body mass scale.
     """
-    X, V, C, IA, P, U, Du, A, W = ws
+    X, V, C, IA, P, U, Du, A = ws
     n = km.dof.shape[0]  # 0 for a closed form (see aba_into for why there is no early return)
     for i in range(n):
         _placement_into(km, i, q[i], X)
@@ -1129,7 +1128,7 @@ def crba(km, q, s):
 @njit(cache=True, error_model="numpy", inline="always")
 def _rnea_backward_pass(km, ws, tau):
     """RNEA pass 2: joint torques ``S_iᵀ f_i`` and body forces carried to the parents."""
-    X, V, C, IA, F, U, Du, A, W = ws
+    X, V, C, IA, F, U, Du, A = ws
     for i in range(km.dof.shape[0] - 1, -1, -1):
         tau[i] = _s_dot(km, i, F, i)
         pa = km.parent[i]
@@ -1153,7 +1152,7 @@ def rnea_into(km, q, v, a, s, grav, ws, tau):
     forces ``I a + v ×* I v`` leaf to root. ``s`` (nb,) per-body mass scale; ``grav`` includes
     gravity; ``ws`` from :func:`aba_workspace`.
     """
-    X, V, C, IA, F, U, Du, A, W = ws
+    X, V, C, IA, F, U, Du, A = ws
     n = km.dof.shape[0]  # 0 for a closed form (see aba_into for why there is no early return)
     g0, g1, g2 = km.gravity[0], km.gravity[1], km.gravity[2]  # read outside any branch
     for i in range(n):
