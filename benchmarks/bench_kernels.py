@@ -89,9 +89,10 @@ def _loop_rnea(km, Q, V, A, s, out):
         out[k] = _k.rnea(km, Q[k], V[k], A[k], s, True)
 
 
-@njit(cache=False)
+@njit(cache=False, inline="always")
 def _plant_rhs(km, x, tau, K, J, B, s, out, ws, sc):
-    """ẋ of eq. (1) (no disturbances), as the simulator's plant evaluates it."""
+    """ẋ of eq. (1) (no disturbances), as the simulator's plant evaluates it (inlined into the
+    RK4 step: a call to a compiled function that takes the model costs reference counts)."""
     n = tau.shape[0]
     q = x[:n]
     v = x[n : 2 * n]
@@ -106,7 +107,7 @@ def _plant_rhs(km, x, tau, K, J, B, s, out, ws, sc):
         out[3 * n + i] = (tau[i] - B[i] * x[3 * n + i] - spring[i]) / J[i]
 
 
-@njit(cache=False)
+@njit(cache=False, inline="always")
 def _rk4_step(km, x, tau, K, J, B, s, h, ws, st, sc):
     """One classical RK4 step of eq. (1) in place (four plant evaluations)."""
     m = x.shape[0]

@@ -379,8 +379,7 @@ def _forward_result(out) -> "ForwardResult":
     per-field ``object.__setattr__`` (the documented way around ``frozen``, as ``__post_init__``
     would do it): a third of the single-call overhead otherwise."""
     res = object.__new__(ForwardResult)
-    theta, dtheta, ddtheta, tau, gamma = out
-    res.__dict__.update(theta=theta, dtheta=dtheta, ddtheta=ddtheta, tau=tau, gamma=gamma)
+    res.__dict__.update(theta=out[0], dtheta=out[1], ddtheta=out[2], tau=out[3], gamma=out[4])
     return res
 
 
@@ -512,6 +511,19 @@ def forward(robot, jets, d1_jets=None, d2=None, *, params: FlatParameters | None
     -------
     ForwardResult
         ``theta, dtheta, ddtheta, tau, gamma``, each (n,) or (N, n).
+
+    Raises
+    ------
+    InvalidArgument
+        A shape that is neither the single nor the batched one, NaN or inf, non-positive K or J.
+
+    Notes
+    -----
+    A single jet given as a C-contiguous float64 array (and ``d1_jets``, ``d2`` likewise or
+    ``None``) with the nominal parameters takes a fast path: the robot's kernel model and
+    parameters are cached per robot in two flat buffers, finiteness is checked in the compiled
+    code and nothing is copied; the result's arrays are rows of one (5, n) array. Any other
+    input is validated (and copied) first; both paths give the same numbers.
     """
     if params is None:  # the common single call: plain float64 arrays, nominal parameters
         res = _forward_fast(robot, jets, d1_jets, d2)
