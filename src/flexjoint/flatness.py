@@ -330,15 +330,17 @@ def _all_finite(a):
 
 
 @njit(cache=True)
-def _forward_nominal0(fbuf, ibuf, qj, out):
-    """:func:`_forward_nominal` without disturbances (two arguments fewer to type per call)."""
+def _forward_nominal0(fbuf, ibuf, qj):
+    """:func:`_forward_nominal` without disturbances, into a new (5, n) array (three arguments
+    to type per call); ``None`` when ``qj`` is not finite."""
     if not _all_finite(qj):
-        return False
+        return None
     km, K, J, B, s = _unpack(fbuf, ibuf)
     n = qj.shape[1]
     z = fbuf[fbuf.shape[0] - 4 * n :]  # the zeros _pack_buffers appends
+    out = np.empty((5, n))
     _forward_one(km, qj, z[: 3 * n].reshape((3, n)), z[3 * n :], K, J, B, s, out)
-    return True
+    return out
 
 
 @njit(cache=True)
@@ -396,14 +398,19 @@ def _plain(a, shape) -> bool:
 def _forward_fast(robot, jets, d1_jets, d2):
     """The single-jet, nominal-parameter :func:`forward` without Python-side validation copies;
     ``None`` when the input is not of the plain kind (the full path then validates)."""
-    n, fbuf, ibuf, z1, z2 = _fast_arrays(robot)
-    if not _plain(jets, (5, n)):
+    cache = _FAST.get(id(robot))
+    n, fbuf, ibuf, z1, z2 = _fast_arrays(robot) if cache is None else cache
+    if not (type(jets) is np.ndarray and jets.dtype is _F64 and jets.shape == (5, n)
+            and jets.flags.c_contiguous):
         return None
     if d1_jets is None and d2 is None:
-        out = np.empty((5, n))
-        if not _forward_nominal0(fbuf, ibuf, jets, out):
+        out = _forward_nominal0(fbuf, ibuf, jets)
+        if out is None:
             return None
-        return _forward_result(out)
+        res = object.__new__(ForwardResult)  # as _forward_result, one call fewer
+        res.__dict__.update(theta=out[0], dtheta=out[1], ddtheta=out[2], tau=out[3],
+                            gamma=out[4])
+        return res
     if d1_jets is None:
         d1_jets = z1
     elif not _plain(d1_jets, (3, n)):
