@@ -329,3 +329,22 @@ def test_joint_kinds_are_resolved_once_when_packing(models):
     # prismatic −z → v_z (sign −1), RX → ω_x
     np.testing.assert_array_equal(km.dof, [5, -1, -1, 0, 4, 2, 3])
     np.testing.assert_array_equal(km.jsign, [1, 1, 1, 1, -1, -1, 1])
+
+
+@pytest.mark.parametrize("name", ["ur5", "all-kinds", "paper-printed", "two-link-physical"])
+def test_aba_state_into_equals_aba_into(name, models):
+    """The state-vector entry point reads ``q = x[:n]``, ``v = x[n:2n]``: same numbers exactly."""
+    if name in models:
+        km = K.pack_pinocchio(models[name])
+    else:
+        from flexjoint.links import TABLE1_LINK_PARAMS
+
+        km = K.closed_form_model(name, dict(TABLE1_LINK_PARAMS))
+    n = km.parent.shape[0]
+    ws = K.aba_workspace(n)
+    a, b = np.empty(n), np.empty(n)
+    for q, v, _, tau, s in _states(n, 10):
+        x = np.concatenate([q, v, q + 0.1, v])
+        K.aba_into(km, q, v, tau, s, True, ws, a)
+        K.aba_state_into(km, x, tau, s, True, ws, b)
+        np.testing.assert_array_equal(a, b)

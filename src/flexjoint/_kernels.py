@@ -26,7 +26,8 @@ is equivalent to gravity at all times), so the base jets are ``(0, −g, 0, …)
 inertia may carry a time-varying scale ``s_b(t)`` (mass and rotational inertia together); the
 body force is linear in it, so its jets enter by one more Leibniz product.
 
-The per-call kernels of the closed loop (:func:`aba_into`, :func:`crba_into`, :func:`rnea_into`)
+The per-call kernels of the closed loop (:func:`aba_into`, :func:`aba_state_into`, :func:`crba_into`,
+:func:`rnea_into`)
 work on 3-vectors: a placement is ``(R, p)``, a body inertia is ``(m, h = m c, I_o)`` with ``I_o``
 the rotational inertia about the joint-frame origin, an articulated or composite inertia is the
 symmetric 6×6 ``[[A, B], [Bᵀ, C]]`` moved to the parent frame block by block
@@ -937,8 +938,9 @@ def aba(km, q, v, tau, s, grav=True):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _aba_forward_pass(km, q, v, s, ws):
-    """ABA pass 1: placements, velocities, bias accelerations, body inertias and bias forces."""
+def _aba_forward_pass(km, q, v, s, ws, vo=0):
+    """ABA pass 1: placements, velocities, bias accelerations, body inertias and bias forces
+    (``q̇_i = v[vo + i]``: ``v`` may be the whole state vector)."""
     X, V, C, IA, P, U, Du, A = ws
     for i in range(km.dof.shape[0]):
         _placement_into(km, i, q[i], X)
@@ -948,8 +950,8 @@ def _aba_forward_pass(km, q, v, s, ws):
         else:
             for c in range(6):
                 V[i, c] = 0.0
-        _add_joint_motion(km, i, v[i], V, i)
-        _bias_into(km, i, v[i], V, C)
+        _add_joint_motion(km, i, v[vo + i], V, i)
+        _bias_into(km, i, v[vo + i], V, C)
         _body_inertia_into(km, i, s[i], IA)
         v0, v1, v2, w0, w1, w2 = V[i, 0], V[i, 1], V[i, 2], V[i, 3], V[i, 4], V[i, 5]
         f0, f1, f2, n0, n1, n2 = _body_mul(km, i, s[i], v0, v1, v2, w0, w1, w2)
@@ -1063,6 +1065,23 @@ def aba_into(km, q, v, tau, s, grav, ws, qdd):
     _aba_backward_pass(km, tau, ws)
     _aba_acceleration_pass(km, grav, ws, qdd)
     kind, m1, m2, l1, l2, g, q0, q1, v0, v1, t0, t1 = _closed_inputs(km, q, v, tau, s)
+    if kind != CHAIN:
+        a0, a1 = _closed_fd(kind, m1, m2, l1, l2, g, q0, q1, v0, v1, t0, t1, grav)
+        qdd[0] = a0
+        qdd[1] = a1
+
+
+@njit(cache=True, error_model="numpy")
+def aba_state_into(km, x, tau, s, grav, ws, qdd):
+    """:func:`aba_into` at ``q = x[:n]``, ``v = x[n:2n]`` of a state vector ``x`` (≥ 2n,)
+    without slicing it (a view per call costs reference counts in a compiled RK4 stage)."""
+    n = qdd.shape[0]
+    _aba_forward_pass(km, x, x, s, ws, n)
+    _aba_backward_pass(km, tau, ws)
+    _aba_acceleration_pass(km, grav, ws, qdd)
+    j = 1 if n > 1 else 0  # the closed form's scalars, read outside the branch (see aba_into)
+    kind, m1, m2, l1, l2, g = km.kind, km.cf[0] * s[0], km.cf[1] * s[j], km.cf[2], km.cf[3], km.cf[4]
+    q0, q1, v0, v1, t0, t1 = x[0], x[j], x[n], x[n + j], tau[0], tau[j]
     if kind != CHAIN:
         a0, a1 = _closed_fd(kind, m1, m2, l1, l2, g, q0, q1, v0, v1, t0, t1, grav)
         qdd[0] = a0
