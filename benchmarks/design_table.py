@@ -9,8 +9,11 @@ scenario), then
 - *arm*: :func:`flexjoint.scenarios.arm_scenario` (±10 % K, J, masses, d1/d2 sized to gravity),
   10 s: status and the largest |e| over the last second (target ≤ 1e-2 rad);
 - *ω_o needed*: the smallest ω_o (bisection on log ω_o, 7 steps, the other gains from the design)
-  for which the nominal run meets its target; without and with ``compensation="model"`` (the
-  latter only where the controllers accept it).
+  for which the nominal run meets its target; without and with ``compensation="model"``;
+- *model comp.*: the compensated design (``design(robot, compensation="model")``, rule R1m in
+  place of R1, at its own dt) and its nominal run; its bisection starts from its ω_o;
+- *why*: for every missed target, the reasons computed from the row (run status, the reference
+  torque against the limits, saturated samples, the sampled margin against the α/α0 range).
 
 Robots: the physical two-link (its URDF data), the example-robot-data arms with the scaling
 benchmark's uniform spring data (``bench.ARM_SPRING``: K = 1000 N·m/rad, J = 0.5 kg·m²,
@@ -20,7 +23,8 @@ same rule for every row; nothing is tuned per row. Where ``dt = 1e-4`` cannot ca
 modes need, the runs use the design's ``dt_suggested``.
 
 Usage: ``python benchmarks/design_table.py [--only NAME,...] [--out benchmarks/results/design_table]``;
-writes ``<out>.json`` after every row and ``<out>.md`` at the end.
+writes ``<out>.json`` and ``<out>.md`` after every row. Rows in parallel: one process per
+``--only`` list with its own ``--out``, then ``--merge A.json B.json``.
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -72,15 +77,19 @@ def nominal(robot, dt):
     return scenarios.arm_scenario(robot, variation=0.0, d1_fraction=0.0, d2_fraction=0.0, duration=3.0, dt=dt)
 
 
-def omega_o_needed(robot, d, dt, compensation=None, steps=7) -> float | None:
-    """Smallest ω_o meeting the nominal target, ω_c and λ from the design (None: not within 4× the design's)."""
+def omega_o_needed(robot, d, dt, compensation=None, steps=7, known=None) -> float | None:
+    """Smallest ω_o meeting the nominal target, ω_c and λ from the design ``d`` (None: not within 4×
+    the design's ω_o). ``known``: ω_o → already measured pass/fail (the design-default run)."""
     from flexjoint import controllers as ctl
 
+    cache = dict(known or {})
+
     def ok(wo):
-        extra = {} if compensation is None else {"compensation": compensation}
-        c = ctl.CSMC.from_bandwidth(robot.n, omega_c=d.omega_c, omega_o=wo, m=d.order, lam=d.lam, **extra)
-        r = run(robot, c, nominal(robot, dt))
-        return r["status"] == "ok" and r["max_abs_error_last_s"] <= NOMINAL_TARGET
+        if wo not in cache:
+            extra = {} if compensation is None else {"compensation": compensation}
+            c = ctl.CSMC.from_bandwidth(robot.n, omega_c=d.omega_c, omega_o=wo, m=d.order, lam=d.lam, **extra)
+            cache[wo] = meets_nominal(run(robot, c, nominal(robot, dt)))
+        return cache[wo]
 
     hi = d.omega_o
     if not ok(hi):
@@ -97,6 +106,10 @@ def omega_o_needed(robot, d, dt, compensation=None, steps=7) -> float | None:
     return math.exp(b)
 
 
+def meets_nominal(r: dict) -> bool:
+    return r["status"] == "ok" and r["max_abs_error_last_s"] <= NOMINAL_TARGET
+
+
 def torque_ratio(robot, dt) -> float:
     """The torque the arm scenario's reference needs (exact flatness map) over the URDF limit, max over joints."""
     from flexjoint.design import _reference_torque_ratio
@@ -105,22 +118,58 @@ def torque_ratio(robot, dt) -> float:
     return _reference_torque_ratio(robot, sc, np.linspace(0.0, sc.duration, 201))
 
 
+def designed(robot, compensation=None):
+    """The design at dt = 1e-4, or at its ``dt_suggested`` when 1e-4 cannot carry its ω_o."""
+    d = design(robot, compensation=compensation)
+    dt = d.dt if d.dt_ok else d.dt_suggested
+    return (d, dt) if dt == d.dt else (design(robot, dt=dt, compensation=compensation), dt)
+
+
 def row(name: str) -> dict:
     robot = make_robot(name)
-    d = design(robot)
-    dt = d.dt if d.dt_ok else d.dt_suggested
-    if dt != d.dt:
-        d = design(robot, dt=dt)
-    out = {"robot": name, "n": robot.n, "design": d.to_dict(), "dt_used": dt,
+    d, dt = designed(robot)
+    out = {"robot": name, "n": robot.n, "design": d.to_dict(), "dt_used": dt, "load_average_start": os.getloadavg(),
            "nominal": run(robot, d.controller(), nominal(robot, dt)),
            "arm": run(robot, d.controller(), scenarios.arm_scenario(robot, dt=dt))}
     out["reference_torque_ratio"] = torque_ratio(robot, dt)
-    out["omega_o_needed"] = omega_o_needed(robot, d, dt)
-    try:
-        out["omega_o_needed_model_compensation"] = omega_o_needed(robot, d, dt, compensation="model")
-    except TypeError as exc:  # the laws do not take compensation= yet
-        out["omega_o_needed_model_compensation"] = None
-        out["model_compensation_note"] = f"not available: {exc}"
+    out["omega_o_needed"] = omega_o_needed(robot, d, dt, known={d.omega_o: meets_nominal(out["nominal"])})
+    dc, dtc = designed(robot, "model")
+    out["design_model_compensation"] = dc.to_dict()
+    out["dt_used_model_compensation"] = dtc
+    out["nominal_model_compensation"] = run(robot, dc.controller(), nominal(robot, dtc))
+    out["omega_o_needed_model_compensation"] = omega_o_needed(
+        robot, dc, dtc, compensation="model", known={dc.omega_o: meets_nominal(out["nominal_model_compensation"])})
+    out["load_average_end"] = os.getloadavg()
+    out["why"] = why(out)
+    return out
+
+
+def why(r: dict) -> list[str]:
+    """Computed reasons for every missed target of a row (empty when all are met)."""
+    out = []
+    runs = (("nominal", r["nominal"], NOMINAL_TARGET), ("arm", r["arm"], ARM_TARGET),
+            ("nominal, model comp.", r.get("nominal_model_compensation"), NOMINAL_TARGET))
+    for label, res, target in runs:
+        if res is None:
+            continue
+        err = res["max_abs_error_last_s"]
+        if res["status"] == "ok" and err is not None and math.isfinite(err) and err <= target:
+            continue
+        reasons = []
+        if res["status"] != "ok":
+            reasons.append(res["status"].split(";")[0])
+        tr = r.get("reference_torque_ratio")
+        if tr is not None and math.isfinite(tr) and tr > 1.0:
+            reasons.append(f"the reference needs {tr:.2g}× the torque limit")
+        if res.get("saturated_fraction") and res["saturated_fraction"] > 0:
+            reasons.append(f"torque saturated in {100 * res['saturated_fraction']:.2g} % of the samples")
+        d = r["design_model_compensation"] if "comp" in label else r["design"]
+        if not d.get("margin_ok", True):
+            reasons.append("the scenario's α/α0 range leaves the sampled margin")
+        if not reasons:
+            reasons.append(f"max abs(e) {fmt(err, '.2e')} rad above {target:g} without saturation "
+                           "or infeasible torque")
+        out.append(f"{label}: " + "; ".join(reasons))
     return out
 
 
@@ -140,12 +189,17 @@ def markdown(rows: list[dict], data: dict | None = None) -> str:
                "Arm status 'ok' only says the run did not diverge; compare the error with the target.\n\n")
     head = ("| robot | n | elastic modes [rad/s] | ω_o | ω_c | λ | dt [s] | margin (sampled) | r range | "
             "ref. torque / limit | nominal 3 s: max abs(e) last 1 s [rad] | arm 10 s: status, max abs(e) last 1 s [rad] | "
-            "ω_o needed | ω_o needed, model comp. |\n" + "|---" * 14 + "|")
+            "ω_o needed | ω_o, model comp. (design, dt) | nominal 3 s, model comp.: max abs(e) last 1 s [rad] | "
+            "ω_o needed, model comp. | load avg (start, end) | missed targets: why |\n" + "|---" * 18 + "|")
     lines = [head]
     for r in rows:
         d = r["design"]
+        dc = r.get("design_model_compensation") or {}
+        nc = r.get("nominal_model_compensation") or {}
         arm = r["arm"]
         status = "ok" if arm["status"] == "ok" else arm["status"].split(":")[0]
+        la = [r.get("load_average_start"), r.get("load_average_end")]
+        load = ", ".join(fmt(v[0], ".1f") if v else "—" for v in la)
         lines.append(
             f"| {r['robot']} | {r['n']} | {fmt(d['elastic_modes_rad_s'][0])}–{fmt(d['elastic_modes_rad_s'][1])} | "
             f"{fmt(d['omega_o'], '.4g')} | {fmt(d['omega_c'], '.3g')} | {fmt(d['lam'], '.3g')} | {r['dt_used']:g} | "
@@ -153,7 +207,10 @@ def markdown(rows: list[dict], data: dict | None = None) -> str:
             f"{fmt(r.get('reference_torque_ratio'), '.2g')} | "
             f"{fmt(r['nominal']['max_abs_error_last_s'], '.2e')} ({r['nominal']['status'].split(':')[0]}) | "
             f"{status}, {fmt(arm['max_abs_error_last_s'], '.2e')} | {fmt(r['omega_o_needed'], '.4g')} | "
-            f"{fmt(r.get('omega_o_needed_model_compensation'), '.4g')} |")
+            f"{fmt(dc.get('omega_o'), '.4g')}, {fmt(r.get('dt_used_model_compensation'), 'g')} | "
+            f"{fmt(nc.get('max_abs_error_last_s'), '.2e')} ({(nc.get('status') or '—').split(':')[0]}) | "
+            f"{fmt(r.get('omega_o_needed_model_compensation'), '.4g')} | {load} | "
+            f"{'; '.join(r.get('why', [])) or '—'} |")
     return pre + "\n".join(lines) + "\n"
 
 
@@ -163,9 +220,13 @@ def main(argv=None) -> int:
     p.add_argument("--out", type=Path, default=Path("benchmarks/results/design_table"))
     p.add_argument("--backfill-torque", action="store_true",
                    help="only add reference_torque_ratio to the rows already in <out>.json and re-render")
+    p.add_argument("--merge", nargs="+", type=Path, default=None, metavar="JSON",
+                   help="only combine the rows of these result files (parallel runs with --out each) into <out>")
     args = p.parse_args(argv)
     if args.backfill_torque:
         return backfill(args.out)
+    if args.merge:
+        return merge(args.merge, args.out)
     names = args.only.split(",") if args.only else list(ROWS)
     js = args.out.with_suffix(".json")
     old = json.loads(js.read_text())["rows"] if js.exists() else []
@@ -178,7 +239,8 @@ def main(argv=None) -> int:
         r = rows[name]
         print(f"{name}: nominal {r['nominal']['status'][:40]} {fmt(r['nominal']['max_abs_error_last_s'])}, "
               f"arm {r['arm']['status'][:40]} {fmt(r['arm']['max_abs_error_last_s'])}, "
-              f"ω_o needed {fmt(r['omega_o_needed'])} ({r['row_wall_s']:.0f} s)", file=sys.stderr, flush=True)
+              f"ω_o needed {fmt(r['omega_o_needed'])}, model comp. {fmt(r['omega_o_needed_model_compensation'])} "
+              f"({r['row_wall_s']:.0f} s)", file=sys.stderr, flush=True)
         ordered = [rows[k] for k in ROWS if k in rows] + [v for k, v in rows.items() if k not in ROWS]
         data = {"command": " ".join(["python"] + sys.argv), "machine": bench.machine_info(),
                 "versions": versions(), "targets": {"nominal": NOMINAL_TARGET, "arm": ARM_TARGET},
@@ -187,6 +249,25 @@ def main(argv=None) -> int:
         js.write_text(json.dumps(data, indent=1, default=lambda o: None, allow_nan=False)
                       if False else json.dumps(_clean(data), indent=1))
         args.out.with_suffix(".md").write_text(markdown(ordered, data))
+    return 0
+
+
+def merge(parts: list[Path], out: Path) -> int:
+    """Rows of several result files (the later file wins per robot) into ``<out>.json/.md``."""
+    rows, commands, walls = {}, [], []
+    for part in parts:
+        data = json.loads(part.read_text())
+        rows.update({r["robot"]: r for r in data["rows"]})
+        commands.append(data["command"])
+        walls.append(data["wall_time_s"])
+    ordered = [rows[k] for k in ROWS if k in rows] + [v for k, v in rows.items() if k not in ROWS]
+    data = {"command": " & ".join(commands) + " (in parallel), then " + " ".join(["python"] + sys.argv),
+            "machine": bench.machine_info(), "versions": versions(),
+            "targets": {"nominal": NOMINAL_TARGET, "arm": ARM_TARGET}, "wall_time_s": max(walls), "rows": ordered}
+    js = out.with_suffix(".json")
+    js.parent.mkdir(parents=True, exist_ok=True)
+    js.write_text(json.dumps(_clean(data), indent=1))
+    out.with_suffix(".md").write_text(markdown(ordered, data))
     return 0
 
 

@@ -36,7 +36,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 __all__ = ["input_gain_margin", "alpha_ratio", "frozen_growth_rate", "elastic_modes", "ElasticModes",
-           "sampled_margin", "design", "Design", "DesignRules"]
+           "residual_stiffness", "compensated_stiffness_interval", "sampled_margin", "design", "Design",
+           "DesignRules"]
 
 
 def _chain_closed_loop(m: int, omega_o: float, omega_c: float, g: float) -> np.ndarray:
@@ -75,6 +76,55 @@ def input_gain_margin(m: int, omega_o: float = 40.0, omega_c: float = 9.0) -> tu
         return np.linalg.eigvals(_chain_closed_loop(m, omega_o, omega_c, g)).real.max() < 0
 
     return _stable_interval(stable)
+
+
+def _compensated_closed_loop(m: int, omega_o: float, omega_c: float, mu: float) -> np.ndarray:
+    """Continuous closed loop of one mode with model compensation, state (Λ0…Λ3, z).
+
+    Plant ``Λ⁗ = u + μ (Λ̂_2 − Λ̈)``: the nominal flatness map evaluated on the estimates removes
+    ``α0 Γ(q, Λ̂_1, Λ̂_2, Λ̂_3)`` instead of ``α0 Γ(q, q̇, q̈, q⃛)``, leaving the stiffness ``μ``
+    (an eigenvalue of :func:`residual_stiffness`) acting on the observer's error; the observer
+    input is ``u`` (eq. 13's linear part, regulation, τ_v = 0)."""
+    A = _chain_closed_loop(m, omega_o, omega_c, 1.0)
+    A[3, 2] -= mu
+    A[3, 4 + 2] += mu
+    return A
+
+
+def compensated_stiffness_interval(m: int) -> tuple[float, float]:
+    r"""Interval ``(a, b)`` of ``μ/ω_o²`` for which the compensated loop of one mode is stable.
+
+    With model compensation the plant seen by the GPIO(m) + eq. (13) loop is
+    ``Λ⁗ = u + μ (Λ̂_2 − Λ̈)`` (:func:`_compensated_closed_loop`), μ an eigenvalue of
+    :func:`residual_stiffness`. The residual is a feedback on the estimation error only, so the
+    loop separates: its eigenvalues are the law's ``−ω_c`` (four) and those of the observer's
+    error loop, which depend on ``μ/ω_o²`` and m alone (not on ω_c). Because the observer and the
+    law are the same on every joint, the n-joint linear loop splits into one such loop per
+    eigenvalue of W. Found by doubling outwards from 0 and 40 bisections (relative 1e-12);
+    m = 5: b ≈ 1.41, i.e. stable for ``ω_o > 0.84 √μ``.
+    """
+    def stable(x):
+        ev = np.linalg.eigvals(_scaled(_compensated_closed_loop(m, 1.0, 0.1, x), 1.0, m))
+        return ev.real.max() < 0
+
+    def edge(sign):
+        inside, out = 0.0, sign * 0.25
+        while stable(out):
+            inside, out = out, 2 * out
+            if abs(out) > 1e6:
+                return sign * math.inf
+        for _ in range(40):
+            mid = 0.5 * (inside + out)
+            inside, out = (mid, out) if stable(mid) else (inside, mid)
+        return inside
+
+    return edge(-1.0), edge(+1.0)
+
+
+def _scaled(A: np.ndarray, rho: float, m: int) -> np.ndarray:
+    """``A`` of a (Λ0…Λ3, z) loop in the basis scaled by ``ρ^{−k}`` (same eigenvalues)."""
+    d = np.concatenate((rho ** -np.arange(4.0), rho ** -np.arange(float(m + 4))))
+    return d[:, None] * A / d[None, :]
 
 
 def _stable_interval(stable, step: float = 0.005, r_max: float = 10.0, iters: int = 20) -> tuple[float, float]:
@@ -197,6 +247,12 @@ class ElasticModes:
     gravity_highest : float
         Largest ``√|λ(M⁻¹ ∂G/∂q)|`` over the same configurations [rad/s]: the rate gravity's
         stiffness (left out of the modes) adds to the link side; a design input, not a mode.
+    residual_stiffness : (float, float)
+        Smallest and largest real part of the eigenvalues of ``W(q) = α0(q)(J + M(q)) +
+        M(q)⁻¹ ∂G/∂q`` over the same configurations [rad²/s²]: the coefficient of ``q̈`` in
+        ``α0 Γ`` (:func:`residual_stiffness`), which model compensation leaves acting on the
+        observer's error ``Λ̂_2 − q̈``. Without gravity its eigenvalues are the squared elastic
+        frequencies.
     """
 
     q: np.ndarray
@@ -207,13 +263,15 @@ class ElasticModes:
     q_highest: np.ndarray
     samples: int
     gravity_highest: float = 0.0
+    residual_stiffness: tuple = (math.nan, math.nan)
 
     def to_dict(self) -> dict:
         """JSON-safe copy (lists and floats)."""
         return {"q": self.q.tolist(), "at_q_rad_s": self.at_q.tolist(), "lowest_rad_s": float(self.lowest),
                 "highest_rad_s": float(self.highest), "q_lowest": self.q_lowest.tolist(),
                 "q_highest": self.q_highest.tolist(), "samples": int(self.samples),
-                "gravity_highest_rad_s": float(self.gravity_highest)}
+                "gravity_highest_rad_s": float(self.gravity_highest),
+                "residual_stiffness_rad2_s2": [float(v) for v in self.residual_stiffness]}
 
 
 def _modes_at(robot: Any, q: np.ndarray) -> np.ndarray:
@@ -271,14 +329,15 @@ def elastic_modes(robot: Any, q: ArrayLike | None = None, *, samples: int = 64, 
     w = np.array([_modes_at(robot, c) for c in configs])
     i_lo, i_hi = int(np.argmin(w[:, 0])), int(np.argmax(w[:, -1]))
     wg = max(_gravity_rate(robot, c) for c in configs)
+    mu = np.array([residual_stiffness(robot, c) for c in configs])
     return ElasticModes(q=q, at_q=w[0], lowest=float(w[i_lo, 0]), highest=float(w[i_hi, -1]),
                         q_lowest=configs[i_lo], q_highest=configs[i_hi], samples=int(samples),
-                        gravity_highest=float(wg))
+                        gravity_highest=float(wg), residual_stiffness=(float(mu.min()), float(mu.max())))
 
 
-def _gravity_rate(robot: Any, q: np.ndarray) -> float:
-    """``√ max|λ(M(q)⁻¹ ∂G/∂q)|`` [rad/s], ∂G/∂q by central differences (h = 1e-6: truncation
-    O(h²) and rounding O(ε/h) relative, far below what a design rate needs)."""
+def _gravity_jacobian(robot: Any, q: np.ndarray) -> np.ndarray:
+    """``∂G/∂q`` (n, n) [N·m/rad] by central differences (h = 1e-6: truncation O(h²) and rounding
+    O(ε/h) relative, far below what a design rate needs)."""
     n = robot.n
     h = 1e-6
     Gq = np.empty((n, n))
@@ -286,7 +345,32 @@ def _gravity_rate(robot: Any, q: np.ndarray) -> float:
         e = np.zeros(n)
         e[k] = h
         Gq[:, k] = (robot.gravity(q + e) - robot.gravity(q - e)) / (2 * h)
+    return Gq
+
+
+def _gravity_rate(robot: Any, q: np.ndarray) -> float:
+    """``√ max|λ(M(q)⁻¹ ∂G/∂q)|`` [rad/s]."""
+    Gq = _gravity_jacobian(robot, q)
     return float(np.sqrt(np.abs(np.linalg.eigvals(np.linalg.solve(robot.mass_matrix(q), Gq))).max()))
+
+
+def residual_stiffness(robot: Any, q: ArrayLike) -> tuple[float, float]:
+    r"""Smallest and largest real eigenvalue part of ``W(q) = α0 (J + M) + M⁻¹ ∂G/∂q`` [rad²/s²].
+
+    The flatness map ``τ = J K⁻¹ M q⁗ + Γ`` (eq. 3) has ``Γ = (J + M) q̈ + J K⁻¹ ∂G/∂q q̈ + …``
+    (the rest: damping, Coriolis and ``Ṁ`` terms, of order B/J or q̇). So ``α0 Γ = W q̈ + …`` with
+    ``α0 = M⁻¹ K J⁻¹``. Without gravity ``W = M⁻¹ K J⁻¹ (J + M)`` has the eigenvalues of
+    ``K (M⁻¹ + J⁻¹)``, the squared elastic frequencies (both are similar to
+    ``(J + M) M⁻¹ K J⁻¹`` or its transpose, for diagonal K, J). Gravity shifts them by
+    ``λ(M⁻¹ ∂G/∂q)``, either sign.
+    """
+    q = np.asarray(q, dtype=float)
+    M = robot.mass_matrix(q)
+    K = np.asarray(robot.K, dtype=float)
+    J = np.asarray(robot.J, dtype=float)
+    W = np.linalg.solve(M, (K / J)[:, None] * (np.diag(J) + M) + _gravity_jacobian(robot, q))
+    mu = np.linalg.eigvals(W).real
+    return float(mu.min()), float(mu.max())
 
 
 # --------------------------------------------------------------------------------------------
@@ -378,6 +462,9 @@ class DesignRules:
     ----------
     observer_mode_ratio : float
         R1: ``ω_o ≥ observer_mode_ratio · ω_e,max`` without model compensation.
+    compensation_edge_factor : float
+        R1m: with model compensation, ``ω_o ≥ compensation_edge_factor ·`` the smallest ω_o for
+        which the linearized compensated loop is stable at every residual stiffness of the arm.
     reference_ratio : float
         R2: ``ω_c ≥ reference_ratio · ω_r`` (ω_r the reference's fastest component [rad/s]);
         6 × 1.5 rad/s is the paper's ω_c = 9.
@@ -398,6 +485,7 @@ class DesignRules:
     """
 
     observer_mode_ratio: float = 3.0
+    compensation_edge_factor: float = 2.0
     reference_ratio: float = 6.0
     lowest_mode_fraction: float = 0.5
     min_ratio: float = 5.0
@@ -579,7 +667,27 @@ def design(robot: Any, *, scheme: str = "csmc", order: int | None = None, dt: fl
         stiffness enters ξ the same way (``α0 J K⁻¹ ∂G/∂q q̈ = M⁻¹ ∂G/∂q q̈``), so its rate
         ``ω_g = √|λ(M⁻¹ ∂G/∂q)|`` (:attr:`ElasticModes.gravity_highest`) counts as a mode here; it
         matters on soft arms (the generated spatial chains), not on stiff ones. With
-        ``compensation="model"`` the law removes the nominal share of ξ itself and R1 is dropped.
+        ``compensation="model"`` R1m replaces R1.
+    R1m, observer bandwidth with model compensation: ``ω_o ≥ 2 √(μ_max / b_m)`` (and
+        ``2 √(μ_min / a_m)`` when gravity makes ``μ_min < 0``).
+        The law removes ``α0 Γ̂`` with ``Γ̂ = Γ(q, Λ̂_1, Λ̂_2, Λ̂_3)``: the flatness map on the
+        estimates, not on the true derivatives. What stays in ξ is
+        ``α0 (Γ̂ − Γ) ≈ W (Λ̂_2 − q̈)`` (plus damping, Coriolis and ``Ṁ`` terms of order B/J and q̇),
+        with ``W = α0 (J + M) + M⁻¹ ∂G/∂q`` (:func:`residual_stiffness`), whose eigenvalues μ are
+        the squared elastic frequencies shifted by gravity's stiffness. So the compensation does not
+        remove the elastic loop; it moves it from the plant onto the observer's own error: the
+        GPIO estimates a ξ that is fed by its error ``Λ̂_2 − q̈`` through the gain μ. That loop is
+        independent of the law (separation) and of ω_c; per eigenvalue of W it is stable iff
+        ``a_m < μ/ω_o² < b_m`` (:func:`compensated_stiffness_interval`; m = 5: b ≈ 1.42, so
+        ``ω_o > 0.84 √μ_max``, against ≈ 1.3–2.3 ω_e,max for the plain law, where the loop also
+        involves ω_c). The edge predicts the nominal bisection within −10…+20 % (3 s, max |e| over
+        the last second ≤ 1e-4 rad, shared machine: ur5 (K = 1000, J = 0.5) 217 rad/s needed vs
+        214 predicted from the workspace's largest μ, panda 353 vs 330 at the reference's
+        configuration, two-link 18.8 vs 16.9). The factor 2 over the edge is the margin R1 keeps
+        over its own measured need; it covers the ±10 % variation of K, J and masses of the arm
+        scenario (μ ∝ K(1/M + 1/J) rises by at most 1.1/0.9, √ of it 1.11), the terms the
+        linearization leaves out, and gives the error loop a damping ratio of ≈ 0.23 instead of 0
+        at the edge. μ is taken over the same configurations as the modes.
     R2, tracking bandwidth: ``ω_c = max(6 ω_r, ω_e,min / 2)``.
         ω_r is the reference's fastest component (:func:`reference_bandwidth`); six times it keeps
         the reference well inside the loop's bandwidth (the paper's 9 rad/s for its 1.5 rad/s
@@ -623,7 +731,7 @@ def design(robot: Any, *, scheme: str = "csmc", order: int | None = None, dt: fl
     omega_o, omega_c, lam : float, optional
         Explicit gains [rad/s, rad/s, rad/s⁵]; each replaces its rule.
     compensation : {None, "model"}
-        Passed to the law (see :meth:`Design.controller`); "model" drops R1.
+        Passed to the law (see :meth:`Design.controller`); "model" replaces R1 by R1m.
     discretization : {"matched", "zoh", "euler"}
         The GPIO discretization checked.
     samples, seed : int
@@ -694,7 +802,7 @@ def _reference_torque_ratio(robot: Any, scenario: Any, t: np.ndarray) -> float:
 
 
 def _choose_gains(m, modes, w_r, r_range, omega_o, omega_c, lam, scheme, compensation, rules):
-    """Rules R1–R4 of :func:`design`; returns (gains, rule descriptions, notes)."""
+    """Rules R1 (or R1m), R2–R4 of :func:`design`; returns (gains, rule descriptions, notes)."""
     text, notes = {}, []
     if omega_c is None:
         by_ref, by_mode = rules.reference_ratio * w_r, rules.lowest_mode_fraction * modes.lowest
@@ -718,8 +826,10 @@ def _choose_gains(m, modes, w_r, r_range, omega_o, omega_c, lam, scheme, compens
             text["omega_o"] = (f"max(R1: {rules.observer_mode_ratio:g}·{which} = {by_modes:.4g}, "
                                f"R3: {ratio:.3g}·ω_c = {by_margin:.4g}) rad/s")
         else:
-            omega_o = by_margin
-            text["omega_o"] = f"R3: {ratio:.3g}·ω_c = {by_margin:.4g} rad/s (model compensation: no R1)"
+            by_residual, edge = _compensated_observer_bandwidth(m, modes.residual_stiffness, rules)
+            omega_o = max(by_residual, by_margin)
+            text["omega_o"] = (f"max(R1m: {rules.compensation_edge_factor:g}·{edge:.4g} = {by_residual:.4g}, "
+                               f"R3: {ratio:.3g}·ω_c = {by_margin:.4g}) rad/s (model compensation)")
     else:
         text["omega_o"] = "given"
     if scheme == "csmc":
@@ -732,6 +842,20 @@ def _choose_gains(m, modes, w_r, r_range, omega_o, omega_c, lam, scheme, compens
     else:
         lam = None
     return {"omega_o": float(omega_o), "omega_c": omega_c, "lam": lam}, text, notes
+
+
+def _compensated_observer_bandwidth(m: int, mu_range: tuple, rules: "DesignRules") -> tuple[float, float]:
+    """R1m of :func:`design`: ``(factor · edge, edge)`` [rad/s], the edge the smallest ω_o whose
+    compensated error loop is stable for every residual stiffness μ in ``mu_range`` [rad²/s²]
+    (:func:`compensated_stiffness_interval`: ``μ < b ω_o²`` and, for negative μ, ``μ > a ω_o²``)."""
+    a, b = compensated_stiffness_interval(m)
+    lo, hi = (float(v) for v in mu_range)
+    edge = 0.0
+    if math.isfinite(hi) and hi > 0 and math.isfinite(b):
+        edge = max(edge, math.sqrt(hi / b))
+    if math.isfinite(lo) and lo < 0 and math.isfinite(a):
+        edge = max(edge, math.sqrt(lo / a))
+    return rules.compensation_edge_factor * edge, edge
 
 
 def _check_sampling(m, omega_o, omega_c, dt, w_max, discretization, rules) -> dict:
