@@ -216,6 +216,99 @@ def test_design_controller_and_explicit_gains():
         design.design(robot, scheme="pid")
 
 
+# ----------------------------------------------------------------------------------------------
+# model compensation: the residual stiffness, its error loop, the compensated design
+
+
+def test_residual_stiffness_is_the_squared_mode_shifted_by_gravity(tmp_path):
+    """One joint: W = α0 (J + M) + M⁻¹ ∂G/∂q = K(1/M + 1/J) + G'(q)/M. About z (gravity along z)
+    G' = 0 and W is the squared closed-form mode; the pendulum about y shifts it by
+    ±m g l sin q / M (the sign flips with q)."""
+    K, J = 500.0, 0.3
+    flat = one_joint(tmp_path, izz=0.7, stiffness=K, motor_inertia=J, motor_damping=0.1)
+    lo, hi = design.residual_stiffness(flat, [0.3])
+    assert lo == pytest.approx(K * (1 / 0.7 + 1 / J), rel=1e-12) and hi == pytest.approx(lo, rel=1e-12)
+    m, l, Iyy, g = 2.0, 0.4, 0.05, 9.81
+    pend = one_joint(tmp_path, mass=m, com=f"{l} 0 0", axis="0 1 0", iyy=Iyy, stiffness=K, motor_inertia=J,
+                     motor_damping=0.1)
+    Mq = Iyy + m * l**2
+    shifts = []
+    for q in (0.5, -0.5):
+        mu, _ = design.residual_stiffness(pend, [q])
+        shifts.append(mu - K * (1 / Mq + 1 / J))
+        # ∂G/∂q by central differences, h = 1e-6: error ~ h² + ε/h ≈ 1e-10 relative to m g l
+        assert abs(shifts[-1]) == pytest.approx(m * g * l * math.sin(0.5) / Mq, rel=1e-6)
+    assert shifts[0] * shifts[1] < 0
+    modes = design.elastic_modes(pend, [0.5], samples=8)
+    assert modes.residual_stiffness[0] <= K * (1 / Mq + 1 / J) - abs(shifts[0]) * (1 - 1e-6) or \
+        modes.residual_stiffness[1] >= K * (1 / Mq + 1 / J) + abs(shifts[0]) * (1 - 1e-6)
+
+
+@pytest.mark.parametrize("m", [1, 3, 5])
+def test_compensated_edges_are_where_the_closed_form_error_polynomial_crosses(m):
+    """With ξ = μ(Λ̂_2 − Λ̈) the GPIO's error obeys, from z_0 = y − e_0, z_{k+1} = s z_k − l_k e_0:
+    e_2 = (s² + l_0 s + l_1) e_0 and e_0 = s^m ξ / (s + ω_o)^N, so its characteristic polynomial
+    is (s + ω_o)^N + μ s^m (s² + N ω_o s + C(N, 2) ω_o²), N = m + 4, without ω_c (separation).
+    Its roots at μ = edge·(1 ∓ 1e-6) lie on either side of the imaginary axis: the roots there
+    are simple and move by ~1e-7 while root finding errs by ~1e-12."""
+    N = m + 4
+    a, b = design.compensated_stiffness_interval(m)
+    assert a < 0 < b
+
+    def growth(mu, wo=1.0):
+        p = np.poly1d(np.poly(np.full(N, -wo)))
+        q = np.poly1d([1.0, N * wo, math.comb(N, 2) * wo**2]) * np.poly1d([1.0] + [0.0] * m)
+        return (p + mu * q).roots.real.max()
+
+    for edge in (a, b):
+        assert growth(edge * (1 - 1e-6)) < 0 < growth(edge * (1 + 1e-6))
+    # the full loop (plant, GPIO, law) is as slow as the error polynomial whatever ω_c is, as long
+    # as the law's own −ω_c (four) are faster; the slowest roots are simple: rel 1e-6
+    for wo, wc in ((50.0, 30.0), (400.0, 1000.0)):
+        A = design._compensated_closed_loop(m, wo, wc, 0.5 * b * wo**2)
+        g_full = np.linalg.eigvals(design._scaled(A, wo, m)).real.max()
+        assert g_full == pytest.approx(growth(0.5 * b * wo**2, wo), rel=1e-6)
+
+
+@pytest.fixture(scope="module")
+def ur5():
+    from flexjoint import bench
+
+    return flexjoint.load("ur5", **bench.ARM_SPRING)  # the scaling benchmark's spring data
+
+
+def test_model_compensation_lowers_the_observer_bandwidth_and_tracks_on_ur5(ur5):
+    """ur5, K = 1000, J = 0.5, B = 1 on every joint, the arm scenario's reference with no
+    variation and no disturbance (so R3 asks only 5 ω_c and the mode rules set ω_o), 1.5 s.
+
+    At the compensated design's ω_o (R1m: twice the error loop's stability edge) this machine
+    measured max |e| over the last 0.5 s = 1.2e-6 rad; at the edge itself 2.4e-5 rad (the error
+    loop undamped), and at 0.7 × the edge 0.4 rad and growing. The run is deterministic (fixed
+    step, no noise), so the bound need not cover scatter: 1e-5 rad sits between the designed
+    loop (8× below) and the loop at its edge (2.4× above), i.e. the test fails when the rule's
+    margin is lost. Below the edge the error must pass 1e-2 rad (the arm target): the edge is real.
+    """
+    from flexjoint import controllers, simulate
+
+    sc = scenarios.arm_scenario(ur5, variation=0.0, d1_fraction=0.0, d2_fraction=0.0, duration=1.5, dt=1e-4)
+    plain = design.design(ur5, scenario=sc)
+    comp = design.design(ur5, scenario=sc, compensation="model")
+    a, b = design.compensated_stiffness_interval(5)
+    edge = math.sqrt(comp.modes.residual_stiffness[1] / b)
+    assert comp.omega_o == pytest.approx(2 * edge, rel=1e-12) and "R1m" in comp.rules["omega_o"]
+    assert comp.omega_o < 0.6 * plain.omega_o  # 2 · 0.84 · ω_e,max against R1's 3 ω_e,max
+    assert comp.omega_c == plain.omega_c and comp.dt_ok
+
+    def last_error(wo):
+        c = controllers.CSMC.from_bandwidth(ur5.n, omega_c=comp.omega_c, omega_o=wo, m=5, lam=comp.lam,
+                                            compensation="model")
+        res = simulate.simulate(ur5, c, sc, compute_xi=False, progress=False, log_every=10)
+        return np.abs(res.error[res.t >= 1.0 - 1e-9]).max() if res.ok else math.inf
+
+    assert last_error(comp.omega_o) <= 1e-5
+    assert last_error(0.7 * edge) > 1e-2
+
+
 def test_cli_design_json_keys(capsys):
     code = cli.main(["design", "two-link", "--samples", "4", "--json"])
     assert code == 0
