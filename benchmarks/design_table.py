@@ -162,7 +162,7 @@ def why(r: dict) -> list[str]:
         if tr is not None and math.isfinite(tr) and tr > 1.0:
             reasons.append(f"the reference needs {tr:.2g}× the torque limit")
         if res.get("saturated_fraction") and res["saturated_fraction"] > 0:
-            reasons.append(f"torque saturated in {100 * res['saturated_fraction']:.2g} % of the samples")
+            reasons.append(f"torque saturated in {100 * res['saturated_fraction']:.3g} % of the joint samples")
         d = r["design_model_compensation"] if "comp" in label else r["design"]
         if not d.get("margin_ok", True):
             reasons.append("the scenario's α/α0 range leaves the sampled margin")
@@ -177,6 +177,13 @@ def fmt(x, spec=".3g"):
     return "—" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, spec)
 
 
+def needed(x, omega_c) -> str:
+    """An ω_o-needed cell: '≤ x' when the bisection stopped at its floor (see :func:`omega_o_needed`)."""
+    if x is None or omega_c is None:
+        return fmt(x)
+    return ("≤ " if x == max(1.5 * omega_c, 1.0) else "") + fmt(x, ".4g")
+
+
 def markdown(rows: list[dict], data: dict | None = None) -> str:
     """The table (and, given the whole result, the command, machine and versions above it)."""
     pre = ""
@@ -186,7 +193,11 @@ def markdown(rows: list[dict], data: dict | None = None) -> str:
                f"{m.get('cpu_count', '?')} cores, load average {m.get('load_average', '?')} (shared); "
                f"versions: " + ", ".join(f"{k} {val}" for k, val in v.items()) + ". "
                f"Targets: nominal ≤ {NOMINAL_TARGET:g} rad, arm ≤ {ARM_TARGET:g} rad (max abs(e) over the last second). "
-               "Arm status 'ok' only says the run did not diverge; compare the error with the target.\n\n")
+               "Arm status 'ok' only says the run did not diverge; compare the error with the target. "
+               "ω_o needed: the smallest ω_o whose nominal run meets its target (bisection on log ω_o, the other "
+               "gains from the design); '≤ x' where the bisection's floor x = 1.5 ω_c already meets it, '—' where "
+               "4× the design's ω_o does not. Model comp.: the compensated design (rule R1m instead of R1) at its "
+               "own dt.\n\n")
     head = ("| robot | n | elastic modes [rad/s] | ω_o | ω_c | λ | dt [s] | margin (sampled) | r range | "
             "ref. torque / limit | nominal 3 s: max abs(e) last 1 s [rad] | arm 10 s: status, max abs(e) last 1 s [rad] | "
             "ω_o needed | ω_o, model comp. (design, dt) | nominal 3 s, model comp.: max abs(e) last 1 s [rad] | "
@@ -206,10 +217,10 @@ def markdown(rows: list[dict], data: dict | None = None) -> str:
             f"({fmt(d['margin'][0])}, {fmt(d['margin'][1])}) | [{fmt(d['r_range'][0])}, {fmt(d['r_range'][1])}] | "
             f"{fmt(r.get('reference_torque_ratio'), '.2g')} | "
             f"{fmt(r['nominal']['max_abs_error_last_s'], '.2e')} ({r['nominal']['status'].split(':')[0]}) | "
-            f"{status}, {fmt(arm['max_abs_error_last_s'], '.2e')} | {fmt(r['omega_o_needed'], '.4g')} | "
+            f"{status}, {fmt(arm['max_abs_error_last_s'], '.2e')} | {needed(r['omega_o_needed'], d['omega_c'])} | "
             f"{fmt(dc.get('omega_o'), '.4g')}, {fmt(r.get('dt_used_model_compensation'), 'g')} | "
             f"{fmt(nc.get('max_abs_error_last_s'), '.2e')} ({(nc.get('status') or '—').split(':')[0]}) | "
-            f"{fmt(r.get('omega_o_needed_model_compensation'), '.4g')} | {load} | "
+            f"{needed(r.get('omega_o_needed_model_compensation'), dc.get('omega_c'))} | {load} | "
             f"{'; '.join(r.get('why', [])) or '—'} |")
     return pre + "\n".join(lines) + "\n"
 
@@ -257,7 +268,7 @@ def merge(parts: list[Path], out: Path) -> int:
     rows, commands, walls = {}, [], []
     for part in parts:
         data = json.loads(part.read_text())
-        rows.update({r["robot"]: r for r in data["rows"]})
+        rows.update({r["robot"]: dict(r, why=why(r)) for r in data["rows"]})
         commands.append(data["command"])
         walls.append(data["wall_time_s"])
     ordered = [rows[k] for k in ROWS if k in rows] + [v for k, v in rows.items() if k not in ROWS]

@@ -680,10 +680,12 @@ def design(robot: Any, *, scheme: str = "csmc", order: int | None = None, dt: fl
         independent of the law (separation) and of ω_c; per eigenvalue of W it is stable iff
         ``a_m < μ/ω_o² < b_m`` (:func:`compensated_stiffness_interval`; m = 5: b ≈ 1.42, so
         ``ω_o > 0.84 √μ_max``, against ≈ 1.3–2.3 ω_e,max for the plain law, where the loop also
-        involves ω_c). The edge predicts the nominal bisection within −10…+20 % (3 s, max |e| over
-        the last second ≤ 1e-4 rad, shared machine: ur5 (K = 1000, J = 0.5) 217 rad/s needed vs
-        214 predicted from the workspace's largest μ, panda 353 vs 330 at the reference's
-        configuration, two-link 18.8 vs 16.9). The factor 2 over the edge is the margin R1 keeps
+        involves ω_c). Checked against the smallest ω_o a simulation needs (bisection, nominal
+        arm-scenario reference, 3 s, max |e| over the last second ≤ 1e-4 rad, shared machine),
+        needed/edge: ur5 (K = 1000, J = 0.5) 1.01 (217 vs 214 rad/s), panda (fingers locked)
+        0.88, the physical two-link 1.11; the generated spatial chains n = 2, 4, 8: ≤ 0.85, 0.69,
+        ≤ 0.58 (the edge is the workspace's largest μ; a run near one configuration may need less).
+        The factor 2 over the edge is the margin R1 keeps
         over its own measured need; it covers the ±10 % variation of K, J and masses of the arm
         scenario (μ ∝ K(1/M + 1/J) rises by at most 1.1/0.9, √ of it 1.11), the terms the
         linearization leaves out, and gives the error loop a damping ratio of ≈ 0.23 instead of 0
