@@ -11,7 +11,7 @@ scenario), then
 - *ω_o needed*: the smallest ω_o (bisection on log ω_o, 7 steps, the other gains from the design)
   for which the nominal run meets its target; without and with ``compensation="model"``;
 - *model comp.*: the compensated design (``design(robot, compensation="model")``, rule R1m in
-  place of R1, at its own dt) and its nominal run; its bisection starts from its ω_o;
+  place of R1, at its own dt), its nominal and arm runs; its bisection starts from its ω_o;
 - *why*: for every missed target, the reasons computed from the row (run status, the reference
   torque against the limits, saturated samples, the sampled margin against the α/α0 range).
 
@@ -137,6 +137,7 @@ def row(name: str) -> dict:
     out["design_model_compensation"] = dc.to_dict()
     out["dt_used_model_compensation"] = dtc
     out["nominal_model_compensation"] = run(robot, dc.controller(), nominal(robot, dtc))
+    out["arm_model_compensation"] = run(robot, dc.controller(), scenarios.arm_scenario(robot, dt=dtc))
     out["omega_o_needed_model_compensation"] = omega_o_needed(
         robot, dc, dtc, compensation="model", known={dc.omega_o: meets_nominal(out["nominal_model_compensation"])})
     out["load_average_end"] = os.getloadavg()
@@ -148,7 +149,8 @@ def why(r: dict) -> list[str]:
     """Computed reasons for every missed target of a row (empty when all are met)."""
     out = []
     runs = (("nominal", r["nominal"], NOMINAL_TARGET), ("arm", r["arm"], ARM_TARGET),
-            ("nominal, model comp.", r.get("nominal_model_compensation"), NOMINAL_TARGET))
+            ("nominal, model comp.", r.get("nominal_model_compensation"), NOMINAL_TARGET),
+            ("arm, model comp.", r.get("arm_model_compensation"), ARM_TARGET))
     for label, res, target in runs:
         if res is None:
             continue
@@ -169,12 +171,23 @@ def why(r: dict) -> list[str]:
         if not reasons:
             reasons.append(f"max abs(e) {fmt(err, '.2e')} rad above {target:g} without saturation "
                            "or infeasible torque")
+            key = "omega_o_needed_model_compensation" if "comp" in label else "omega_o_needed"
+            if label.startswith("nominal") and r.get(key) is None:
+                reasons.append("no ω_o up to 4× the design's meets it")
         out.append(f"{label}: " + "; ".join(reasons))
     return out
 
 
 def fmt(x, spec=".3g"):
     return "—" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, spec)
+
+
+def arm_cell(res: dict | None) -> str:
+    """'status, max abs(e)' of an arm run ('—' when the row has none)."""
+    if not res:
+        return "—"
+    status = "ok" if res["status"] == "ok" else res["status"].split(":")[0]
+    return f"{status}, {fmt(res['max_abs_error_last_s'], '.2e')}"
 
 
 def needed(x, omega_c) -> str:
@@ -201,14 +214,15 @@ def markdown(rows: list[dict], data: dict | None = None) -> str:
     head = ("| robot | n | elastic modes [rad/s] | ω_o | ω_c | λ | dt [s] | margin (sampled) | r range | "
             "ref. torque / limit | nominal 3 s: max abs(e) last 1 s [rad] | arm 10 s: status, max abs(e) last 1 s [rad] | "
             "ω_o needed | ω_o, model comp. (design, dt) | nominal 3 s, model comp.: max abs(e) last 1 s [rad] | "
-            "ω_o needed, model comp. | load avg (start, end) | missed targets: why |\n" + "|---" * 18 + "|")
+            "arm 10 s, model comp.: status, max abs(e) last 1 s [rad] | "
+            "ω_o needed, model comp. | load avg (start, end) | missed targets: why |\n" + "|---" * 19 + "|")
     lines = [head]
     for r in rows:
         d = r["design"]
         dc = r.get("design_model_compensation") or {}
         nc = r.get("nominal_model_compensation") or {}
         arm = r["arm"]
-        status = "ok" if arm["status"] == "ok" else arm["status"].split(":")[0]
+        status = arm_cell(arm)
         la = [r.get("load_average_start"), r.get("load_average_end")]
         load = ", ".join(fmt(v[0], ".1f") if v else "—" for v in la)
         lines.append(
@@ -217,9 +231,10 @@ def markdown(rows: list[dict], data: dict | None = None) -> str:
             f"({fmt(d['margin'][0])}, {fmt(d['margin'][1])}) | [{fmt(d['r_range'][0])}, {fmt(d['r_range'][1])}] | "
             f"{fmt(r.get('reference_torque_ratio'), '.2g')} | "
             f"{fmt(r['nominal']['max_abs_error_last_s'], '.2e')} ({r['nominal']['status'].split(':')[0]}) | "
-            f"{status}, {fmt(arm['max_abs_error_last_s'], '.2e')} | {needed(r['omega_o_needed'], d['omega_c'])} | "
+            f"{status} | {needed(r['omega_o_needed'], d['omega_c'])} | "
             f"{fmt(dc.get('omega_o'), '.4g')}, {fmt(r.get('dt_used_model_compensation'), 'g')} | "
             f"{fmt(nc.get('max_abs_error_last_s'), '.2e')} ({(nc.get('status') or '—').split(':')[0]}) | "
+            f"{arm_cell(r.get('arm_model_compensation'))} | "
             f"{needed(r.get('omega_o_needed_model_compensation'), dc.get('omega_c'))} | {load} | "
             f"{'; '.join(r.get('why', [])) or '—'} |")
     return pre + "\n".join(lines) + "\n"
@@ -231,6 +246,8 @@ def main(argv=None) -> int:
     p.add_argument("--out", type=Path, default=Path("benchmarks/results/design_table"))
     p.add_argument("--backfill-torque", action="store_true",
                    help="only add reference_torque_ratio to the rows already in <out>.json and re-render")
+    p.add_argument("--add-arm-compensation", action="store_true",
+                   help="only add the arm run of the compensated design to the rows of <out>.json (or --only)")
     p.add_argument("--merge", nargs="+", type=Path, default=None, metavar="JSON",
                    help="only combine the rows of these result files (parallel runs with --out each) into <out>")
     args = p.parse_args(argv)
@@ -238,6 +255,8 @@ def main(argv=None) -> int:
         return backfill(args.out)
     if args.merge:
         return merge(args.merge, args.out)
+    if args.add_arm_compensation:
+        return add_arm_compensation(args.out, args.only.split(",") if args.only else None)
     names = args.only.split(",") if args.only else list(ROWS)
     js = args.out.with_suffix(".json")
     old = json.loads(js.read_text())["rows"] if js.exists() else []
@@ -279,6 +298,25 @@ def merge(parts: list[Path], out: Path) -> int:
     js.parent.mkdir(parents=True, exist_ok=True)
     js.write_text(json.dumps(_clean(data), indent=1))
     out.with_suffix(".md").write_text(markdown(ordered, data))
+    return 0
+
+
+def add_arm_compensation(out: Path, names: list[str] | None) -> int:
+    """The arm scenario under the compensated design (its own dt) for rows that lack it."""
+    js = out.with_suffix(".json")
+    data = json.loads(js.read_text())
+    for r in data["rows"]:
+        if (names and r["robot"] not in names) or r.get("arm_model_compensation"):
+            continue
+        robot = make_robot(r["robot"])
+        dc, dtc = designed(robot, "model")
+        r["arm_model_compensation"] = run(robot, dc.controller(), scenarios.arm_scenario(robot, dt=dtc))
+        r["load_average_arm_model_compensation"] = os.getloadavg()
+        r["why"] = why(r)
+        print(f"{r['robot']}: arm, model comp. {arm_cell(r['arm_model_compensation'])}", file=sys.stderr, flush=True)
+        data["command_arm_model_compensation"] = " ".join(["python"] + sys.argv)
+        js.write_text(json.dumps(_clean(data), indent=1))
+        out.with_suffix(".md").write_text(markdown(data["rows"], data))
     return 0
 
 
