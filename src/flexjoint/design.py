@@ -682,9 +682,11 @@ def design(robot: Any, *, scheme: str = "csmc", order: int | None = None, dt: fl
         ``ω_o > 0.84 √μ_max``, against ≈ 1.3–2.3 ω_e,max for the plain law, where the loop also
         involves ω_c). Checked against the smallest ω_o a simulation needs (bisection, nominal
         arm-scenario reference, 3 s, max |e| over the last second ≤ 1e-4 rad, shared machine),
-        needed/edge: ur5 (K = 1000, J = 0.5) 1.01 (217 vs 214 rad/s), panda (fingers locked)
-        0.88, the physical two-link 1.11; the generated spatial chains n = 2, 4, 8: ≤ 0.85, 0.69,
-        ≤ 0.58 (the edge is the workspace's largest μ; a run near one configuration may need less).
+        needed/edge with K = 1000, J = 0.5, B = 1 on every joint: ur5 1.01 (217 vs 214 rad/s),
+        ur10 1.00, z1 0.97, xarm7 1.02, so100 1.01, panda (fingers locked) 0.88; the physical
+        two-link 1.11; the generated spatial chains n = 2, 4, 8: ≤ 0.85, 0.69, ≤ 0.58 (the edge is
+        the workspace's largest μ; a run near one configuration may need less). The plain law's
+        need, by contrast, is 1.2–1.6 ω_e,max on the same stiff arms.
         The factor 2 over the edge is the margin R1 keeps
         over its own measured need; it covers the ±10 % variation of K, J and masses of the arm
         scenario (μ ∝ K(1/M + 1/J) rises by at most 1.1/0.9, √ of it 1.11), the terms the
