@@ -291,7 +291,7 @@ def merge(parts: list[Path], out: Path) -> int:
         commands.append(data["command"])
         walls.append(data["wall_time_s"])
     ordered = [rows[k] for k in ROWS if k in rows] + [v for k, v in rows.items() if k not in ROWS]
-    data = {"command": " & ".join(commands) + " (in parallel), then " + " ".join(["python"] + sys.argv),
+    data = {"command": " & ".join(dict.fromkeys(commands)) + " (in parallel), then " + " ".join(["python"] + sys.argv),
             "machine": bench.machine_info(), "versions": versions(),
             "targets": {"nominal": NOMINAL_TARGET, "arm": ARM_TARGET}, "wall_time_s": max(walls), "rows": ordered}
     js = out.with_suffix(".json")
