@@ -691,7 +691,11 @@ def design(robot: Any, *, scheme: str = "csmc", order: int | None = None, dt: fl
         over its own measured need; it covers the ±10 % variation of K, J and masses of the arm
         scenario (μ ∝ K(1/M + 1/J) rises by at most 1.1/0.9, √ of it 1.11), the terms the
         linearization leaves out, and gives the error loop a damping ratio of ≈ 0.23 instead of 0
-        at the edge. μ is taken over the same configurations as the modes.
+        at the edge. μ is taken over the same configurations as the modes. R3 still applies: with
+        ``r = α/α0 ≠ 1`` the residual is ``(r − 1) v + r μ (Λ̂_2 − Λ̈)`` (v the law's virtual
+        input), the same input-gain loop as without compensation. Linearized ur5 loop (m = 5,
+        ω_c = 23.5): at R1m's 428 rad/s alone it grows at +8.7 1/s for r = 0.8 and the largest
+        μ; at R3's 1194 rad/s it is stable for r ∈ [0.8, 1.1] and μ up to 1.22 μ_max.
     R2, tracking bandwidth: ``ω_c = max(6 ω_r, ω_e,min / 2)``.
         ω_r is the reference's fastest component (:func:`reference_bandwidth`); six times it keeps
         the reference well inside the loop's bandwidth (the paper's 9 rad/s for its 1.5 rad/s
