@@ -18,6 +18,9 @@ Design from the robot (this module's second half):
 :func:`elastic_modes`
     the natural frequencies of the arm linearized at a configuration, and their range over the
     workspace;
+:func:`residual_stiffness`, :func:`compensated_stiffness_interval`
+    with model compensation: the stiffness left acting on the observer's error, and the interval
+    of it (relative to ω_o²) the GPIO's error loop tolerates;
 :func:`sampled_margin`
     the input-gain interval of the *sampled* loop (the discrete GPIO the simulator runs, the
     exact ZOH chain, the law), by the eigenvalues of the discrete closed loop;
