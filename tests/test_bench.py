@@ -63,6 +63,7 @@ def small_run(tmp_path_factory):
     return out, json.loads(out.read_text())
 
 
+@pytest.mark.slow  # the whole small benchmark: ≈ 1 min quiet, 2–3 min on a loaded 2-core machine
 def test_json_has_required_keys_and_types(small_run):
     path, data = small_run
     for key in ("machine", "versions", "command", "results", "exponents"):
@@ -89,6 +90,7 @@ def test_json_has_required_keys_and_types(small_run):
         assert isinstance(data["exponents"][key], float)  # fitted on n = 8, 10
 
 
+@pytest.mark.slow  # the whole small benchmark: ≈ 1 min quiet, 2–3 min on a loaded 2-core machine
 def test_symbolic_budget_stops_the_sweep(small_run):
     _, data = small_run
     rows = {r["robot"]: r for r in data["results"]}
@@ -104,6 +106,7 @@ def test_symbolic_budget_stops_the_sweep(small_run):
     assert data["symbolic"]["budget_s"] == 10.0
 
 
+@pytest.mark.slow  # the whole small benchmark: ≈ 1 min quiet, 2–3 min on a loaded 2-core machine
 def test_plot_and_table_written(small_run):
     path, data = small_run
     png = path.with_suffix(".png")

@@ -132,8 +132,16 @@ def test_flatness_roundtrip_on_generated_chain(kind, n, every, rng):
     fw = flatness.forward(robot, jets)
     x = np.concatenate([jets[:, 0], jets[:, 1], fw.theta, fw.dtheta], axis=1)
     rv = flatness.reverse(robot, x, fw.tau)
-    scale = np.abs(jets).max(axis=(0, 1))
-    assert np.allclose(rv.jets, jets, rtol=1e-7, atol=1e-7 * scale.max())
+    # Orders 0, 1 pass through x unchanged. Order k = 2, 3, 4 is recovered as M⁻¹ applied to a
+    # difference of terms of size S_k (K θ, K θ̇, (K/J) τ), so its error is a few roundings of
+    # S_k per joint of the recursion: 64·n·eps·S_k (measured ≤ 50·eps·S_4 on these chains).
+    assert np.array_equal(rv.jets[:, :2], jets[:, :2])
+    minv = max(np.linalg.norm(np.linalg.inv(robot.mass_matrix(q)), 2) for q in jets[:, 0])
+    big = {2: robot.K.max() * np.abs(fw.theta).max(), 3: robot.K.max() * np.abs(fw.dtheta).max(),
+           4: robot.K.max() / robot.J.min() * np.abs(fw.tau).max()}
+    for k, size in big.items():
+        tol = 64 * n * np.finfo(float).eps * minv * size
+        assert np.abs(rv.jets[:, k] - jets[:, k]).max() <= tol, (k, tol)
     # single-sample path agrees with the batch
     one = flatness.forward(robot, jets[3])
     assert np.allclose(one.tau, fw.tau[3], rtol=1e-12, atol=1e-12 * np.abs(fw.tau).max())
