@@ -4,10 +4,10 @@ sampling check and the input-gain margin (:func:`flexjoint.design.design`)."""
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
-from ._robot_args import add_robot_arguments, positive_int, robot_from_args
+from .. import _io
+from ._robot_args import add_robot_arguments, positive_float, positive_int, robot_from_args
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -28,11 +28,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help="csmc (GPIO + CSMC, eqs. 12-13) or adrc (ESO + eq. 22) (default: csmc)")
     p.add_argument("--order", type=positive_int, default=None, metavar="M",
                    help="GPIO order m (default 5 for csmc, 1 for adrc)")
-    p.add_argument("--omega-o", type=float, default=None, metavar="W", help="observer bandwidth [rad/s] to evaluate")
-    p.add_argument("--omega-c", type=float, default=None, metavar="W", help="tracking bandwidth [rad/s] to evaluate")
-    p.add_argument("--lam", type=float, default=None, metavar="L", help="CSMC gain λ [rad/s⁵] to evaluate")
-    p.add_argument("--dt", type=float, default=1e-4, metavar="DT", help="sampling period [s] (default 1e-4)")
-    p.add_argument("--samples", type=int, default=64, metavar="N",
+    p.add_argument("--omega-o", type=positive_float, default=None, metavar="W", help="observer bandwidth [rad/s] to evaluate")
+    p.add_argument("--omega-c", type=positive_float, default=None, metavar="W", help="tracking bandwidth [rad/s] to evaluate")
+    p.add_argument("--lam", type=positive_float, default=None, metavar="L", help="CSMC gain λ [rad/s⁵] to evaluate")
+    p.add_argument("--dt", type=positive_float, default=1e-4, metavar="DT", help="sampling period [s] (default 1e-4)")
+    p.add_argument("--compensation", choices=("none", "model"), default="none",
+                   help="design for model compensation (R1m instead of R1; default none)")
+    p.add_argument("--samples", type=positive_int, default=64, metavar="N",
                    help="configurations sampled for the mode range (default 64)")
     p.add_argument("--json", action="store_true", help="print the design as JSON")
     p.set_defaults(func=run)
@@ -71,10 +73,10 @@ def run(args: argparse.Namespace) -> int:
 
     robot = robot_from_args(args)
     d = design(robot, scheme=args.scheme, order=args.order, dt=args.dt, omega_o=args.omega_o,
-               omega_c=args.omega_c, lam=args.lam, samples=args.samples).to_dict()
+               omega_c=args.omega_c, lam=args.lam, samples=args.samples,
+               compensation=None if args.compensation == "none" else args.compensation).to_dict()
     if args.json:
-        json.dump(d, sys.stdout, indent=1, ensure_ascii=False)
-        print()
+        sys.stdout.write(_io.to_json(d))  # strict JSON: NaN/inf as null
     else:
         print(render(d))
     return 0
