@@ -27,6 +27,81 @@ Design from the robot (this module's second half):
 :func:`design`
     observer and tracking gains from the modes by named rules, the sampling check and the
     margin against a scenario's parameter variation, as a :class:`Design`.
+
+The design rules
+----------------
+
+:func:`design` chooses the gains by these rules (constants in :class:`DesignRules`; a gain
+given explicitly replaces its rule and is only evaluated):
+
+R1, observer bandwidth vs the modes: ``ω_o ≥ 3 max(ω_e,max, ω_g,max)``.
+    The GPIO estimates ξ of eq. (4), ``ξ = q⁗ − α0 τ``. Even with an exact model and no
+    disturbance ξ holds ``−α0 Γ``, and Γ carries terms ``K (M⁻¹ + J⁻¹) q̈ ≈ ω_e² q̈``: seen
+    from the chain ``q⁗ = α0 τ + ξ``, ξ closes a stiffness loop at the elastic frequencies.
+    An observer slower than the fastest of them returns ξ̂ with a lag of a large fraction of
+    a period at ω_e,max and the law's cancellation turns into feedback with the wrong phase.
+    (ur5, K = 1000, J = 0.5, ω_e,max = 255 rad/s, nominal: tracks at ω_o = 400, diverges at
+    300, i.e. needs ≈ 1.6 ω_e,max; the factor 3 leaves about a factor 2.) Gravity's
+    stiffness enters ξ the same way (``α0 J K⁻¹ ∂G/∂q q̈ = M⁻¹ ∂G/∂q q̈``), so its rate
+    ``ω_g = √|λ(M⁻¹ ∂G/∂q)|`` (:attr:`ElasticModes.gravity_highest`) counts as a mode here; it
+    matters on soft arms (the generated spatial chains), not on stiff ones. With
+    ``compensation="model"`` R1m replaces R1.
+R1m, observer bandwidth with model compensation: ``ω_o ≥ 2 √(μ_max / b_m)`` (and
+    ``2 √(μ_min / a_m)`` when gravity makes ``μ_min < 0``).
+    The law removes ``α0 Γ̂`` with ``Γ̂ = Γ(q, Λ̂_1, Λ̂_2, Λ̂_3)``: the flatness map on the
+    estimates, not on the true derivatives. What stays in ξ is
+    ``α0 (Γ̂ − Γ) ≈ W (Λ̂_2 − q̈)`` (plus damping, Coriolis and ``Ṁ`` terms of order B/J and q̇),
+    with ``W = α0 (J + M) + M⁻¹ ∂G/∂q`` (:func:`residual_stiffness`), whose eigenvalues μ are
+    the squared elastic frequencies shifted by gravity's stiffness. So the compensation does not
+    remove the elastic loop; it moves it from the plant onto the observer's own error: the
+    GPIO estimates a ξ that is fed by its error ``Λ̂_2 − q̈`` through the gain μ. That loop is
+    independent of the law (separation) and of ω_c; per eigenvalue of W it is stable iff
+    ``a_m < μ/ω_o² < b_m`` (:func:`compensated_stiffness_interval`; m = 5: b ≈ 1.42, so
+    ``ω_o > 0.84 √μ_max``, against ≈ 1.3–2.3 ω_e,max for the plain law, where the loop also
+    involves ω_c). Checked against the smallest ω_o a simulation needs (bisection, nominal
+    arm-scenario reference, 3 s, max |e| over the last second ≤ 1e-4 rad, shared machine),
+    needed/edge with K = 1000, J = 0.5, B = 1 on every joint: ur5 1.01 (217 vs 214 rad/s),
+    ur10 1.00, z1 0.97, xarm7 1.02, so100 1.01, panda (fingers locked) 0.88; the physical
+    two-link 1.11; the generated spatial chains n = 2, 4, 8: ≤ 0.85, 0.69, ≤ 0.58 (the edge is
+    the workspace's largest μ; a run near one configuration may need less). The plain law's
+    need, by contrast, is 1.2–1.6 ω_e,max on the same stiff arms.
+    The factor 2 over the edge is the margin R1 keeps
+    over its own measured need; it covers the ±10 % variation of K, J and masses of the arm
+    scenario (μ ∝ K(1/M + 1/J) rises by at most 1.1/0.9, √ of it 1.11), the terms the
+    linearization leaves out, and gives the error loop a damping ratio of ≈ 0.23 instead of 0
+    at the edge. μ is taken over the same configurations as the modes. R3 still applies: with
+    ``r = α/α0 ≠ 1`` the residual is ``(r − 1) v + r μ (Λ̂_2 − Λ̈)`` (v the law's virtual
+    input), the same input-gain loop as without compensation. Linearized ur5 loop (m = 5,
+    ω_c = 23.5): at R1m's 428 rad/s alone it grows at +8.7 1/s for r = 0.8 and the largest
+    μ; at R3's 1194 rad/s it is stable for r ∈ [0.8, 1.1] and μ up to 1.22 μ_max.
+R2, tracking bandwidth: ``ω_c = max(6 ω_r, ω_e,min / 2)``.
+    ω_r is the reference's fastest component (:func:`reference_bandwidth`); six times it keeps
+    the reference well inside the loop's bandwidth (the paper's 9 rad/s for its 1.5 rad/s
+    component). With exact cancellation the error obeys ``H(s) e = ξ̃`` (the estimation
+    residual), so raising ω_c reduces the error as ω_c⁻⁴: where the modes are fast ω_c rises
+    to half the lowest mode, which keeps the tracking bandwidth below every elastic mode (the
+    springs still transmit the link motion quasi-statically, the motor motion stays close to
+    the link motion and the torque demand small). When the lowest mode is slower than
+    6 ω_r (long chains) ω_c stays at 6 ω_r: simulation of the generated chains shows tracking
+    above the lowest mode works as long as R1 and R3 hold, while ω_c below it loses the
+    reference.
+R3, input-gain margin: ``ω_o ≥ ρ ω_c``, ρ the smallest ratio in [5, 200] whose margin holds
+    the scenario's range of ``r = α/α0`` widened by 5 %.
+    With ``α ≠ α0`` the observer feeds back on the law's own torque (:func:`input_gain_margin`);
+    the continuous margin depends on ``ω_o/ω_c`` only, widening with it (m = 5: (0.87, 1.23) at
+    the paper's 40/9, ≈ (0.76, 1.34) at 60).
+R4, sliding gain: ``λ = 2500 (ω_c / 9)⁴``.
+    Unsaturated, τ_v chatters by ±λ dt around zero (eq. 14) and that ripple reaches the error
+    through ``H(s)``, as ``λ dt / ω_c⁴``; keeping λ/ω_c⁴ at the paper's value keeps the ripple
+    at the paper's 3.8·10⁻⁵ rad (dt = 1e-4) while the reaching rate scales with the loop.
+R5, sampling: ``ω_o dt ≤ 0.2`` and ``ω_e,max dt ≤ 0.5``.
+    At ``ω_o dt = 0.2`` the sampled margin (:func:`sampled_margin`, the real discrete loop)
+    is within ≈ 6 % of the continuous one; beyond it shrinks fast (m = 5, ω_o/ω_c = 60:
+    upper edge 1.33 continuous, 1.16 at ``ω_o dt = 0.5``). RK4's phase error on the fastest
+    spring mode is ``(ω dt)⁵/120`` per step, 2.6·10⁻⁴ at ``ω dt = 0.5``. When ``dt`` breaks either, the
+    design keeps the gains the modes need, sets ``dt_ok = False`` and proposes
+    ``dt_suggested`` (a 1-2-5 value that satisfies both). ``pole_spread`` reports the
+    conditioning of the discrete GPIO.
 """
 
 from __future__ import annotations
@@ -656,77 +731,9 @@ def design(robot: Any, *, scheme: str = "csmc", order: int | None = None, dt: fl
            samples: int = 64, seed: int = 0, rules: DesignRules | None = None) -> Design:
     r"""Observer and tracking gains from the robot's elastic modes, checked as sampled.
 
-    Rules (constants in :class:`DesignRules`; a gain given explicitly replaces its rule and is
-    only evaluated):
-
-    R1, observer bandwidth vs the modes: ``ω_o ≥ 3 max(ω_e,max, ω_g,max)``.
-        The GPIO estimates ξ of eq. (4), ``ξ = q⁗ − α0 τ``. Even with an exact model and no
-        disturbance ξ holds ``−α0 Γ``, and Γ carries terms ``K (M⁻¹ + J⁻¹) q̈ ≈ ω_e² q̈``: seen
-        from the chain ``q⁗ = α0 τ + ξ``, ξ closes a stiffness loop at the elastic frequencies.
-        An observer slower than the fastest of them returns ξ̂ with a lag of a large fraction of
-        a period at ω_e,max and the law's cancellation turns into feedback with the wrong phase.
-        (ur5, K = 1000, J = 0.5, ω_e,max = 255 rad/s, nominal: tracks at ω_o = 400, diverges at
-        300, i.e. needs ≈ 1.6 ω_e,max; the factor 3 leaves about a factor 2.) Gravity's
-        stiffness enters ξ the same way (``α0 J K⁻¹ ∂G/∂q q̈ = M⁻¹ ∂G/∂q q̈``), so its rate
-        ``ω_g = √|λ(M⁻¹ ∂G/∂q)|`` (:attr:`ElasticModes.gravity_highest`) counts as a mode here; it
-        matters on soft arms (the generated spatial chains), not on stiff ones. With
-        ``compensation="model"`` R1m replaces R1.
-    R1m, observer bandwidth with model compensation: ``ω_o ≥ 2 √(μ_max / b_m)`` (and
-        ``2 √(μ_min / a_m)`` when gravity makes ``μ_min < 0``).
-        The law removes ``α0 Γ̂`` with ``Γ̂ = Γ(q, Λ̂_1, Λ̂_2, Λ̂_3)``: the flatness map on the
-        estimates, not on the true derivatives. What stays in ξ is
-        ``α0 (Γ̂ − Γ) ≈ W (Λ̂_2 − q̈)`` (plus damping, Coriolis and ``Ṁ`` terms of order B/J and q̇),
-        with ``W = α0 (J + M) + M⁻¹ ∂G/∂q`` (:func:`residual_stiffness`), whose eigenvalues μ are
-        the squared elastic frequencies shifted by gravity's stiffness. So the compensation does not
-        remove the elastic loop; it moves it from the plant onto the observer's own error: the
-        GPIO estimates a ξ that is fed by its error ``Λ̂_2 − q̈`` through the gain μ. That loop is
-        independent of the law (separation) and of ω_c; per eigenvalue of W it is stable iff
-        ``a_m < μ/ω_o² < b_m`` (:func:`compensated_stiffness_interval`; m = 5: b ≈ 1.42, so
-        ``ω_o > 0.84 √μ_max``, against ≈ 1.3–2.3 ω_e,max for the plain law, where the loop also
-        involves ω_c). Checked against the smallest ω_o a simulation needs (bisection, nominal
-        arm-scenario reference, 3 s, max |e| over the last second ≤ 1e-4 rad, shared machine),
-        needed/edge with K = 1000, J = 0.5, B = 1 on every joint: ur5 1.01 (217 vs 214 rad/s),
-        ur10 1.00, z1 0.97, xarm7 1.02, so100 1.01, panda (fingers locked) 0.88; the physical
-        two-link 1.11; the generated spatial chains n = 2, 4, 8: ≤ 0.85, 0.69, ≤ 0.58 (the edge is
-        the workspace's largest μ; a run near one configuration may need less). The plain law's
-        need, by contrast, is 1.2–1.6 ω_e,max on the same stiff arms.
-        The factor 2 over the edge is the margin R1 keeps
-        over its own measured need; it covers the ±10 % variation of K, J and masses of the arm
-        scenario (μ ∝ K(1/M + 1/J) rises by at most 1.1/0.9, √ of it 1.11), the terms the
-        linearization leaves out, and gives the error loop a damping ratio of ≈ 0.23 instead of 0
-        at the edge. μ is taken over the same configurations as the modes. R3 still applies: with
-        ``r = α/α0 ≠ 1`` the residual is ``(r − 1) v + r μ (Λ̂_2 − Λ̈)`` (v the law's virtual
-        input), the same input-gain loop as without compensation. Linearized ur5 loop (m = 5,
-        ω_c = 23.5): at R1m's 428 rad/s alone it grows at +8.7 1/s for r = 0.8 and the largest
-        μ; at R3's 1194 rad/s it is stable for r ∈ [0.8, 1.1] and μ up to 1.22 μ_max.
-    R2, tracking bandwidth: ``ω_c = max(6 ω_r, ω_e,min / 2)``.
-        ω_r is the reference's fastest component (:func:`reference_bandwidth`); six times it keeps
-        the reference well inside the loop's bandwidth (the paper's 9 rad/s for its 1.5 rad/s
-        component). With exact cancellation the error obeys ``H(s) e = ξ̃`` (the estimation
-        residual), so raising ω_c reduces the error as ω_c⁻⁴: where the modes are fast ω_c rises
-        to half the lowest mode, which keeps the tracking bandwidth below every elastic mode (the
-        springs still transmit the link motion quasi-statically, the motor motion stays close to
-        the link motion and the torque demand small). When the lowest mode is slower than
-        6 ω_r (long chains) ω_c stays at 6 ω_r: simulation of the generated chains shows tracking
-        above the lowest mode works as long as R1 and R3 hold, while ω_c below it loses the
-        reference.
-    R3, input-gain margin: ``ω_o ≥ ρ ω_c``, ρ the smallest ratio in [5, 200] whose margin holds
-        the scenario's range of ``r = α/α0`` widened by 5 %.
-        With ``α ≠ α0`` the observer feeds back on the law's own torque (:func:`input_gain_margin`);
-        the continuous margin depends on ``ω_o/ω_c`` only, widening with it (m = 5: (0.87, 1.23) at
-        the paper's 40/9, ≈ (0.76, 1.34) at 60).
-    R4, sliding gain: ``λ = 2500 (ω_c / 9)⁴``.
-        Unsaturated, τ_v chatters by ±λ dt around zero (eq. 14) and that ripple reaches the error
-        through ``H(s)``, as ``λ dt / ω_c⁴``; keeping λ/ω_c⁴ at the paper's value keeps the ripple
-        at the paper's 3.8·10⁻⁵ rad (dt = 1e-4) while the reaching rate scales with the loop.
-    R5, sampling: ``ω_o dt ≤ 0.2`` and ``ω_e,max dt ≤ 0.5``.
-        At ``ω_o dt = 0.2`` the sampled margin (:func:`sampled_margin`, the real discrete loop)
-        is within ≈ 6 % of the continuous one; beyond it shrinks fast (m = 5, ω_o/ω_c = 60:
-        upper edge 1.33 continuous, 1.16 at ``ω_o dt = 0.5``). RK4's phase error on the fastest
-        spring mode is ``(ω dt)⁵/120`` per step, 2.6·10⁻⁴ at ``ω dt = 0.5``. When ``dt`` breaks either, the
-        design keeps the gains the modes need, sets ``dt_ok = False`` and proposes
-        ``dt_suggested`` (a 1-2-5 value that satisfies both). ``pole_spread`` reports the
-        conditioning of the discrete GPIO.
+    The rules R1, R1m, R2–R5 and why each holds are in the module docstring ("The design
+    rules"); their constants are in :class:`DesignRules`. A gain given explicitly replaces its
+    rule and is only evaluated.
 
     Parameters
     ----------
