@@ -118,6 +118,18 @@ __all__ = ["input_gain_margin", "alpha_ratio", "frozen_growth_rate", "elastic_mo
            "DesignRules"]
 
 
+def _law_rows(H: np.ndarray, N: int) -> tuple[np.ndarray, np.ndarray]:
+    """The linear part of eq. (13) with τ_v = 0 on one joint, regulation (Λ_r ≡ 0), as rows acting
+    on the chain state (Λ0…Λ3) and on the GPIO state (Λ̂0…Λ̂3, ξ̂0…): ``v = kx·Λ + kz·z`` with
+    ``kx = (−H0, 0, 0, 0)`` (Λ0 is the measured q) and ``kz = (0, −H1, −H2, −H3, −1, 0, …)``."""
+    kx = np.zeros(4)
+    kx[0] = -H[0]
+    kz = np.zeros(N)
+    kz[1:4] = -H[1:4]
+    kz[4] = -1.0
+    return kx, kz
+
+
 def _chain_closed_loop(m: int, omega_o: float, omega_c: float, g: float) -> np.ndarray:
     """Continuous closed loop of one joint on the chain Λ⁗ = g·α0 τ (ξ = (g − 1)α0τ), GPIO of
     order m and eq. (13)'s linear part (τ_v = 0, regulation): state (Λ0…Λ3, z)."""
@@ -128,11 +140,7 @@ def _chain_closed_loop(m: int, omega_o: float, omega_c: float, g: float) -> np.n
     H = ControllerGains.from_bandwidth(omega_c, 1).H[:, 0]
     F, G = continuous_matrices(L, m)
     N = m + 4
-    kx = np.zeros(4)
-    kx[0] = -H[0]
-    kz = np.zeros(N)
-    kz[1:4] = -H[1:4]
-    kz[4] = -1.0
+    kx, kz = _law_rows(H, N)
     A = np.zeros((4 + N, 4 + N))
     A[0:3, 1:4] = np.eye(3)
     A[3, :4] += g * kx
@@ -471,11 +479,7 @@ def _sampled_closed_loop(Ad: np.ndarray, Bd: np.ndarray, H: np.ndarray, dt: floa
     for k in range(4):
         Phi += np.eye(4, k=k) * dt**k / math.factorial(k)
     Gam = np.array([dt ** (4 - i) / math.factorial(4 - i) for i in range(4)])
-    kx = np.zeros(4)
-    kx[0] = -H[0]
-    kz = np.zeros(N)
-    kz[1:4] = -H[1:4]
-    kz[4] = -1.0
+    kx, kz = _law_rows(H, N)
     A = np.zeros((4 + N, 4 + N))
     A[:4, :4] = Phi + r * np.outer(Gam, kx)
     A[:4, 4:] = r * np.outer(Gam, kz)
