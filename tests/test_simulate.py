@@ -65,7 +65,8 @@ def test_physical_two_link_errors(nominal_runs):
     ec, ea = _last_second(c), _last_second(a)
     # measured (physical two-link on Pinocchio, t ∈ [3, 4) s): CSMC [6.6e-4, 1.49e-3] rad,
     # ADRC [4.4e-2, 1.58e-1] rad — ~100× the printed plant's: its 78 N·m of gravity is in ξ,
-    # which the GPIO follows with a lag (DESIGN.md §4). Bounds: measured × 1.5.
+    # which the GPIO follows with a lag (ξ holds −α0Γ). The test separates the two laws by their
+    # order of magnitude: bounds at 1.5× the measured errors, and ADRC ≥ 10× CSMC.
     np.testing.assert_array_less(ec, [1.0e-3, 2.2e-3])
     np.testing.assert_array_less(ea, [6.6e-2, 2.4e-1])
     assert np.all(ea > 10 * ec)

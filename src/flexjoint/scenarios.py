@@ -7,7 +7,7 @@ and for the logged samples).
 The parameter signals give the *true* plant value at time t and are named as the arguments of
 ``flexjoint.TruePlant`` (``mass_scale``, ``stiffness``, ``motor_inertia``); ``None`` = nominal.
 
-:func:`paper_scenario` is the paper's Section 4 test (``shared/DESIGN.md`` §3);
+:func:`paper_scenario` is the paper's Section 4 test (written out in ``docs/MODEL.md``);
 :func:`nominal_scenario` has no disturbance and true = nominal.
 """
 
@@ -234,7 +234,7 @@ def paper_scenario(
     dt: float = 1e-4,
     start: str = "rest",
 ) -> Scenario:
-    """The paper's Section 4 scenario (DESIGN.md §3), for any robot with ``.n, .K, .J, .links.body_masses``.
+    """The paper's Section 4 scenario (``docs/MODEL.md``), for any robot with ``.n, .K, .J, .links.body_masses``.
 
     - True parameters (``variation="paper"``): ``K + 5 cos(0.5t)`` N·m/rad, ``J + 0.2 sin(0.2t)``
       kg·m², every body mass ``m_b + 0.2 sin(0.5t)`` kg, i.e. ``mass_scale_b = 1 + 0.2 sin(0.5t)/m_b``.
