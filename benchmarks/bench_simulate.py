@@ -103,7 +103,10 @@ def _compiled_pieces():
         x = x0.copy()
         for _ in range(reps):
             x[:] = x0
-            sim._rk4_period(model, grid, 0, x, tau, ws)
+            sim._rk4_period(model.plant, model.B, grid.stiffness, grid.motor_inertia,
+                            grid.mass_scale, grid.d1, grid.d2, 0, model.dt, model.substeps, x,
+                            tau, ws.stages, ws.q_st, ws.v_st, ws.s_st, ws.spring,
+                            ws.link_torque, ws.qdd, ws.aba)
         return x[0]
 
     @njit(cache=True)

@@ -131,7 +131,7 @@ def _tau_eq(params, y, ref_jets, z, out):
         out[j] = _tau_eq_j(params, j, y, ref_jets, z)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _sigma(params, j, y, ref_jets, z):
     """σ_j = Ê_3 + c_2 Ê_2 + c_1 Ê_1 + c_0 E_0 (rad/s³)."""
     return (
@@ -200,15 +200,16 @@ def law_state_update(code, params, dt, y, ref_jets, z, u, tau_command, tau_appli
     :func:`law_virtual_input`, plus ``dt`` (s), ``u`` (n,) rad/s⁴, ``tau_command`` and
     ``tau_applied`` (n,) N·m.
     """
-    if code != LAW_CSMC:
-        return
-    for j in range(y.shape[0]):
+    # one exit, no early return: numba then prunes the reference counting of the arguments
+    n = y.shape[0] if code == LAW_CSMC else 0
+    for j in range(n):
         sg = np.sign(_tau_eq_j(params, j, y, ref_jets, z) - u[j])
+        frozen = False
         if params[P_ANTI_WINDUP, j] != 0.0:
             excess = tau_command[j] - tau_applied[j]
-            if excess != 0.0 and sg * excess > 0.0:
-                continue
-        state[S_TAU_V, j] += dt * params[P_LAMBDA, j] * sg
+            frozen = excess != 0.0 and sg * excess > 0.0
+        if not frozen:
+            state[S_TAU_V, j] += dt * params[P_LAMBDA, j] * sg
 
 
 @numba.njit(cache=True)

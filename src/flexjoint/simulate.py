@@ -269,10 +269,16 @@ class LoopWorkspace(NamedTuple):
     ----------
     aba : tuple
         :func:`flexjoint._kernels.aba_workspace` (ABA and CRBA scratch).
-    stages : (5, 4n)
-        RK4 stage derivatives k1…k4 and the stage state.
-    rhs : (3, n)
-        Spring torque, link-side torque, link acceleration of one plant evaluation.
+    stages : (6, 4n)
+        RK4 rows: stage derivatives k1…k4 (rows 0–3), the stage state (row 4) and the state at
+        the substep's start (row 5).
+    q_st, v_st, link_torque, qdd, spring : (n,)
+        One plant evaluation: stage link position and velocity, link-side torque ``K(θ − q) +
+        d1``, link acceleration (ABA) and spring torque ``K(θ − q)`` [N·m].
+    s_st : (nb,)
+        Body mass scales at the stage time.
+    ref_now : (5, n)
+        The period's reference jets ``q_r … q_r⁗`` (a copy of one row of the signal grid).
     y : (n,)
         Measured link position.
     chol : (n, n)
@@ -292,7 +298,13 @@ class LoopWorkspace(NamedTuple):
 
     aba: Any
     stages: np.ndarray
-    rhs: np.ndarray
+    q_st: np.ndarray
+    v_st: np.ndarray
+    link_torque: np.ndarray
+    qdd: np.ndarray
+    spring: np.ndarray
+    s_st: np.ndarray
+    ref_now: np.ndarray
     y: np.ndarray
     chol: np.ndarray
     ones: np.ndarray
@@ -312,65 +324,89 @@ class LoopWorkspace(NamedTuple):
 @njit(cache=True)
 def _workspace(n, nb, nz):
     """A :class:`LoopWorkspace` for n joints, nb bodies, N = nz observer states."""
-    return LoopWorkspace(_k.aba_workspace(n), np.zeros((5, 4 * n)), np.zeros((3, n)), np.zeros(n),
-                         np.zeros((n, n)), np.ones(nb), np.zeros(n), np.zeros(n), np.zeros(n),
-                         np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((n, nz)),
+    return LoopWorkspace(_k.aba_workspace(n), np.zeros((6, 4 * n)), np.zeros(n), np.zeros(n),
+                         np.zeros(n), np.zeros(n), np.zeros(n), np.ones(nb), np.zeros((5, n)),
+                         np.zeros(n), np.zeros((n, n)), np.ones(nb), np.zeros(n), np.zeros(n),
+                         np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((n, nz)),
                          np.zeros((5, n)), np.zeros((5, n)), np.zeros((3, n)), np.zeros(n))
 
 
 # ----------------------------------------------------------------------------------------------
-# compiled pieces of one period
+# compiled steps of one period, on plain arrays
+#
+# Each step takes the arrays it touches, never a structure, and creates no view: rows of the
+# signal grid and of the RK4 stage table are addressed by index (or copied into a small
+# workspace vector when a kernel wants a 1-D argument). A compiled function increfs/decrefs
+# every array it binds (a structure binds all of its arrays, a slice creates a new one); numba
+# removes those atomic operations only in straight-line code, so in the per-period functions,
+# which branch and call the kernels, each binding costs two atomic memory operations per call.
+# Legend of the short names: x plant state (q, q̇, θ, θ̇) (4n,); z GPIO state (n, N); ctrl law
+# state; y measured q; i period index within the chunk; g index on the RK4 half-step grid;
+# K, J, S, d1, d2 the grid's true stiffness, motor inertia, mass scale and disturbances.
 
 
-@njit(cache=True)
-def _plant_rhs(plant, B, K, J, mass_scale, d1, d2, g, x, tau, out, spring, link_torque, qdd, aba_ws):
-    """ẋ of eq. (1) into ``out`` with the true parameters at half-step grid point ``g``.
-
-    ``K, J, mass_scale, d1, d2`` are the chunk's grids (:class:`SignalGrid`), ``spring``,
-    ``link_torque``, ``qdd`` (n,) scratch, ``aba_ws`` the ABA workspace (arrays, not the
-    structures: this runs four times per RK4 step)."""
+@njit(cache=True, error_model="numpy", inline="always")
+def _plant_rhs(plant, B, K, J, S, d1, d2, g, st, src, dst, tau, q, v, s, spring, link_torque,
+               qdd, aba_ws):
+    """ẋ of eq. (1) at the state ``st[src]`` into ``st[dst]`` with the true parameters at
+    half-step grid point ``g`` (``st`` the (6, 4n) RK4 table; ``q, v, s, spring, link_torque,
+    qdd`` scratch vectors, ``aba_ws`` the ABA workspace)."""
     n = tau.shape[0]
-    for i in range(n):
-        spring[i] = K[g, i] * (x[2 * n + i] - x[i])
-        link_torque[i] = spring[i] + d1[g, i]
-    _k.aba_into(plant, x[:n], x[n:2 * n], link_torque, mass_scale[g], True, aba_ws, qdd)
-    for i in range(n):
-        out[i] = x[n + i]
-        out[n + i] = qdd[i]
-        out[2 * n + i] = x[3 * n + i]
-        out[3 * n + i] = (tau[i] + d2[g, i] - B[i] * x[3 * n + i] - spring[i]) / J[g, i]
+    for j in range(n):
+        q[j] = st[src, j]
+        v[j] = st[src, n + j]
+        spring[j] = K[g, j] * (st[src, 2 * n + j] - st[src, j])
+        link_torque[j] = spring[j] + d1[g, j]
+    for b in range(s.shape[0]):
+        s[b] = S[g, b]
+    _k.aba_into(plant, q, v, link_torque, s, True, aba_ws, qdd)
+    for j in range(n):
+        st[dst, j] = st[src, n + j]
+        st[dst, n + j] = qdd[j]
+        st[dst, 2 * n + j] = st[src, 3 * n + j]
+        st[dst, 3 * n + j] = ((tau[j] + d2[g, j] - B[j] * st[src, 3 * n + j] - spring[j])
+                              / J[g, j])
 
 
-@njit(cache=True, inline="always")
-def _rk4_period(model, grid, i, x, tau, ws):
-    """Advance ``x`` over period ``i`` of the chunk with ``model.substeps`` RK4 steps (held τ)."""
+@njit(cache=True, error_model="numpy", inline="always")
+def _rk4_stage_state(st, c, h, m):
+    """Row 4 of the RK4 table = the state of stage ``c`` + 1 (c = 0, 1: x + h/2 k_{c+1};
+    c = 2: x + h k3), x the substep's start (row 5)."""
+    if c < 2:
+        for a in range(m):
+            st[4, a] = st[5, a] + 0.5 * h * st[c, a]
+    else:
+        for a in range(m):
+            st[4, a] = st[5, a] + h * st[c, a]
+
+
+@njit(cache=True, error_model="numpy")
+def _rk4_period(plant, B, K, J, S, d1, d2, i, dt, substeps, x, tau, st, q, v, s, spring,
+                link_torque, qdd, aba_ws):
+    """Advance ``x`` (4n,) over period ``i`` of the chunk with ``substeps`` RK4 steps (held τ);
+    ``st`` the (6, 4n) RK4 table, the rest as in :func:`_plant_rhs`."""
     m = x.shape[0]  # state size 4n
-    h = model.dt / model.substeps  # RK4 step
-    plant, B = model.plant, model.B
-    # true stiffness, motor inertia, body mass scales, disturbances on the half-step grid
-    K, J, s, d1, d2 = grid.stiffness, grid.motor_inertia, grid.mass_scale, grid.d1, grid.d2
-    k1, k2, k3, k4, x_stage = ws.stages[0], ws.stages[1], ws.stages[2], ws.stages[3], ws.stages[4]
-    spring, link_torque, qdd, aba_ws = ws.rhs[0], ws.rhs[1], ws.rhs[2], ws.aba
-    for j in range(model.substeps):
-        g = 2 * (model.substeps * i + j)  # grid index of the substep's start (then mid, end)
-        _plant_rhs(plant, B, K, J, s, d1, d2, g, x, tau, k1, spring, link_torque, qdd, aba_ws)
-        for c in range(m):
-            x_stage[c] = x[c] + 0.5 * h * k1[c]
-        _plant_rhs(plant, B, K, J, s, d1, d2, g + 1, x_stage, tau, k2, spring, link_torque, qdd,
-                   aba_ws)
-        for c in range(m):
-            x_stage[c] = x[c] + 0.5 * h * k2[c]
-        _plant_rhs(plant, B, K, J, s, d1, d2, g + 1, x_stage, tau, k3, spring, link_torque, qdd,
-                   aba_ws)
-        for c in range(m):
-            x_stage[c] = x[c] + h * k3[c]
-        _plant_rhs(plant, B, K, J, s, d1, d2, g + 2, x_stage, tau, k4, spring, link_torque, qdd,
-                   aba_ws)
-        for c in range(m):
-            x[c] += h / 6.0 * (k1[c] + 2.0 * k2[c] + 2.0 * k3[c] + k4[c])
+    h = dt / substeps  # RK4 step
+    for j in range(substeps):
+        g = 2 * (substeps * i + j)  # grid index of the substep's start (then mid, end)
+        for a in range(m):
+            st[5, a] = x[a]
+        _plant_rhs(plant, B, K, J, S, d1, d2, g, st, 5, 0, tau, q, v, s, spring, link_torque,
+                   qdd, aba_ws)
+        _rk4_stage_state(st, 0, h, m)
+        _plant_rhs(plant, B, K, J, S, d1, d2, g + 1, st, 4, 1, tau, q, v, s, spring, link_torque,
+                   qdd, aba_ws)
+        _rk4_stage_state(st, 1, h, m)
+        _plant_rhs(plant, B, K, J, S, d1, d2, g + 1, st, 4, 2, tau, q, v, s, spring, link_torque,
+                   qdd, aba_ws)
+        _rk4_stage_state(st, 2, h, m)
+        _plant_rhs(plant, B, K, J, S, d1, d2, g + 2, st, 4, 3, tau, q, v, s, spring, link_torque,
+                   qdd, aba_ws)
+        for a in range(m):
+            x[a] += h / 6.0 * (st[0, a] + 2.0 * st[1, a] + 2.0 * st[2, a] + st[3, a])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _chol_mul(L, b, out):
     """``out = L Lᵀ b`` (= M_0 b from its Cholesky factor) in O(n²); ``out`` must not alias ``b``."""
     n = b.shape[0]
@@ -386,144 +422,264 @@ def _chol_mul(L, b, out):
         out[i] = acc
 
 
-@njit(cache=True, inline="always")
-def _gamma_hat(model, state, ws):
-    """Γ̂ = Γ(y, Λ̂_1, Λ̂_2, Λ̂_3) of the nominal flatness map into ``ws.gamma`` [N·m]."""
-    n = ws.y.shape[0]
-    for j in range(n):
-        ws.flat_in[0, j] = ws.y[j]
-        ws.flat_in[1, j] = state.z[j, 1]
-        ws.flat_in[2, j] = state.z[j, 2]
-        ws.flat_in[3, j] = state.z[j, 3]
-        ws.flat_in[4, j] = 0.0
-    _flat._forward_one(model.nominal, ws.flat_in, ws.zero_d1, ws.zero_d2, model.flat_K,
-                       model.flat_J, model.B, model.flat_s, ws.flat_out)
-    for j in range(n):
-        ws.gamma[j] = ws.flat_out[4, j]
+@njit(cache=True, error_model="numpy")
+def _measure(i, x, reference, noise, tracking_bound, quantization, y, ref_now, counters,
+             error_at_stop):
+    """Step 1: copy the period's reference row into ``ref_now``, check tracking, measure ``y``.
 
-
-@njit(cache=True, inline="always")
-def _period_begin(model, state, grid, i, ws):
-    """Steps 1–2 of period ``i`` of the chunk: measure, check tracking, factor M_0(y), Γ̂.
-
-    Returns the status (``ST_OK``, ``ST_TRACKING`` or ``ST_NOMINAL_MASS``)."""
-    n = ws.y.shape[0]
-    x = state.x
-    ref = grid.reference[i]
-    for j in range(n):
-        e = abs(ref[0, j] - x[j])
-        if e > model.tracking_bound[j]:
-            state.counters[C_STATUS] = ST_TRACKING
-            state.counters[C_JOINT] = j
-            state.error_at_stop[0] = e
-            return ST_TRACKING
-        yj = x[j] + grid.noise[i, j]
-        if model.quantization > 0.0:
-            yj = model.quantization * np.round(yj / model.quantization)
-        ws.y[j] = yj
-    _k.crba_into(model.nominal, ws.y, ws.ones, ws.aba, ws.chol)
-    if not _k.cholesky_into(ws.chol):
-        state.counters[C_STATUS] = ST_NOMINAL_MASS
-        return ST_NOMINAL_MASS
-    if model.compensate:
-        _gamma_hat(model, state, ws)
-    else:
-        ws.gamma[:] = 0.0
-    return ST_OK
-
-
-@njit(cache=True, inline="always")
-def _builtin_command(model, state, grid, i, ws):
-    """Step 3 for a built-in law: ``τ_cmd = diag(J_0/K_0) M_0 v + Γ̂`` into ``ws.tau_cmd``."""
-    _ctl.law_virtual_input(model.law, model.params, ws.y, grid.reference[i], state.z, state.ctrl,
-                           ws.v)
-    _chol_mul(ws.chol, ws.v, ws.tmp)
-    for j in range(ws.v.shape[0]):
-        ws.tau_cmd[j] = model.J0[j] / model.K0[j] * ws.tmp[j] + ws.gamma[j]
-
-
-@njit(cache=True, inline="always")
-def _period_apply(model, state, log, grid, i, ws):
-    """Steps 3–4 after the command: saturate, accumulate the torque variation, the observer
-    input ``u = α_0(τ − Γ̂)``, and log the period (state and torque at ``t_k``)."""
-    n = ws.y.shape[0]
-    k = state.counters[C_PERIOD]
-    first = k == 0
-    logged = k % model.log_every == 0
-    row = state.counters[C_ROW]
-    if logged:
+    Returns ``ST_OK`` or ``ST_TRACKING`` (then ``counters`` and ``error_at_stop`` say which)."""
+    n = y.shape[0]
+    for d in range(5):
         for j in range(n):
-            log.variation[row, j] = state.variation[j]  # V(t_k) = Σ_{i<k}: before this period's jump
+            ref_now[d, j] = reference[i, d, j]
+    status = ST_OK
     for j in range(n):
-        tau = ws.tau_cmd[j]
-        if tau == tau:  # a NaN command stays NaN (min/max would turn it into −τ_max): the plant
-            tau = min(model.tau_limit[j], max(-model.tau_limit[j], tau))  # state then diverges
-        ws.tau[j] = tau
+        e = abs(ref_now[0, j] - x[j])
+        if e > tracking_bound[j]:
+            counters[C_STATUS] = ST_TRACKING
+            counters[C_JOINT] = j
+            error_at_stop[0] = e
+            status = ST_TRACKING
+            break
+        yj = x[j] + noise[i, j]
+        if quantization > 0.0:
+            yj = quantization * np.round(yj / quantization)
+        y[j] = yj
+    return status
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _factor_nominal(nominal, y, ones, aba_ws, chol, counters):
+    """Step 2: ``M_0(y) = L Lᵀ`` into ``chol``; ``ST_OK`` or ``ST_NOMINAL_MASS`` (not SPD)."""
+    _k.crba_into(nominal, y, ones, aba_ws, chol)
+    if _k.cholesky_into(chol):
+        return ST_OK
+    counters[C_STATUS] = ST_NOMINAL_MASS
+    return ST_NOMINAL_MASS
+
+
+@njit(cache=True, error_model="numpy")
+def _gamma_hat(nominal, y, z, flat_in, flat_out, zero_d1, zero_d2, flat_K, flat_J, B, flat_s,
+               gamma):
+    """Γ̂ = Γ(y, Λ̂_1, Λ̂_2, Λ̂_3) of the nominal flatness map into ``gamma`` [N·m]."""
+    n = y.shape[0]
+    for j in range(n):
+        flat_in[0, j] = y[j]
+        flat_in[1, j] = z[j, 1]
+        flat_in[2, j] = z[j, 2]
+        flat_in[3, j] = z[j, 3]
+        flat_in[4, j] = 0.0
+    _flat._forward_one(nominal, flat_in, zero_d1, zero_d2, flat_K, flat_J, B, flat_s, flat_out)
+    for j in range(n):
+        gamma[j] = flat_out[4, j]
+
+
+@njit(cache=True, inline="always")
+def _zero(a):
+    """``a[:] = 0`` without a view."""
+    for j in range(a.shape[0]):
+        a[j] = 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def _torque_command(J0, K0, chol, v, gamma, tmp, tau_cmd):
+    """Step 3 after the law: ``τ_cmd = diag(J_0/K_0) M_0 v + Γ̂`` into ``tau_cmd``."""
+    _chol_mul(chol, v, tmp)
+    for j in range(v.shape[0]):
+        tau_cmd[j] = J0[j] / K0[j] * tmp[j] + gamma[j]
+
+
+@njit(cache=True, error_model="numpy")
+def _saturate(first, tau_limit, K0, J0, tau_cmd, gamma, tau, tau_prev, variation, tmp):
+    """Step 3–4: ``τ = sat(τ_cmd)``, the torque variation, ``tmp = K_0/J_0 ∘ (τ − Γ̂)``."""
+    for j in range(tau.shape[0]):
+        t = tau_cmd[j]
+        if t == t:  # a NaN command stays NaN (min/max would turn it into −τ_max): the plant
+            t = min(tau_limit[j], max(-tau_limit[j], t))  # state then diverges
+        tau[j] = t
         if not first:
-            state.variation[j] += abs(tau - state.tau_prev[j])
-        state.tau_prev[j] = tau
-        ws.tmp[j] = model.K0[j] / model.J0[j] * (tau - ws.gamma[j])
-    _k.cho_solve_into(ws.chol, ws.tmp, ws.u)
-    if logged:
-        log.t[row] = k * model.dt  # not t0 + i dt: the same times whatever the chunking
-        log.x[row] = state.x
-        log.tau_cmd[row] = ws.tau_cmd
-        log.tau[row] = ws.tau
-        log.z[row] = state.z
-        ref = grid.reference[i]
-        for j in range(n):
-            if model.law == _ctl.LAW_CSMC:
-                log.S[row, j] = _ctl._tau_eq_j(model.params, j, ws.y, ref, state.z) - ws.u[j]
-            elif model.law == _ctl.LAW_SMC or model.law == _ctl.LAW_BLSMC:
-                log.S[row, j] = _ctl._sigma(model.params, j, ws.y, ref, state.z)
-            else:
-                log.S[row, j] = 0.0
-            log.tau_v[row, j] = state.ctrl[_ctl.S_TAU_V, j]
-        state.counters[C_ROW] = row + 1
+            variation[j] += abs(t - tau_prev[j])
+        tau_prev[j] = t
+        tmp[j] = K0[j] / J0[j] * (t - gamma[j])
 
 
-@njit(cache=True, inline="always")
-def _check_state(model, state):
+@njit(cache=True, error_model="numpy")
+def _log_period(log, row, t, law, params, y, ref_now, x, z, ctrl, tau_cmd, tau, u):
+    """Write log row ``row`` (but its torque variation): time, state, torques, GPIO state,
+    sliding variable, τ_v."""
+    n = y.shape[0]
+    log.t[row] = t
+    for a in range(x.shape[0]):
+        log.x[row, a] = x[a]
+    for j in range(n):
+        log.tau_cmd[row, j] = tau_cmd[j]
+        log.tau[row, j] = tau[j]
+        for a in range(z.shape[1]):
+            log.z[row, j, a] = z[j, a]
+        if law == _ctl.LAW_CSMC:
+            log.S[row, j] = _ctl._tau_eq_j(params, j, y, ref_now, z) - u[j]
+        elif law == _ctl.LAW_SMC or law == _ctl.LAW_BLSMC:
+            log.S[row, j] = _ctl._sigma(params, j, y, ref_now, z)
+        else:
+            log.S[row, j] = 0.0
+        log.tau_v[row, j] = ctrl[_ctl.S_TAU_V, j]
+
+
+@njit(cache=True, error_model="numpy")
+def _observe(Ad, Bd, z, u, y, z_next):
+    """Step 5: one GPIO sample, ``z ← Ad z + Bd (u, y)`` per joint."""
+    _obs.gpio_step(Ad, Bd, z, u, y, z_next)
+    for j in range(z.shape[0]):
+        for a in range(z.shape[1]):
+            z[j, a] = z_next[j, a]
+
+
+@njit(cache=True, error_model="numpy")
+def _state_status(x, state_bound, counters):
     """``ST_OK``, ``ST_NONFINITE`` or ``ST_BOUND`` (first offending component in ``C_JOINT``)."""
-    x = state.x
+    status = ST_OK
     for c in range(x.shape[0]):
         if not np.isfinite(x[c]):
-            state.counters[C_STATUS] = ST_NONFINITE
-            state.counters[C_JOINT] = c
-            return ST_NONFINITE
-    for c in range(x.shape[0]):
-        if abs(x[c]) > model.state_bound:
-            state.counters[C_STATUS] = ST_BOUND
-            state.counters[C_JOINT] = c
-            return ST_BOUND
-    return ST_OK
+            counters[C_STATUS] = ST_NONFINITE
+            counters[C_JOINT] = c
+            status = ST_NONFINITE
+            break
+    if status == ST_OK:
+        for c in range(x.shape[0]):
+            if abs(x[c]) > state_bound:
+                counters[C_STATUS] = ST_BOUND
+                counters[C_JOINT] = c
+                status = ST_BOUND
+                break
+    return status
 
 
-@njit(cache=True, inline="always")
-def _period_advance(model, state, grid, i, ws):
-    """Steps 5–6: GPIO sample, plant RK4 over the period, state check. Returns the status."""
-    _obs.gpio_step(model.Ad, model.Bd, state.z, ws.u, ws.y, ws.z_next)
-    state.z[:, :] = ws.z_next
-    _rk4_period(model, grid, i, state.x, ws.tau, ws)
-    state.counters[C_PERIOD] += 1
-    return _check_state(model, state)
+@njit(cache=True, error_model="numpy")
+def _apply(k, log_every, dt, law, params, tau_limit, K0, J0, chol, y, ref_now, x, z, ctrl,
+           tau_cmd, gamma, tau, tau_prev, variation, tmp, u, counters, log):
+    """Steps 3–4 after the command of the absolute period ``k``: saturate, accumulate the torque
+    variation, the observer input ``u = α_0(τ − Γ̂)`` (one Cholesky solve), log the period."""
+    logged = k % log_every == 0
+    row = counters[C_ROW]
+    if logged:  # V(t_k) = Σ_{i<k}: before this period's jump
+        for j in range(variation.shape[0]):
+            log.variation[row, j] = variation[j]
+    _saturate(k == 0, tau_limit, K0, J0, tau_cmd, gamma, tau, tau_prev, variation, tmp)
+    _k.cho_solve_into(chol, tmp, u)
+    if logged:  # not t0 + i dt: the same times whatever the chunking
+        _log_period(log, row, k * dt, law, params, y, ref_now, x, z, ctrl, tau_cmd, tau, u)
+        counters[C_ROW] = row + 1
 
 
 @njit(cache=True)
 def _run_chunk(model, state, log, grid, ws):
-    """All periods of one chunk with a built-in law; returns the status (``ST_*``)."""
-    for i in range(grid.reference.shape[0]):
-        status = _period_begin(model, state, grid, i, ws)
+    """All periods of one chunk with a built-in law; returns the status (``ST_*``).
+
+    Every array is taken out of the structures once, here; the period is the sequence of step
+    functions (the same as :func:`_period_begin`, :func:`_builtin_command`,
+    :func:`_period_apply`, ``law_state_update``, :func:`_period_advance`), each on plain arrays.
+    """
+    # what the period reads (model, grid) and writes (state, workspace), as plain arrays
+    plant, nominal, B, K0, J0, Ad, Bd = (model.plant, model.nominal, model.B, model.K0, model.J0,
+                                         model.Ad, model.Bd)
+    law, params, tau_limit, tracking_bound = model.law, model.params, model.tau_limit, \
+        model.tracking_bound
+    flat_K, flat_J, flat_s = model.flat_K, model.flat_J, model.flat_s
+    dt, substeps, state_bound = model.dt, model.substeps, model.state_bound
+    quantization, log_every, compensate = model.quantization, model.log_every, model.compensate
+    reference, noise = grid.reference, grid.noise
+    K, J, S, d1, d2 = grid.stiffness, grid.motor_inertia, grid.mass_scale, grid.d1, grid.d2
+    x, z, ctrl, tau_prev, variation = state.x, state.z, state.ctrl, state.tau_prev, state.variation
+    counters, error_at_stop = state.counters, state.error_at_stop
+    aba_ws, st, q_st, v_st, s_st = ws.aba, ws.stages, ws.q_st, ws.v_st, ws.s_st
+    spring, link_torque, qdd, ref_now = ws.spring, ws.link_torque, ws.qdd, ws.ref_now
+    y, chol, ones, v, tau_cmd, tau, u = ws.y, ws.chol, ws.ones, ws.v, ws.tau_cmd, ws.tau, ws.u
+    gamma, tmp, z_next = ws.gamma, ws.tmp, ws.z_next
+    flat_in, flat_out, zero_d1, zero_d2 = ws.flat_in, ws.flat_out, ws.zero_d1, ws.zero_d2
+    for i in range(reference.shape[0]):
+        # 1–2: measure, tracking check, M_0(y) = L Lᵀ, Γ̂
+        status = _measure(i, x, reference, noise, tracking_bound, quantization, y, ref_now,
+                          counters, error_at_stop)
+        if status == ST_OK:
+            status = _factor_nominal(nominal, y, ones, aba_ws, chol, counters)
         if status != ST_OK:
             return status
-        _builtin_command(model, state, grid, i, ws)
-        _period_apply(model, state, log, grid, i, ws)
-        _ctl.law_state_update(model.law, model.params, model.dt, ws.y, grid.reference[i], state.z,
-                              ws.u, ws.tau_cmd, ws.tau, state.ctrl)
-        status = _period_advance(model, state, grid, i, ws)
+        if compensate:
+            _gamma_hat(nominal, y, z, flat_in, flat_out, zero_d1, zero_d2, flat_K, flat_J, B,
+                       flat_s, gamma)
+        else:
+            _zero(gamma)
+        # 3: the law's v, τ_cmd = α_0⁻¹ v + Γ̂
+        _ctl.law_virtual_input(law, params, y, ref_now, z, ctrl, v)
+        _torque_command(J0, K0, chol, v, gamma, tmp, tau_cmd)
+        # 3–4: saturation, variation, u, log; the law's state
+        _apply(counters[C_PERIOD], log_every, dt, law, params, tau_limit, K0, J0, chol, y,
+               ref_now, x, z, ctrl, tau_cmd, gamma, tau, tau_prev, variation, tmp, u, counters,
+               log)
+        _ctl.law_state_update(law, params, dt, y, ref_now, z, u, tau_cmd, tau, ctrl)
+        # 5–6: GPIO, plant RK4, state check
+        _observe(Ad, Bd, z, u, y, z_next)
+        _rk4_period(plant, B, K, J, S, d1, d2, i, dt, substeps, x, tau, st, q_st, v_st, s_st,
+                    spring, link_torque, qdd, aba_ws)
+        counters[C_PERIOD] += 1
+        status = _state_status(x, state_bound, counters)
         if status != ST_OK:
             return status
     return ST_OK
+
+
+# the same steps on the structures, for a law written in Python (one dispatch per function)
+
+
+@njit(cache=True)
+def _period_begin(model, state, grid, i, ws):
+    """Steps 1–2 of period ``i`` of the chunk: measure, check tracking, factor M_0(y), Γ̂.
+
+    Returns the status (``ST_OK``, ``ST_TRACKING`` or ``ST_NOMINAL_MASS``)."""
+    status = _measure(i, state.x, grid.reference, grid.noise, model.tracking_bound,
+                      model.quantization, ws.y, ws.ref_now, state.counters, state.error_at_stop)
+    if status == ST_OK:
+        status = _factor_nominal(model.nominal, ws.y, ws.ones, ws.aba, ws.chol, state.counters)
+    if status == ST_OK and model.compensate:
+        _gamma_hat(model.nominal, ws.y, state.z, ws.flat_in, ws.flat_out, ws.zero_d1, ws.zero_d2,
+                   model.flat_K, model.flat_J, model.B, model.flat_s, ws.gamma)
+    elif status == ST_OK:
+        _zero(ws.gamma)
+    return status
+
+
+@njit(cache=True)
+def _builtin_command(model, state, grid, i, ws):
+    """Step 3 for a built-in law: ``τ_cmd = diag(J_0/K_0) M_0 v + Γ̂`` into ``ws.tau_cmd``."""
+    _ctl.law_virtual_input(model.law, model.params, ws.y, ws.ref_now, state.z, state.ctrl, ws.v)
+    _torque_command(model.J0, model.K0, ws.chol, ws.v, ws.gamma, ws.tmp, ws.tau_cmd)
+
+
+@njit(cache=True)
+def _period_apply(model, state, log, grid, i, ws):
+    """Steps 3–4 after the command: saturate, accumulate the torque variation, the observer
+    input ``u = α_0(τ − Γ̂)``, and log the period (state and torque at ``t_k``)."""
+    _apply(state.counters[C_PERIOD], model.log_every, model.dt, model.law, model.params,
+           model.tau_limit, model.K0, model.J0, ws.chol, ws.y, ws.ref_now, state.x, state.z,
+           state.ctrl, ws.tau_cmd, ws.gamma, ws.tau, state.tau_prev, state.variation, ws.tmp,
+           ws.u, state.counters, log)
+
+
+@njit(cache=True)
+def _check_state(model, state):
+    """``ST_OK``, ``ST_NONFINITE`` or ``ST_BOUND`` (first offending component in ``C_JOINT``)."""
+    return _state_status(state.x, model.state_bound, state.counters)
+
+
+@njit(cache=True)
+def _period_advance(model, state, grid, i, ws):
+    """Steps 5–6: GPIO sample, plant RK4 over the period, state check. Returns the status."""
+    _observe(model.Ad, model.Bd, state.z, ws.u, ws.y, ws.z_next)
+    _rk4_period(model.plant, model.B, grid.stiffness, grid.motor_inertia, grid.mass_scale,
+                grid.d1, grid.d2, i, model.dt, model.substeps, state.x, ws.tau, ws.stages,
+                ws.q_st, ws.v_st, ws.s_st, ws.spring, ws.link_torque, ws.qdd, ws.aba)
+    state.counters[C_PERIOD] += 1
+    return _check_state(model, state)
 
 
 @njit(cache=True, parallel=True)
