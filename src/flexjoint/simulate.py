@@ -345,67 +345,6 @@ def _workspace(n, nb, nz):
 # K, J, S, d1, d2 the grid's true stiffness, motor inertia, mass scale and disturbances.
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _plant_rhs(plant, B, K, J, S, d1, d2, g, st, src, dst, tau, q, v, s, spring, link_torque,
-               qdd, aba_ws):
-    """ẋ of eq. (1) at the state ``st[src]`` into ``st[dst]`` with the true parameters at
-    half-step grid point ``g`` (``st`` the (6, 4n) RK4 table; ``q, v, s, spring, link_torque,
-    qdd`` scratch vectors, ``aba_ws`` the ABA workspace)."""
-    n = tau.shape[0]
-    for j in range(n):
-        q[j] = st[src, j]
-        v[j] = st[src, n + j]
-        spring[j] = K[g, j] * (st[src, 2 * n + j] - st[src, j])
-        link_torque[j] = spring[j] + d1[g, j]
-    for b in range(s.shape[0]):
-        s[b] = S[g, b]
-    _k.aba_into(plant, q, v, link_torque, s, True, aba_ws, qdd)
-    for j in range(n):
-        st[dst, j] = st[src, n + j]
-        st[dst, n + j] = qdd[j]
-        st[dst, 2 * n + j] = st[src, 3 * n + j]
-        st[dst, 3 * n + j] = ((tau[j] + d2[g, j] - B[j] * st[src, 3 * n + j] - spring[j])
-                              / J[g, j])
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _rk4_stage_state(st, c, h, m):
-    """Row 4 of the RK4 table = the state of stage ``c`` + 1 (c = 0, 1: x + h/2 k_{c+1};
-    c = 2: x + h k3), x the substep's start (row 5)."""
-    if c < 2:
-        for a in range(m):
-            st[4, a] = st[5, a] + 0.5 * h * st[c, a]
-    else:
-        for a in range(m):
-            st[4, a] = st[5, a] + h * st[c, a]
-
-
-@njit(cache=True, error_model="numpy")
-def _rk4_period(plant, B, K, J, S, d1, d2, i, dt, substeps, x, tau, st, q, v, s, spring,
-                link_torque, qdd, aba_ws):
-    """Advance ``x`` (4n,) over period ``i`` of the chunk with ``substeps`` RK4 steps (held τ);
-    ``st`` the (6, 4n) RK4 table, the rest as in :func:`_plant_rhs`."""
-    m = x.shape[0]  # state size 4n
-    h = dt / substeps  # RK4 step
-    for j in range(substeps):
-        g = 2 * (substeps * i + j)  # grid index of the substep's start (then mid, end)
-        for a in range(m):
-            st[5, a] = x[a]
-        _plant_rhs(plant, B, K, J, S, d1, d2, g, st, 5, 0, tau, q, v, s, spring, link_torque,
-                   qdd, aba_ws)
-        _rk4_stage_state(st, 0, h, m)
-        _plant_rhs(plant, B, K, J, S, d1, d2, g + 1, st, 4, 1, tau, q, v, s, spring, link_torque,
-                   qdd, aba_ws)
-        _rk4_stage_state(st, 1, h, m)
-        _plant_rhs(plant, B, K, J, S, d1, d2, g + 1, st, 4, 2, tau, q, v, s, spring, link_torque,
-                   qdd, aba_ws)
-        _rk4_stage_state(st, 2, h, m)
-        _plant_rhs(plant, B, K, J, S, d1, d2, g + 2, st, 4, 3, tau, q, v, s, spring, link_torque,
-                   qdd, aba_ws)
-        for a in range(m):
-            x[a] += h / 6.0 * (st[0, a] + 2.0 * st[1, a] + 2.0 * st[2, a] + st[3, a])
-
-
 @njit(cache=True, error_model="numpy")
 def _chol_mul(L, b, out):
     """``out = L Lᵀ b`` (= M_0 b from its Cholesky factor) in O(n²); ``out`` must not alias ``b``."""
@@ -448,7 +387,7 @@ def _measure(i, x, reference, noise, tracking_bound, quantization, y, ref_now, c
     return status
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _factor_nominal(nominal, y, ones, aba_ws, chol, counters):
     """Step 2: ``M_0(y) = L Lᵀ`` into ``chol``; ``ST_OK`` or ``ST_NOMINAL_MASS`` (not SPD)."""
     _k.crba_into(nominal, y, ones, aba_ws, chol)
@@ -490,20 +429,6 @@ def _torque_command(J0, K0, chol, v, gamma, tmp, tau_cmd):
 
 
 @njit(cache=True, error_model="numpy")
-def _saturate(first, tau_limit, K0, J0, tau_cmd, gamma, tau, tau_prev, variation, tmp):
-    """Step 3–4: ``τ = sat(τ_cmd)``, the torque variation, ``tmp = K_0/J_0 ∘ (τ − Γ̂)``."""
-    for j in range(tau.shape[0]):
-        t = tau_cmd[j]
-        if t == t:  # a NaN command stays NaN (min/max would turn it into −τ_max): the plant
-            t = min(tau_limit[j], max(-tau_limit[j], t))  # state then diverges
-        tau[j] = t
-        if not first:
-            variation[j] += abs(t - tau_prev[j])
-        tau_prev[j] = t
-        tmp[j] = K0[j] / J0[j] * (t - gamma[j])
-
-
-@njit(cache=True, error_model="numpy")
 def _log_period(log, row, t, law, params, y, ref_now, x, z, ctrl, tau_cmd, tau, u):
     """Write log row ``row`` (but its torque variation): time, state, torques, GPIO state,
     sliding variable, τ_v."""
@@ -526,15 +451,6 @@ def _log_period(log, row, t, law, params, y, ref_now, x, z, ctrl, tau_cmd, tau, 
 
 
 @njit(cache=True, error_model="numpy")
-def _observe(Ad, Bd, z, u, y, z_next):
-    """Step 5: one GPIO sample, ``z ← Ad z + Bd (u, y)`` per joint."""
-    _obs.gpio_step(Ad, Bd, z, u, y, z_next)
-    for j in range(z.shape[0]):
-        for a in range(z.shape[1]):
-            z[j, a] = z_next[j, a]
-
-
-@njit(cache=True, error_model="numpy")
 def _state_status(x, state_bound, counters):
     """``ST_OK``, ``ST_NONFINITE`` or ``ST_BOUND`` (first offending component in ``C_JOINT``)."""
     status = ST_OK
@@ -554,81 +470,134 @@ def _state_status(x, state_bound, counters):
     return status
 
 
+#: Phases of :func:`_run_periods` (bit mask): steps 1–2, the built-in law's command (3), steps
+#: 3–4 after the command, the built-in law's state update, steps 5–6.
+PH_BEGIN, PH_COMMAND, PH_APPLY, PH_UPDATE, PH_ADVANCE = 1, 2, 4, 8, 16
+PH_ALL = PH_BEGIN | PH_COMMAND | PH_APPLY | PH_UPDATE | PH_ADVANCE
+
+
 @njit(cache=True, error_model="numpy")
-def _apply(k, log_every, dt, law, params, tau_limit, K0, J0, chol, y, ref_now, x, z, ctrl,
-           tau_cmd, gamma, tau, tau_prev, variation, tmp, u, counters, log):
-    """Steps 3–4 after the command of the absolute period ``k``: saturate, accumulate the torque
-    variation, the observer input ``u = α_0(τ − Γ̂)`` (one Cholesky solve), log the period."""
-    logged = k % log_every == 0
-    row = counters[C_ROW]
-    if logged:  # V(t_k) = Σ_{i<k}: before this period's jump
-        for j in range(variation.shape[0]):
-            log.variation[row, j] = variation[j]
-    _saturate(k == 0, tau_limit, K0, J0, tau_cmd, gamma, tau, tau_prev, variation, tmp)
-    _k.cho_solve_into(chol, tmp, u)
-    if logged:  # not t0 + i dt: the same times whatever the chunking
-        _log_period(log, row, k * dt, law, params, y, ref_now, x, z, ctrl, tau_cmd, tau, u)
-        counters[C_ROW] = row + 1
+def _run_periods(model, state, log, grid, ws, i0, i1, phases):
+    """Periods ``i0 … i1 − 1`` of the chunk, the phases in ``phases`` (``PH_*``); the status.
+
+    The one loop body: the compiled chunk is ``phases = PH_ALL`` over the whole chunk; a law
+    written in Python runs one period at a time as ``PH_BEGIN``, its ``compute``, ``PH_APPLY``,
+    its ``update``, ``PH_ADVANCE``. Every array is taken out of the structures once per call,
+    here, and the period reads and writes them by index (legend above); the plant's RK4 stages
+    and the small steps are written out in place rather than called, because a call that binds
+    the kernel model and the ABA workspace (22 arrays) costs ≈ 0.5 µs of reference counting,
+    more than an ABA of the two-link. Longer than 80 lines for that reason.
+    """
+    plant, nominal, B, K0, J0, Ad, Bd = (model.plant, model.nominal, model.B, model.K0, model.J0,
+                                         model.Ad, model.Bd)
+    law, params, tau_limit, tracking_bound = (model.law, model.params, model.tau_limit,
+                                              model.tracking_bound)
+    dt, substeps, state_bound = model.dt, model.substeps, model.state_bound
+    quantization, log_every = model.quantization, model.log_every
+    reference, noise = grid.reference, grid.noise
+    K, J, S, d1, d2 = grid.stiffness, grid.motor_inertia, grid.mass_scale, grid.d1, grid.d2
+    x, z, ctrl, tau_prev, variation = state.x, state.z, state.ctrl, state.tau_prev, state.variation
+    counters = state.counters
+    aba_ws, st, q, v_st, s = ws.aba, ws.stages, ws.q_st, ws.v_st, ws.s_st
+    spring, link_torque, qdd, ref_now = ws.spring, ws.link_torque, ws.qdd, ws.ref_now
+    y, chol, ones, v, tau_cmd, tau, u = ws.y, ws.chol, ws.ones, ws.v, ws.tau_cmd, ws.tau, ws.u
+    gamma, tmp, z_next = ws.gamma, ws.tmp, ws.z_next
+    n, nb, nx, nz = y.shape[0], s.shape[0], x.shape[0], z.shape[1]
+    h = dt / substeps  # RK4 step
+    status = ST_OK
+    for i in range(i0, i1):
+        if phases & PH_BEGIN:  # 1–2: measure, tracking check, M_0(y) = L Lᵀ, Γ̂
+            status = _measure(i, x, reference, noise, tracking_bound, quantization, y, ref_now,
+                              counters, state.error_at_stop)
+            if status != ST_OK:
+                break
+            _k.crba_into(nominal, y, ones, aba_ws, chol)
+            if not _k.cholesky_into(chol):
+                counters[C_STATUS] = ST_NOMINAL_MASS
+                status = ST_NOMINAL_MASS
+                break
+            if model.compensate:
+                _gamma_hat(nominal, y, z, ws.flat_in, ws.flat_out, ws.zero_d1, ws.zero_d2,
+                           model.flat_K, model.flat_J, B, model.flat_s, gamma)
+            else:
+                for j in range(n):
+                    gamma[j] = 0.0
+        if phases & PH_COMMAND:  # 3: the law's v; τ_cmd = diag(J_0/K_0) M_0 v + Γ̂
+            _ctl.law_virtual_input(law, params, y, ref_now, z, ctrl, v)
+            _chol_mul(chol, v, tmp)
+            for j in range(n):
+                tau_cmd[j] = J0[j] / K0[j] * tmp[j] + gamma[j]
+        if phases & PH_APPLY:  # 3–4: saturation, variation, u = α_0(τ − Γ̂), log
+            k = counters[C_PERIOD]
+            logged = k % log_every == 0
+            row = counters[C_ROW]
+            for j in range(n):
+                if logged:  # V(t_k) = Σ_{i<k}: before this period's jump
+                    log.variation[row, j] = variation[j]
+                t = tau_cmd[j]
+                if t == t:  # a NaN command stays NaN (min/max would turn it into −τ_max): the
+                    t = min(tau_limit[j], max(-tau_limit[j], t))  # plant state then diverges
+                tau[j] = t
+                if k != 0:
+                    variation[j] += abs(t - tau_prev[j])
+                tau_prev[j] = t
+                tmp[j] = K0[j] / J0[j] * (t - gamma[j])
+            _k.cho_solve_into(chol, tmp, u)
+            if logged:  # not t0 + i dt: the same times whatever the chunking
+                _log_period(log, row, k * dt, law, params, y, ref_now, x, z, ctrl, tau_cmd, tau,
+                            u)
+                counters[C_ROW] = row + 1
+        if phases & PH_UPDATE:
+            _ctl.law_state_update(law, params, dt, y, ref_now, z, u, tau_cmd, tau, ctrl)
+        if phases & PH_ADVANCE:  # 5: GPIO sample
+            _obs.gpio_step(Ad, Bd, z, u, y, z_next)
+            for j in range(n):
+                for a in range(nz):
+                    z[j, a] = z_next[j, a]
+            # 6: plant RK4 with the held τ; table rows 0–3 k1…k4, 4 stage state, 5 start state
+            for sub in range(substeps):
+                g0 = 2 * (substeps * i + sub)  # grid index of the substep's start (mid, end)
+                for a in range(nx):
+                    st[5, a] = x[a]
+                for c in range(4):  # stage c + 1 evaluates ẋ at row src into row c
+                    src = 5 if c == 0 else 4
+                    g = g0 + (0 if c == 0 else (2 if c == 3 else 1))
+                    for j in range(n):  # eq. (1) with the true K(t), J(t), scales, d1, d2
+                        q[j] = st[src, j]
+                        v_st[j] = st[src, n + j]
+                        spring[j] = K[g, j] * (st[src, 2 * n + j] - st[src, j])
+                        link_torque[j] = spring[j] + d1[g, j]
+                    for b in range(nb):
+                        s[b] = S[g, b]
+                    _k.aba_into(plant, q, v_st, link_torque, s, True, aba_ws, qdd)
+                    for j in range(n):
+                        st[c, j] = st[src, n + j]
+                        st[c, n + j] = qdd[j]
+                        st[c, 2 * n + j] = st[src, 3 * n + j]
+                        st[c, 3 * n + j] = ((tau[j] + d2[g, j] - B[j] * st[src, 3 * n + j]
+                                             - spring[j]) / J[g, j])
+                    if c < 2:  # next stage state: x + h/2 k1, x + h/2 k2, x + h k3
+                        for a in range(nx):
+                            st[4, a] = st[5, a] + 0.5 * h * st[c, a]
+                    elif c == 2:
+                        for a in range(nx):
+                            st[4, a] = st[5, a] + h * st[c, a]
+                for a in range(nx):
+                    x[a] += h / 6.0 * (st[0, a] + 2.0 * st[1, a] + 2.0 * st[2, a] + st[3, a])
+            counters[C_PERIOD] += 1
+            status = _state_status(x, state_bound, counters)
+            if status != ST_OK:
+                break
+    return status
 
 
 @njit(cache=True)
 def _run_chunk(model, state, log, grid, ws):
-    """All periods of one chunk with a built-in law; returns the status (``ST_*``).
-
-    Every array is taken out of the structures once, here; the period is the sequence of step
-    functions (the same as :func:`_period_begin`, :func:`_builtin_command`,
-    :func:`_period_apply`, ``law_state_update``, :func:`_period_advance`), each on plain arrays.
-    """
-    # what the period reads (model, grid) and writes (state, workspace), as plain arrays
-    plant, nominal, B, K0, J0, Ad, Bd = (model.plant, model.nominal, model.B, model.K0, model.J0,
-                                         model.Ad, model.Bd)
-    law, params, tau_limit, tracking_bound = model.law, model.params, model.tau_limit, \
-        model.tracking_bound
-    flat_K, flat_J, flat_s = model.flat_K, model.flat_J, model.flat_s
-    dt, substeps, state_bound = model.dt, model.substeps, model.state_bound
-    quantization, log_every, compensate = model.quantization, model.log_every, model.compensate
-    reference, noise = grid.reference, grid.noise
-    K, J, S, d1, d2 = grid.stiffness, grid.motor_inertia, grid.mass_scale, grid.d1, grid.d2
-    x, z, ctrl, tau_prev, variation = state.x, state.z, state.ctrl, state.tau_prev, state.variation
-    counters, error_at_stop = state.counters, state.error_at_stop
-    aba_ws, st, q_st, v_st, s_st = ws.aba, ws.stages, ws.q_st, ws.v_st, ws.s_st
-    spring, link_torque, qdd, ref_now = ws.spring, ws.link_torque, ws.qdd, ws.ref_now
-    y, chol, ones, v, tau_cmd, tau, u = ws.y, ws.chol, ws.ones, ws.v, ws.tau_cmd, ws.tau, ws.u
-    gamma, tmp, z_next = ws.gamma, ws.tmp, ws.z_next
-    flat_in, flat_out, zero_d1, zero_d2 = ws.flat_in, ws.flat_out, ws.zero_d1, ws.zero_d2
-    for i in range(reference.shape[0]):
-        # 1–2: measure, tracking check, M_0(y) = L Lᵀ, Γ̂
-        status = _measure(i, x, reference, noise, tracking_bound, quantization, y, ref_now,
-                          counters, error_at_stop)
-        if status == ST_OK:
-            status = _factor_nominal(nominal, y, ones, aba_ws, chol, counters)
-        if status != ST_OK:
-            return status
-        if compensate:
-            _gamma_hat(nominal, y, z, flat_in, flat_out, zero_d1, zero_d2, flat_K, flat_J, B,
-                       flat_s, gamma)
-        else:
-            _zero(gamma)
-        # 3: the law's v, τ_cmd = α_0⁻¹ v + Γ̂
-        _ctl.law_virtual_input(law, params, y, ref_now, z, ctrl, v)
-        _torque_command(J0, K0, chol, v, gamma, tmp, tau_cmd)
-        # 3–4: saturation, variation, u, log; the law's state
-        _apply(counters[C_PERIOD], log_every, dt, law, params, tau_limit, K0, J0, chol, y,
-               ref_now, x, z, ctrl, tau_cmd, gamma, tau, tau_prev, variation, tmp, u, counters,
-               log)
-        _ctl.law_state_update(law, params, dt, y, ref_now, z, u, tau_cmd, tau, ctrl)
-        # 5–6: GPIO, plant RK4, state check
-        _observe(Ad, Bd, z, u, y, z_next)
-        _rk4_period(plant, B, K, J, S, d1, d2, i, dt, substeps, x, tau, st, q_st, v_st, s_st,
-                    spring, link_torque, qdd, aba_ws)
-        counters[C_PERIOD] += 1
-        status = _state_status(x, state_bound, counters)
-        if status != ST_OK:
-            return status
-    return ST_OK
+    """All periods of one chunk with a built-in law; returns the status (``ST_*``)."""
+    return _run_periods(model, state, log, grid, ws, 0, grid.reference.shape[0], PH_ALL)
 
 
-# the same steps on the structures, for a law written in Python (one dispatch per function)
+# steps 1–3 on the structures (benchmarks and tests time or check them alone)
 
 
 @njit(cache=True)
@@ -659,27 +628,13 @@ def _builtin_command(model, state, grid, i, ws):
 def _period_apply(model, state, log, grid, i, ws):
     """Steps 3–4 after the command: saturate, accumulate the torque variation, the observer
     input ``u = α_0(τ − Γ̂)``, and log the period (state and torque at ``t_k``)."""
-    _apply(state.counters[C_PERIOD], model.log_every, model.dt, model.law, model.params,
-           model.tau_limit, model.K0, model.J0, ws.chol, ws.y, ws.ref_now, state.x, state.z,
-           state.ctrl, ws.tau_cmd, ws.gamma, ws.tau, state.tau_prev, state.variation, ws.tmp,
-           ws.u, state.counters, log)
+    return _run_periods(model, state, log, grid, ws, i, i + 1, PH_APPLY)
 
 
 @njit(cache=True)
 def _check_state(model, state):
     """``ST_OK``, ``ST_NONFINITE`` or ``ST_BOUND`` (first offending component in ``C_JOINT``)."""
     return _state_status(state.x, model.state_bound, state.counters)
-
-
-@njit(cache=True)
-def _period_advance(model, state, grid, i, ws):
-    """Steps 5–6: GPIO sample, plant RK4 over the period, state check. Returns the status."""
-    _observe(model.Ad, model.Bd, state.z, ws.u, ws.y, ws.z_next)
-    _rk4_period(model.plant, model.B, grid.stiffness, grid.motor_inertia, grid.mass_scale,
-                grid.d1, grid.d2, i, model.dt, model.substeps, state.x, ws.tau, ws.stages,
-                ws.q_st, ws.v_st, ws.s_st, ws.spring, ws.link_torque, ws.qdd, ws.aba)
-    state.counters[C_PERIOD] += 1
-    return _check_state(model, state)
 
 
 @njit(cache=True, parallel=True)
@@ -708,7 +663,7 @@ def _run_chunk_python(controller, model, state, log, grid, ws):
     """The same periods for a law written in Python (``Controller.compute``/``update``)."""
     gamma_kw = getattr(controller, "compensation", None) == "model"
     for i in range(grid.reference.shape[0]):
-        status = _period_begin(model, state, grid, i, ws)
+        status = _run_periods(model, state, log, grid, ws, i, i + 1, PH_BEGIN)
         if status != ST_OK:
             return status
         t = float(state.counters[C_PERIOD]) * model.dt
@@ -721,7 +676,7 @@ def _run_chunk_python(controller, model, state, log, grid, ws):
             raise InvalidArgument("controller", f"{type(controller).__name__}.compute returned shape "
                                   f"{tau_cmd.shape}; it must return the torque command ({ws.y.shape[0]},)")
         ws.tau_cmd[:] = tau_cmd
-        _period_apply(model, state, log, grid, i, ws)
+        _run_periods(model, state, log, grid, ws, i, i + 1, PH_APPLY)
         new_state = controller.update(t, ws.y.copy(), ref, state.z.copy(), alpha0, ws.tau_cmd.copy(),
                                       ws.tau.copy(), state.ctrl.copy(), model.dt, **kw)
         if new_state is not None:
@@ -730,7 +685,7 @@ def _run_chunk_python(controller, model, state, log, grid, ws):
                 raise InvalidArgument("controller", f"{type(controller).__name__}.update returned shape "
                                       f"{new_state.shape}; the state from reset() has {state.ctrl.shape}")
             state.ctrl[...] = new_state  # Controller.update returns the new state
-        status = _period_advance(model, state, grid, i, ws)
+        status = _run_periods(model, state, log, grid, ws, i, i + 1, PH_ADVANCE)
         if status != ST_OK:
             return status
     return ST_OK
