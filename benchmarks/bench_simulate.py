@@ -12,8 +12,9 @@ machine moves both sides together (absolute times are reported too, with the mac
 - ``aba_ref_us``: Pinocchio's C++ ABA per state, ``pin.abaInParallel`` with 1 thread on a batch of
   4096 random states (best of 5).
 - ``plant_rk4_us``: one RK4 plant period of the loop (four link-side ABAs with the spring–motor
-  layer, true parameters from the signal grid), a compiled loop over ``simulate._rk4_period``;
-  target ≤ 4.5 × ABA.
+  layer, true parameters from the signal grid): the loop's advance phase alone
+  (``simulate._run_periods`` with ``PH_ADVANCE`` over a chunk) minus the GPIO sample timed
+  alone; target ≤ 4.5 × ABA.
 - ``control_period_us``: the whole control period of ``simulate._run_chunk`` (measurement,
   tracking check, CRBA + in-place Cholesky of M0, CSMC with GPIO m = 5, α0 τ by one Cholesky
   solve, GPIO sample, RK4 plant period, state check, logging every period) over a chunk of
@@ -98,61 +99,54 @@ def _timing_run(robot, periods: int):
 def _compiled_pieces():
     from numba import njit
 
-    @njit(cache=True)
-    def rk4_loop(model, grid, x0, tau, ws, reps):
-        x = x0.copy()
-        for _ in range(reps):
-            x[:] = x0
-            sim._rk4_period(model.plant, model.B, grid.stiffness, grid.motor_inertia,
-                            grid.mass_scale, grid.d1, grid.d2, 0, model.dt, model.substeps, x,
-                            tau, ws.stages, ws.q_st, ws.v_st, ws.s_st, ws.spring,
-                            ws.link_torque, ws.qdd, ws.aba)
-        return x[0]
-
+    # every array is taken out of the structures once, as in the loop (simulate._run_periods)
     @njit(cache=True)
     def alpha0_loop(model, ws, reps):
+        nominal, y, ones, aba_ws, chol = model.nominal, ws.y, ws.ones, ws.aba, ws.chol
         acc = 0.0
         for _ in range(reps):
-            sim._k.crba_into(model.nominal, ws.y, ws.ones, ws.aba, ws.chol)
-            sim._k.cholesky_into(ws.chol)
-            acc += ws.chol[0, 0]
+            sim._k.crba_into(nominal, y, ones, aba_ws, chol)
+            sim._k.cholesky_into(chol)
+            acc += chol[0, 0]
         return acc
 
     @njit(cache=True)
     def law_loop(model, state, grid, ws, reps):
+        law, params, dt, K0, J0 = model.law, model.params, model.dt, model.K0, model.J0
+        y, ref, z, ctrl, chol = ws.y, ws.ref_now, state.z, state.ctrl, ws.chol
+        v, tmp, gamma, tau_cmd, tau, u = ws.v, ws.tmp, ws.gamma, ws.tau_cmd, ws.tau, ws.u
         acc = 0.0
-        ctrl0 = state.ctrl.copy()
+        ctrl0 = ctrl.copy()
         for _ in range(reps):
-            sim._builtin_command(model, state, grid, 0, ws)
-            for j in range(ws.tau.shape[0]):
-                ws.tau[j] = ws.tau_cmd[j]
-                ws.tmp[j] = model.K0[j] / model.J0[j] * ws.tau[j]
-            sim._k.cho_solve_into(ws.chol, ws.tmp, ws.u)
-            sim._ctl.law_state_update(model.law, model.params, model.dt, ws.y, grid.reference[0],
-                                      state.z, ws.u, ws.tau_cmd, ws.tau, state.ctrl)
-            state.ctrl[:, :] = ctrl0
-            acc += ws.u[0]
+            sim._ctl.law_virtual_input(law, params, y, ref, z, ctrl, v)
+            sim._torque_command(J0, K0, chol, v, gamma, tmp, tau_cmd)
+            for j in range(tau.shape[0]):
+                tau[j] = tau_cmd[j]
+                tmp[j] = K0[j] / J0[j] * tau[j]
+            sim._k.cho_solve_into(chol, tmp, u)
+            sim._ctl.law_state_update(law, params, dt, y, ref, z, u, tau_cmd, tau, ctrl)
+            for j in range(ctrl.shape[1]):  # the law's state as before (no drift)
+                ctrl[0, j] = ctrl0[0, j]
+            acc += u[0]
         return acc
 
     @njit(cache=True)
     def observer_loop(model, state, ws, reps):
+        Ad, Bd, z, u, y, z_next = model.Ad, model.Bd, state.z, ws.u, ws.y, ws.z_next
         for _ in range(reps):
-            sim._obs.gpio_step(model.Ad, model.Bd, state.z, ws.u, ws.y, ws.z_next)
-        return ws.z_next[0, 0]
+            sim._obs.gpio_step(Ad, Bd, z, u, y, z_next)
+        return z_next[0, 0]
 
-    return rk4_loop, alpha0_loop, law_loop, observer_loop
+    return alpha0_loop, law_loop, observer_loop
 
 
 def control_period(robot, periods: int = 5000, reps: int = 20000) -> dict:
     """Whole control period and its split [µs] (module docstring)."""
-    rk4_loop, alpha0_loop, law_loop, observer_loop = _compiled_pieces()
+    alpha0_loop, law_loop, observer_loop = _compiled_pieces()
     run, grid = _timing_run(robot, periods)
-    x0 = run.state.x.copy()
     sim._period_begin(run.model, run.state, grid, 0, run.ws)  # y, M0 factor for the pieces
-    tau = np.zeros(robot.n)
     out = {}
     for name, fn, args in (
-        ("plant_rk4_us", rk4_loop, (run.model, grid, x0, tau, run.ws)),
         ("alpha0_us", alpha0_loop, (run.model, run.ws)),
         ("law_us", law_loop, (run.model, run.state, grid, run.ws)),
         ("observer_us", observer_loop, (run.model, run.state, run.ws)),
@@ -164,6 +158,16 @@ def control_period(robot, periods: int = 5000, reps: int = 20000) -> dict:
             fn(*args, reps)
             best = min(best, time.perf_counter() - t)
         out[name] = best / reps * 1e6
+    # the plant: the loop's advance phase alone (GPIO sample + RK4 period + state check, the
+    # held torque zero) over the chunk, minus the GPIO sample timed above
+    best = np.inf
+    for _ in range(3):
+        run_a, grid_a = _timing_run(robot, periods)
+        t = time.perf_counter()
+        sim._run_periods(run_a.model, run_a.state, run_a.log, grid_a, run_a.ws, 0, periods,
+                         sim.PH_ADVANCE)
+        best = min(best, (time.perf_counter() - t) / periods)
+    out["plant_rk4_us"] = max(best * 1e6 - out["observer_us"], 0.0)
     sim._period_begin(run.model, run.state, grid, 0, run.ws)
     best = np.inf
     for _ in range(3):

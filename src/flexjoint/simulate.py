@@ -507,8 +507,21 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
     status = ST_OK
     for i in range(i0, i1):
         if phases & PH_BEGIN:  # 1–2: measure, tracking check, M_0(y) = L Lᵀ, Γ̂
-            status = _measure(i, x, reference, noise, tracking_bound, quantization, y, ref_now,
-                              counters, state.error_at_stop)
+            for d in range(5):  # the period's reference jets (a copy, not a view)
+                for j in range(n):
+                    ref_now[d, j] = reference[i, d, j]
+            for j in range(n):
+                e = abs(ref_now[0, j] - x[j])
+                if e > tracking_bound[j]:
+                    counters[C_STATUS] = ST_TRACKING
+                    counters[C_JOINT] = j
+                    state.error_at_stop[0] = e
+                    status = ST_TRACKING
+                    break
+                yj = x[j] + noise[i, j]
+                if quantization > 0.0:
+                    yj = quantization * np.round(yj / quantization)
+                y[j] = yj
             if status != ST_OK:
                 break
             _k.crba_into(nominal, y, ones, aba_ws, chol)
@@ -585,7 +598,19 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
                 for a in range(nx):
                     x[a] += h / 6.0 * (st[0, a] + 2.0 * st[1, a] + 2.0 * st[2, a] + st[3, a])
             counters[C_PERIOD] += 1
-            status = _state_status(x, state_bound, counters)
+            for a in range(nx):  # a non-finite state, or one beyond the bound, stops the run
+                if not np.isfinite(x[a]):
+                    counters[C_STATUS] = ST_NONFINITE
+                    counters[C_JOINT] = a
+                    status = ST_NONFINITE
+                    break
+            if status == ST_OK:
+                for a in range(nx):
+                    if abs(x[a]) > state_bound:
+                        counters[C_STATUS] = ST_BOUND
+                        counters[C_JOINT] = a
+                        status = ST_BOUND
+                        break
             if status != ST_OK:
                 break
     return status
