@@ -18,21 +18,31 @@ One control period ``k`` (``dt``, default 0.1 ms, the paper's sampling period) i
    ``state_bound`` stops the run ("diverged").
 
 One loop
-    Steps 1–6 are three compiled (numba) functions over named structures — :class:`LoopModel`
-    (what does not change during a run), :class:`LoopState` (what a period advances),
-    :class:`LoopLog` (the log buffers), :class:`SignalGrid` (one chunk's signals) and
-    :class:`LoopWorkspace` (scratch): :func:`_period_begin` (1–2), :func:`_period_apply`
-    (saturation, variation, ``u``, log) and :func:`_period_advance` (5–6). A built-in law (a
-    ``law_code``) runs them in the compiled :func:`_run_chunk` with
-    :func:`flexjoint.controllers.law_virtual_input` / ``law_state_update`` between them; a law
-    written in Python (``law_code = LAW_PYTHON``) runs the *same three functions* from a Python
-    loop (:func:`_run_chunk_python`) with ``Controller.compute``/``update`` between them. There is
-    one loop body, so the two paths cannot drift apart; a Python law pays one dispatch per
-    function and period, which is the price of calling Python at all. Nothing in the compiled
-    path allocates per period: every buffer lives in the workspace (the kernels' CRBA, Cholesky
-    and solve write into given arrays). The period functions are inlined into the compiled loop
-    (numba ``inline="always"``): a call that receives the structures pays the reference counting
-    of every array in them (≈ 1 µs a call here), which inlining removes.
+    Steps 1–6 are one compiled (numba) function, :func:`_run_periods`, over named structures —
+    :class:`LoopModel` (what does not change during a run), :class:`LoopState` (what a period
+    advances), :class:`LoopLog` (the log buffers), :class:`SignalGrid` (one chunk's signals) and
+    :class:`LoopWorkspace` (scratch) — with a phase mask (``PH_BEGIN`` 1–2, ``PH_COMMAND`` the
+    built-in law's command, ``PH_APPLY`` saturation, variation, ``u``, log, ``PH_UPDATE`` the
+    built-in law's state, ``PH_ADVANCE`` 5–6). A built-in law (a ``law_code``) runs all phases
+    over a whole chunk (:func:`_run_chunk`); a law written in Python (``law_code =
+    LAW_PYTHON``) runs the *same function* one period and phase at a time from a Python loop
+    (:func:`_run_chunk_python`) with ``Controller.compute``/``update`` between the phases. There
+    is one loop body, so the two paths cannot drift apart; a Python law pays one dispatch per
+    phase and period, which is the price of calling Python at all.
+
+    Cost: the period costs its arithmetic (CRBA, Cholesky, the law, the GPIO, four ABAs) and
+    nothing else. Nothing allocates per period (every buffer lives in the workspace; the
+    kernels write into given arrays). Compiled code increfs and decrefs (atomically) every array
+    it binds: each array of a structure passed to a function, each slice or row view, each
+    argument of a called function whose body numba cannot prune (loops with early exits, a
+    call inside). So :func:`_run_periods` takes every array out of the structures once per
+    call, addresses rows of the grid and of the RK4 table by index (or copies one small row into
+    the workspace, e.g. the period's reference jets), writes the RK4 stages and the small steps
+    out in place, and calls only leaf kernels (CRBA, Cholesky, ABA, the law, the GPIO). This
+    took the two-link's period from ≈ 7.7 µs to ≈ 2.1 µs of CPU time (paper scenario, CSMC,
+    GPIO m = 5; four ABAs are ≈ 1.6 µs of it); binding the kernel model and the ABA workspace in
+    a call of their own costs ≈ 0.5 µs, more than one ABA. No ``fastmath``: results stay
+    bit-identical to the plain evaluation order.
 
 Signals
     The loop runs in chunks of ``chunk`` periods; before each chunk
@@ -361,12 +371,14 @@ def _chol_mul(L, b, out):
         out[i] = acc
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _measure(i, x, reference, noise, tracking_bound, quantization, y, ref_now, counters,
              error_at_stop):
     """Step 1: copy the period's reference row into ``ref_now``, check tracking, measure ``y``.
 
-    Returns ``ST_OK`` or ``ST_TRACKING`` (then ``counters`` and ``error_at_stop`` say which)."""
+    Returns ``ST_OK`` or ``ST_TRACKING`` (then ``counters`` and ``error_at_stop`` name the
+    first joint beyond its bound). Inlined into the loop: as a call, the reference counting of
+    its arguments costs ≈ 60 ns a period."""
     n = y.shape[0]
     for d in range(5):
         for j in range(n):
@@ -374,12 +386,11 @@ def _measure(i, x, reference, noise, tracking_bound, quantization, y, ref_now, c
     status = ST_OK
     for j in range(n):
         e = abs(ref_now[0, j] - x[j])
-        if e > tracking_bound[j]:
+        if status == ST_OK and e > tracking_bound[j]:
             counters[C_STATUS] = ST_TRACKING
             counters[C_JOINT] = j
             error_at_stop[0] = e
             status = ST_TRACKING
-            break
         yj = x[j] + noise[i, j]
         if quantization > 0.0:
             yj = quantization * np.round(yj / quantization)
@@ -450,23 +461,21 @@ def _log_period(log, row, t, law, params, y, ref_now, x, z, ctrl, tau_cmd, tau, 
         log.tau_v[row, j] = ctrl[_ctl.S_TAU_V, j]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _state_status(x, state_bound, counters):
-    """``ST_OK``, ``ST_NONFINITE`` or ``ST_BOUND`` (first offending component in ``C_JOINT``)."""
+    """``ST_OK``, ``ST_NONFINITE`` or ``ST_BOUND`` (first offending component in ``C_JOINT``;
+    a non-finite one first). Inlined into the loop (see :func:`_measure`)."""
     status = ST_OK
     for c in range(x.shape[0]):
-        if not np.isfinite(x[c]):
-            counters[C_STATUS] = ST_NONFINITE
+        if status != ST_NONFINITE and not np.isfinite(x[c]):
             counters[C_JOINT] = c
             status = ST_NONFINITE
-            break
-    if status == ST_OK:
-        for c in range(x.shape[0]):
-            if abs(x[c]) > state_bound:
-                counters[C_STATUS] = ST_BOUND
-                counters[C_JOINT] = c
-                status = ST_BOUND
-                break
+    for c in range(x.shape[0]):
+        if status == ST_OK and abs(x[c]) > state_bound:
+            counters[C_JOINT] = c
+            status = ST_BOUND
+    if status != ST_OK:
+        counters[C_STATUS] = status
     return status
 
 
@@ -497,7 +506,7 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
     reference, noise = grid.reference, grid.noise
     K, J, S, d1, d2 = grid.stiffness, grid.motor_inertia, grid.mass_scale, grid.d1, grid.d2
     x, z, ctrl, tau_prev, variation = state.x, state.z, state.ctrl, state.tau_prev, state.variation
-    counters = state.counters
+    counters, error_at_stop = state.counters, state.error_at_stop
     aba_ws, st, q, v_st, s = ws.aba, ws.stages, ws.q_st, ws.v_st, ws.s_st
     spring, link_torque, qdd, ref_now = ws.spring, ws.link_torque, ws.qdd, ws.ref_now
     y, chol, ones, v, tau_cmd, tau, u = ws.y, ws.chol, ws.ones, ws.v, ws.tau_cmd, ws.tau, ws.u
@@ -507,21 +516,8 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
     status = ST_OK
     for i in range(i0, i1):
         if phases & PH_BEGIN:  # 1–2: measure, tracking check, M_0(y) = L Lᵀ, Γ̂
-            for d in range(5):  # the period's reference jets (a copy, not a view)
-                for j in range(n):
-                    ref_now[d, j] = reference[i, d, j]
-            for j in range(n):
-                e = abs(ref_now[0, j] - x[j])
-                if e > tracking_bound[j]:
-                    counters[C_STATUS] = ST_TRACKING
-                    counters[C_JOINT] = j
-                    state.error_at_stop[0] = e
-                    status = ST_TRACKING
-                    break
-                yj = x[j] + noise[i, j]
-                if quantization > 0.0:
-                    yj = quantization * np.round(yj / quantization)
-                y[j] = yj
+            status = _measure(i, x, reference, noise, tracking_bound, quantization, y, ref_now,
+                              counters, error_at_stop)
             if status != ST_OK:
                 break
             _k.crba_into(nominal, y, ones, aba_ws, chol)
@@ -598,19 +594,7 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
                 for a in range(nx):
                     x[a] += h / 6.0 * (st[0, a] + 2.0 * st[1, a] + 2.0 * st[2, a] + st[3, a])
             counters[C_PERIOD] += 1
-            for a in range(nx):  # a non-finite state, or one beyond the bound, stops the run
-                if not np.isfinite(x[a]):
-                    counters[C_STATUS] = ST_NONFINITE
-                    counters[C_JOINT] = a
-                    status = ST_NONFINITE
-                    break
-            if status == ST_OK:
-                for a in range(nx):
-                    if abs(x[a]) > state_bound:
-                        counters[C_STATUS] = ST_BOUND
-                        counters[C_JOINT] = a
-                        status = ST_BOUND
-                        break
+            status = _state_status(x, state_bound, counters)
             if status != ST_OK:
                 break
     return status
