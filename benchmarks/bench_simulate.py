@@ -24,6 +24,9 @@ machine moves both sides together (absolute times are reported too, with the mac
   each piece measured alone (``alpha0_us`` CRBA + Cholesky, ``law_us`` CSMC command and update
   with the α0 τ solve, ``observer_us``, ``plant_rk4_us``) and ``overhead_us`` = the period minus
   their sum (the loop's own cost: measurement, checks, logging, argument passing).
+  ``control_period_cpu_us``, ``plant_rk4_cpu_us`` (and their ``*_cpu_over_aba`` ratios,
+  ``overhead_cpu_us``) are the same in CPU time of the thread: on a shared machine the wall
+  time also counts the time the thread waited for a core; ``paper.*.cpu_s`` likewise.
 - ``paper``: the paper's 50 s scenario (``scenarios.paper_scenario``, CSMC with the paper's gains,
   from rest, ``log_every = 10``), two-link physical (URDF) and the printed plant: wall time of
   ``simulate`` (target ≤ 1.5 s on a quiet machine) and the speed-up over a plain NumPy +
@@ -160,29 +163,36 @@ def control_period(robot, periods: int = 5000, reps: int = 20000) -> dict:
         out[name] = best / reps * 1e6
     # the plant: the loop's advance phase alone (GPIO sample + RK4 period + state check, the
     # held torque zero) over the chunk, minus the GPIO sample timed above
-    best = np.inf
+    best = best_cpu = np.inf
     for _ in range(3):
         run_a, grid_a = _timing_run(robot, periods)
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.thread_time()
         sim._run_periods(run_a.model, run_a.state, run_a.log, grid_a, run_a.ws, 0, periods,
                          sim.PH_ADVANCE)
         best = min(best, (time.perf_counter() - t) / periods)
+        best_cpu = min(best_cpu, (time.thread_time() - c) / periods)
     out["plant_rk4_us"] = max(best * 1e6 - out["observer_us"], 0.0)
+    out["plant_rk4_cpu_us"] = max(best_cpu * 1e6 - out["observer_us"], 0.0)
     sim._period_begin(run.model, run.state, grid, 0, run.ws)
-    best = np.inf
+    best = best_cpu = np.inf
     for _ in range(3):
         run, grid = _timing_run(robot, periods)
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.thread_time()
         code = sim._run_chunk(run.model, run.state, run.log, grid, run.ws)
-        wall = time.perf_counter() - t
+        wall, cpu = time.perf_counter() - t, time.thread_time() - c
         done = int(run.state.counters[sim.C_PERIOD])
         best = min(best, wall / max(done, 1))
+        best_cpu = min(best_cpu, cpu / max(done, 1))
     out["control_period_us"] = best * 1e6
+    # CPU time of the calling thread: what the period costs when the machine is shared
+    out["control_period_cpu_us"] = best_cpu * 1e6
     out["periods_timed"] = done
     out["status_code"] = int(code)
     parts = out["plant_rk4_us"] + out["alpha0_us"] + out["law_us"] + out["observer_us"]
     out["kernels_us"] = parts
     out["overhead_us"] = out["control_period_us"] - parts
+    cpu_parts = out["plant_rk4_cpu_us"] + out["alpha0_us"] + out["law_us"] + out["observer_us"]
+    out["overhead_cpu_us"] = out["control_period_cpu_us"] - cpu_parts
     return out
 
 
@@ -248,14 +258,16 @@ def paper_runs(duration: float, python_seconds: float, repeats: int) -> dict:
         c = ctl.CSMC.from_bandwidth(2)
         sim.simulate(robot, c, scenarios.paper_scenario(robot, duration=0.01), progress=False)  # warm
         walls, loops = [], []
+        cpus = []
         for _ in range(repeats):
-            t = time.perf_counter()
+            t, tc = time.perf_counter(), time.process_time()
             res = sim.simulate(robot, c, scenarios.paper_scenario(robot, duration=duration), log_every=10,
                                progress=False)
             walls.append(time.perf_counter() - t)
+            cpus.append(time.process_time() - tc)
             loops.append(res.meta["wall_time_s"])
         row = {"robot": name, "duration_s": duration, "status": res.status,
-               "wall_s": min(walls), "wall_runs_s": walls, "loop_s": min(loops),
+               "wall_s": min(walls), "wall_runs_s": walls, "cpu_s": min(cpus), "loop_s": min(loops),
                "us_per_step": min(loops) / (duration / 1e-4) * 1e6}
         if name == "two-link" and python_seconds > 0:
             py = python_loop(robot, c, scenarios.paper_scenario(robot), python_seconds)
@@ -330,12 +342,17 @@ def arms(chain_ns) -> list:
         cp = control_period(robot, periods=max(1000, 5000 // scale), reps=max(500, 20000 // scale))
         row = {"robot": name, "n": robot.n, "aba_ref_us": aba, **cp,
                "plant_rk4_over_aba": cp["plant_rk4_us"] / aba,
-               "control_period_over_aba": cp["control_period_us"] / aba}
+               "control_period_over_aba": cp["control_period_us"] / aba,
+               "plant_rk4_cpu_over_aba": cp["plant_rk4_cpu_us"] / aba,
+               "control_period_cpu_over_aba": cp["control_period_cpu_us"] / aba}
         out.append(row)
         print(f"  {name:11s} n={robot.n:3d}  ABA {aba:7.3f} µs  RK4 {cp['plant_rk4_us']:8.2f} µs "
               f"({row['plant_rk4_over_aba']:5.1f}×)  period {cp['control_period_us']:8.2f} µs "
               f"({row['control_period_over_aba']:5.1f}×)  [α0 {cp['alpha0_us']:.2f}, law {cp['law_us']:.2f}, "
-              f"obs {cp['observer_us']:.2f}, overhead {cp['overhead_us']:.2f}]", flush=True)
+              f"obs {cp['observer_us']:.2f}, overhead {cp['overhead_us']:.2f}]; CPU time: RK4 "
+              f"{cp['plant_rk4_cpu_us']:.2f} µs ({row['plant_rk4_cpu_over_aba']:.1f}×), period "
+              f"{cp['control_period_cpu_us']:.2f} µs ({row['control_period_cpu_over_aba']:.1f}×), "
+              f"overhead {cp['overhead_cpu_us']:.2f}", flush=True)
     return out
 
 

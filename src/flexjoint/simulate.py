@@ -1070,7 +1070,8 @@ def _tracking_bound(spec, scenario, robot, x0, steps: int, dt: float) -> np.ndar
         if spec != "auto":
             raise InvalidArgument("tracking_bound", f"must be 'auto', None or a positive bound [rad] "
                                   f"(scalar or ({n},)), got {spec!r}")
-        idx = np.unique(np.round(np.linspace(0, steps - 1, min(steps, 100_001))).astype(np.int64))
+        idx = np.round(np.linspace(0, steps - 1, min(steps, 100_001))).astype(np.int64)
+        idx = idx[np.r_[True, idx[1:] != idx[:-1]]]  # sorted: np.unique without its hash pass
         q_r = np.asarray(scenario.reference(idx * dt), float).reshape(idx.size, n)
         excursion = np.abs(q_r - q_r[0]).max(axis=0)
         e0 = np.abs(q_r[0] - x0[:n])
