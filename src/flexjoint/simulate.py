@@ -18,21 +18,31 @@ One control period ``k`` (``dt``, default 0.1 ms, the paper's sampling period) i
    ``state_bound`` stops the run ("diverged").
 
 One loop
-    Steps 1–6 are three compiled (numba) functions over named structures — :class:`LoopModel`
-    (what does not change during a run), :class:`LoopState` (what a period advances),
-    :class:`LoopLog` (the log buffers), :class:`SignalGrid` (one chunk's signals) and
-    :class:`LoopWorkspace` (scratch): :func:`_period_begin` (1–2), :func:`_period_apply`
-    (saturation, variation, ``u``, log) and :func:`_period_advance` (5–6). A built-in law (a
-    ``law_code``) runs them in the compiled :func:`_run_chunk` with
-    :func:`flexjoint.controllers.law_virtual_input` / ``law_state_update`` between them; a law
-    written in Python (``law_code = LAW_PYTHON``) runs the *same three functions* from a Python
-    loop (:func:`_run_chunk_python`) with ``Controller.compute``/``update`` between them. There is
-    one loop body, so the two paths cannot drift apart; a Python law pays one dispatch per
-    function and period, which is the price of calling Python at all. Nothing in the compiled
-    path allocates per period: every buffer lives in the workspace (the kernels' CRBA, Cholesky
-    and solve write into given arrays). The period functions are inlined into the compiled loop
-    (numba ``inline="always"``): a call that receives the structures pays the reference counting
-    of every array in them (≈ 1 µs a call here), which inlining removes.
+    Steps 1–6 are one compiled (numba) function, :func:`_run_periods`, over named structures —
+    :class:`LoopModel` (what does not change during a run), :class:`LoopState` (what a period
+    advances), :class:`LoopLog` (the log buffers), :class:`SignalGrid` (one chunk's signals) and
+    :class:`LoopWorkspace` (scratch) — with a phase mask (``PH_BEGIN`` 1–2, ``PH_COMMAND`` the
+    built-in law's command, ``PH_APPLY`` saturation, variation, ``u``, log, ``PH_UPDATE`` the
+    built-in law's state, ``PH_ADVANCE`` 5–6). A built-in law (a ``law_code``) runs all phases
+    over a whole chunk (:func:`_run_chunk`); a law written in Python (``law_code =
+    LAW_PYTHON``) runs the *same function* one period and phase at a time from a Python loop
+    (:func:`_run_chunk_python`) with ``Controller.compute``/``update`` between the phases. There
+    is one loop body, so the two paths cannot drift apart; a Python law pays one dispatch per
+    phase and period, which is the price of calling Python at all.
+
+    Cost: the period costs its arithmetic (CRBA, Cholesky, the law, the GPIO, four ABAs) and
+    nothing else. Nothing allocates per period (every buffer lives in the workspace; the
+    kernels write into given arrays). Compiled code increfs and decrefs (atomically) every array
+    it binds: each array of a structure passed to a function, each slice or row view, each
+    argument of a called function whose body numba cannot prune (loops with early exits, a
+    call inside). So :func:`_run_periods` takes every array out of the structures once per
+    call, addresses rows of the grid and of the RK4 table by index (or copies one small row into
+    the workspace, e.g. the period's reference jets), writes the RK4 stages and the small steps
+    out in place, and calls only leaf kernels (CRBA, Cholesky, ABA, the law, the GPIO). This
+    took the two-link's period from ≈ 7.7 µs to ≈ 2.1 µs of CPU time (paper scenario, CSMC,
+    GPIO m = 5; four ABAs are ≈ 1.6 µs of it); binding the kernel model and the ABA workspace in
+    a call of their own costs ≈ 0.5 µs, more than one ABA. No ``fastmath``: results stay
+    bit-identical to the plain evaluation order.
 
 Signals
     The loop runs in chunks of ``chunk`` periods; before each chunk
@@ -269,10 +279,16 @@ class LoopWorkspace(NamedTuple):
     ----------
     aba : tuple
         :func:`flexjoint._kernels.aba_workspace` (ABA and CRBA scratch).
-    stages : (5, 4n)
-        RK4 stage derivatives k1…k4 and the stage state.
-    rhs : (3, n)
-        Spring torque, link-side torque, link acceleration of one plant evaluation.
+    stages : (6, 4n)
+        RK4 rows: stage derivatives k1…k4 (rows 0–3), the stage state (row 4) and the state at
+        the substep's start (row 5).
+    q_st, v_st, link_torque, qdd, spring : (n,)
+        One plant evaluation: stage link position and velocity, link-side torque ``K(θ − q) +
+        d1``, link acceleration (ABA) and spring torque ``K(θ − q)`` [N·m].
+    s_st : (nb,)
+        Body mass scales at the stage time.
+    ref_now : (5, n)
+        The period's reference jets ``q_r … q_r⁗`` (a copy of one row of the signal grid).
     y : (n,)
         Measured link position.
     chol : (n, n)
@@ -292,7 +308,13 @@ class LoopWorkspace(NamedTuple):
 
     aba: Any
     stages: np.ndarray
-    rhs: np.ndarray
+    q_st: np.ndarray
+    v_st: np.ndarray
+    link_torque: np.ndarray
+    qdd: np.ndarray
+    spring: np.ndarray
+    s_st: np.ndarray
+    ref_now: np.ndarray
     y: np.ndarray
     chol: np.ndarray
     ones: np.ndarray
@@ -312,65 +334,28 @@ class LoopWorkspace(NamedTuple):
 @njit(cache=True)
 def _workspace(n, nb, nz):
     """A :class:`LoopWorkspace` for n joints, nb bodies, N = nz observer states."""
-    return LoopWorkspace(_k.aba_workspace(n), np.zeros((5, 4 * n)), np.zeros((3, n)), np.zeros(n),
-                         np.zeros((n, n)), np.ones(nb), np.zeros(n), np.zeros(n), np.zeros(n),
-                         np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((n, nz)),
+    return LoopWorkspace(_k.aba_workspace(n), np.zeros((6, 4 * n)), np.zeros(n), np.zeros(n),
+                         np.zeros(n), np.zeros(n), np.zeros(n), np.ones(nb), np.zeros((5, n)),
+                         np.zeros(n), np.zeros((n, n)), np.ones(nb), np.zeros(n), np.zeros(n),
+                         np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((n, nz)),
                          np.zeros((5, n)), np.zeros((5, n)), np.zeros((3, n)), np.zeros(n))
 
 
 # ----------------------------------------------------------------------------------------------
-# compiled pieces of one period
+# compiled steps of one period, on plain arrays
+#
+# Each step takes the arrays it touches, never a structure, and creates no view: rows of the
+# signal grid and of the RK4 stage table are addressed by index (or copied into a small
+# workspace vector when a kernel wants a 1-D argument). A compiled function increfs/decrefs
+# every array it binds (a structure binds all of its arrays, a slice creates a new one); numba
+# removes those atomic operations only in straight-line code, so in the per-period functions,
+# which branch and call the kernels, each binding costs two atomic memory operations per call.
+# Legend of the short names: x plant state (q, q̇, θ, θ̇) (4n,); z GPIO state (n, N); ctrl law
+# state; y measured q; i period index within the chunk; g index on the RK4 half-step grid;
+# K, J, S, d1, d2 the grid's true stiffness, motor inertia, mass scale and disturbances.
 
 
-@njit(cache=True)
-def _plant_rhs(plant, B, K, J, mass_scale, d1, d2, g, x, tau, out, spring, link_torque, qdd, aba_ws):
-    """ẋ of eq. (1) into ``out`` with the true parameters at half-step grid point ``g``.
-
-    ``K, J, mass_scale, d1, d2`` are the chunk's grids (:class:`SignalGrid`), ``spring``,
-    ``link_torque``, ``qdd`` (n,) scratch, ``aba_ws`` the ABA workspace (arrays, not the
-    structures: this runs four times per RK4 step)."""
-    n = tau.shape[0]
-    for i in range(n):
-        spring[i] = K[g, i] * (x[2 * n + i] - x[i])
-        link_torque[i] = spring[i] + d1[g, i]
-    _k.aba_into(plant, x[:n], x[n:2 * n], link_torque, mass_scale[g], True, aba_ws, qdd)
-    for i in range(n):
-        out[i] = x[n + i]
-        out[n + i] = qdd[i]
-        out[2 * n + i] = x[3 * n + i]
-        out[3 * n + i] = (tau[i] + d2[g, i] - B[i] * x[3 * n + i] - spring[i]) / J[g, i]
-
-
-@njit(cache=True, inline="always")
-def _rk4_period(model, grid, i, x, tau, ws):
-    """Advance ``x`` over period ``i`` of the chunk with ``model.substeps`` RK4 steps (held τ)."""
-    m = x.shape[0]  # state size 4n
-    h = model.dt / model.substeps  # RK4 step
-    plant, B = model.plant, model.B
-    # true stiffness, motor inertia, body mass scales, disturbances on the half-step grid
-    K, J, s, d1, d2 = grid.stiffness, grid.motor_inertia, grid.mass_scale, grid.d1, grid.d2
-    k1, k2, k3, k4, x_stage = ws.stages[0], ws.stages[1], ws.stages[2], ws.stages[3], ws.stages[4]
-    spring, link_torque, qdd, aba_ws = ws.rhs[0], ws.rhs[1], ws.rhs[2], ws.aba
-    for j in range(model.substeps):
-        g = 2 * (model.substeps * i + j)  # grid index of the substep's start (then mid, end)
-        _plant_rhs(plant, B, K, J, s, d1, d2, g, x, tau, k1, spring, link_torque, qdd, aba_ws)
-        for c in range(m):
-            x_stage[c] = x[c] + 0.5 * h * k1[c]
-        _plant_rhs(plant, B, K, J, s, d1, d2, g + 1, x_stage, tau, k2, spring, link_torque, qdd,
-                   aba_ws)
-        for c in range(m):
-            x_stage[c] = x[c] + 0.5 * h * k2[c]
-        _plant_rhs(plant, B, K, J, s, d1, d2, g + 1, x_stage, tau, k3, spring, link_torque, qdd,
-                   aba_ws)
-        for c in range(m):
-            x_stage[c] = x[c] + h * k3[c]
-        _plant_rhs(plant, B, K, J, s, d1, d2, g + 2, x_stage, tau, k4, spring, link_torque, qdd,
-                   aba_ws)
-        for c in range(m):
-            x[c] += h / 6.0 * (k1[c] + 2.0 * k2[c] + 2.0 * k3[c] + k4[c])
-
-
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _chol_mul(L, b, out):
     """``out = L Lᵀ b`` (= M_0 b from its Cholesky factor) in O(n²); ``out`` must not alias ``b``."""
     n = b.shape[0]
@@ -386,144 +371,279 @@ def _chol_mul(L, b, out):
         out[i] = acc
 
 
-@njit(cache=True, inline="always")
-def _gamma_hat(model, state, ws):
-    """Γ̂ = Γ(y, Λ̂_1, Λ̂_2, Λ̂_3) of the nominal flatness map into ``ws.gamma`` [N·m]."""
-    n = ws.y.shape[0]
-    for j in range(n):
-        ws.flat_in[0, j] = ws.y[j]
-        ws.flat_in[1, j] = state.z[j, 1]
-        ws.flat_in[2, j] = state.z[j, 2]
-        ws.flat_in[3, j] = state.z[j, 3]
-        ws.flat_in[4, j] = 0.0
-    _flat._forward_one(model.nominal, ws.flat_in, ws.zero_d1, ws.zero_d2, model.flat_K,
-                       model.flat_J, model.B, model.flat_s, ws.flat_out)
-    for j in range(n):
-        ws.gamma[j] = ws.flat_out[4, j]
+@njit(cache=True, error_model="numpy", inline="always")
+def _measure(i, x, reference, noise, tracking_bound, quantization, y, ref_now, counters,
+             error_at_stop):
+    """Step 1: copy the period's reference row into ``ref_now``, check tracking, measure ``y``.
 
-
-@njit(cache=True, inline="always")
-def _period_begin(model, state, grid, i, ws):
-    """Steps 1–2 of period ``i`` of the chunk: measure, check tracking, factor M_0(y), Γ̂.
-
-    Returns the status (``ST_OK``, ``ST_TRACKING`` or ``ST_NOMINAL_MASS``)."""
-    n = ws.y.shape[0]
-    x = state.x
-    ref = grid.reference[i]
-    for j in range(n):
-        e = abs(ref[0, j] - x[j])
-        if e > model.tracking_bound[j]:
-            state.counters[C_STATUS] = ST_TRACKING
-            state.counters[C_JOINT] = j
-            state.error_at_stop[0] = e
-            return ST_TRACKING
-        yj = x[j] + grid.noise[i, j]
-        if model.quantization > 0.0:
-            yj = model.quantization * np.round(yj / model.quantization)
-        ws.y[j] = yj
-    _k.crba_into(model.nominal, ws.y, ws.ones, ws.aba, ws.chol)
-    if not _k.cholesky_into(ws.chol):
-        state.counters[C_STATUS] = ST_NOMINAL_MASS
-        return ST_NOMINAL_MASS
-    if model.compensate:
-        _gamma_hat(model, state, ws)
-    else:
-        ws.gamma[:] = 0.0
-    return ST_OK
-
-
-@njit(cache=True, inline="always")
-def _builtin_command(model, state, grid, i, ws):
-    """Step 3 for a built-in law: ``τ_cmd = diag(J_0/K_0) M_0 v + Γ̂`` into ``ws.tau_cmd``."""
-    _ctl.law_virtual_input(model.law, model.params, ws.y, grid.reference[i], state.z, state.ctrl,
-                           ws.v)
-    _chol_mul(ws.chol, ws.v, ws.tmp)
-    for j in range(ws.v.shape[0]):
-        ws.tau_cmd[j] = model.J0[j] / model.K0[j] * ws.tmp[j] + ws.gamma[j]
-
-
-@njit(cache=True, inline="always")
-def _period_apply(model, state, log, grid, i, ws):
-    """Steps 3–4 after the command: saturate, accumulate the torque variation, the observer
-    input ``u = α_0(τ − Γ̂)``, and log the period (state and torque at ``t_k``)."""
-    n = ws.y.shape[0]
-    k = state.counters[C_PERIOD]
-    first = k == 0
-    logged = k % model.log_every == 0
-    row = state.counters[C_ROW]
-    if logged:
+    Returns ``ST_OK`` or ``ST_TRACKING`` (then ``counters`` and ``error_at_stop`` name the
+    first joint beyond its bound). Inlined into the loop: as a call, the reference counting of
+    its arguments costs ≈ 60 ns a period."""
+    n = y.shape[0]
+    for d in range(5):
         for j in range(n):
-            log.variation[row, j] = state.variation[j]  # V(t_k) = Σ_{i<k}: before this period's jump
+            ref_now[d, j] = reference[i, d, j]
+    status = ST_OK
     for j in range(n):
-        tau = ws.tau_cmd[j]
-        if tau == tau:  # a NaN command stays NaN (min/max would turn it into −τ_max): the plant
-            tau = min(model.tau_limit[j], max(-model.tau_limit[j], tau))  # state then diverges
-        ws.tau[j] = tau
-        if not first:
-            state.variation[j] += abs(tau - state.tau_prev[j])
-        state.tau_prev[j] = tau
-        ws.tmp[j] = model.K0[j] / model.J0[j] * (tau - ws.gamma[j])
-    _k.cho_solve_into(ws.chol, ws.tmp, ws.u)
-    if logged:
-        log.t[row] = k * model.dt  # not t0 + i dt: the same times whatever the chunking
-        log.x[row] = state.x
-        log.tau_cmd[row] = ws.tau_cmd
-        log.tau[row] = ws.tau
-        log.z[row] = state.z
-        ref = grid.reference[i]
-        for j in range(n):
-            if model.law == _ctl.LAW_CSMC:
-                log.S[row, j] = _ctl._tau_eq_j(model.params, j, ws.y, ref, state.z) - ws.u[j]
-            elif model.law == _ctl.LAW_SMC or model.law == _ctl.LAW_BLSMC:
-                log.S[row, j] = _ctl._sigma(model.params, j, ws.y, ref, state.z)
+        e = abs(ref_now[0, j] - x[j])
+        if status == ST_OK and e > tracking_bound[j]:
+            counters[C_STATUS] = ST_TRACKING
+            counters[C_JOINT] = j
+            error_at_stop[0] = e
+            status = ST_TRACKING
+        yj = x[j] + noise[i, j]
+        if quantization > 0.0:
+            yj = quantization * np.round(yj / quantization)
+        y[j] = yj
+    return status
+
+
+@njit(cache=True, error_model="numpy")
+def _factor_nominal(nominal, y, ones, aba_ws, chol, counters):
+    """Step 2: ``M_0(y) = L Lᵀ`` into ``chol``; ``ST_OK`` or ``ST_NOMINAL_MASS`` (not SPD)."""
+    _k.crba_into(nominal, y, ones, aba_ws, chol)
+    if _k.cholesky_into(chol):
+        return ST_OK
+    counters[C_STATUS] = ST_NOMINAL_MASS
+    return ST_NOMINAL_MASS
+
+
+@njit(cache=True, error_model="numpy")
+def _gamma_hat(nominal, y, z, flat_in, flat_out, zero_d1, zero_d2, flat_K, flat_J, B, flat_s,
+               gamma):
+    """Γ̂ = Γ(y, Λ̂_1, Λ̂_2, Λ̂_3) of the nominal flatness map into ``gamma`` [N·m]."""
+    n = y.shape[0]
+    for j in range(n):
+        flat_in[0, j] = y[j]
+        flat_in[1, j] = z[j, 1]
+        flat_in[2, j] = z[j, 2]
+        flat_in[3, j] = z[j, 3]
+        flat_in[4, j] = 0.0
+    _flat._forward_one(nominal, flat_in, zero_d1, zero_d2, flat_K, flat_J, B, flat_s, flat_out)
+    for j in range(n):
+        gamma[j] = flat_out[4, j]
+
+
+@njit(cache=True, inline="always")
+def _zero(a):
+    """``a[:] = 0`` without a view."""
+    for j in range(a.shape[0]):
+        a[j] = 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def _torque_command(J0, K0, chol, v, gamma, tmp, tau_cmd):
+    """Step 3 after the law: ``τ_cmd = diag(J_0/K_0) M_0 v + Γ̂`` into ``tau_cmd``."""
+    _chol_mul(chol, v, tmp)
+    for j in range(v.shape[0]):
+        tau_cmd[j] = J0[j] / K0[j] * tmp[j] + gamma[j]
+
+
+@njit(cache=True, error_model="numpy")
+def _log_period(log, row, t, law, params, y, ref_now, x, z, ctrl, tau_cmd, tau, u):
+    """Write log row ``row`` (but its torque variation): time, state, torques, GPIO state,
+    sliding variable, τ_v."""
+    n = y.shape[0]
+    log.t[row] = t
+    for a in range(x.shape[0]):
+        log.x[row, a] = x[a]
+    for j in range(n):
+        log.tau_cmd[row, j] = tau_cmd[j]
+        log.tau[row, j] = tau[j]
+        for a in range(z.shape[1]):
+            log.z[row, j, a] = z[j, a]
+        if law == _ctl.LAW_CSMC:
+            log.S[row, j] = _ctl._tau_eq_j(params, j, y, ref_now, z) - u[j]
+        elif law == _ctl.LAW_SMC or law == _ctl.LAW_BLSMC:
+            log.S[row, j] = _ctl._sigma(params, j, y, ref_now, z)
+        else:
+            log.S[row, j] = 0.0
+        log.tau_v[row, j] = ctrl[_ctl.S_TAU_V, j]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _state_status(x, state_bound, counters):
+    """``ST_OK``, ``ST_NONFINITE`` or ``ST_BOUND`` (first offending component in ``C_JOINT``;
+    a non-finite one first). Inlined into the loop (see :func:`_measure`)."""
+    status = ST_OK
+    for c in range(x.shape[0]):
+        if status != ST_NONFINITE and not np.isfinite(x[c]):
+            counters[C_JOINT] = c
+            status = ST_NONFINITE
+    for c in range(x.shape[0]):
+        if status == ST_OK and abs(x[c]) > state_bound:
+            counters[C_JOINT] = c
+            status = ST_BOUND
+    if status != ST_OK:
+        counters[C_STATUS] = status
+    return status
+
+
+#: Phases of :func:`_run_periods` (bit mask): steps 1–2, the built-in law's command (3), steps
+#: 3–4 after the command, the built-in law's state update, steps 5–6.
+PH_BEGIN, PH_COMMAND, PH_APPLY, PH_UPDATE, PH_ADVANCE = 1, 2, 4, 8, 16
+PH_ALL = PH_BEGIN | PH_COMMAND | PH_APPLY | PH_UPDATE | PH_ADVANCE
+
+
+@njit(cache=True, error_model="numpy")
+def _run_periods(model, state, log, grid, ws, i0, i1, phases):
+    """Periods ``i0 … i1 − 1`` of the chunk, the phases in ``phases`` (``PH_*``); the status.
+
+    The one loop body: the compiled chunk is ``phases = PH_ALL`` over the whole chunk; a law
+    written in Python runs one period at a time as ``PH_BEGIN``, its ``compute``, ``PH_APPLY``,
+    its ``update``, ``PH_ADVANCE``. Every array is taken out of the structures once per call,
+    here, and the period reads and writes them by index (legend above); the plant's RK4 stages
+    and the small steps are written out in place rather than called, because a call that binds
+    the kernel model and the ABA workspace (22 arrays) costs ≈ 0.5 µs of reference counting,
+    more than an ABA of the two-link. Longer than 80 lines for that reason.
+    """
+    plant, nominal, B, K0, J0, Ad, Bd = (model.plant, model.nominal, model.B, model.K0, model.J0,
+                                         model.Ad, model.Bd)
+    law, params, tau_limit, tracking_bound = (model.law, model.params, model.tau_limit,
+                                              model.tracking_bound)
+    dt, substeps, state_bound = model.dt, model.substeps, model.state_bound
+    quantization, log_every = model.quantization, model.log_every
+    reference, noise = grid.reference, grid.noise
+    K, J, S, d1, d2 = grid.stiffness, grid.motor_inertia, grid.mass_scale, grid.d1, grid.d2
+    x, z, ctrl, tau_prev, variation = state.x, state.z, state.ctrl, state.tau_prev, state.variation
+    counters, error_at_stop = state.counters, state.error_at_stop
+    aba_ws, st, q, v_st, s = ws.aba, ws.stages, ws.q_st, ws.v_st, ws.s_st
+    spring, link_torque, qdd, ref_now = ws.spring, ws.link_torque, ws.qdd, ws.ref_now
+    y, chol, ones, v, tau_cmd, tau, u = ws.y, ws.chol, ws.ones, ws.v, ws.tau_cmd, ws.tau, ws.u
+    gamma, tmp, z_next = ws.gamma, ws.tmp, ws.z_next
+    n, nb, nx, nz = y.shape[0], s.shape[0], x.shape[0], z.shape[1]
+    h = dt / substeps  # RK4 step
+    status = ST_OK
+    for i in range(i0, i1):
+        if phases & PH_BEGIN:  # 1–2: measure, tracking check, M_0(y) = L Lᵀ, Γ̂
+            status = _measure(i, x, reference, noise, tracking_bound, quantization, y, ref_now,
+                              counters, error_at_stop)
+            if status != ST_OK:
+                break
+            _k.crba_into(nominal, y, ones, aba_ws, chol)
+            if not _k.cholesky_into(chol):
+                counters[C_STATUS] = ST_NOMINAL_MASS
+                status = ST_NOMINAL_MASS
+                break
+            if model.compensate:
+                _gamma_hat(nominal, y, z, ws.flat_in, ws.flat_out, ws.zero_d1, ws.zero_d2,
+                           model.flat_K, model.flat_J, B, model.flat_s, gamma)
             else:
-                log.S[row, j] = 0.0
-            log.tau_v[row, j] = state.ctrl[_ctl.S_TAU_V, j]
-        state.counters[C_ROW] = row + 1
-
-
-@njit(cache=True, inline="always")
-def _check_state(model, state):
-    """``ST_OK``, ``ST_NONFINITE`` or ``ST_BOUND`` (first offending component in ``C_JOINT``)."""
-    x = state.x
-    for c in range(x.shape[0]):
-        if not np.isfinite(x[c]):
-            state.counters[C_STATUS] = ST_NONFINITE
-            state.counters[C_JOINT] = c
-            return ST_NONFINITE
-    for c in range(x.shape[0]):
-        if abs(x[c]) > model.state_bound:
-            state.counters[C_STATUS] = ST_BOUND
-            state.counters[C_JOINT] = c
-            return ST_BOUND
-    return ST_OK
-
-
-@njit(cache=True, inline="always")
-def _period_advance(model, state, grid, i, ws):
-    """Steps 5–6: GPIO sample, plant RK4 over the period, state check. Returns the status."""
-    _obs.gpio_step(model.Ad, model.Bd, state.z, ws.u, ws.y, ws.z_next)
-    state.z[:, :] = ws.z_next
-    _rk4_period(model, grid, i, state.x, ws.tau, ws)
-    state.counters[C_PERIOD] += 1
-    return _check_state(model, state)
+                for j in range(n):
+                    gamma[j] = 0.0
+        if phases & PH_COMMAND:  # 3: the law's v; τ_cmd = diag(J_0/K_0) M_0 v + Γ̂
+            _ctl.law_virtual_input(law, params, y, ref_now, z, ctrl, v)
+            _chol_mul(chol, v, tmp)
+            for j in range(n):
+                tau_cmd[j] = J0[j] / K0[j] * tmp[j] + gamma[j]
+        if phases & PH_APPLY:  # 3–4: saturation, variation, u = α_0(τ − Γ̂), log
+            k = counters[C_PERIOD]
+            logged = k % log_every == 0
+            row = counters[C_ROW]
+            for j in range(n):
+                if logged:  # V(t_k) = Σ_{i<k}: before this period's jump
+                    log.variation[row, j] = variation[j]
+                t = tau_cmd[j]
+                if t == t:  # a NaN command stays NaN (min/max would turn it into −τ_max): the
+                    t = min(tau_limit[j], max(-tau_limit[j], t))  # plant state then diverges
+                tau[j] = t
+                if k != 0:
+                    variation[j] += abs(t - tau_prev[j])
+                tau_prev[j] = t
+                tmp[j] = K0[j] / J0[j] * (t - gamma[j])
+            _k.cho_solve_into(chol, tmp, u)
+            if logged:  # not t0 + i dt: the same times whatever the chunking
+                _log_period(log, row, k * dt, law, params, y, ref_now, x, z, ctrl, tau_cmd, tau,
+                            u)
+                counters[C_ROW] = row + 1
+        if phases & PH_UPDATE:
+            _ctl.law_state_update(law, params, dt, y, ref_now, z, u, tau_cmd, tau, ctrl)
+        if phases & PH_ADVANCE:  # 5: GPIO sample
+            _obs.gpio_step(Ad, Bd, z, u, y, z_next)
+            for j in range(n):
+                for a in range(nz):
+                    z[j, a] = z_next[j, a]
+            # 6: plant RK4 with the held τ; table rows 0–3 k1…k4, 4 stage state, 5 start state
+            for sub in range(substeps):
+                g0 = 2 * (substeps * i + sub)  # grid index of the substep's start (mid, end)
+                for a in range(nx):
+                    st[5, a] = x[a]
+                for c in range(4):  # stage c + 1 evaluates ẋ at row src into row c
+                    src = 5 if c == 0 else 4
+                    g = g0 + (0 if c == 0 else (2 if c == 3 else 1))
+                    for j in range(n):  # eq. (1) with the true K(t), J(t), scales, d1, d2
+                        q[j] = st[src, j]
+                        v_st[j] = st[src, n + j]
+                        spring[j] = K[g, j] * (st[src, 2 * n + j] - st[src, j])
+                        link_torque[j] = spring[j] + d1[g, j]
+                    for b in range(nb):
+                        s[b] = S[g, b]
+                    _k.aba_into(plant, q, v_st, link_torque, s, True, aba_ws, qdd)
+                    for j in range(n):
+                        st[c, j] = st[src, n + j]
+                        st[c, n + j] = qdd[j]
+                        st[c, 2 * n + j] = st[src, 3 * n + j]
+                        st[c, 3 * n + j] = ((tau[j] + d2[g, j] - B[j] * st[src, 3 * n + j]
+                                             - spring[j]) / J[g, j])
+                    if c < 2:  # next stage state: x + h/2 k1, x + h/2 k2, x + h k3
+                        for a in range(nx):
+                            st[4, a] = st[5, a] + 0.5 * h * st[c, a]
+                    elif c == 2:
+                        for a in range(nx):
+                            st[4, a] = st[5, a] + h * st[c, a]
+                for a in range(nx):
+                    x[a] += h / 6.0 * (st[0, a] + 2.0 * st[1, a] + 2.0 * st[2, a] + st[3, a])
+            counters[C_PERIOD] += 1
+            status = _state_status(x, state_bound, counters)
+            if status != ST_OK:
+                break
+    return status
 
 
 @njit(cache=True)
 def _run_chunk(model, state, log, grid, ws):
     """All periods of one chunk with a built-in law; returns the status (``ST_*``)."""
-    for i in range(grid.reference.shape[0]):
-        status = _period_begin(model, state, grid, i, ws)
-        if status != ST_OK:
-            return status
-        _builtin_command(model, state, grid, i, ws)
-        _period_apply(model, state, log, grid, i, ws)
-        _ctl.law_state_update(model.law, model.params, model.dt, ws.y, grid.reference[i], state.z,
-                              ws.u, ws.tau_cmd, ws.tau, state.ctrl)
-        status = _period_advance(model, state, grid, i, ws)
-        if status != ST_OK:
-            return status
-    return ST_OK
+    return _run_periods(model, state, log, grid, ws, 0, grid.reference.shape[0], PH_ALL)
+
+
+# steps 1–3 on the structures (benchmarks and tests time or check them alone)
+
+
+@njit(cache=True)
+def _period_begin(model, state, grid, i, ws):
+    """Steps 1–2 of period ``i`` of the chunk: measure, check tracking, factor M_0(y), Γ̂.
+
+    Returns the status (``ST_OK``, ``ST_TRACKING`` or ``ST_NOMINAL_MASS``)."""
+    status = _measure(i, state.x, grid.reference, grid.noise, model.tracking_bound,
+                      model.quantization, ws.y, ws.ref_now, state.counters, state.error_at_stop)
+    if status == ST_OK:
+        status = _factor_nominal(model.nominal, ws.y, ws.ones, ws.aba, ws.chol, state.counters)
+    if status == ST_OK and model.compensate:
+        _gamma_hat(model.nominal, ws.y, state.z, ws.flat_in, ws.flat_out, ws.zero_d1, ws.zero_d2,
+                   model.flat_K, model.flat_J, model.B, model.flat_s, ws.gamma)
+    elif status == ST_OK:
+        _zero(ws.gamma)
+    return status
+
+
+@njit(cache=True)
+def _builtin_command(model, state, grid, i, ws):
+    """Step 3 for a built-in law: ``τ_cmd = diag(J_0/K_0) M_0 v + Γ̂`` into ``ws.tau_cmd``."""
+    _ctl.law_virtual_input(model.law, model.params, ws.y, ws.ref_now, state.z, state.ctrl, ws.v)
+    _torque_command(model.J0, model.K0, ws.chol, ws.v, ws.gamma, ws.tmp, ws.tau_cmd)
+
+
+@njit(cache=True)
+def _period_apply(model, state, log, grid, i, ws):
+    """Steps 3–4 after the command: saturate, accumulate the torque variation, the observer
+    input ``u = α_0(τ − Γ̂)``, and log the period (state and torque at ``t_k``)."""
+    return _run_periods(model, state, log, grid, ws, i, i + 1, PH_APPLY)
+
+
+@njit(cache=True)
+def _check_state(model, state):
+    """``ST_OK``, ``ST_NONFINITE`` or ``ST_BOUND`` (first offending component in ``C_JOINT``)."""
+    return _state_status(state.x, model.state_bound, state.counters)
 
 
 @njit(cache=True, parallel=True)
@@ -552,7 +672,7 @@ def _run_chunk_python(controller, model, state, log, grid, ws):
     """The same periods for a law written in Python (``Controller.compute``/``update``)."""
     gamma_kw = getattr(controller, "compensation", None) == "model"
     for i in range(grid.reference.shape[0]):
-        status = _period_begin(model, state, grid, i, ws)
+        status = _run_periods(model, state, log, grid, ws, i, i + 1, PH_BEGIN)
         if status != ST_OK:
             return status
         t = float(state.counters[C_PERIOD]) * model.dt
@@ -565,7 +685,7 @@ def _run_chunk_python(controller, model, state, log, grid, ws):
             raise InvalidArgument("controller", f"{type(controller).__name__}.compute returned shape "
                                   f"{tau_cmd.shape}; it must return the torque command ({ws.y.shape[0]},)")
         ws.tau_cmd[:] = tau_cmd
-        _period_apply(model, state, log, grid, i, ws)
+        _run_periods(model, state, log, grid, ws, i, i + 1, PH_APPLY)
         new_state = controller.update(t, ws.y.copy(), ref, state.z.copy(), alpha0, ws.tau_cmd.copy(),
                                       ws.tau.copy(), state.ctrl.copy(), model.dt, **kw)
         if new_state is not None:
@@ -574,7 +694,7 @@ def _run_chunk_python(controller, model, state, log, grid, ws):
                 raise InvalidArgument("controller", f"{type(controller).__name__}.update returned shape "
                                       f"{new_state.shape}; the state from reset() has {state.ctrl.shape}")
             state.ctrl[...] = new_state  # Controller.update returns the new state
-        status = _period_advance(model, state, grid, i, ws)
+        status = _run_periods(model, state, log, grid, ws, i, i + 1, PH_ADVANCE)
         if status != ST_OK:
             return status
     return ST_OK
@@ -950,7 +1070,8 @@ def _tracking_bound(spec, scenario, robot, x0, steps: int, dt: float) -> np.ndar
         if spec != "auto":
             raise InvalidArgument("tracking_bound", f"must be 'auto', None or a positive bound [rad] "
                                   f"(scalar or ({n},)), got {spec!r}")
-        idx = np.unique(np.round(np.linspace(0, steps - 1, min(steps, 100_001))).astype(np.int64))
+        idx = np.round(np.linspace(0, steps - 1, min(steps, 100_001))).astype(np.int64)
+        idx = idx[np.r_[True, idx[1:] != idx[:-1]]]  # sorted: np.unique without its hash pass
         q_r = np.asarray(scenario.reference(idx * dt), float).reshape(idx.size, n)
         excursion = np.abs(q_r - q_r[0]).max(axis=0)
         e0 = np.abs(q_r[0] - x0[:n])
