@@ -563,7 +563,11 @@ def test_signals_as_exceptions_raises_terminated_and_restores():
 
 
 _WRITER = """
-import sys, time
+import signal, sys, time
+# A job started in the background by a non-interactive shell inherits SIGINT ignored (as a CI
+# runner may start this suite); an interactive program has Python's default handler. Restore it,
+# so the test sees what a user's Ctrl-C does.
+signal.signal(signal.SIGINT, signal.default_int_handler)
 from flexjoint import _io
 with _io.atomic_open(sys.argv[1]) as fh:
     fh.write(b"partial")
