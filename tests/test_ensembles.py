@@ -37,6 +37,7 @@ def _members(robot):
     ]
 
 
+@pytest.mark.slow  # the prange ensemble kernel compiles for ≈ 30 s on a fresh clone
 @pytest.mark.parametrize("plant", ["printed", "two_link"])
 def test_members_equal_their_single_runs(plant, request):
     robot = request.getfixturevalue(plant)
@@ -59,6 +60,7 @@ def test_members_equal_their_single_runs(plant, request):
     assert not np.allclose(many[0].q[:100], many[1].q[:100])
 
 
+@pytest.mark.slow  # runs the prange ensemble kernel (its compile is the cost)
 def test_a_member_that_stops_leaves_the_others_running(printed):
     good = scenarios.nominal_scenario(printed, duration=0.5)
     res = simulate_many(printed, [Member(ctl.CSMC.from_bandwidth(2), good),

@@ -118,6 +118,7 @@ def test_energy_is_conserved_two_link():
     assert rel < 1e-8, rel
 
 
+@pytest.mark.slow  # 10 s of ur5 at 0.1 ms through the Python RHS: ≈ 10 s
 def test_energy_is_conserved_ur5():
     """Same on ur5. K = 100 N·m/rad (not 1000): the stiffest mode, sqrt(K / λmin(M)) ≈ 80 rad/s with
     λmin(M) ≈ 0.016 kg·m², keeps RK4's (ωh)⁶/72 per-step loss at ~4e-15, ~4e-10 over 1e5 steps."""

@@ -564,6 +564,7 @@ print(*counts)
 '''
 
 
+@pytest.mark.slow  # a subprocess that compiles the loop again with allocation statistics on
 def test_the_loop_allocates_nothing_per_period():
     """Law command (τ = diag(J0/K0) M0 v), saturation, variation, α0 τ (Cholesky solve), logging,
     CSMC update, GPIO sample and state check: the heap allocations of a call do not grow with the

@@ -151,6 +151,7 @@ def test_links_match_pinocchio_ur5(rng):
     _check_links(full, rng, trials=2)
 
 
+@pytest.mark.slow  # expands the symbolic links of a spatial arm: ≈ 7 s
 def test_links_expanded_equal_compact(spatial, rng):
     L = symbolic.link_dynamics(spatial)
     q, v = rng.normal(size=3), rng.normal(size=3)
@@ -487,6 +488,7 @@ def test_two_link_urdf_equals_closed_form(rng):
         assert np.allclose(getattr(a.evaluate(jets), k), getattr(b.evaluate(jets), k), rtol=1e-12, atol=1e-11)
 
 
+@pytest.mark.slow  # the SymPy derivation of ur5: ≈ 20 s
 def test_ur5_matches_numeric_flatness(ur5, rng):
     from flexjoint import flatness
 
