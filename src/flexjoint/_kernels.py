@@ -202,6 +202,18 @@ def closed_form_model(kind: str, params: dict) -> KernelModel:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _rodrigues(ax, ay, az, qi):
+    """Entries, row-major, of the rotation by ``qi`` about the unit axis ``a`` (Rodrigues:
+    ``R = I + s [a]× + (1 − c) [a]×²``); scalars only, so inlining it costs no array reference
+    counts."""
+    s = np.sin(qi)
+    c1 = 1.0 - np.cos(qi)
+    return (1.0 + c1 * (ax * ax - 1.0), -s * az + c1 * ax * ay, s * ay + c1 * ax * az,
+            s * az + c1 * ax * ay, 1.0 + c1 * (ay * ay - 1.0), -s * ax + c1 * ay * az,
+            -s * ay + c1 * ax * az, s * ax + c1 * ay * az, 1.0 + c1 * (az * az - 1.0))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _cross3(a0, a1, a2, b0, b1, b2):
     return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
@@ -212,19 +224,8 @@ def _joint_placement(km, i, qi, R, p):
     R0 = km.plac_R[i]
     p0 = km.plac_p[i]
     if km.jtype[i] == REVOLUTE:
-        ax, ay, az = km.S[i, 3], km.S[i, 4], km.S[i, 5]
-        s = np.sin(qi)
-        c1 = 1.0 - np.cos(qi)
-        # Rodrigues: RJ = I + s [a]x + (1 - c) [a]x^2
-        RJ00 = 1.0 + c1 * (ax * ax - 1.0)
-        RJ11 = 1.0 + c1 * (ay * ay - 1.0)
-        RJ22 = 1.0 + c1 * (az * az - 1.0)
-        RJ01 = -s * az + c1 * ax * ay
-        RJ10 = s * az + c1 * ax * ay
-        RJ02 = s * ay + c1 * ax * az
-        RJ20 = -s * ay + c1 * ax * az
-        RJ12 = -s * ax + c1 * ay * az
-        RJ21 = s * ax + c1 * ay * az
+        RJ00, RJ01, RJ02, RJ10, RJ11, RJ12, RJ20, RJ21, RJ22 = _rodrigues(
+            km.S[i, 3], km.S[i, 4], km.S[i, 5], qi)
         for r in range(3):
             a0, a1, a2 = R0[r, 0], R0[r, 1], R0[r, 2]
             R[r, 0] = a0 * RJ00 + a1 * RJ10 + a2 * RJ20
@@ -599,18 +600,8 @@ def _placement_into(km, i, qi, X):
                 X[i, 3 * r + k1] = c * a + s * b
                 X[i, 3 * r + k2] = c * b - s * a
         else:
-            ax, ay, az = km.axis[i, 0], km.axis[i, 1], km.axis[i, 2]
-            s = np.sin(qi)
-            c1 = 1.0 - np.cos(qi)
-            J00 = 1.0 + c1 * (ax * ax - 1.0)
-            J11 = 1.0 + c1 * (ay * ay - 1.0)
-            J22 = 1.0 + c1 * (az * az - 1.0)
-            J01 = -s * az + c1 * ax * ay
-            J10 = s * az + c1 * ax * ay
-            J02 = s * ay + c1 * ax * az
-            J20 = -s * ay + c1 * ax * az
-            J12 = -s * ax + c1 * ay * az
-            J21 = s * ax + c1 * ay * az
+            J00, J01, J02, J10, J11, J12, J20, J21, J22 = _rodrigues(
+                km.axis[i, 0], km.axis[i, 1], km.axis[i, 2], qi)
             for r in range(3):
                 a0, a1, a2 = R0[i, r, 0], R0[i, r, 1], R0[i, r, 2]
                 X[i, 3 * r] = a0 * J00 + a1 * J10 + a2 * J20
