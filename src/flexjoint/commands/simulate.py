@@ -131,21 +131,16 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     return p
 
 
-def build(args: argparse.Namespace):
-    """Robot, controller, observer, scenario and settings from the parsed arguments.
+def build(args: argparse.Namespace, robot=None):
+    """Robot, controller, observer, scenario and settings from the parsed arguments (``robot``:
+    the one :func:`run` already loaded from them, else it is loaded here).
 
     Resolves the robot-dependent defaults in ``args`` (``args.scenario``, ``args.gains``): the
     paper's arm (:data:`PAPER_ARMS`) gets the paper scenario and gains, any other robot the arm
     scenario and the design of :func:`flexjoint.design.design`.
     """
-    from ..loading import MissingParameterError
-
-    try:
-        robot = robot_from_args(args)
-    except MissingParameterError as exc:
-        flags = ", ".join("--" + key.replace("_", "-") for key in exc.missing)
-        raise ValueError(f"robot '{args.robot}' carries no spring-motor data: pass {flags} "
-                         "(a scalar, or one value per joint separated by commas)") from None
+    if robot is None:
+        robot = robot_from_args(args)  # a robot without spring data: InvalidArgument naming --stiffness …
     resolve_defaults(args, robot)
     law = args.controller
     m = args.order if args.order is not None else (1 if law == "adrc" else 5)
@@ -385,7 +380,7 @@ def run(args: argparse.Namespace) -> int:
     out = output_folder(args, robot)
     args.torque_limit = unlimited_as_inf(args.torque_limit)
     resolve_variation(args, robot)
-    robot, controller, observer, scenario, settings = build(args)
+    robot, controller, observer, scenario, settings = build(args, robot)
     check_memory(args, robot.n, observer.m, steps)
 
     res = simulate(
