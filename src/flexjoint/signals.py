@@ -296,13 +296,46 @@ class Sinusoids(Signal):
             raise ValueError(f"offset {off.shape} must broadcast to the signal shape {self.shape}") from None
 
     def _jets(self, t: np.ndarray, order: int) -> np.ndarray:
-        tt = t.reshape((-1,) + (1,) * (len(self.shape) + 1))
-        arg = self.frequencies * tt + self.phases  # (N, *shape, n_terms)
-        out = np.empty((order + 1, t.size) + self.shape)
-        for k in range(order + 1):
-            out[k] = np.sum(self.amplitudes * self.frequencies**k * np.sin(arg + k * np.pi / 2), axis=-1)
+        # d^k/dt^k a sin(ωt + φ) = a ω^k sin(ωt + φ + kπ/2): the cycle sin, cos, −sin, −cos.
+        # One sine and one cosine per distinct (ω, φ) of the nonzero terms (the paper's joints
+        # share theirs); each order is then one product (N, U) @ (U, C) with the signed a ω^k.
+        keys = self._distinct()[0]
+        out = np.zeros((order + 1, t.size) + self.shape)
+        if keys.shape[0]:
+            flat = out.reshape((order + 1, t.size, -1))
+            arg = t[:, None] * keys[:, 0] + keys[:, 1]  # (N, U)
+            trig = (np.sin(arg), np.cos(arg) if order >= 1 else None)
+            for k in range(order + 1):
+                np.matmul(trig[k % 2], self._weights(k), out=flat[k])
         out[0] += self.offset
         return out
+
+    def _distinct(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+        """``(keys (U, 2), term → key, term → component, weights by order)`` of the nonzero
+        terms, computed once (the parameters are not meant to change after construction)."""
+        cache = self.__dict__.get("_distinct_cache")
+        if cache is None:
+            a = self.amplitudes.reshape((-1, self.amplitudes.shape[-1]))
+            live = a != 0.0
+            pairs = np.stack([self.frequencies.reshape(a.shape)[live],
+                              self.phases.reshape(a.shape)[live]], axis=1)
+            keys, inv = np.unique(pairs, axis=0, return_inverse=True)
+            cache = (keys, inv.reshape(-1), np.nonzero(live)[0], {})
+            self.__dict__["_distinct_cache"] = cache
+        return cache
+
+    def _weights(self, k: int) -> np.ndarray:
+        """``(U, C)``: the signed ``a ω^k`` of order k summed per distinct (ω, φ) and component."""
+        keys, key_of, comp_of, weights = self._distinct()
+        W = weights.get(k)
+        if W is None:
+            a = self.amplitudes.reshape((-1, self.amplitudes.shape[-1]))
+            live = a != 0.0
+            coef = a[live] * self.frequencies.reshape(a.shape)[live] ** k
+            W = np.zeros((keys.shape[0], a.shape[0]))
+            np.add.at(W, (key_of, comp_of), coef if k % 4 < 2 else -coef)
+            weights[k] = W
+        return W
 
 
 class PaperBump(Signal):
@@ -322,6 +355,10 @@ class PaperBump(Signal):
                 u[1] = rate
             return u
 
+        if order == 0:  # the value alone (what the loop samples), the same operations as below
+            s10 = np.sin(10.0 * t)
+            c5 = np.cos(5.0 * t)
+            return (np.exp(-(s10 * s10)) * (c5 * c5))[None]
         s10, _ = jet_sincos(linear(10.0))
         _, c5 = jet_sincos(linear(5.0))
         return jet_mul(jet_exp(-jet_mul(s10, s10)), jet_mul(c5, c5))
@@ -438,9 +475,14 @@ class Piecewise(Signal):
     def _jets(self, t: np.ndarray, order: int) -> np.ndarray:
         out = np.zeros((order + 1, t.size) + self.shape)
         for t0, t1, piece in self.windows:
-            mask = (t >= t0) & (t < t1)
-            if mask.any():
-                out[:, mask] = _lift(piece._jets(t[mask], order), self.shape)
+            idx = np.flatnonzero((t >= t0) & (t < t1))
+            if idx.size == 0:
+                continue
+            if idx[-1] - idx[0] + 1 == idx.size:  # a run of samples (sorted times): a slice
+                sl = slice(int(idx[0]), int(idx[-1]) + 1)
+                out[:, sl] = _lift(piece._jets(t[sl], order), self.shape)
+            else:
+                out[:, idx] = _lift(piece._jets(t[idx], order), self.shape)
         return out
 
 
