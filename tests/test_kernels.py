@@ -288,11 +288,13 @@ def test_closed_forms_match_closed_form_links(kind):
 
 
 @njit
-def _per_call_loop(km, q, v, a, tau, s, ws, out, L, kj, times):
+def _per_call_loop(km, q, v, a, tau, s, ws, out, L, kj, times, grav):
+    # ``grav`` comes from Python (a plain bool): a literal True here would compile its own copy
+    # of each kernel
     for _ in range(times):
-        K.aba_into(km, q, v, tau, s, True, ws, out)
+        K.aba_into(km, q, v, tau, s, grav, ws, out)
         K.crba_into(km, q, s, ws, L)
-        K.rnea_into(km, q, v, a, s, True, ws, out)
+        K.rnea_into(km, q, v, a, s, grav, ws, out)
         K.alpha0_factor_into(km, q, s, ws, L)
         K.alpha0_mul_into(L, kj, tau, out)
         K.alpha0_inv_mul_into(L, kj, tau, out)
@@ -313,11 +315,11 @@ def test_per_call_kernels_allocate_nothing(models):
         n = km.parent.shape[0]
         args = (km, *next(_states(n, 9))[:4], np.ones(n), K.aba_workspace(n), np.empty(n),
                 np.empty((n, n)), np.ones(n))
-        _per_call_loop(*args, 1)  # compile
+        _per_call_loop(*args, 1, True)  # compile
         counts = []
         for times in (1, 21):
             before = rtsys.get_allocation_stats().alloc
-            _per_call_loop(*args, times)
+            _per_call_loop(*args, times, True)
             counts.append(rtsys.get_allocation_stats().alloc - before)
         assert counts[0] == counts[1], counts
 
@@ -329,22 +331,3 @@ def test_joint_kinds_are_resolved_once_when_packing(models):
     # prismatic −z → v_z (sign −1), RX → ω_x
     np.testing.assert_array_equal(km.dof, [5, -1, -1, 0, 4, 2, 3])
     np.testing.assert_array_equal(km.jsign, [1, 1, 1, 1, -1, -1, 1])
-
-
-@pytest.mark.parametrize("name", ["ur5", "all-kinds", "paper-printed", "two-link-physical"])
-def test_aba_state_into_equals_aba_into(name, models):
-    """The state-vector entry point reads ``q = x[:n]``, ``v = x[n:2n]``: same numbers exactly."""
-    if name in models:
-        km = K.pack_pinocchio(models[name])
-    else:
-        from flexjoint.links import TABLE1_LINK_PARAMS
-
-        km = K.closed_form_model(name, dict(TABLE1_LINK_PARAMS))
-    n = km.parent.shape[0]
-    ws = K.aba_workspace(n)
-    a, b = np.empty(n), np.empty(n)
-    for q, v, _, tau, s in _states(n, 10):
-        x = np.concatenate([q, v, q + 0.1, v])
-        K.aba_into(km, q, v, tau, s, True, ws, a)
-        K.aba_state_into(km, x, tau, s, True, ws, b)
-        np.testing.assert_array_equal(a, b)

@@ -26,8 +26,7 @@ is equivalent to gravity at all times), so the base jets are ``(0, −g, 0, …)
 inertia may carry a time-varying scale ``s_b(t)`` (mass and rotational inertia together); the
 body force is linear in it, so its jets enter by one more Leibniz product.
 
-The per-call kernels of the closed loop (:func:`aba_into`, :func:`aba_state_into`, :func:`crba_into`,
-:func:`rnea_into`)
+The per-call kernels of the closed loop (:func:`aba_into`, :func:`crba_into`, :func:`rnea_into`)
 work on 3-vectors: a placement is ``(R, p)``, a body inertia is ``(m, h = m c, I_o)`` with ``I_o``
 the rotational inertia about the joint-frame origin, an articulated or composite inertia is the
 symmetric 6×6 ``[[A, B], [Bᵀ, C]]`` moved to the parent frame block by block
@@ -907,6 +906,19 @@ def _closed_inputs(km, q, v, x, s):
 # ABA, CRBA, RNEA
 
 
+@njit(cache=True)
+def plain(flag):
+    """``flag`` typed as a plain ``bool``.
+
+    A constant ``True``/``False`` written at a compiled call site is typed ``Literal[bool]``,
+    and numba compiles a separate copy of the (large) kernel it is passed to for each literal;
+    passing it through this function gives every caller the one ``bool`` specialization that
+    Python callers use (each copy of :func:`aba_into` costs seconds of compile time). A
+    comparison is typed ``bool``; returning ``flag`` itself would keep the literal type.
+    """
+    return flag != 0
+
+
 @njit(cache=True, error_model="numpy")
 def aba_workspace(n):
     """Scratch of :func:`aba_into`, :func:`crba_into`, :func:`rnea_into` (allocate once, reuse).
@@ -1063,23 +1075,6 @@ def aba_into(km, q, v, tau, s, grav, ws, qdd):
 
 
 @njit(cache=True, error_model="numpy")
-def aba_state_into(km, x, tau, s, grav, ws, qdd):
-    """:func:`aba_into` at ``q = x[:n]``, ``v = x[n:2n]`` of a state vector ``x`` (≥ 2n,)
-    without slicing it (a view per call costs reference counts in a compiled RK4 stage)."""
-    n = qdd.shape[0]
-    _aba_forward_pass(km, x, x, s, ws, n)
-    _aba_backward_pass(km, tau, ws)
-    _aba_acceleration_pass(km, grav, ws, qdd)
-    j = 1 if n > 1 else 0  # the closed form's scalars, read outside the branch (see aba_into)
-    kind, m1, m2, l1, l2, g = km.kind, km.cf[0] * s[0], km.cf[1] * s[j], km.cf[2], km.cf[3], km.cf[4]
-    q0, q1, v0, v1, t0, t1 = x[0], x[j], x[n], x[n + j], tau[0], tau[j]
-    if kind != CHAIN:
-        a0, a1 = _closed_fd(kind, m1, m2, l1, l2, g, q0, q1, v0, v1, t0, t1, grav)
-        qdd[0] = a0
-        qdd[1] = a1
-
-
-@njit(cache=True, error_model="numpy")
 def crba_into(km, q, s, ws, M):
     """Joint-space inertia ``M(q)`` into ``M`` (n, n), full symmetric, no allocation.
 
@@ -1217,7 +1212,7 @@ def rnea(km, q, v, a, s, grav=True):
 @njit(cache=True, error_model="numpy")
 def minv_mul(km, q, y, s):
     """``M(q)⁻¹ y`` in O(n) (ABA at zero velocity without gravity), new array."""
-    return aba(km, q, np.zeros(q.shape[0]), y, s, False)
+    return aba(km, q, np.zeros(q.shape[0]), y, s, plain(False))
 
 
 # ----------------------------------------------------------------------------------------------

@@ -161,8 +161,8 @@ def parameters_of(plant, t=None) -> FlatParameters:
 @njit(cache=True)
 def _forward_one(km, qj, d1j, d2, Kj, Jj, B, sj, out):
     n = qj.shape[1]
-    ID = _k.id_jets(km, qj, sj, True)  # (3, n)
-    Mq4 = _k.rnea(km, qj[0], np.zeros(n), qj[4], sj[0], False)
+    ID = _k.id_jets(km, qj, sj, _k.plain(True))  # (3, n)
+    Mq4 = _k.rnea(km, qj[0], np.zeros(n), qj[4], sj[0], _k.plain(False))
     for i in range(n):
         w0 = ID[0, i] - d1j[0, i]
         w1 = ID[1, i] - d1j[1, i]
@@ -213,49 +213,55 @@ PARALLEL_MIN_BATCH = 64
 
 
 @njit(cache=True)
-def _reverse_one(km, km0, x, tau, d1j, d2, Kj, Jj, B, sj, K0, J0, out, xi):
+def _reverse_one(km, km0, x, tau, d1j, d2, Kj, Jj, B, sj, K0, J0, out, xi, ws, scratch, ones):
+    """One sample of :func:`reverse` into ``out`` (5, n) and ``xi`` (n,); ``ws`` from
+    :func:`_kernels.aba_workspace`, ``scratch`` (5, n) and ``ones`` (nb0,) reused across samples."""
     n = tau.shape[0]
     q = x[:n]
     v = x[n : 2 * n]
     th = x[2 * n : 3 * n]
     dth = x[3 * n :]
-    spring = np.empty(n)
+    spring, r, u, zero, a0tau = scratch[0], scratch[1], scratch[2], scratch[3], scratch[4]
+    qj = out
     for i in range(n):
         spring[i] = Kj[0, i] * (th[i] - q[i]) + d1j[0, i]
-    a = _k.aba(km, q, v, spring, sj[0], True)
-    qj = np.zeros((5, n))
-    qj[0] = q
-    qj[1] = v
-    qj[2] = a
-    b1 = _k.id_jets(km, qj[:4], sj[:2], True)[1]
-    r = np.empty(n)
+        zero[i] = 0.0
+        qj[0, i] = q[i]
+        qj[1, i] = v[i]
+        qj[3, i] = 0.0
+        qj[4, i] = 0.0
+    a = qj[2]
+    with_gravity = _k.plain(True)
+    _k.aba_into(km, q, v, spring, sj[0], with_gravity, ws, a)
+    b1 = _k.id_jets(km, qj[:4], sj[:2], with_gravity)[1]  # d/dt ID without the M q⃛ term
     for i in range(n):
         r[i] = Kj[1, i] * (th[i] - q[i]) + Kj[0, i] * (dth[i] - v[i]) + d1j[1, i] - b1[i]
-    qj[3] = _k.minv_mul(km, q, r, sj[0])
-    b2 = _k.id_jets(km, qj, sj, True)[2]
-    u = np.empty(n)
+    # q⃛ = M⁻¹ r: the ABA at zero velocity without gravity
+    _k.aba_into(km, q, zero, r, sj[0], not with_gravity, ws, qj[3])
+    b2 = _k.id_jets(km, qj, sj, with_gravity)[2]  # d²/dt² ID without the M q⁗ term
     for i in range(n):
         ddth = (tau[i] + d2[i] - B[i] * dth[i] - Kj[0, i] * (th[i] - q[i])) / Jj[0, i]
         r[i] = (Kj[2, i] * (th[i] - q[i]) + 2.0 * Kj[1, i] * (dth[i] - v[i])
                 + Kj[0, i] * (ddth - a[i]) + d1j[2, i] - b2[i])
         u[i] = K0[i] / J0[i] * tau[i]
-    qj[4] = _k.minv_mul(km, q, r, sj[0])
-    out[:, :] = qj
-    ones = np.ones(km0.mass.shape[0])
-    a0tau = _k.minv_mul(km0, q, u, ones)
+    _k.aba_into(km, q, zero, r, sj[0], not with_gravity, ws, qj[4])
+    _k.aba_into(km0, q, zero, u, ones, not with_gravity, ws, a0tau)  # α0 τ = M0⁻¹ K0 J0⁻¹ τ
     for i in range(n):
         xi[i] = qj[4, i] - a0tau[i]
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _reverse_batch(km, km0, x, tau, d1j, d2, Kj, Jj, B, sj, K0, J0):
     N = x.shape[0]
     n = tau.shape[1]
     out = np.empty((N, 5, n))
     xi = np.empty((N, n))
-    for k in prange(N):
+    ws = _k.aba_workspace(n)
+    scratch = np.empty((5, n))
+    ones = np.ones(km0.mass.shape[0])
+    for k in range(N):  # serial: a parallel loop here costs ≈ 15 s of compile per signature
         _reverse_one(km, km0, x[k], _ix(tau, k), _ix(d1j, k), _ix(d2, k), _ix(Kj, k),
-                     _ix(Jj, k), B, _ix(sj, k), K0, J0, out[k], xi[k])
+                     _ix(Jj, k), B, _ix(sj, k), K0, J0, out[k], xi[k], ws, scratch, ones)
     return out, xi
 
 
@@ -280,8 +286,8 @@ def _pack_buffers(robot):
     parts = (km.S, km.plac_R, km.plac_p, km.mass, km.lever, km.inertia, km.gravity, km.cf,
              km.axis, km.jsign, km.hcom, km.inertia_o, p.K, p.J, p.B, p.s, np.zeros(4 * n))
     fbuf = np.concatenate([np.asarray(a, np.float64).ravel() for a in parts])
-    fbuf.setflags(write=False)
-    ibuf.setflags(write=False)
+    # left writable (never written): a read-only array is another numba type, and every
+    # kernel it reaches would compile a second time for it
     return fbuf, ibuf
 
 
@@ -364,9 +370,7 @@ def _fast_arrays(robot):
     if cache is None:
         n = robot.n
         fbuf, ibuf = _pack_buffers(robot)
-        z1, z2 = np.zeros((3, n)), np.zeros(n)
-        z1.setflags(write=False)
-        z2.setflags(write=False)
+        z1, z2 = np.zeros((3, n)), np.zeros(n)  # writable for the reason in _pack_buffers
         cache = (n, fbuf, ibuf, z1, z2)
         _FAST[id(robot)] = cache
         weakref.finalize(robot, _FAST.pop, id(robot), None)
@@ -443,7 +447,7 @@ def _as_batch(name, a, tail, N, single):
         raise InvalidArgument(name, f"must have shape {exp}, got {a.shape}")
     if not np.isfinite(a).all():
         raise InvalidArgument(name, "contains NaN or inf; give finite values")
-    return np.ascontiguousarray(a)
+    return np.require(a, requirements=("C", "W"))  # writable: one numba type for every caller
 
 
 def _nominal_arrays(robot):
@@ -453,9 +457,7 @@ def _nominal_arrays(robot):
         p = _constant_parameters(robot)
         n = robot.n
         cache = (p.K[None].copy(), p.J[None].copy(), p.B.copy(), p.s[None].copy(),
-                 np.zeros((1, 3, n)), np.zeros((1, n)))
-        for a in cache:
-            a.setflags(write=False)
+                 np.zeros((1, 3, n)), np.zeros((1, n)))  # writable: see _pack_buffers
         _NOMINAL[robot] = cache
     return cache
 
@@ -582,8 +584,8 @@ def reverse(robot, x, tau, d1_jets=None, d2=None, *, plant=None, t=None,
                                                       params)
     ta = _as_batch("tau", tau, (n,), N, single)
     km = robot.kernel_model if plant is None else plant.nominal.kernel_model
-    K0 = np.asarray(robot.K, float)
-    J0 = np.asarray(robot.J, float)
+    K0 = np.array(robot.K, float)  # copies: the robot's arrays are read-only (another numba type)
+    J0 = np.array(robot.J, float)
     jets, xi = _reverse_batch(km, robot.kernel_model, xa, ta, d1j, d2a, Kj, Jj, B, sj, K0, J0)
     if single:
         return ReverseResult(jets[0], xi[0])

@@ -578,7 +578,7 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
                         link_torque[j] = spring[j] + d1[g, j]
                     for b in range(nb):
                         s[b] = S[g, b]
-                    _k.aba_into(plant, q, v_st, link_torque, s, True, aba_ws, qdd)
+                    _k.aba_into(plant, q, v_st, link_torque, s, _k.plain(True), aba_ws, qdd)
                     for j in range(n):
                         st[c, j] = st[src, n + j]
                         st[c, n + j] = qdd[j]
@@ -603,7 +603,10 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
 @njit(cache=True)
 def _run_chunk(model, state, log, grid, ws):
     """All periods of one chunk with a built-in law; returns the status (``ST_*``)."""
-    return _run_periods(model, state, log, grid, ws, 0, grid.reference.shape[0], PH_ALL)
+    # np.int64(…): a literal 0 or PH_ALL would be typed Literal[int] and compile a second copy
+    # of the loop besides the one the Python-law path uses (≈ 8 s of compile each)
+    return _run_periods(model, state, log, grid, ws, np.int64(0), grid.reference.shape[0],
+                        np.int64(PH_ALL))
 
 
 # steps 1–3 on the structures (benchmarks and tests time or check them alone)
@@ -637,7 +640,7 @@ def _builtin_command(model, state, grid, i, ws):
 def _period_apply(model, state, log, grid, i, ws):
     """Steps 3–4 after the command: saturate, accumulate the torque variation, the observer
     input ``u = α_0(τ − Γ̂)``, and log the period (state and torque at ``t_k``)."""
-    return _run_periods(model, state, log, grid, ws, i, i + 1, PH_APPLY)
+    return _run_periods(model, state, log, grid, ws, i, i + 1, np.int64(PH_APPLY))
 
 
 @njit(cache=True)
