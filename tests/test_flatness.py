@@ -208,6 +208,31 @@ def test_reverse_with_time_varying_true_plant_round_trips():
         assert np.allclose(xd[3 * n:], fw.ddtheta[k], atol=1e-10)
 
 
+def test_long_reverse_batches_split_over_threads_give_the_same_numbers(monkeypatch):
+    """A batch past ``THREAD_MIN_BATCH`` rows per thread runs in row blocks on several threads;
+    every row is independent, so the numbers equal the one-call batch bit for bit (time-varying
+    plant: per-row parameter jets are split with the rows, the constant B is shared)."""
+    import numba
+
+    robot = flexjoint.load()
+    n = robot.n
+    Ks, Js, ss = _time_varying_params(robot)
+    plant = flexjoint.TruePlant(robot, mass_scale=ss, stiffness=Ks, motor_inertia=Js)
+    N = 2 * flatness.THREAD_MIN_BATCH + 7
+    rng = np.random.default_rng(8)
+    x = rng.normal(size=(N, 4 * n))
+    tau = rng.normal(size=(N, n))
+    d1 = rng.normal(size=(N, 3, n))
+    t = np.linspace(0.0, 5.0, N)
+    threads = min(numba.get_num_threads(), N // flatness.THREAD_MIN_BATCH)
+    split = flatness.reverse(robot, x, tau, d1, plant=plant, t=t)
+    monkeypatch.setattr(flatness, "THREAD_MIN_BATCH", N + 1)  # one call on this thread
+    whole = flatness.reverse(robot, x, tau, d1, plant=plant, t=t)
+    np.testing.assert_array_equal(split.jets, whole.jets)
+    np.testing.assert_array_equal(split.xi, whole.xi)
+    assert threads == 2 or numba.get_num_threads() == 1  # the split did happen on 2+ cores
+
+
 @pytest.mark.parametrize("name", ["two-link", "ur5"])
 def test_open_loop_plant_follows_the_flat_trajectory(name, ur5):
     """Driving eq. (1) with τ(t) = forward(q_r(t)).tau from the consistent state tracks q_r."""

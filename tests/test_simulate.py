@@ -340,8 +340,12 @@ def test_tracking_lost_under_saturation_with_a_finite_state(printed):
 def test_log_every_and_chunking_keep_the_same_samples(printed):
     sc = scenarios.paper_scenario(printed, duration=0.8)
     c = ctl.CSMC.from_bandwidth(2)
-    full = simulate(printed, c, sc, noise_std=1e-6, seed=3)
+    full = simulate(printed, c, sc, noise_std=1e-6, seed=3, chunk=1000)
     dec = simulate(printed, c, sc, noise_std=1e-6, seed=3, log_every=7, chunk=333)
+    # one chunk: no helper thread sampling the next chunk's signals (and noise) ahead
+    one = simulate(printed, c, sc, noise_std=1e-6, seed=3, chunk=8000)
+    for key in ("q", "theta", "tau", "estimates"):
+        np.testing.assert_array_equal(getattr(one, key), getattr(full, key), err_msg=key)
     assert dec.t.size == -(-8000 // 7)
     for key in ("t", "q", "dq", "theta", "dtheta", "tau", "tau_cmd", "estimates", "S", "tau_v", "ref"):
         np.testing.assert_array_equal(getattr(dec, key), getattr(full, key)[::7], err_msg=key)

@@ -20,8 +20,10 @@ uses the *nominal* robot (the controller's model).
 from __future__ import annotations
 
 import weakref
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -250,7 +252,7 @@ def _reverse_one(km, km0, x, tau, d1j, d2, Kj, Jj, B, sj, K0, J0, out, xi, ws, s
         xi[i] = qj[4, i] - a0tau[i]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _reverse_batch(km, km0, x, tau, d1j, d2, Kj, Jj, B, sj, K0, J0):
     N = x.shape[0]
     n = tau.shape[1]
@@ -259,10 +261,34 @@ def _reverse_batch(km, km0, x, tau, d1j, d2, Kj, Jj, B, sj, K0, J0):
     ws = _k.aba_workspace(n)
     scratch = np.empty((5, n))
     ones = np.ones(km0.mass.shape[0])
-    for k in range(N):  # serial: a parallel loop here costs ≈ 15 s of compile per signature
+    for k in range(N):  # serial (a prange costs ≈ 15 s of compile): _reverse_rows uses threads
         _reverse_one(km, km0, x[k], _ix(tau, k), _ix(d1j, k), _ix(d2, k), _ix(Kj, k),
                      _ix(Jj, k), B, _ix(sj, k), K0, J0, out[k], xi[k], ws, scratch, ones)
     return out, xi
+
+
+#: A reverse map over at least this many samples per thread is split over
+#: ``numba.get_num_threads()`` threads (the compiled batch releases the GIL).
+THREAD_MIN_BATCH = 4096
+
+
+def _reverse_rows(km, km0, xa, ta, d1j, d2a, Kj, Jj, B, sj, K0, J0):
+    """:func:`_reverse_batch` over all rows, in contiguous row blocks on several threads when the
+    batch is long (each row is independent: the same numbers as one call)."""
+    N = xa.shape[0]
+    parts = min(numba.get_num_threads(), N // THREAD_MIN_BATCH)
+    if parts < 2:
+        return _reverse_batch(km, km0, xa, ta, d1j, d2a, Kj, Jj, B, sj, K0, J0)
+    edges = np.linspace(0, N, parts + 1).astype(np.int64)
+
+    def block(lo, hi):
+        rows = [a[lo:hi] if a.shape[0] == N else a for a in (xa, ta, d1j, d2a, Kj, Jj, sj)]
+        x, t, d1, d2, K, J, s = rows
+        return _reverse_batch(km, km0, x, t, d1, d2, K, J, B, s, K0, J0)
+
+    with ThreadPoolExecutor(parts) as pool:
+        done = list(pool.map(block, edges[:-1], edges[1:]))
+    return np.concatenate([d[0] for d in done]), np.concatenate([d[1] for d in done])
 
 
 # ----------------------------------------------------------------------------------------------
@@ -586,7 +612,7 @@ def reverse(robot, x, tau, d1_jets=None, d2=None, *, plant=None, t=None,
     km = robot.kernel_model if plant is None else plant.nominal.kernel_model
     K0 = np.array(robot.K, float)  # copies: the robot's arrays are read-only (another numba type)
     J0 = np.array(robot.J, float)
-    jets, xi = _reverse_batch(km, robot.kernel_model, xa, ta, d1j, d2a, Kj, Jj, B, sj, K0, J0)
+    jets, xi = _reverse_rows(km, robot.kernel_model, xa, ta, d1j, d2a, Kj, Jj, B, sj, K0, J0)
     if single:
         return ReverseResult(jets[0], xi[0])
     return ReverseResult(jets, xi)

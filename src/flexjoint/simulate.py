@@ -88,6 +88,7 @@ import os
 import sys
 import time
 import zipfile
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -600,7 +601,7 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
     return status
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _run_chunk(model, state, log, grid, ws):
     """All periods of one chunk with a built-in law; returns the status (``ST_*``)."""
     # np.int64(…): a literal 0 or PH_ALL would be typed Literal[int] and compile a second copy
@@ -1207,10 +1208,12 @@ def _loop_model(robot, controller, scenario, obs, dt, opts, tracking_bound) -> L
         float(opts.quantization), int(opts.log_every))
 
 
-def _grid(run: _Run, length: int) -> SignalGrid:
-    """The scenario's signals for the next ``length`` periods (:meth:`Scenario.sample`)."""
+def _grid(run: _Run, length: int, k0: int | None = None) -> SignalGrid:
+    """The scenario's signals for the ``length`` periods from period ``k0`` (default: the next
+    one to run) (:meth:`Scenario.sample`). Chunks must be sampled in order (the noise)."""
     n = run.robot.n
-    k0 = int(run.state.counters[C_PERIOD])
+    if k0 is None:
+        k0 = int(run.state.counters[C_PERIOD])
     sub = run.model.substeps
     dt = run.model.dt
     tk = dt * np.arange(k0, k0 + length)  # exact multiples, independent of the chunk size
@@ -1385,16 +1388,31 @@ def simulate(robot, controller, scenario, *, observer=None, dt: float | None = N
                     on_divergence, chunk, compute_xi, progress)
     run = _prepare(robot, controller, scenario, observer, dt, duration, x0, start, seed, opts)
     bar = _progress_bar(progress, run.steps * run.model.dt, run.steps, f"simulate {robot.name}")
+    # A compiled law runs with the GIL released, so the next chunk's signals are sampled on a
+    # helper thread meanwhile (in chunk order: the same numbers, noise included).
+    pool = (ThreadPoolExecutor(1) if run.model.law != _ctl.LAW_PYTHON and run.steps > opts.chunk
+            else None)
     try:
+        upcoming = None
         while run.state.counters[C_PERIOD] < run.steps:
             k0 = int(run.state.counters[C_PERIOD])
-            code = _advance_run(run, min(opts.chunk, run.steps - k0))
+            length = min(opts.chunk, run.steps - k0)
+            if pool is None:
+                code = _advance_run(run, length)
+            else:
+                grid = _grid(run, length) if upcoming is None else upcoming.result()
+                k1 = k0 + length
+                upcoming = (pool.submit(_grid, run, min(opts.chunk, run.steps - k1), k1)
+                            if k1 < run.steps else None)
+                code = _run_chunk(run.model, run.state, run.log, grid, run.ws)
             if bar is not None:
                 bar.update(int(run.state.counters[C_PERIOD]) - k0)
             if code != ST_OK:
                 run.code, run.status = code, _status_text(run, code)
                 break
     finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
         if bar is not None:
             bar.close()
     res = _finish(run, time.perf_counter() - t_wall)
