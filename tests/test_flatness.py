@@ -300,3 +300,27 @@ def test_single_call_fast_path_equals_the_validating_path(name):
     ref = flatness.forward(robot, jets)
     for odd in (jets.tolist(), np.asfortranarray(jets)):
         np.testing.assert_array_equal(flatness.forward(robot, odd).tau, ref.tau)
+
+
+def test_fast_path_result_behaves_as_the_dataclass_it_is():
+    """The fast path's result makes its fields on first access: each is a row of one (5, n)
+    block, equal to the validating path's field; repr, dataclasses.asdict and pickle see every
+    field, and an unknown attribute is still an AttributeError."""
+    import dataclasses
+    import pickle
+
+    robot = flexjoint.load()
+    jets = np.random.default_rng(3).normal(size=(5, 2))
+    fast = flatness.forward(robot, jets)
+    slow = flatness.forward(robot, jets.tolist())  # a list: the validating path
+    assert isinstance(fast, flatness.ForwardResult)
+    assert [f.name for f in dataclasses.fields(fast)] == ["theta", "dtheta", "ddtheta", "tau", "gamma"]
+    for key, value in dataclasses.asdict(fast).items():
+        np.testing.assert_array_equal(value, getattr(slow, key))
+    assert repr(fast).startswith("ForwardResult(theta=array(")
+    back = pickle.loads(pickle.dumps(flatness.forward(robot, jets)))  # before any field access
+    np.testing.assert_array_equal(back.gamma, slow.gamma)
+    with pytest.raises(AttributeError, match="no attribute 'torque'"):
+        fast.torque
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        fast.tau = np.zeros(2)

@@ -76,6 +76,21 @@ class ForwardResult:
     tau: np.ndarray
     gamma: np.ndarray
 
+    def __getattr__(self, name: str) -> np.ndarray:
+        # Reached only for an attribute not in the instance: a single-jet result of the fast
+        # path holds its (5, n) block and makes each field, a row view, on first access (five
+        # views cost ≈ 0.8 µs, more than the rest of the call's Python side).
+        rows = self.__dict__.get("_rows")
+        index = _FIELD_INDEX.get(name)
+        if rows is None or index is None:
+            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+        value = rows[index]
+        self.__dict__[name] = value
+        return value
+
+
+_FIELD_INDEX = {"theta": 0, "dtheta": 1, "ddtheta": 2, "tau": 3, "gamma": 4}
+
 
 @dataclass(frozen=True)
 class ReverseResult:
@@ -362,17 +377,17 @@ def _all_finite(a):
 
 
 @njit(cache=True)
-def _forward_nominal0(fbuf, ibuf, qj):
-    """:func:`_forward_nominal` without disturbances, into a new (5, n) array (three arguments
-    to type per call); ``None`` when ``qj`` is not finite."""
+def _forward_nominal0(fbuf, ibuf, qj, out):
+    """:func:`_forward_nominal` without disturbances into ``out`` (5, n) (four arguments to type
+    per call, no array to box on return); ``False`` (nothing computed) when ``qj`` is not
+    finite."""
     if not _all_finite(qj):
-        return None
+        return False
     km, K, J, B, s = _unpack(fbuf, ibuf)
     n = qj.shape[1]
     z = fbuf[fbuf.shape[0] - 4 * n :]  # the zeros _pack_buffers appends
-    out = np.empty((5, n))
     _forward_one(km, qj, z[: 3 * n].reshape((3, n)), z[3 * n :], K, J, B, s, out)
-    return out
+    return True
 
 
 @njit(cache=True)
@@ -387,7 +402,7 @@ def _forward_nominal(fbuf, ibuf, qj, d1j, d2, out):
 
 
 def _fast_arrays(robot):
-    """Cached ``(n, fbuf, ibuf, zero d1 jets (3, n), zero d2 (n,))`` of a robot.
+    """Cached ``(n, fbuf, ibuf, zero d1 jets (3, n), zero d2 (n,), jet shape (5, n))`` of a robot.
 
     Keyed by ``id(robot)`` (a plain dict lookup is 5× cheaper than a ``WeakKeyDictionary``'s);
     a finalizer drops the entry when the robot is collected, so an id is never reused stale.
@@ -397,7 +412,7 @@ def _fast_arrays(robot):
         n = robot.n
         fbuf, ibuf = _pack_buffers(robot)
         z1, z2 = np.zeros((3, n)), np.zeros(n)  # writable for the reason in _pack_buffers
-        cache = (n, fbuf, ibuf, z1, z2)
+        cache = (n, fbuf, ibuf, z1, z2, (5, n))
         _FAST[id(robot)] = cache
         weakref.finalize(robot, _FAST.pop, id(robot), None)
     return cache
@@ -429,17 +444,16 @@ def _forward_fast(robot, jets, d1_jets, d2):
     """The single-jet, nominal-parameter :func:`forward` without Python-side validation copies;
     ``None`` when the input is not of the plain kind (the full path then validates)."""
     cache = _FAST.get(id(robot))
-    n, fbuf, ibuf, z1, z2 = _fast_arrays(robot) if cache is None else cache
+    n, fbuf, ibuf, z1, z2, _ = _fast_arrays(robot) if cache is None else cache
     if not (type(jets) is np.ndarray and jets.dtype is _F64 and jets.shape == (5, n)
             and jets.flags.c_contiguous):
         return None
     if d1_jets is None and d2 is None:
-        out = _forward_nominal0(fbuf, ibuf, jets)
-        if out is None:
+        out = np.empty(jets.shape)
+        if not _forward_nominal0(fbuf, ibuf, jets, out):
             return None
-        res = object.__new__(ForwardResult)  # as _forward_result, one call fewer
-        res.__dict__.update(theta=out[0], dtheta=out[1], ddtheta=out[2], tau=out[3],
-                            gamma=out[4])
+        res = object.__new__(ForwardResult)  # fields made on first access (__getattr__)
+        res.__dict__["_rows"] = out
         return res
     if d1_jets is None:
         d1_jets = z1
@@ -561,6 +575,15 @@ def forward(robot, jets, d1_jets=None, d2=None, *, params: FlatParameters | None
     input is validated (and copied) first; both paths give the same numbers.
     """
     if params is None:  # the common single call: plain float64 arrays, nominal parameters
+        if d1_jets is None and d2 is None:  # _forward_fast's first case, written out (≈ 0.3 µs)
+            cache = _FAST.get(id(robot))
+            if (cache is not None and type(jets) is np.ndarray and jets.dtype is _F64
+                    and jets.shape == cache[5] and jets.flags.c_contiguous):
+                out = np.empty(jets.shape)
+                if _forward_nominal0(cache[1], cache[2], jets, out):
+                    res = object.__new__(ForwardResult)  # fields made on first access
+                    res.__dict__["_rows"] = out
+                    return res
         res = _forward_fast(robot, jets, d1_jets, d2)
         if res is not None:
             return res
