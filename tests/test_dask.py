@@ -115,7 +115,8 @@ def _rows_in_parts(results: Path) -> list[str]:
 
 def test_sigint_then_resume(tmp_path):
     spec = tmp_path / "s.toml"
-    spec.write_text('robot = "paper-printed"\nscheme = ["csmc", "adrc"]\nduration = 1.0\n'
+    # 4 s cases (≈ 0.1 s each once compiled): the signal lands while cases remain
+    spec.write_text('robot = "paper-printed"\nscheme = ["csmc", "adrc"]\nduration = 4.0\n'
                     '[grid]\nomega_o = [40, 50, 60, 70]\n')
     out = tmp_path / "out"
     env = {**os.environ, "PYTHONPATH": SRC + os.pathsep + os.environ.get("PYTHONPATH", "")}
@@ -125,7 +126,7 @@ def test_sigint_then_resume(tmp_path):
     deadline = time.monotonic() + 240
     while time.monotonic() < deadline and len(list((out / "results").glob("part-*.parquet"))) < 2:
         assert proc.poll() is None, proc.stderr.read()
-        time.sleep(0.1)
+        time.sleep(0.02)
     proc.send_signal(signal.SIGINT)
     err = proc.communicate(timeout=120)[1]
     assert proc.returncode == 130, err

@@ -331,3 +331,34 @@ def test_joint_kinds_are_resolved_once_when_packing(models):
     # prismatic −z → v_z (sign −1), RX → ω_x
     np.testing.assert_array_equal(km.dof, [5, -1, -1, 0, 4, 2, 3])
     np.testing.assert_array_equal(km.jsign, [1, 1, 1, 1, -1, -1, 1])
+
+
+def test_interruptible_turns_a_signal_raised_during_a_nogil_call_back_into_the_interrupt():
+    """CPython reports a signal handler's exception raised as a GIL-releasing call returns as
+    ``SystemError(... returned a result with an exception set)`` caused by it, possibly through
+    a second such ``SystemError`` (numba's callback); ``interruptible`` re-raises the interrupt
+    and leaves any other ``SystemError`` alone."""
+    def interrupted(depth):
+        def call():
+            try:
+                raise KeyboardInterrupt("SIGINT")
+            except KeyboardInterrupt as ki:
+                exc = ki
+                for _ in range(depth):
+                    try:
+                        raise SystemError("returned a result with an exception set") from exc
+                    except SystemError as wrapped:
+                        exc = wrapped
+                raise exc
+        return call
+
+    for depth in (1, 2):
+        with pytest.raises(KeyboardInterrupt, match="SIGINT"):
+            K.interruptible(interrupted(depth))
+
+    def plain_failure():
+        raise SystemError("a real internal error")
+
+    with pytest.raises(SystemError, match="real internal"):
+        K.interruptible(plain_failure)
+    assert K.interruptible(lambda a, b: a + b, 2, 3) == 5

@@ -906,6 +906,27 @@ def _closed_inputs(km, q, v, x, s):
 # ABA, CRBA, RNEA
 
 
+def interruptible(fn, *args):
+    """``fn(*args)`` for a compiled function declared ``nogil=True``, called on the main thread.
+
+    A signal that arrives while the GIL is released runs its Python handler as the call returns;
+    when that handler raises (SIGINT's ``KeyboardInterrupt``, the command line's SIGTERM), CPython
+    reports "returned a result with an exception set" as a ``SystemError`` whose cause (through
+    one more such ``SystemError`` when numba's own callback was running) is the handler's
+    exception. This re-raises that interrupt itself, so the caller sees Ctrl-C as Ctrl-C (and
+    not as a failed computation).
+    """
+    try:
+        return fn(*args)
+    except SystemError as exc:
+        cause = exc.__cause__
+        while isinstance(cause, SystemError):  # numba's own callbacks wrap it once more
+            cause = cause.__cause__
+        if isinstance(cause, KeyboardInterrupt):
+            raise cause from None
+        raise
+
+
 @njit(cache=True)
 def plain(flag):
     """``flag`` typed as a plain ``bool``.

@@ -293,7 +293,7 @@ def _reverse_rows(km, km0, xa, ta, d1j, d2a, Kj, Jj, B, sj, K0, J0):
     N = xa.shape[0]
     parts = min(numba.get_num_threads(), N // THREAD_MIN_BATCH)
     if parts < 2:
-        return _reverse_batch(km, km0, xa, ta, d1j, d2a, Kj, Jj, B, sj, K0, J0)
+        return _k.interruptible(_reverse_batch, km, km0, xa, ta, d1j, d2a, Kj, Jj, B, sj, K0, J0)
     edges = np.linspace(0, N, parts + 1).astype(np.int64)
 
     def block(lo, hi):
@@ -402,7 +402,8 @@ def _forward_nominal(fbuf, ibuf, qj, d1j, d2, out):
 
 
 def _fast_arrays(robot):
-    """Cached ``(n, fbuf, ibuf, zero d1 jets (3, n), zero d2 (n,), jet shape (5, n))`` of a robot.
+    """Cached ``(n, fbuf, ibuf, zero d1 jets (3, n), zero d2 (n,), jet shape (5, n), its C strides)``
+    of a robot.
 
     Keyed by ``id(robot)`` (a plain dict lookup is 5× cheaper than a ``WeakKeyDictionary``'s);
     a finalizer drops the entry when the robot is collected, so an id is never reused stale.
@@ -412,7 +413,7 @@ def _fast_arrays(robot):
         n = robot.n
         fbuf, ibuf = _pack_buffers(robot)
         z1, z2 = np.zeros((3, n)), np.zeros(n)  # writable for the reason in _pack_buffers
-        cache = (n, fbuf, ibuf, z1, z2, (5, n))
+        cache = (n, fbuf, ibuf, z1, z2, (5, n), (8 * n, 8))
         _FAST[id(robot)] = cache
         weakref.finalize(robot, _FAST.pop, id(robot), None)
     return cache
@@ -444,7 +445,7 @@ def _forward_fast(robot, jets, d1_jets, d2):
     """The single-jet, nominal-parameter :func:`forward` without Python-side validation copies;
     ``None`` when the input is not of the plain kind (the full path then validates)."""
     cache = _FAST.get(id(robot))
-    n, fbuf, ibuf, z1, z2, _ = _fast_arrays(robot) if cache is None else cache
+    n, fbuf, ibuf, z1, z2, _, _ = _fast_arrays(robot) if cache is None else cache
     if not (type(jets) is np.ndarray and jets.dtype is _F64 and jets.shape == (5, n)
             and jets.flags.c_contiguous):
         return None
@@ -577,9 +578,11 @@ def forward(robot, jets, d1_jets=None, d2=None, *, params: FlatParameters | None
     if params is None:  # the common single call: plain float64 arrays, nominal parameters
         if d1_jets is None and d2 is None:  # _forward_fast's first case, written out (≈ 0.3 µs)
             cache = _FAST.get(id(robot))
+            # shape and strides of a C-ordered (5, n) float64 array: what numba types as the
+            # one specialization (cheaper to test than ``flags.c_contiguous``)
             if (cache is not None and type(jets) is np.ndarray and jets.dtype is _F64
-                    and jets.shape == cache[5] and jets.flags.c_contiguous):
-                out = np.empty(jets.shape)
+                    and jets.shape == cache[5] and jets.strides == cache[6]):
+                out = np.empty_like(jets)
                 if _forward_nominal0(cache[1], cache[2], jets, out):
                     res = object.__new__(ForwardResult)  # fields made on first access
                     res.__dict__["_rows"] = out

@@ -1319,7 +1319,7 @@ def _advance_run(run: _Run, length: int) -> int:
     grid = _grid(run, length)
     if run.model.law == _ctl.LAW_PYTHON:
         return _run_chunk_python(run.controller, run.model, run.state, run.log, grid, run.ws)
-    return _run_chunk(run.model, run.state, run.log, grid, run.ws)
+    return _k.interruptible(_run_chunk, run.model, run.state, run.log, grid, run.ws)
 
 
 def simulate(robot, controller, scenario, *, observer=None, dt: float | None = None,
@@ -1404,7 +1404,7 @@ def simulate(robot, controller, scenario, *, observer=None, dt: float | None = N
                 k1 = k0 + length
                 upcoming = (pool.submit(_grid, run, min(opts.chunk, run.steps - k1), k1)
                             if k1 < run.steps else None)
-                code = _run_chunk(run.model, run.state, run.log, grid, run.ws)
+                code = _k.interruptible(_run_chunk, run.model, run.state, run.log, grid, run.ws)
             if bar is not None:
                 bar.update(int(run.state.counters[C_PERIOD]) - k0)
             if code != ST_OK:
