@@ -650,7 +650,7 @@ def _check_state(model, state):
     return _state_status(state.x, model.state_bound, state.counters)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, nogil=True)
 def _run_chunks_parallel(models, states, logs, grids, workspaces, statuses):
     """:func:`_run_chunk` of every member at once, members spread over the cores."""
     for i in prange(len(models)):
@@ -1476,20 +1476,35 @@ def simulate_many(robot, members, *, substeps: int = 1, log_every: int = 1,
     models, states, logs, workspaces = (_TypedList([getattr(r, a) for r in runs])
                                         for a in ("model", "state", "log", "ws"))
     statuses = np.zeros(len(runs), np.int64)
+
+    def sample(starts: dict[int, int]) -> dict[int, SignalGrid]:
+        """Each listed member's grid for the chunk from its period ``starts[b]``."""
+        return {b: _grid(runs[b], min(opts.chunk, runs[b].steps - k), k) for b, k in starts.items()
+                if k < runs[b].steps}
+
+    # The members' next chunk is sampled on a helper thread while this one runs on the cores
+    # (GIL released), for every member still running; one that stops leaves its grid unused.
+    pool = ThreadPoolExecutor(1)
     try:
+        upcoming = None
         while True:
             active = [b for b, r in enumerate(runs)
                       if statuses[b] == ST_OK and r.state.counters[C_PERIOD] < r.steps]
             if not active:
                 break
+            starts = {b: int(runs[b].state.counters[C_PERIOD]) for b in active}
             before = sum(int(r.state.counters[C_PERIOD]) for r in runs)
-            grids = _TypedList([
-                _grid(r, min(opts.chunk, r.steps - int(r.state.counters[C_PERIOD])))
-                if b in active else _empty_grid(r) for b, r in enumerate(runs)])
-            _run_chunks_parallel(models, states, logs, grids, workspaces, statuses)
+            current = sample(starts) if upcoming is None else upcoming.result()
+            grids = _TypedList([current[b] if b in starts else _empty_grid(r)
+                                for b, r in enumerate(runs)])
+            upcoming = pool.submit(sample, {b: k + grids[b].reference.shape[0]
+                                            for b, k in starts.items()})
+            _k.interruptible(_run_chunks_parallel, models, states, logs, grids, workspaces,
+                             statuses)
             if bar is not None:
                 bar.update(sum(int(r.state.counters[C_PERIOD]) for r in runs) - before)
     finally:
+        pool.shutdown(wait=True, cancel_futures=True)
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - t_wall
