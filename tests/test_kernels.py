@@ -362,3 +362,26 @@ def test_interruptible_turns_a_signal_raised_during_a_nogil_call_back_into_the_i
     with pytest.raises(SystemError, match="real internal"):
         K.interruptible(plain_failure)
     assert K.interruptible(lambda a, b: a + b, 2, 3) == 5
+
+
+@pytest.mark.parametrize("n", [K.CHOLESKY_REASSOC_MIN - 1, K.CHOLESKY_REASSOC_MIN, 64])
+def test_cholesky_on_both_sides_of_the_reassociation_threshold(n):
+    """Below ``CHOLESKY_REASSOC_MIN`` rows the factor is bit-identical to the sequential dot
+    products (the same body compiled without reassociation); from it on, the reassociated factor
+    still meets the Cholesky backward-error bound ``|L Lᵀ − M| ≤ c n eps |L| |L|ᵀ``
+    (Higham, Thm 10.3) and equals numpy's factor to ``c n eps cond(M)``."""
+    sequential = njit(error_model="numpy")(K._cholesky_body.py_func)
+    rng = np.random.default_rng(n)
+    X = rng.normal(size=(n, n))
+    M = X @ X.T + 0.1 * n * np.eye(n)
+    L = M.copy()
+    assert K.cholesky_into(L)
+    Ls = M.copy()
+    assert sequential(Ls)
+    if n < K.CHOLESKY_REASSOC_MIN:
+        np.testing.assert_array_equal(L, Ls)
+    np.testing.assert_array_equal(np.triu(L, 1), 0.0)
+    bound = 2 * (n + 1) * EPS * (np.abs(L) @ np.abs(L).T)
+    assert np.all(np.abs(L @ L.T - M) <= bound)
+    ref = np.linalg.cholesky(M)
+    assert np.abs(L - ref).max() <= C * n * EPS * np.linalg.cond(M) * np.abs(ref).max()

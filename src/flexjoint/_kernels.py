@@ -1240,14 +1240,14 @@ def minv_mul(km, q, y, s):
 # Cholesky and α0 = M0⁻¹ K0 J0⁻¹ (eq. 4) without allocation
 
 
-@njit(cache=True, error_model="numpy")
-def cholesky_into(M):
-    """In-place Cholesky factor of the symmetric positive definite ``M`` (n, n): on return the
-    lower triangle holds ``L`` with ``M = L Lᵀ`` and the strict upper triangle is zero.
+#: From this many joints the Cholesky factor's dot products may be reassociated (vectorized):
+#: 2× faster at n = 64, rounding-level different; below it the factor is bit-identical to the
+#: sequential sums (the two-link's Table 2 depends on that).
+CHOLESKY_REASSOC_MIN = 32
 
-    Returns ``False`` (``M`` partly overwritten) when ``M`` is not numerically positive definite.
-    Only the lower triangle of ``M`` is read.
-    """
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _cholesky_body(M):
     n = M.shape[0]
     for j in range(n):
         d = M[j, j]
@@ -1266,6 +1266,26 @@ def cholesky_into(M):
         for i in range(j):
             M[i, j] = 0.0
     return True
+
+
+@njit(cache=True, error_model="numpy", fastmath={"reassoc"})
+def _cholesky_reassoc(M):
+    """:func:`_cholesky_body` compiled with reassociation allowed (SIMD dot products)."""
+    return _cholesky_body(M)
+
+
+@njit(cache=True, error_model="numpy")
+def cholesky_into(M):
+    """In-place Cholesky factor of the symmetric positive definite ``M`` (n, n): on return the
+    lower triangle holds ``L`` with ``M = L Lᵀ`` and the strict upper triangle is zero.
+
+    Returns ``False`` (``M`` partly overwritten) when ``M`` is not numerically positive definite.
+    Only the lower triangle of ``M`` is read. From :data:`CHOLESKY_REASSOC_MIN` rows on, the dot
+    products are summed in a vectorized order (the same factor to rounding).
+    """
+    if M.shape[0] >= CHOLESKY_REASSOC_MIN:
+        return _cholesky_reassoc(M)
+    return _cholesky_body(M)
 
 
 @njit(cache=True, error_model="numpy")
