@@ -1208,26 +1208,37 @@ def _loop_model(robot, controller, scenario, obs, dt, opts, tracking_bound) -> L
         float(opts.quantization), int(opts.log_every))
 
 
-def _grid(run: _Run, length: int, k0: int | None = None) -> SignalGrid:
+def _grid(run: _Run, length: int, k0: int | None = None,
+          like: SignalGrid | None = None) -> SignalGrid:
     """The scenario's signals for the ``length`` periods from period ``k0`` (default: the next
-    one to run) (:meth:`Scenario.sample`). Chunks must be sampled in order (the noise)."""
+    one to run) (:meth:`Scenario.sample`). Chunks must be sampled in order (the noise).
+
+    ``like``: the grid of another run of the same scenario, robot, dt and substeps over the same
+    periods; its signal arrays are shared (the loop only reads them) and only the noise is drawn.
+    """
     n = run.robot.n
     if k0 is None:
         k0 = int(run.state.counters[C_PERIOD])
+    if like is not None:
+        return like._replace(noise=_noise(run, length, n))
     sub = run.model.substeps
     dt = run.model.dt
     tk = dt * np.arange(k0, k0 + length)  # exact multiples, independent of the chunk size
     th = (dt / (2 * sub)) * np.arange(2 * sub * k0, 2 * sub * (k0 + length) + 1)
     ref = run.scenario.sample(tk, run.robot, reference=True, plant=False).reference_jets
     s = run.scenario.sample(th, run.robot, reference=False, plant=True, d1_order=0)
-    if run.opts.noise_std > 0:
-        noise = run.rng.normal(0.0, run.opts.noise_std, (length, n))
-    else:
-        noise = np.zeros((length, n))
     c = np.ascontiguousarray
     return SignalGrid(c(np.moveaxis(ref, 0, 1), dtype=float), c(s.stiffness, dtype=float),
                       c(s.motor_inertia, dtype=float), c(s.mass_scale, dtype=float),
-                      c(s.d1_jets[0], dtype=float), c(s.d2, dtype=float), noise)
+                      c(s.d1_jets[0], dtype=float), c(s.d2, dtype=float),
+                      _noise(run, length, n))
+
+
+def _noise(run: _Run, length: int, n: int) -> np.ndarray:
+    """The measurement noise of the next ``length`` periods (the run's own seeded stream)."""
+    if run.opts.noise_std > 0:
+        return run.rng.normal(0.0, run.opts.noise_std, (length, n))
+    return np.zeros((length, n))
 
 
 def _empty_grid(run: _Run) -> SignalGrid:
@@ -1478,9 +1489,19 @@ def simulate_many(robot, members, *, substeps: int = 1, log_every: int = 1,
     statuses = np.zeros(len(runs), np.int64)
 
     def sample(starts: dict[int, int]) -> dict[int, SignalGrid]:
-        """Each listed member's grid for the chunk from its period ``starts[b]``."""
-        return {b: _grid(runs[b], min(opts.chunk, runs[b].steps - k), k) for b, k in starts.items()
-                if k < runs[b].steps}
+        """Each listed member's grid for the chunk from its period ``starts[b]``; members of one
+        scenario at the same periods share its signal arrays (a Monte-Carlo over seeds or
+        controllers samples the scenario once per chunk)."""
+        grids, first = {}, {}
+        for b, k in starts.items():
+            r = runs[b]
+            if k >= r.steps:
+                continue
+            length = min(opts.chunk, r.steps - k)
+            key = (id(r.scenario), k, length, r.model.dt, r.model.substeps)
+            grids[b] = _grid(r, length, k, like=first.get(key))
+            first.setdefault(key, grids[b])
+        return grids
 
     # The members' next chunk is sampled on a helper thread while this one runs on the cores
     # (GIL released), for every member still running; one that stops leaves its grid unused.
