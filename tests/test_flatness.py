@@ -324,3 +324,22 @@ def test_fast_path_result_behaves_as_the_dataclass_it_is():
         fast.torque
     with pytest.raises(dataclasses.FrozenInstanceError):
         fast.tau = np.zeros(2)
+
+
+def test_fast_path_hands_every_other_array_kind_to_the_validating_path():
+    """The single-call fast path's compiled call accepts exactly one argument type; a read-only,
+    Fortran-ordered, strided, float32, subclass or list input gets the validating path and the
+    same numbers, and no new specialization is compiled for it."""
+    robot = flexjoint.load()
+    jets = np.random.default_rng(0).normal(size=(5, 2))
+    ref = flatness.forward(robot, jets).tau
+    readonly = jets.copy()
+    readonly.setflags(write=False)
+    odd = {"readonly": readonly, "fortran": np.asfortranarray(jets), "list": jets.tolist(),
+           "strided": np.repeat(jets, 2, axis=1)[:, ::2], "matrix": np.matrix(jets)}
+    for name, value in odd.items():
+        np.testing.assert_array_equal(flatness.forward(robot, value).tau, ref, err_msg=name)
+    single = jets.astype(np.float32)  # converted exactly to float64 by the validating path
+    np.testing.assert_array_equal(flatness.forward(robot, single).tau,
+                                  flatness.forward(robot, single.astype(np.float64)).tau)
+    assert len(flatness._forward_nominal0.signatures) == 1

@@ -376,18 +376,27 @@ def _all_finite(a):
     return True
 
 
+#: Codes of :func:`_forward_nominal0`.
+_DONE, _NOT_FINITE, _NOT_5N = 0, 1, 2
+
+
 @njit(cache=True)
 def _forward_nominal0(fbuf, ibuf, qj, out):
-    """:func:`_forward_nominal` without disturbances into ``out`` (5, n) (four arguments to type
-    per call, no array to box on return); ``False`` (nothing computed) when ``qj`` is not
-    finite."""
+    """:func:`_forward_nominal` without disturbances into ``out`` (5, n): ``_DONE``, or
+    ``_NOT_FINITE`` / ``_NOT_5N`` (nothing computed; the caller's validating path reports it).
+
+    Compiled for one signature only (C-ordered writable float64 buffers and 2-D arrays; see
+    :func:`_fast_arrays`): any other argument type is a ``TypeError`` at dispatch, which is the
+    type check of the single-call fast path."""
+    n = ibuf[1]
+    if qj.shape[0] != 5 or qj.shape[1] != n or out.shape[0] != 5 or out.shape[1] != n:
+        return _NOT_5N
     if not _all_finite(qj):
-        return False
+        return _NOT_FINITE
     km, K, J, B, s = _unpack(fbuf, ibuf)
-    n = qj.shape[1]
     z = fbuf[fbuf.shape[0] - 4 * n :]  # the zeros _pack_buffers appends
     _forward_one(km, qj, z[: 3 * n].reshape((3, n)), z[3 * n :], K, J, B, s, out)
-    return True
+    return _DONE
 
 
 @njit(cache=True)
@@ -402,8 +411,7 @@ def _forward_nominal(fbuf, ibuf, qj, d1j, d2, out):
 
 
 def _fast_arrays(robot):
-    """Cached ``(n, fbuf, ibuf, zero d1 jets (3, n), zero d2 (n,), jet shape (5, n), its C strides)``
-    of a robot.
+    """Cached ``(n, fbuf, ibuf, zero d1 jets (3, n), zero d2 (n,), jet shape (5, n))`` of a robot.
 
     Keyed by ``id(robot)`` (a plain dict lookup is 5× cheaper than a ``WeakKeyDictionary``'s);
     a finalizer drops the entry when the robot is collected, so an id is never reused stale.
@@ -413,7 +421,10 @@ def _fast_arrays(robot):
         n = robot.n
         fbuf, ibuf = _pack_buffers(robot)
         z1, z2 = np.zeros((3, n)), np.zeros(n)  # writable for the reason in _pack_buffers
-        cache = (n, fbuf, ibuf, z1, z2, (5, n), (8 * n, 8))
+        cache = (n, fbuf, ibuf, z1, z2, (5, n))
+        if _forward_nominal0.signatures == []:  # compile (or load) the one signature, then close
+            _forward_nominal0(fbuf, ibuf, np.zeros((5, n)), np.empty((5, n)))
+            _forward_nominal0.disable_compile()
         _FAST[id(robot)] = cache
         weakref.finalize(robot, _FAST.pop, id(robot), None)
     return cache
@@ -435,23 +446,22 @@ _F64 = np.dtype(np.float64)
 
 
 def _plain(a, shape) -> bool:
-    """``a`` is a C-contiguous native float64 ndarray of exactly ``shape`` (the fast path's
-    input; anything else takes the validating path)."""
+    """``a`` is a C-contiguous, writable, native float64 ndarray of exactly ``shape`` (the fast
+    path's input; anything else takes the validating path)."""
     return type(a) is np.ndarray and a.dtype is _F64 and a.shape == shape and \
-        a.flags.c_contiguous
+        a.flags.c_contiguous and a.flags.writeable
 
 
 def _forward_fast(robot, jets, d1_jets, d2):
     """The single-jet, nominal-parameter :func:`forward` without Python-side validation copies;
     ``None`` when the input is not of the plain kind (the full path then validates)."""
     cache = _FAST.get(id(robot))
-    n, fbuf, ibuf, z1, z2, _, _ = _fast_arrays(robot) if cache is None else cache
-    if not (type(jets) is np.ndarray and jets.dtype is _F64 and jets.shape == (5, n)
-            and jets.flags.c_contiguous):
+    n, fbuf, ibuf, z1, z2, _ = _fast_arrays(robot) if cache is None else cache
+    if not _plain(jets, (5, n)):
         return None
     if d1_jets is None and d2 is None:
         out = np.empty(jets.shape)
-        if not _forward_nominal0(fbuf, ibuf, jets, out):
+        if _forward_nominal0(fbuf, ibuf, jets, out) != _DONE:
             return None
         res = object.__new__(ForwardResult)  # fields made on first access (__getattr__)
         res.__dict__["_rows"] = out
@@ -576,14 +586,15 @@ def forward(robot, jets, d1_jets=None, d2=None, *, params: FlatParameters | None
     input is validated (and copied) first; both paths give the same numbers.
     """
     if params is None:  # the common single call: plain float64 arrays, nominal parameters
-        if d1_jets is None and d2 is None:  # _forward_fast's first case, written out (≈ 0.3 µs)
+        if d1_jets is None and d2 is None:  # _forward_fast's first case, written out
             cache = _FAST.get(id(robot))
-            # shape and strides of a C-ordered (5, n) float64 array: what numba types as the
-            # one specialization (cheaper to test than ``flags.c_contiguous``)
-            if (cache is not None and type(jets) is np.ndarray and jets.dtype is _F64
-                    and jets.shape == cache[5] and jets.strides == cache[6]):
-                out = np.empty_like(jets)
-                if _forward_nominal0(cache[1], cache[2], jets, out):
+            if cache is not None:
+                out = np.empty(cache[5])
+                try:  # the compiled call's one signature is the type check (≈ 0.4 µs saved)
+                    code = _forward_nominal0(cache[1], cache[2], jets, out)
+                except TypeError:  # not a writable C-ordered float64 2-D array: validated below
+                    code = _NOT_5N
+                if code == _DONE:
                     res = object.__new__(ForwardResult)  # fields made on first access
                     res.__dict__["_rows"] = out
                     return res
