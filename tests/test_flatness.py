@@ -326,6 +326,7 @@ def test_fast_path_result_behaves_as_the_dataclass_it_is():
         fast.tau = np.zeros(2)
 
 
+@pytest.mark.filterwarnings("ignore:the matrix subclass:PendingDeprecationWarning")
 def test_fast_path_hands_every_other_array_kind_to_the_validating_path():
     """The single-call fast path's compiled call accepts exactly one argument type; a read-only,
     Fortran-ordered, strided, float32, subclass or list input gets the validating path and the
