@@ -514,6 +514,7 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
     gamma, tmp, z_next = ws.gamma, ws.tmp, ws.z_next
     n, nb, nx, nz = y.shape[0], s.shape[0], x.shape[0], z.shape[1]
     h = dt / substeps  # RK4 step
+    with_gravity = _k.plain(True)
     status = ST_OK
     for i in range(i0, i1):
         if phases & PH_BEGIN:  # 1–2: measure, tracking check, M_0(y) = L Lᵀ, Γ̂
@@ -579,7 +580,7 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
                         link_torque[j] = spring[j] + d1[g, j]
                     for b in range(nb):
                         s[b] = S[g, b]
-                    _k.aba_into(plant, q, v_st, link_torque, s, _k.plain(True), aba_ws, qdd)
+                    _k.aba_into(plant, q, v_st, link_torque, s, with_gravity, aba_ws, qdd)
                     for j in range(n):
                         st[c, j] = st[src, n + j]
                         st[c, n + j] = qdd[j]
@@ -1325,9 +1326,8 @@ def _progress_bar(progress, duration, total, label):
     return tqdm(total=total, desc=label, unit="step", unit_scale=True, leave=False)
 
 
-def _advance_run(run: _Run, length: int) -> int:
-    """Run the next ``length`` periods of one run (compiled or Python law); returns the status."""
-    grid = _grid(run, length)
+def _advance_run(run: _Run, grid: SignalGrid) -> int:
+    """Run the next chunk of one run (compiled or Python law) on its ``grid``; the status."""
     if run.model.law == _ctl.LAW_PYTHON:
         return _run_chunk_python(run.controller, run.model, run.state, run.log, grid, run.ws)
     return _k.interruptible(_run_chunk, run.model, run.state, run.log, grid, run.ws)
@@ -1408,14 +1408,12 @@ def simulate(robot, controller, scenario, *, observer=None, dt: float | None = N
         while run.state.counters[C_PERIOD] < run.steps:
             k0 = int(run.state.counters[C_PERIOD])
             length = min(opts.chunk, run.steps - k0)
-            if pool is None:
-                code = _advance_run(run, length)
-            else:
-                grid = _grid(run, length) if upcoming is None else upcoming.result()
-                k1 = k0 + length
-                upcoming = (pool.submit(_grid, run, min(opts.chunk, run.steps - k1), k1)
-                            if k1 < run.steps else None)
-                code = _k.interruptible(_run_chunk, run.model, run.state, run.log, grid, run.ws)
+            # this chunk's grid before the next one's: the noise is drawn in chunk order
+            grid = _grid(run, length) if upcoming is None else upcoming.result()
+            k1 = k0 + length
+            upcoming = (pool.submit(_grid, run, min(opts.chunk, run.steps - k1), k1)
+                        if pool is not None and k1 < run.steps else None)
+            code = _advance_run(run, grid)
             if bar is not None:
                 bar.update(int(run.state.counters[C_PERIOD]) - k0)
             if code != ST_OK:
