@@ -232,7 +232,8 @@ PARALLEL_MIN_BATCH = 64
 @njit(cache=True)
 def _reverse_one(km, km0, x, tau, d1j, d2, Kj, Jj, B, sj, K0, J0, out, xi, ws, scratch, ones):
     """One sample of :func:`reverse` into ``out`` (5, n) and ``xi`` (n,); ``ws`` from
-    :func:`_kernels.aba_workspace`, ``scratch`` (5, n) and ``ones`` (nb0,) reused across samples."""
+    :func:`_kernels.aba_workspace`, ``scratch`` (5, n; row 3 zero) and ``ones`` (nb0,) reused
+    across samples."""
     n = tau.shape[0]
     q = x[:n]
     v = x[n : 2 * n]
@@ -242,7 +243,6 @@ def _reverse_one(km, km0, x, tau, d1j, d2, Kj, Jj, B, sj, K0, J0, out, xi, ws, s
     qj = out
     for i in range(n):
         spring[i] = Kj[0, i] * (th[i] - q[i]) + d1j[0, i]
-        zero[i] = 0.0
         qj[0, i] = q[i]
         qj[1, i] = v[i]
         qj[3, i] = 0.0
@@ -275,6 +275,7 @@ def _reverse_batch(km, km0, x, tau, d1j, d2, Kj, Jj, B, sj, K0, J0):
     xi = np.empty((N, n))
     ws = _k.aba_workspace(n)
     scratch = np.empty((5, n))
+    scratch[3] = 0.0  # the zero velocity of the M⁻¹ solves (read only)
     ones = np.ones(km0.mass.shape[0])
     for k in range(N):  # serial (a prange costs ≈ 15 s of compile): _reverse_rows uses threads
         _reverse_one(km, km0, x[k], _ix(tau, k), _ix(d1j, k), _ix(d2, k), _ix(Kj, k),
@@ -452,20 +453,13 @@ def _plain(a, shape) -> bool:
         a.flags.c_contiguous and a.flags.writeable
 
 
-def _forward_fast(robot, jets, d1_jets, d2):
-    """The single-jet, nominal-parameter :func:`forward` without Python-side validation copies;
-    ``None`` when the input is not of the plain kind (the full path then validates)."""
-    cache = _FAST.get(id(robot))
-    n, fbuf, ibuf, z1, z2, _ = _fast_arrays(robot) if cache is None else cache
+def _forward_fast(cache, jets, d1_jets, d2):
+    """The single-jet, nominal-parameter :func:`forward` with disturbances, without Python-side
+    validation copies (``cache`` from :func:`_fast_arrays`); ``None`` when an input is not of the
+    plain kind (the full path then validates)."""
+    n, fbuf, ibuf, z1, z2, _ = cache
     if not _plain(jets, (5, n)):
         return None
-    if d1_jets is None and d2 is None:
-        out = np.empty(jets.shape)
-        if _forward_nominal0(fbuf, ibuf, jets, out) != _DONE:
-            return None
-        res = object.__new__(ForwardResult)  # fields made on first access (__getattr__)
-        res.__dict__["_rows"] = out
-        return res
     if d1_jets is None:
         d1_jets = z1
     elif not _plain(d1_jets, (3, n)):
@@ -586,21 +580,21 @@ def forward(robot, jets, d1_jets=None, d2=None, *, params: FlatParameters | None
     input is validated (and copied) first; both paths give the same numbers.
     """
     if params is None:  # the common single call: plain float64 arrays, nominal parameters
-        if d1_jets is None and d2 is None:  # _forward_fast's first case, written out
-            cache = _FAST.get(id(robot))
-            if cache is not None:
-                out = np.empty(cache[5])
-                try:  # the compiled call's one signature is the type check (≈ 0.4 µs saved)
-                    code = _forward_nominal0(cache[1], cache[2], jets, out)
-                except TypeError:  # not a writable C-ordered float64 2-D array: validated below
-                    code = _NOT_5N
-                if code == _DONE:
-                    res = object.__new__(ForwardResult)  # fields made on first access
-                    res.__dict__["_rows"] = out
-                    return res
-        res = _forward_fast(robot, jets, d1_jets, d2)
-        if res is not None:
-            return res
+        cache = _FAST.get(id(robot)) or _fast_arrays(robot)
+        if d1_jets is None and d2 is None:  # written out here: every call it saves is ≈ 0.1 µs
+            out = np.empty(cache[5])
+            try:  # the compiled call's one signature is the type check (≈ 0.4 µs saved)
+                code = _forward_nominal0(cache[1], cache[2], jets, out)
+            except TypeError:  # not a writable C-ordered float64 2-D array: validated below
+                code = _NOT_5N
+            if code == _DONE:
+                res = object.__new__(ForwardResult)  # fields made on first access
+                res.__dict__["_rows"] = out
+                return res
+        else:
+            res = _forward_fast(cache, jets, d1_jets, d2)
+            if res is not None:
+                return res
     n = robot.n
     single, N, qj, d1j, d2a, Kj, Jj, B, sj = _prepare(robot, "jets", jets, (5, n), d1_jets, d2,
                                                       params)

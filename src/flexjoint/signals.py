@@ -310,30 +310,31 @@ class Sinusoids(Signal):
         out[0] += self.offset
         return out
 
-    def _distinct(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
-        """``(keys (U, 2), term → key, term → component, weights by order)`` of the nonzero
-        terms, computed once (the parameters are not meant to change after construction)."""
+    def _distinct(self) -> tuple[np.ndarray, tuple, dict]:
+        """``(keys, terms, weights)``, computed once (the parameters are not meant to change after
+        construction): the distinct ``(ω, φ)`` (U, 2) of the nonzero terms; each such term's key
+        index, component, amplitude and frequency, and the number of components; the cache of
+        :meth:`_weights` by order."""
         cache = self.__dict__.get("_distinct_cache")
         if cache is None:
             a = self.amplitudes.reshape((-1, self.amplitudes.shape[-1]))
-            live = a != 0.0
-            pairs = np.stack([self.frequencies.reshape(a.shape)[live],
-                              self.phases.reshape(a.shape)[live]], axis=1)
-            keys, inv = np.unique(pairs, axis=0, return_inverse=True)
-            cache = (keys, inv.reshape(-1), np.nonzero(live)[0], {})
+            w = self.frequencies.reshape(a.shape)
+            comp, term = np.nonzero(a != 0.0)
+            pairs = np.stack([w[comp, term], self.phases.reshape(a.shape)[comp, term]], axis=1)
+            keys, key_of = np.unique(pairs, axis=0, return_inverse=True)
+            terms = (key_of.reshape(-1), comp, a[comp, term], w[comp, term], a.shape[0])
+            cache = (keys, terms, {})
             self.__dict__["_distinct_cache"] = cache
         return cache
 
     def _weights(self, k: int) -> np.ndarray:
         """``(U, C)``: the signed ``a ω^k`` of order k summed per distinct (ω, φ) and component."""
-        keys, key_of, comp_of, weights = self._distinct()
+        keys, (key_of, comp, amp, freq, n_comp), weights = self._distinct()
         W = weights.get(k)
         if W is None:
-            a = self.amplitudes.reshape((-1, self.amplitudes.shape[-1]))
-            live = a != 0.0
-            coef = a[live] * self.frequencies.reshape(a.shape)[live] ** k
-            W = np.zeros((keys.shape[0], a.shape[0]))
-            np.add.at(W, (key_of, comp_of), coef if k % 4 < 2 else -coef)
+            coef = amp * freq**k
+            W = np.zeros((keys.shape[0], n_comp))
+            np.add.at(W, (key_of, comp), coef if k % 4 < 2 else -coef)
             weights[k] = W
         return W
 
