@@ -5,8 +5,12 @@ closed-form backend); a spring–motor layer (motor inertia J, damping B, joint 
 joint) turns it into the flexible-joint plant of eq. (1) of the paper (docs/MODEL.md).
 """
 
-from .loading import load
-from .robot import FlexibleJointRobot, TruePlant
+from . import _numba_cache
+
+_numba_cache.install()  # before any compiled function is defined: the cache sees every edit
+
+from .loading import load  # noqa: E402
+from .robot import FlexibleJointRobot, TruePlant  # noqa: E402
 
 __all__ = ["FlexibleJointRobot", "TruePlant", "load"]
 __version__ = "0.1.0"

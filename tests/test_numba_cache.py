@@ -1,0 +1,108 @@
+"""The compiled-code cache is keyed by every flexjoint module a compiled function depends on.
+
+numba stamps a cached function with its own file only; flexjoint's locator
+(:mod:`flexjoint._numba_cache`) stamps it with the file and every flexjoint module it imports.
+Each test works on a copy of the package (its own ``__pycache__``), runs a fresh interpreter on
+it, edits a module the compiled function *calls but is not defined in*, and runs again.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import flexjoint
+from flexjoint import _numba_cache
+
+SRC = Path(flexjoint.__file__).resolve().parent
+
+
+def _copy_package(tmp_path: Path) -> Path:
+    dst = tmp_path / "src" / "flexjoint"
+    shutil.copytree(SRC, dst, ignore=shutil.ignore_patterns("__pycache__"))
+    return dst
+
+
+def _run(pkg: Path, code: str) -> str:
+    env = dict(os.environ, PYTHONPATH=str(pkg.parent), NUMBA_DEBUG_CACHE="0")
+    env.pop("NUMBA_CACHE_DIR", None)
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         timeout=900, cwd=pkg.parent)
+    assert out.returncode == 0, out.stderr
+    assert Path(out.stdout.splitlines()[0]).resolve() == pkg.resolve() / "__init__.py"
+    return out.stdout.splitlines()[-1]
+
+
+PROBE_CALLER = '''
+from numba import njit
+from . import _probe_callee
+
+@njit(cache=True)
+def caller(x):
+    return _probe_callee.callee(x) + 1.0
+'''
+PROBE_CALLEE = '''
+from numba import njit
+
+@njit(cache=True)
+def callee(x):
+    return 2.0 * x
+'''
+PROBE_RUN = ("import flexjoint; print(flexjoint.__file__); from flexjoint import _probe_caller; "
+             "print(_probe_caller.caller(3.0), len(_probe_caller.caller.stats.cache_hits))")
+
+
+def test_edit_of_a_called_module_recompiles_the_caller(tmp_path):
+    pkg = _copy_package(tmp_path)
+    (pkg / "_probe_caller.py").write_text(PROBE_CALLER)
+    callee = pkg / "_probe_callee.py"
+    callee.write_text(PROBE_CALLEE)
+    assert _run(pkg, PROBE_RUN) == "7.0 0"  # compiled
+    assert _run(pkg, PROBE_RUN) == "7.0 1"  # unchanged sources: from the cache
+    callee.write_text(PROBE_CALLEE.replace("2.0 * x", "5.0 * x"))
+    assert _run(pkg, PROBE_RUN) == "16.0 0"  # the callee's edit reaches the cached caller
+    assert _run(pkg, PROBE_RUN) == "16.0 1"
+
+
+def test_closure_follows_relative_and_absolute_imports():
+    names = {f.name for f in _numba_cache.dependency_closure(SRC / "controllers.py")}
+    assert {"controllers.py", "observers.py", "gains.py", "errors.py"} <= names
+    # the package __init__ (and through it every module) is not pulled in by ``from . import x``
+    assert "__init__.py" not in names and "loading.py" not in names
+
+
+def test_stamp_changes_with_any_file_of_the_closure(tmp_path):
+    pkg = _copy_package(tmp_path)
+    code = ("import flexjoint; print(flexjoint.__file__); from flexjoint import _numba_cache as c; "
+            "print(c.source_stamp(c.PACKAGE_DIR / 'controllers.py'))")
+    before = _run(pkg, code)
+    (pkg / "gains.py").write_text((pkg / "gains.py").read_text() + "\n# an edit\n")
+    assert _run(pkg, code) != before
+    (pkg / "cli.py").write_text((pkg / "cli.py").read_text() + "\n# outside the closure\n")
+    assert _run(pkg, code) == _run(pkg, code)
+
+
+@pytest.mark.slow  # compiles the closed loop in a fresh copy (≈ 1–2 min on 2 cores)
+def test_edit_of_the_csmc_law_changes_the_next_simulate(tmp_path):
+    pkg = _copy_package(tmp_path)
+    code = ("import flexjoint; print(flexjoint.__file__); import numpy as np; "
+            "from flexjoint import controllers, scenarios, simulate; "
+            "r = flexjoint.load('paper-printed'); "
+            "res = simulate.simulate(r, controllers.CSMC.from_bandwidth(2), "
+            "scenarios.paper_scenario(r, duration=0.5), log_every=10, compute_xi=False); "
+            "print(repr(float(np.abs(res.error).sum())))")
+    before = _run(pkg, code)
+    law = pkg / "controllers.py"
+    text = law.read_text()
+    old = "state[S_TAU_V, j] += dt * params[P_LAMBDA, j] * sg"
+    assert text.count(old) == 1
+    law.write_text(text.replace(old, "state[S_TAU_V, j] += 0.5 * dt * params[P_LAMBDA, j] * sg"))
+    after = _run(pkg, code)
+    assert after != before  # half the sliding step: a different run
+    law.write_text(text)
+    assert _run(pkg, code) == before  # the original source again: the original numbers
