@@ -57,6 +57,7 @@ __all__ = [
     "RULES",
     "PAPER_WINDOWS",
     "sample_period",
+    "saturated_fraction",
     "iae",
     "itae",
     "integrate_abs_error",
@@ -286,6 +287,20 @@ def chattering(result, t0: float | None = None, t1: float | None = None) -> np.n
     return (Vb - Va) / (tb - ta)
 
 
+def saturated_fraction(result, t0: float | None = None, t1: float | None = None) -> np.ndarray:
+    """Share of the logged samples in ``[t0, t1)`` (default the whole run) where the torque
+    saturated (``τ_cmd ≠ τ``), per joint; NaN where the window holds no sample."""
+    t = np.asarray(result.t, float)
+    m = np.ones(t.shape, bool)
+    if t0 is not None:
+        m &= t >= t0
+    if t1 is not None:
+        m &= t < t1
+    if not np.any(m):
+        return np.full(result.q.shape[1], np.nan)
+    return np.mean(np.asarray(result.tau_cmd)[m] != np.asarray(result.tau)[m], axis=0)
+
+
 def estimate_error(result, t0: float, t1: float, signal: str = "xi") -> dict[str, np.ndarray]:
     """How well the observer follows the truth over ``[t0, t1)``, per joint.
 
@@ -431,7 +446,6 @@ def _error_and_torque_summary(result, t: np.ndarray, e: np.ndarray, t_start: flo
                               last: float) -> dict[str, Any]:
     """Errors over the last ``last`` seconds and the whole run, chattering, torque and saturation."""
     m_last = t >= t_end - last - 1e-12
-    sat = np.asarray(result.tau_cmd) != np.asarray(result.tau)
     n = int(result.q.shape[1])
     return {
         "last_interval": [max(t_start, t_end - last), t_end],
@@ -440,5 +454,5 @@ def _error_and_torque_summary(result, t: np.ndarray, e: np.ndarray, t_start: flo
         "max_abs_error": np.max(np.abs(e), axis=0),
         "chattering_index": chattering(result) if t.size >= 2 else np.full(n, np.nan),
         "max_abs_tau": np.max(np.abs(result.tau), axis=0),
-        "saturated_fraction": np.mean(sat, axis=0),
+        "saturated_fraction": saturated_fraction(result),
     }
