@@ -45,11 +45,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from . import columns
 from ._io import sanitize as _sanitize
 from .controllers import chattering_index as _chattering_index
 
@@ -65,6 +67,9 @@ __all__ = [
     "chattering",
     "estimate_error",
     "metrics",
+    "RunMetrics",
+    "WindowMetrics",
+    "LISTINGS",
 ]
 
 #: Accepted quadrature rules.
@@ -331,23 +336,235 @@ def estimate_error(result, t0: float, t1: float, signal: str = "xi") -> dict[str
     return {"rms": rms, "max": mx, "scale": scale, "rms_rel": rms / scale, "max_rel": mx / scale}
 
 
-def _windows(windows, t_start: float, t_end: float) -> list[tuple[float, float]]:
+def _windows(windows) -> tuple[tuple[float, float], ...]:
+    """``None`` → (), ``"paper"`` → Table 2's windows, else each (t0, t1) checked."""
     if windows is None:
-        return [(t_start, t_end)]
+        return ()
     if isinstance(windows, str):
         if windows != "paper":
             raise ValueError(f"windows must be None, 'paper' or a list of (t0, t1), got {windows!r}")
-        return [w for w in PAPER_WINDOWS if w[0] < t_end]
+        return PAPER_WINDOWS
     out = []
     for w in windows:
         if len(w) != 2:
             raise ValueError(f"each window must be (t0, t1) [s], got {w!r}")
         out.append(_check_window(*w))
-    return out
+    return tuple(out)
 
 
 #: Lists of floats with non-finite values as None (strict JSON): the one sanitiser, in ``_io``.
 _json = _sanitize
+
+#: How :meth:`RunMetrics.to_json` lists the windows: the whole run only, the windows that start
+#: before the run's end (Table 2's on a short run), or every window asked for.
+LISTINGS = ("run", "reached", "all")
+
+
+@dataclass(frozen=True, eq=False)
+class WindowMetrics:
+    """IAE and ITAE of one window ``[t0, t1)`` [s], per joint, as integrated (not masked).
+
+    Attributes
+    ----------
+    t0, t1 : float
+        [s]
+    covered : float
+        Length of the window the samples cover [s] (:func:`integrate_abs_error`).
+    iae : (n,) rad·s
+    itae : (n,) rad·s²
+    saturated : (n,)
+        Share of the window's samples with τ_cmd ≠ τ (:func:`saturated_fraction`; NaN where the
+        window holds no sample).
+    """
+
+    t0: float
+    t1: float
+    covered: float
+    iae: np.ndarray
+    itae: np.ndarray
+    saturated: np.ndarray
+
+    def reached(self, relative: float = 0.0) -> bool:
+        """Whether the samples cover more than ``relative`` × the window's length."""
+        return self.covered > relative * (self.t1 - self.t0)
+
+    def masked(self, metric: str, relative: float = 0.0) -> np.ndarray:
+        """``iae`` or ``itae``, NaN on every joint when the window is not :meth:`reached`."""
+        v = getattr(self, metric)
+        return v if self.reached(relative) else np.full(v.shape, np.nan)
+
+
+@dataclass(frozen=True, eq=False)
+class RunMetrics:
+    """The tracking metrics of one run, per joint and per window, computed once
+    (:meth:`compute`) and presented two ways: :meth:`to_json` (the ``metrics.json`` dict of
+    ``flexjoint simulate``, as :func:`metrics` returns it) and :meth:`row` (the metric columns of
+    a results table, named by :mod:`flexjoint.columns`).
+
+    Attributes
+    ----------
+    robot, controller, scenario, status : str or None
+        From the result (``status``: "ok", "diverged at …", "tracking lost at …").
+    n : int
+    joint_names : tuple of str
+    dt : float or None
+        Control period [s]; ``log_every`` (int or None) the logging decimation.
+    rule : {"rectangle", "trapezoid"}
+    wall_time_s : float or None
+        The simulator's wall time.
+    samples : int
+        Logged samples.
+    sample_period, t_start, t_end : float or None
+        Δ = log_every·dt, the first sample time and t_last + Δ [s]; None without samples.
+    run : WindowMetrics or None
+        ``[t_start, t_end)``: the whole run.
+    windows : tuple of WindowMetrics
+        The windows asked for.
+    listed : {"run", "reached", "all"}
+        Which windows :meth:`to_json` lists (:data:`LISTINGS`).
+    last : float
+        Length of the final interval [s] for the errors "last".
+    last_interval : (2,) s
+    max_abs_error_last, rms_error_last, max_abs_error : (n,) rad
+        Over the last ``last`` seconds (``t_k ≥ t_end − last``), and over the whole run.
+    chattering : (n,) N·m/s
+        :func:`chattering` over the run.
+    max_abs_tau, max_abs_tau_cmd : (n,) N·m
+        max |τ| applied and max |τ_cmd| commanded.
+    saturated_fraction : (n,)
+        Over the whole run.
+    """
+
+    robot: Any
+    controller: Any
+    scenario: Any
+    status: str
+    n: int
+    joint_names: tuple[str, ...]
+    dt: Any
+    log_every: Any
+    rule: str
+    wall_time_s: Any
+    samples: int
+    sample_period: float | None = None
+    t_start: float | None = None
+    t_end: float | None = None
+    run: WindowMetrics | None = None
+    windows: tuple[WindowMetrics, ...] = ()
+    listed: str = "run"
+    last: float = 1.0
+    last_interval: tuple[float, float] | None = None
+    max_abs_error_last: np.ndarray | None = None
+    rms_error_last: np.ndarray | None = None
+    max_abs_error: np.ndarray | None = None
+    chattering: np.ndarray | None = None
+    max_abs_tau: np.ndarray | None = None
+    max_abs_tau_cmd: np.ndarray | None = None
+    saturated_fraction: np.ndarray | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    @classmethod
+    def compute(cls, result, windows: str | Iterable[Sequence[float]] | None = None, *,
+                rule: str = "rectangle", last: float = 1.0, listed: str | None = None) -> "RunMetrics":
+        """The metrics of a :class:`~flexjoint.simulate.SimulationResult`.
+
+        Parameters
+        ----------
+        result : SimulationResult
+        windows : None, "paper" or iterable of (t0, t1)
+            IAE/ITAE windows [s] (``"paper"``: Table 2's [0, 10), [10, 30), [30, 50)).
+        rule : {"rectangle", "trapezoid"}
+            Quadrature on the sample grid (module docstring).
+        last : float
+            Length [s] of the final interval of ``max_abs_error_last``.
+        listed : {"run", "reached", "all"}, optional
+            What :meth:`to_json` lists under ``windows``; default "run" for None, "reached"
+            for "paper" (the windows that start before the run's end), else "all".
+        """
+        if rule not in RULES:
+            raise ValueError(f"rule must be one of {RULES}, got {rule!r}")
+        wins = _windows(windows)
+        listed = listed or ("run" if windows is None else "reached" if isinstance(windows, str) else "all")
+        if listed not in LISTINGS:
+            raise ValueError(f"listed must be one of {LISTINGS}, got {listed!r}")
+        meta = dict(getattr(result, "meta", {}) or {})
+        t = np.asarray(result.t, float)
+        head = dict(robot=meta.get("robot"), controller=meta.get("controller"), scenario=meta.get("scenario"),
+                    status=result.status, n=int(result.q.shape[1]), joint_names=tuple(result.joint_names),
+                    dt=meta.get("dt"), log_every=meta.get("log_every"), rule=rule,
+                    wall_time_s=meta.get("wall_time_s"), samples=int(t.size), listed=listed, last=float(last))
+        if t.size == 0:  # nothing logged: every window is empty
+            nan = np.full(head["n"], np.nan)
+            return cls(**head, windows=tuple(WindowMetrics(w0, w1, 0.0, nan, nan, nan) for w0, w1 in wins))
+        dp = sample_period(result)
+        t_start, t_end = float(t[0]), float(t[-1]) + dp
+        e = result.error
+
+        def window(w0: float, w1: float) -> WindowMetrics:
+            wi, wt, wc = integrate_abs_error(t, e, w0, w1, rule=rule, period=dp)
+            return WindowMetrics(w0, w1, wc, wi, wt, saturated_fraction(result, w0, w1))
+
+        return cls(**head, sample_period=dp, t_start=t_start, t_end=t_end, run=window(t_start, t_end),
+                   windows=tuple(window(*w) for w in wins),
+                   **_error_and_torque_summary(result, t, e, t_start, t_end, float(last)))
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``metrics.json`` dict (JSON-ready: per-joint lists in joint order, non-finite
+        numbers None); the keys are listed under :func:`metrics`."""
+        base: dict[str, Any] = {
+            "robot": self.robot, "controller": self.controller, "scenario": self.scenario,
+            "status": self.status, "ok": self.ok, "n": self.n, "joint_names": list(self.joint_names),
+            "dt": self.dt, "log_every": self.log_every, "integration_rule": self.rule,
+            "wall_time_s": self.wall_time_s,
+        }
+        if self.run is None:
+            base.update({"sample_period": None, "t_start": None, "t_end": None, "iae": None,
+                         "itae": None, "windows": []})
+            return _json(base)
+        if self.listed == "run":
+            shown = (self.run,)
+        else:
+            shown = tuple(w for w in self.windows if self.listed == "all" or w.t0 < self.t_end)
+        base.update({
+            "sample_period": self.sample_period, "t_start": self.t_start, "t_end": self.t_end,
+            "iae": self.run.iae, "itae": self.run.itae, "covered": self.run.covered,
+            "windows": [{"t0": w.t0, "t1": w.t1, "covered": w.covered, "iae": w.masked("iae"),
+                         "itae": w.masked("itae")} for w in shown],
+            "last_interval": list(self.last_interval), "max_abs_error_last": self.max_abs_error_last,
+            "rms_error_last": self.rms_error_last, "max_abs_error": self.max_abs_error,
+            "chattering_index": self.chattering if self.samples >= 2 else np.full(self.n, np.nan),
+            "max_abs_tau": self.max_abs_tau, "saturated_fraction": self.saturated_fraction,
+        })
+        return _json(base)
+
+    def row(self) -> dict[str, float]:
+        """The metric columns of a results table (:func:`flexjoint.columns.metric_columns` of
+        :attr:`windows`): IAE, ITAE (NaN for a window the samples do not cover beyond rounding,
+        1e-9 of its length) and the saturated share per window and joint; max |e| over the last
+        second, max |τ_cmd| and the chattering index per joint; ``t_end`` (0 without samples).
+
+        Raises
+        ------
+        ValueError
+            When computed with ``last`` ≠ 1 s (the column is the last second's).
+        """
+        if self.last != 1.0:
+            raise ValueError(f"the table's max |e| column is over the last 1 s; these metrics use {self.last:g} s")
+        n, nan = self.n, np.full(self.n, np.nan)
+        row: dict[str, float] = {}
+        for w in self.windows:
+            for metric, values in (("iae", w.masked("iae", 1e-9)), ("itae", w.masked("itae", 1e-9)),
+                                   ("sat", w.saturated)):
+                row.update({columns.column(metric, j, (w.t0, w.t1)): float(values[j]) for j in range(n)})
+        for metric, values in (("max_abs_error_last_1s", self.max_abs_error_last),
+                               ("max_abs_tau_cmd", self.max_abs_tau_cmd), ("chattering", self.chattering)):
+            v = nan if values is None else values
+            row.update({columns.column(metric, j): float(v[j]) for j in range(n)})
+        row[columns.T_END] = float(self.t_end) if self.t_end is not None else 0.0
+        return row
 
 
 def metrics(
@@ -357,7 +574,8 @@ def metrics(
     rule: str = "rectangle",
     last: float = 1.0,
 ) -> dict[str, Any]:
-    """Tracking metrics of a :class:`~flexjoint.simulate.SimulationResult`, JSON-ready.
+    """Tracking metrics of a :class:`~flexjoint.simulate.SimulationResult`, JSON-ready
+    (:meth:`RunMetrics.compute` then :meth:`RunMetrics.to_json`).
 
     Parameters
     ----------
@@ -379,7 +597,7 @@ def metrics(
         - ``dt, log_every, sample_period`` [s], ``t_start, t_end`` [s] (``t_end = t_last + Δ``),
           ``integration_rule``
         - ``iae`` [rad·s], ``itae`` [rad·s²], ``covered`` [s]: the whole run ``[t_start, t_end)``
-        - ``windows``: list of ``{t0, t1, covered, iae, itae}``
+        - ``windows``: list of ``{t0, t1, covered, iae, itae}`` (without ``windows``: the whole run)
         - ``max_abs_error_last`` [rad] and ``rms_error_last`` [rad] over ``last_interval``
           ``[t_end − last, t_end)``
         - ``max_abs_error`` [rad] over the whole run
@@ -387,72 +605,20 @@ def metrics(
         - ``max_abs_tau`` [N·m], ``saturated_fraction`` (share of samples with τ_cmd ≠ τ)
         - ``wall_time_s``: the simulator's wall time (``result.meta``)
     """
-    if rule not in RULES:
-        raise ValueError(f"rule must be one of {RULES}, got {rule!r}")
-    base = _run_header(result, rule)
-    t = np.asarray(result.t, float)
-    if t.size == 0:
-        base.update({"sample_period": None, "t_start": None, "t_end": None, "iae": None,
-                     "itae": None, "windows": []})
-        return _json(base)
-    dp = sample_period(result)
-    t_start, t_end = float(t[0]), float(t[-1]) + dp
-    e = result.error
-    run_iae, run_itae, cov = integrate_abs_error(t, e, t_start, t_end, rule=rule, period=dp)
-    base.update({
-        "sample_period": dp,
-        "t_start": t_start,
-        "t_end": t_end,
-        "iae": run_iae,
-        "itae": run_itae,
-        "covered": cov,
-        "windows": _window_metrics(t, e, windows, t_start, t_end, rule, dp),
-    })
-    base.update(_error_and_torque_summary(result, t, e, t_start, t_end, float(last)))
-    return _json(base)
-
-
-def _run_header(result, rule: str) -> dict[str, Any]:
-    """What the run was (robot, controller, scenario, status, joints, step sizes, wall time)."""
-    meta = dict(getattr(result, "meta", {}) or {})
-    return {
-        "robot": meta.get("robot"),
-        "controller": meta.get("controller"),
-        "scenario": meta.get("scenario"),
-        "status": result.status,
-        "ok": result.status == "ok",
-        "n": int(result.q.shape[1]),
-        "joint_names": list(result.joint_names),
-        "dt": meta.get("dt"),
-        "log_every": meta.get("log_every"),
-        "integration_rule": rule,
-        "wall_time_s": meta.get("wall_time_s"),
-    }
-
-
-def _window_metrics(t: np.ndarray, e: np.ndarray, windows: Any, t_start: float, t_end: float, rule: str,
-                    period: float) -> list[dict[str, Any]]:
-    """``{t0, t1, covered, iae, itae}`` per requested window (:func:`integrate_abs_error`)."""
-    out = []
-    for w0, w1 in _windows(windows, t_start, t_end):
-        wi, wt, wc = integrate_abs_error(t, e, w0, w1, rule=rule, period=period)
-        if not wc > 0:  # a window the run does not reach has no IAE/ITAE (null), not 0
-            wi, wt = np.full(e.shape[1], np.nan), np.full(e.shape[1], np.nan)
-        out.append({"t0": w0, "t1": w1, "covered": wc, "iae": wi, "itae": wt})
-    return out
+    return RunMetrics.compute(result, windows, rule=rule, last=last).to_json()
 
 
 def _error_and_torque_summary(result, t: np.ndarray, e: np.ndarray, t_start: float, t_end: float,
                               last: float) -> dict[str, Any]:
     """Errors over the last ``last`` seconds and the whole run, chattering, torque and saturation."""
     m_last = t >= t_end - last - 1e-12
-    n = int(result.q.shape[1])
     return {
-        "last_interval": [max(t_start, t_end - last), t_end],
+        "last_interval": (max(t_start, t_end - last), t_end),
         "max_abs_error_last": np.max(np.abs(e[m_last]), axis=0),
         "rms_error_last": np.sqrt(np.mean(e[m_last] ** 2, axis=0)),
         "max_abs_error": np.max(np.abs(e), axis=0),
-        "chattering_index": chattering(result) if t.size >= 2 else np.full(n, np.nan),
+        "chattering": chattering(result),
         "max_abs_tau": np.max(np.abs(result.tau), axis=0),
+        "max_abs_tau_cmd": np.max(np.abs(result.tau_cmd), axis=0),
         "saturated_fraction": saturated_fraction(result),
     }
