@@ -134,7 +134,7 @@ def test_true_plant_is_table1_with_the_parameters_at_t(two_link, rng):
 
 def test_scenario_validation():
     ref = sinusoid_reference(2)
-    with pytest.raises(ValueError, match="integer multiple"):
+    with pytest.raises(ValueError, match="whole number of dt"):
         Scenario(ref, duration=1.00005, dt=1e-4)
     with pytest.raises(ValueError, match="start"):
         Scenario(ref, start="moving")

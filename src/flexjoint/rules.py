@@ -14,13 +14,15 @@ import os
 from . import _io
 from .errors import InvalidArgument
 
-__all__ = ["MAX_PERIODS", "MEMORY_SHARE", "periods", "log_rows", "log_bytes", "memory_budget",
-           "check_log_memory"]
+__all__ = ["MAX_PERIODS", "MEMORY_SHARE", "MIN_LOG_ROWS", "periods", "log_rows", "check_log_rows",
+           "log_bytes", "memory_budget", "check_log_memory"]
 
 #: Most control periods a run may have (a sanity bound far beyond any run that fits in memory).
 MAX_PERIODS = 10**12
 #: Share of the available memory a run's log may plan to use.
 MEMORY_SHARE = 0.5
+#: Fewest logged samples a run may have: the metrics integrate between samples.
+MIN_LOG_ROWS = 2
 
 
 def periods(duration: float, dt: float, *, duration_arg: str = "duration",
@@ -60,6 +62,28 @@ def log_rows(steps: int, log_every: int) -> int:
     """Logged rows of a run of ``steps`` periods logged every ``log_every``-th (the first
     period included)."""
     return -(-int(steps) // int(log_every))
+
+
+def check_log_rows(steps: int, log_every: int, *, duration: float, dt: float,
+                   log_every_arg: str = "log_every", duration_arg: str = "duration",
+                   dt_arg: str = "dt") -> int:
+    """Refuse a ``log_every`` that leaves fewer than :data:`MIN_LOG_ROWS` logged samples of a
+    run of ``steps`` periods (``duration`` [s] at ``dt`` [s]); returns the number of rows.
+
+    Raises
+    ------
+    InvalidArgument
+        Naming ``log_every_arg``, with the largest value that would do (or asking for a longer
+        ``duration_arg`` when none would).
+    """
+    rows = log_rows(steps, log_every)
+    if rows < MIN_LOG_ROWS:
+        most = int(steps) - 1
+        raise InvalidArgument(log_every_arg, (
+            f"{log_every} logs {rows} sample of a run of {steps} control periods "
+            f"({duration_arg} {duration:g} s, {dt_arg} {dt:g} s); the metrics need at least "
+            f"{MIN_LOG_ROWS}: " + (f"use {log_every_arg} ≤ {most}" if most >= 1 else f"use a longer {duration_arg}")))
+    return rows
 
 
 def log_bytes(n: int, observer_states: int, steps: int, log_every: int) -> int:

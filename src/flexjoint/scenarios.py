@@ -8,7 +8,11 @@ The parameter signals give the *true* plant value at time t and are named as the
 ``flexjoint.TruePlant`` (``mass_scale``, ``stiffness``, ``motor_inertia``); ``None`` = nominal.
 
 :func:`paper_scenario` is the paper's Section 4 test (written out in ``docs/MODEL.md``);
-:func:`nominal_scenario` has no disturbance and true = nominal.
+:func:`nominal_scenario` has no disturbance and true = nominal; :func:`arm_scenario` is the
+paper's test sized to any arm. :data:`SCENARIOS` names the three (the names a
+:class:`~flexjoint.experiments.Case` and ``flexjoint simulate --scenario`` take), and
+:func:`torque_limit_of` is the one reading of a torque-limit setting ("urdf", a number, one per
+joint, 0 = unlimited).
 """
 
 from __future__ import annotations
@@ -19,12 +23,21 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike
 
+from . import rules
+from .errors import InvalidArgument
 from .signals import Constant, PaperBump, Piecewise, Scaled, Signal, Sinusoids
 
-__all__ = ["Scenario", "ScenarioSamples", "paper_scenario", "nominal_scenario", "sinusoid_reference", "STARTS"]
+__all__ = ["Scenario", "ScenarioSamples", "paper_scenario", "nominal_scenario", "sinusoid_reference", "STARTS",
+           "SCENARIOS", "paper_variation_problem", "torque_limit_of"]
 
 #: Accepted initial conditions: plant at rest at q = q_r(0), or on the reference (flatness map).
 STARTS = ("rest", "reference")
+#: The scenarios by name: the paper's Section 4 test (:func:`paper_scenario`), no disturbance and
+#: nominal parameters (:func:`nominal_scenario`), the paper's test sized to an arm
+#: (:func:`arm_scenario`).
+SCENARIOS = ("paper", "nominal", "arm")
+#: Relative amplitude of the arm scenario's K, J and mass variation (±10 %).
+ARM_VARIATION = 0.1
 
 
 class ScenarioSamples(NamedTuple):
@@ -110,9 +123,7 @@ class Scenario:
             v = np.asarray(getattr(self, field), dtype=float)
             if v.ndim != 0 or not np.isfinite(v) or v <= 0:
                 raise ValueError(f"{field} must be a finite scalar > 0 (s), got {getattr(self, field)!r}")
-        steps = round(self.duration / self.dt)
-        if abs(steps * self.dt - self.duration) > 1e-9 * self.duration:
-            raise ValueError(f"duration ({self.duration} s) must be an integer multiple of dt ({self.dt} s)")
+        rules.periods(float(self.duration), float(self.dt))
         if self.start not in STARTS:
             raise ValueError(f"start must be one of {STARTS}, got {self.start!r}")
         if self.torque_limit is not None:
@@ -127,8 +138,8 @@ class Scenario:
 
     @property
     def steps(self) -> int:
-        """Number of sampling periods, ``duration / dt``."""
-        return round(self.duration / self.dt)
+        """Number of sampling periods, ``duration / dt`` (:func:`flexjoint.rules.periods`)."""
+        return rules.periods(float(self.duration), float(self.dt))
 
     @property
     def torque_limits(self) -> np.ndarray:
@@ -261,12 +272,9 @@ def paper_scenario(
     masses = np.asarray(robot.links.body_masses, dtype=float)
     nb = masses.size
     if variation == "paper":
-        for label, nominal, delta in (("K", K, 5.0), ("J", J, 0.2), ("body mass", masses, 0.2)):
-            if np.any(nominal - delta <= 0):
-                raise ValueError(
-                    f"variation='paper' makes a true {label} non-positive (nominal {nominal.tolist()}, "
-                    f"variation ±{delta}): use variation='relative'"
-                )
+        problem = paper_variation_problem(robot)
+        if problem is not None:
+            raise ValueError(f"{problem}: use variation='relative'")
         stiffness = Sinusoids(np.full((n, 1), 5.0), 0.5, np.pi / 2, offset=K)  # 5 cos(0.5t)
         motor_inertia = Sinusoids(np.full((n, 1), 0.2), 0.2, 0.0, offset=J)
         mass_scale = Sinusoids((0.2 / masses)[:, None], 0.5, 0.0, offset=np.ones(nb))
@@ -297,6 +305,21 @@ def paper_scenario(
         start=start,
         name="paper",
     )
+
+
+def paper_variation_problem(robot: Any) -> str | None:
+    """Why the paper's absolute variation (ΔK = 5 N·m/rad, ΔJ = 0.2 kg·m², Δm = 0.2 kg) cannot be
+    applied to ``robot`` (a true K, J or body mass would become non-positive), or None when it can.
+    ``variation="auto"`` of a :class:`~flexjoint.experiments.Case` and ``flexjoint simulate`` is
+    "paper" when this is None, else "relative"."""
+    K = np.asarray(robot.K, dtype=float)
+    J = np.asarray(robot.J, dtype=float)
+    masses = np.asarray(robot.links.body_masses, dtype=float)
+    for label, nominal, delta in (("K", K, 5.0), ("J", J, 0.2), ("body mass", masses, 0.2)):
+        if np.any(nominal - delta <= 0):
+            return (f"variation='paper' makes a true {label} non-positive (nominal {nominal.tolist()}, "
+                    f"variation ±{delta})")
+    return None
 
 
 def nominal_scenario(
@@ -392,21 +415,22 @@ def arm_scenario(
     max_amplitude: float = 0.5,
     d1_fraction: float = 0.025,
     d2_fraction: float = 0.09,
-    variation: float = 0.1,
+    variation: float = ARM_VARIATION,
     torque_limit: Any = "urdf",
     duration: float = 10.0,
     dt: float = 1e-4,
     start: str = "rest",
+    amplitude: ArrayLike | None = None,
 ) -> Scenario:
     """The paper's Section 4 test sized to any arm (n joints, from its URDF).
 
     - **Reference**: ``q_r = q_0 + a_j p_j(t)`` with ``q_0`` the middle of each joint's range
       (:func:`nominal_configuration`), ``p_j`` the paper's shapes (``sin t`` on even joints,
       ``0.5 sin t + 0.5 sin 1.5t`` on odd ones, :func:`sinusoid_reference`) and
-      ``a_j = min(range_fraction · (upper_j − lower_j), max_amplitude)``; exact jets to any order
-      (:class:`~flexjoint.signals.Sinusoids`).
+      ``a_j = min(range_fraction · (upper_j − lower_j), max_amplitude)``, or ``amplitude`` when
+      given; exact jets to any order (:class:`~flexjoint.signals.Sinusoids`).
     - **Torque limits**: the URDF's effort limits where present (``inf`` elsewhere,
-      :func:`effort_limits`), unless ``torque_limit`` is given (None = unlimited).
+      :func:`effort_limits`), unless ``torque_limit`` is given (:func:`torque_limit_of`).
     - **Disturbances**: the paper's patterns (constant then ``d(t) = exp(−sin²10t) cos²5t``, first
       on the link side, then on the motor side) on the paper's windows scaled to ``duration``
       (d1 on [0.2T, 0.4T) and [0.4T, 0.6T), d2 on [0.6T, 0.8T) and [0.8T, T)), with amplitudes
@@ -428,13 +452,15 @@ def arm_scenario(
     variation : float
         Relative amplitude of the K, J and mass variation, in [0, 1).
     torque_limit : "urdf", None, float or array_like (n,)
-        Saturation [N·m]; "urdf" (default) reads the effort limits.
+        Saturation [N·m]; "urdf" (default) reads the effort limits; 0 (or a 0 entry) is
+        unlimited (on that joint), as :func:`torque_limit_of` reads it.
     duration, dt : float
         Simulated time and sampling period [s].
     start : {"rest", "reference"}
+    amplitude : float or array_like (n,), optional
+        Reference amplitude ``a_j`` per joint [rad or m], finite; replaces ``range_fraction`` and
+        ``max_amplitude`` (None: from the joint ranges).
     """
-    from .errors import InvalidArgument
-
     for name, value, low_ok in (("range_fraction", range_fraction, False), ("max_amplitude", max_amplitude, False),
                                 ("d1_fraction", d1_fraction, True), ("d2_fraction", d2_fraction, True)):
         v = float(value)
@@ -445,7 +471,14 @@ def arm_scenario(
     n = int(robot.n)
     lo, hi = joint_limits(robot)
     q0 = 0.5 * (lo + hi)
-    a = np.minimum(range_fraction * (hi - lo), max_amplitude)
+    if amplitude is None:
+        a = np.minimum(range_fraction * (hi - lo), max_amplitude)
+    else:
+        a = np.asarray(amplitude, dtype=float)
+        if a.ndim > 1 or (a.ndim == 1 and a.shape != (n,)) or not np.all(np.isfinite(a)):
+            raise InvalidArgument("amplitude", f"must be a finite number or {n} of them (one per joint), "
+                                               f"got {amplitude!r}")
+        a = np.broadcast_to(a, (n,))
     shape = np.array([[1.0, 0.0], [0.5, 0.5]])[np.arange(n) % 2]
     reference = Sinusoids(a[:, None] * shape, [1.0, 1.5], offset=q0)
     t_probe = np.linspace(0.0, 4.0 * np.pi, 64)  # both components repeat within 4π s
@@ -464,15 +497,44 @@ def arm_scenario(
         mass_scale = Sinusoids(np.full((nb, 1), v), 0.5, 0.0, offset=np.ones(nb))
     else:
         stiffness = motor_inertia = mass_scale = None
-    if isinstance(torque_limit, str):
-        if torque_limit != "urdf":
-            raise InvalidArgument("torque_limit", f"must be 'urdf', None, a number or one per joint, got {torque_limit!r}")
-        eff = effort_limits(robot)
-        torque_limit = None if np.all(np.isinf(eff)) else eff
     return Scenario(reference=reference, d1=d1, d2=d2, mass_scale=mass_scale, stiffness=stiffness,
-                    motor_inertia=motor_inertia, torque_limit=torque_limit, duration=duration, dt=dt,
-                    start=start, name="arm")
+                    motor_inertia=motor_inertia, torque_limit=torque_limit_of(robot, torque_limit),
+                    duration=duration, dt=dt, start=start, name="arm")
+
+
+def torque_limit_of(robot: Any, limit: Any) -> float | np.ndarray | list | None:
+    """The saturation ``|τ_j| ≤ τ_max,j`` a torque-limit setting asks for, as a
+    :class:`Scenario` takes it: the one reading of that setting (``flexjoint simulate
+    --torque-limit``, a :class:`~flexjoint.experiments.Case`, :func:`arm_scenario`).
+
+    Parameters
+    ----------
+    robot : FlexibleJointRobot
+        For "urdf" (:func:`effort_limits`).
+    limit : "urdf", None, float or sequence of float (n,)
+        "urdf": the URDF's effort limits (``inf`` on joints without one; None when no joint has
+        one); None: unlimited; a number [N·m] (0: unlimited); one number per joint, a 0 entry
+        unlimited on that joint (``inf``), all 0: unlimited.
+
+    Returns
+    -------
+    None, float or (n,) float
+        None = unlimited; a sequence is returned as a list of floats.
+    """
+    if isinstance(limit, str):
+        if limit != "urdf":
+            raise InvalidArgument("torque_limit", f"must be 'urdf', None, a number or one per joint, got {limit!r}")
+        eff = effort_limits(robot)
+        return None if np.all(np.isinf(eff)) else eff
+    if limit is None:
+        return None
+    values = np.atleast_1d(np.asarray(limit, dtype=float))
+    if np.all(values == 0):
+        return None
+    if np.ndim(limit) == 0:
+        return float(values[0])
+    return np.where(values == 0, np.inf, values).tolist()
 
 
 __all__ += ["arm_scenario", "joint_limits", "effort_limits", "nominal_configuration", "gravity_scale",
-            "DEFAULT_JOINT_RANGE"]
+            "DEFAULT_JOINT_RANGE", "ARM_VARIATION"]
