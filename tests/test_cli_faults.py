@@ -168,9 +168,14 @@ def test_amplitude_message_names_the_joint_count(tmp_path, capsys):
 
 
 def test_huge_duration_names_the_size(tmp_path, capsys):
+    # 1e300 s / 1e-4 s = 1e304 periods: beyond flexjoint.rules.MAX_PERIODS, refused by count
     code, _, err = run(["simulate", "--duration", "1e300", "--out", str(tmp_path / "o")], capsys)
-    # 1e300 s / 1e-4 s = 1e304 periods, 1e303 logged rows of (1 + 8n + n(m+4) + 11n) floats
-    assert code == EXIT_BAD_INPUT and "GB" in err and "1e+304 control periods" in err
+    assert code == EXIT_BAD_INPUT and "1e+304 control periods" in err and "--duration" in err
+    # 1e8 s = 1e12 periods (the most a run may have), 1e11 logged rows of ~100 floats: the memory
+    # estimate refuses it, naming the size in GB and the options to change
+    code, _, err = run(["simulate", "--duration", "1e8", "--out", str(tmp_path / "o")], capsys)
+    assert code == EXIT_BAD_INPUT and "GB" in err and "1e+12 control periods" in err and "--log-every" in err
+    assert not (tmp_path / "o").exists()
 
 
 def test_panda_lock_hint_is_the_option(capsys):

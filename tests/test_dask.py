@@ -66,7 +66,7 @@ def test_dask_table_identical_to_local(dask_ex, local_table):
 
 
 def test_dask_error_case_is_a_row(dask_ex):
-    bad = Case(robot="paper-printed", motor_inertia=(0.1,), duration=0.2)  # true J = 0.1 + 0.2 sin(0.2 t) < 0
+    bad = Case(robot="paper-printed", motor_inertia=(0.1,), variation="paper", duration=0.2)  # true J = 0.1 + 0.2 sin(0.2 t) < 0
     plan = Plan.of([bad, _plan().cases[0]])
     t = collect(plan, dask_ex, progress=False).table
     row = t[t["case_id"] == bad.case_id].iloc[0]

@@ -371,35 +371,41 @@ def _two_link_urdf():
 
 
 def _simulate(argv):
+    """What ``flexjoint simulate ARGV`` runs: its case (:func:`case_from_args`) and that case's
+    build (:func:`flexjoint.experiments.build`), the one builder every entry point uses."""
     import argparse
 
     from flexjoint.commands import simulate as cmd
+    from flexjoint.experiments import build
 
     parser = argparse.ArgumentParser(prog="flexjoint")
     cmd.add_parser(parser.add_subparsers(dest="command"))
-    args = parser.parse_args(["simulate", *argv])
-    return cmd.build(args), args
+    case = cmd.case_from_args(parser.parse_args(["simulate", *argv]))
+    return build(case), case
 
 
 def test_simulate_defaults_design_and_arm_scenario_off_the_papers_arm(tmp_path):
     robot = one_joint(tmp_path, stiffness=350.0, motor_inertia=0.4, motor_damping=0.1)
-    (rob, ctl, obs, sc, settings), args = _simulate(["--robot", str(tmp_path / "revolute.urdf"), "--stiffness", "350",
-                                                      "--motor-inertia", "0.4", "--motor-damping", "0.1"])
-    assert args.gains == "auto" and args.scenario == "arm" and sc.name == "arm" and sc.duration == 10.0
+    spring = ["--stiffness", "350", "--motor-inertia", "0.4", "--motor-damping", "0.1"]
+    setup, case = _simulate(["--robot", str(tmp_path / "revolute.urdf"), *spring])
+    sc, settings, ctl = setup.scenario, setup.settings, setup.controller
+    assert case.gains == "design" and case.scenario == "arm" and sc.name == "arm" and sc.duration == 10.0
+    assert settings["gains"] == "design" and settings["scenario"] == "arm"
     want = design.design(robot, dt=1e-4, scenario=sc)
     assert settings["omega_o"] == pytest.approx(want.omega_o) and settings["design"]["omega_c"] == pytest.approx(want.omega_c)
     np.testing.assert_allclose(ctl.observer_gains.L[:, 0], binomial(9, want.omega_o), rtol=1e-12)
     np.testing.assert_array_equal(sc.torque_limits, [40.0])  # the URDF's effort
     # --gains paper forces the paper's gains anywhere
-    (_, ctl, _, _, settings), _ = _simulate(["--robot", str(tmp_path / "revolute.urdf"), "--stiffness", "350",
-                                             "--motor-inertia", "0.4", "--motor-damping", "0.1", "--gains", "paper"])
+    setup, _ = _simulate(["--robot", str(tmp_path / "revolute.urdf"), *spring, "--gains", "paper"])
+    settings = setup.settings
     assert (settings["omega_o"], settings["omega_c"], settings["lam"]) == (40.0, 9.0, 2500.0)
 
 
 @pytest.mark.parametrize("name", ["two-link", "paper-printed"])
 def test_simulate_keeps_the_papers_gains_and_scenario_on_the_papers_arm(name):
-    (_, ctl, _, sc, settings), args = _simulate(["--robot", name])
-    assert args.gains == "paper" and sc.name == "paper" and settings["design"] is None
+    setup, case = _simulate(["--robot", name])
+    sc, settings, ctl = setup.scenario, setup.settings, setup.controller
+    assert case.gains == "paper" and sc.name == "paper" and settings["design"] is None
     assert (settings["omega_o"], settings["omega_c"], settings["lam"]) == (40.0, 9.0, 2500.0)
     np.testing.assert_allclose(ctl.observer_gains.L[:, 0], binomial(9, 40.0), rtol=1e-12)
     np.testing.assert_array_equal(sc.torque_limits, [100.0, 100.0])

@@ -18,9 +18,9 @@ import pytest
 from flexjoint import cli, controllers, paper
 from flexjoint.errors import InvalidArgument, InvalidArgumentType, ResultFileError
 from flexjoint.experiments import Case, LocalExecutor, Plan, ResultStore, collect, execute, run_case
+from flexjoint.columns import metric_columns
 from flexjoint.experiments import spec as sp
 from flexjoint.experiments import studies
-from flexjoint.experiments.run import metric_columns
 
 SHORT = dict(robot="paper-printed", duration=0.05)
 
@@ -76,7 +76,7 @@ def test_case_id_is_the_same_in_another_process():
 @pytest.mark.parametrize("kw, key", [
     ({"scheme": "pid"}, "scheme"), ({"order": 0}, "order"), ({"omega_o": -1.0}, "omega_o"),
     ({"start": "moving"}, "start"), ({"duration": 0.00015}, "duration"), ({"log_every": 0}, "log_every"),
-    ({"torque_limit": 0.0}, "torque_limit"), ({"variation": "wild"}, "variation"),
+    ({"torque_limit": -1.0}, "torque_limit"), ({"variation": "wild"}, "variation"),
     ({"stiffness": (-1.0,)}, "stiffness"), ({"windows": ((2.0, 1.0),)}, "windows"),
 ])
 def test_case_validation_names_the_field(kw, key):
@@ -104,7 +104,7 @@ def test_plan_drops_duplicates_and_resumes():
 @pytest.fixture(scope="module")
 def short_runs():
     plan = Plan.of([Case(**SHORT), Case(**SHORT, scheme="adrc"),
-                    Case(**SHORT, motor_inertia=(0.1,))])  # J − 0.2 < 0: the paper variation raises
+                    Case(**SHORT, motor_inertia=(0.1,), variation="paper")])  # J − 0.2 < 0: the paper variation raises
     return plan, collect(plan, LocalExecutor(1), keep=True, progress=False)
 
 
@@ -174,7 +174,7 @@ def test_store_refuses_other_columns(tmp_path, short_runs):
     plan, _ = short_runs
     execute(Plan.of(plan.cases[:1]), LocalExecutor(1), store=tmp_path, progress=False)
     with pytest.raises(ResultFileError, match="other columns"):
-        ResultStore(tmp_path, metric_columns(Case(**SHORT, windows=((0.0, 0.01),)), 2))
+        ResultStore(tmp_path, metric_columns(Case(**SHORT, windows=((0.0, 0.01),)).metric_windows, 2))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -198,7 +198,19 @@ def _spec(**kw):
     (_spec(random={"n": 3}), "random"),
     (_spec(grid={"mass_scale": [1.0]}, random={"n": 2, "mass_scale": [0.9, 1.1]}), "random.mass_scale"),
     (_spec(study={"nme": "x"}), "study.nme"),
-    (_spec(grid={"omega_o": [-40.0]}), "omega_o"),
+    (_spec(grid={"omega_o": [-40.0]}), "grid.omega_o"),
+    (_spec(random={"n": 2, "omega_o": [-1.0, 1.0]}), "random.omega_o"),
+    (_spec(omega_o=40.0, grid={"omega_o": [50.0]}), "grid.omega_o"),
+    (_spec(duration=0.00015), "duration"),
+    (_spec(seed=-3), "seed"),
+    (_spec(log_every=10000, duration=0.2), "log_every"),
+    (_spec(windows=[[1]]), "windows"),
+    (_spec(windows="0:1"), "windows"),
+    (_spec(lock="joint1"), "lock"),
+    (_spec(study={"name": "nonsense"}), "study.name"),
+    (_spec(grid={"input_gain_scale": [0.0]}), "grid.input_gain_scale"),
+    (_spec(grid={"scenario": ["nominal"]}, variation="paper"), "variation"),
+    (_spec(plant="mujoco"), "plant"),
 ])
 def test_spec_errors_name_the_key(spec, key):
     with pytest.raises((InvalidArgument, InvalidArgumentType)) as exc:
@@ -235,15 +247,13 @@ def test_robustness_boundary_midpoints():
     assert studies.robustness_boundary(r, np.ones_like(ok)) == (-np.inf, np.inf)
 
 
-def test_tuning_study_needs_design():
-    from flexjoint import design, scenarios
-
-    spec, _ = sp.load_spec(studies.study_path("tuning"))
-    if callable(getattr(design, "design", None)) and hasattr(scenarios, "arm_scenario"):
-        studies.check_study(spec)  # available: no error
-    else:
-        with pytest.raises(InvalidArgument, match="does not have yet"):
-            studies.check_study(spec)
+def test_study_names_are_checked():
+    for name in studies.STUDIES:
+        studies.check_study({"study": {"name": name}})
+    studies.check_study({})  # no [study]: the generic summary
+    with pytest.raises(InvalidArgument, match="montecarlo") as exc:
+        studies.check_study({"study": {"name": "nonsense"}})
+    assert exc.value.argument == "study.name"
 
 
 # ---------------------------------------------------------------------------------------------

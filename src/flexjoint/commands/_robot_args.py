@@ -5,8 +5,10 @@ messages into the options a command-line user types."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import re
+from typing import Iterator
 
 from ..errors import InvalidArgument
 
@@ -75,27 +77,6 @@ def nonnegative_int(text: str) -> int:
     return _integer(text, 0)
 
 
-def per_joint(option: str, value, n: int, robot: str, *, minimum: float | None = None,
-              strict: bool = False) -> None:
-    """Check a scalar-or-comma-list option against the robot's joint count.
-
-    Raises
-    ------
-    InvalidArgument
-        A list whose length is not ``n``, or a value below ``minimum`` (``strict``: ≤).
-    """
-    values = value if isinstance(value, (list, tuple)) else [value]
-    if len(values) not in (1, n):
-        raise InvalidArgument(option, f"got {len(values)} values ({','.join(f'{v:g}' for v in values)}) "
-                                      f"but '{robot}' has {n} joints: give one value or {n} "
-                                      "separated by commas")
-    if minimum is not None:
-        bad = [v for v in values if (v <= minimum if strict else v < minimum)]
-        if bad:
-            rel = ">" if strict else "≥"
-            raise InvalidArgument(option, f"every value must be {rel} {minimum:g}, got {bad[0]:g}")
-
-
 def add_robot_arguments(p: argparse.ArgumentParser, positional: bool = False) -> None:
     """Add the robot (positional ``ROBOT`` or ``--robot R``) and its spring–motor options."""
     helptext = ("built-in name (two-link, paper-printed, two-link-closed-form), an "
@@ -148,25 +129,33 @@ def missing_parameters_error(robot: str | None, missing) -> InvalidArgument:
         + f" (a scalar, or one value per joint separated by commas, joints {', '.join(joints)})"))
 
 
-def robot_from_args(args: argparse.Namespace, *, keep_missing: bool = False):
-    """``flexjoint.load`` with the parsed robot arguments, its errors worded for the command line.
-
-    A robot without spring–motor data raises :class:`~flexjoint.errors.InvalidArgument` naming
-    ``--stiffness`` / ``--motor-inertia`` / ``--motor-damping`` (``keep_missing=True`` lets the
-    loader's ``MissingParameterError`` through instead: ``info`` shows such a robot), and the
-    loader's ``lock=(…)`` / ``stiffness (K)`` hints read ``--lock …`` / ``--stiffness (K)``.
-    """
-    from ..loading import MissingParameterError, load
+@contextlib.contextmanager
+def robot_errors(robot: str | None, *, keep_missing: bool = False) -> Iterator[None]:
+    """Word the loader's errors inside the block for the command line: a robot without
+    spring–motor data raises :class:`~flexjoint.errors.InvalidArgument` naming ``--stiffness`` /
+    ``--motor-inertia`` / ``--motor-damping`` (``keep_missing=True`` lets the loader's
+    ``MissingParameterError`` through instead: ``info`` shows such a robot), and the loader's
+    ``lock=(…)`` / ``stiffness (K)`` hints read ``--lock …`` / ``--stiffness (K)``."""
+    from ..loading import MissingParameterError
 
     try:
-        return load(args.robot, stiffness=args.stiffness, motor_inertia=args.motor_inertia,
-                    motor_damping=args.motor_damping, lock=tuple(args.lock or ()),
-                    gravity=args.gravity)
+        yield
     except MissingParameterError as exc:
         if keep_missing:
             raise
-        raise missing_parameters_error(args.robot or "two-link", exc.missing) from None
+        raise missing_parameters_error(robot or "two-link", exc.missing) from None
     except (ValueError, FileNotFoundError) as exc:
         if type(exc) not in (ValueError, FileNotFoundError):  # typed errors word themselves
             raise
         raise type(exc)(cli_message(str(exc))) from None
+
+
+def robot_from_args(args: argparse.Namespace, *, keep_missing: bool = False):
+    """``flexjoint.load`` with the parsed robot arguments, its errors worded for the command line
+    (:func:`robot_errors`)."""
+    from ..loading import load
+
+    with robot_errors(args.robot, keep_missing=keep_missing):
+        return load(args.robot, stiffness=args.stiffness, motor_inertia=args.motor_inertia,
+                    motor_damping=args.motor_damping, lock=tuple(args.lock or ()),
+                    gravity=args.gravity)

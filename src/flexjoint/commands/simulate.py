@@ -1,22 +1,27 @@
 """``flexjoint simulate``: run one closed loop, write ``result.npz`` and ``metrics.json``.
 
-Defaults: the built-in physical two-link (``flexjoint.load()``), the paper's CSMC (GPIO m = 5,
-ω_o = 40, ω_c = 9, λ = 2500), the paper scenario (Section 4), 50 s at dt = 0.1 ms, at rest,
-``log_every = 10``. Any robot other than the paper's arm (two-link, two-link-closed-form,
+The arguments are one :class:`~flexjoint.experiments.Case` (:func:`case_from_args`), run by the
+case function every entry point runs (:func:`flexjoint.experiments.run_case`): what
+``flexjoint simulate`` does, a sweep spec can do case by case. Defaults (resolved by the case
+from the robot's name): the built-in physical two-link (``flexjoint.load()``), the paper's CSMC
+(GPIO m = 5, ω_o = 40, ω_c = 9, λ = 2500), the paper scenario (Section 4), 50 s at dt = 0.1 ms, at
+rest, ``log_every = 10``. Any robot other than the paper's arm (two-link, two-link-closed-form,
 paper-printed) gets the gains of :func:`flexjoint.design.design` (``--gains auto``) and the arm
-scenario (:func:`flexjoint.scenarios.arm_scenario`, 10 s) unless told otherwise; ``--gains paper``
-forces the paper's gains anywhere. Every option and the output folder are checked before any work; the two files are written
-at the end as one set into ``--out`` (staged in a hidden folder, then moved into place; files
-of an earlier run there that this one does not write are removed and reported):
+scenario (:func:`flexjoint.scenarios.arm_scenario`, 10 s, the URDF's effort limits) unless told
+otherwise; ``--gains paper`` forces the paper's gains anywhere. ``--scenario none`` is the
+nominal scenario (a case calls it "nominal"; both words are accepted). Every option and the
+output folder are checked before any work; the two files are written at the end as one set into
+``--out`` (staged in a hidden folder, then moved into place; files of an earlier run there that
+this one does not write are removed and reported):
 
 ``result.npz``
     :meth:`flexjoint.simulate.SimulationResult.to_npz` (load with ``SimulationResult.from_npz``).
 ``metrics.json``
-    :func:`flexjoint.metrics.metrics` of the run (``iae``, ``itae`` per joint over the whole
-    run, ``windows`` — the whole run and, for the paper scenario, Table 2's windows —,
+    :meth:`flexjoint.metrics.RunMetrics.to_json` of the run (``iae``, ``itae`` per joint over the
+    whole run, ``windows`` — the whole run and, for the paper scenario, Table 2's windows —,
     ``max_abs_error_last`` over the last second, ``chattering_index``, ``wall_time_s`` of the
-    simulator, …) plus ``wall_time_total_s`` (the whole command), ``argv``, ``settings`` and
-    ``versions``.
+    simulator, …) plus ``wall_time_total_s`` (the whole command), ``argv``, ``settings`` (with
+    ``case_id``) and ``versions``.
 
 Exit codes: 0 ok; 3 the run diverged or lost tracking (a message naming the time and the signal
 goes to stderr; both files are still written with what was computed); 1 bad input (any option,
@@ -33,19 +38,36 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import _io, paper
-from ..errors import EXIT_OK, EXIT_RUN_FAILED, InvalidArgument
-from ._robot_args import (add_robot_arguments, floats, nonnegative_float, nonnegative_int,
-                          per_joint, positive_float, positive_int, robot_from_args)
+from .. import _io, paper, rules
+from ..errors import EXIT_OK, EXIT_RUN_FAILED
+from ..observers import DISCRETIZATIONS
+from ..scenarios import SCENARIOS, STARTS
+from ._robot_args import (add_robot_arguments, floats, nonnegative_float, nonnegative_int, positive_float,
+                          positive_int, robot_errors)
 
 #: Exit code of a run that diverged or lost tracking (:data:`flexjoint.errors.EXIT_RUN_FAILED`).
 EXIT_DIVERGED = EXIT_RUN_FAILED
 CONTROLLERS = tuple(paper.SCHEMES)
-SCENARIOS = ("paper", "arm", "none")
-#: The paper's Section 4 arm under its built-in names: these keep the paper's gains and scenario.
-PAPER_ARMS = ("two-link", "two-link-closed-form", "paper-printed")
-#: The paper's gains (Section 4).
-PAPER_GAINS = {k: paper.GAINS[k] for k in ("omega_o", "omega_c", "lam")}
+
+
+#: The files of a run's result set, in ``--out``.
+OUTPUTS = ("result.npz", "metrics.json")
+#: Each :class:`~flexjoint.experiments.Case` field → the option that sets it (for messages).
+OPTIONS = {
+    "robot": "--robot", "stiffness": "--stiffness", "motor_inertia": "--motor-inertia",
+    "motor_damping": "--motor-damping", "lock": "--lock", "gravity": "--gravity", "scheme": "--controller",
+    "gains": "--gains", "order": "--order", "omega_o": "--omega-o", "omega_c": "--omega-c", "lam": "--lam",
+    "anti_windup": "--anti-windup", "compensation": "--compensation", "eta": "--eta", "phi": "--phi",
+    "discretization": "--discretization", "scenario": "--scenario", "variation": "--variation",
+    "torque_limit": "--torque-limit", "amplitude": "--amplitude", "disturbance_scale": "--disturbance-scale",
+    "start": "--start", "duration": "--duration", "dt": "--dt", "substeps": "--substeps",
+    "log_every": "--log-every", "quantization": "--quantization", "noise_std": "--noise", "seed": "--seed",
+    "state_bound": "--state-bound", "compute_xi": "--no-xi", "windows": "--windows",
+}
+#: ``--gains`` and ``--scenario`` words → the Case's names ("auto" is the design; "none", the
+#: older name of the scenario without disturbances, is "nominal").
+GAINS_OF = {"auto": "design", "paper": "paper"}
+SCENARIO_OF = {"none": "nominal"}
 
 
 def _windows(text: str) -> list[tuple[float, float]]:
@@ -78,23 +100,23 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     add_robot_arguments(p)
     p.add_argument("--controller", choices=CONTROLLERS, default="csmc",
                    help="csmc (paper, eqs. 12-13), adrc (eq. 22 on the ESO), smc, blsmc (default: csmc)")
-    p.add_argument("--scenario", choices=SCENARIOS, default=None,
+    p.add_argument("--scenario", choices=(*SCENARIOS, *SCENARIO_OF), default=None,
                    help="paper: the paper's Section 4 test; arm: the same shapes sized to the arm (URDF limits, "
-                        "efforts, gravity; flexjoint.scenarios.arm_scenario); none: nominal, no disturbance "
-                        "(default: paper for the paper's two-link, arm for any other robot)")
+                        "efforts, gravity; flexjoint.scenarios.arm_scenario); nominal (or none): no disturbance, "
+                        "nominal parameters (default: paper for the paper's two-link, arm for any other robot)")
     p.add_argument("--duration", type=positive_float, default=None, metavar="T", help="simulated time [s] (default 50; 10 for --scenario arm)")
     p.add_argument("--dt", type=positive_float, default=1e-4, help="sampling period [s] (default 1e-4)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="output directory (default: ./simulate-<robot>-<controller>-<scenario>)")
-    p.add_argument("--start", choices=("rest", "reference"), default="rest",
+    p.add_argument("--start", choices=STARTS, default="rest",
                    help="initial plant state: at rest at q_r(0), or on the reference (default: rest)")
     p.add_argument("--log-every", type=positive_int, default=10, metavar="K",
                    help="log every K-th control period (default 10)")
-    p.add_argument("--discretization", choices=("matched", "zoh", "euler"), default="matched",
+    p.add_argument("--discretization", choices=DISCRETIZATIONS, default="matched",
                    help="GPIO discretization (default: matched)")
     p.add_argument("--substeps", type=positive_int, default=1, help="RK4 steps per control period (default 1)")
     c = p.add_argument_group("controller and observer gains (default: the paper's on its two-link, the design elsewhere)")
-    c.add_argument("--gains", choices=("auto", "paper"), default=None,
+    c.add_argument("--gains", choices=tuple(GAINS_OF), default=None,
                    help="auto: flexjoint.design.design from the robot's elastic modes; paper: ω_o = 40, ω_c = 9, "
                         "λ = 2500 (default: paper for two-link, two-link-closed-form, paper-printed; auto otherwise). "
                         "--omega-c/--omega-o/--lam override either")
@@ -114,11 +136,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help="|τ| limit [N·m], scalar or per joint; 0 = unlimited (default: 100, or the URDF's effort "
                         "limits for --scenario arm)")
     s = p.add_argument_group("scenario and measurement")
-    s.add_argument("--amplitude", type=floats, default=1.0, help="reference amplitude [rad], scalar or per joint (default 1)")
-    s.add_argument("--disturbance-scale", type=floats, default=1.0, help="paper scenario: factor on d1, d2 (default 1)")
+    s.add_argument("--amplitude", type=floats, default=None,
+                   help="reference amplitude [rad], scalar or per joint (default 1; the arm scenario: 10 %% of "
+                        "each joint's range, at most 0.5 rad)")
+    s.add_argument("--disturbance-scale", type=floats, default=1.0,
+                   help="paper scenario: factor on d1, d2 (default 1; the other scenarios take only 1)")
     s.add_argument("--variation", choices=("auto", "paper", "relative", "none"), default="auto",
                    help="paper scenario's parameter variation; auto: 'paper' when it keeps K, J, masses "
-                        "positive, else 'relative' (default auto)")
+                        "positive, else 'relative' (default auto; the other scenarios take only auto)")
     s.add_argument("--noise", type=nonnegative_float, default=0.0, metavar="STD", help="measurement noise std [rad] (default 0)")
     s.add_argument("--quantization", type=nonnegative_float, default=0.0, metavar="Q", help="measurement quantization [rad] (default 0)")
     s.add_argument("--seed", type=nonnegative_int, default=0, help="noise seed (default 0)")
@@ -131,147 +156,38 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     return p
 
 
-def build(args: argparse.Namespace, robot=None):
-    """Robot, controller, observer, scenario and settings from the parsed arguments (``robot``:
-    the one :func:`run` already loaded from them, else it is loaded here).
-
-    Resolves the robot-dependent defaults in ``args`` (``args.scenario``, ``args.gains``): the
-    paper's arm (:data:`PAPER_ARMS`) gets the paper scenario and gains, any other robot the arm
-    scenario and the design of :func:`flexjoint.design.design`.
-    """
-    if robot is None:
-        robot = robot_from_args(args)  # a robot without spring data: InvalidArgument naming --stiffness …
-    resolve_defaults(args, robot)
-    law = args.controller
-    m = args.order if args.order is not None else (1 if law == "adrc" else 5)
-    scenario, variation, lim = _scenario(args, robot)
-    gains, design_dict = _gains(args, robot, scenario, law, m)
-    controller = _controller(law, robot.n, m, gains, args)
-    observer = controller.make_observer(robot.n, args.dt, args.discretization)
-    settings = {
-        "robot": robot.name, "controller": law, "gains": args.gains, "observer_order": m,
-        "discretization": args.discretization, "omega_c": gains["omega_c"], "omega_o": gains["omega_o"],
-        "lam": gains["lam"], "anti_windup": args.anti_windup, "compensation": args.compensation, "eta": args.eta, "phi": args.phi,
-        "torque_limit": lim, "scenario": args.scenario, "variation": variation, "amplitude": args.amplitude,
-        "disturbance_scale": args.disturbance_scale, "duration": scenario.duration, "dt": args.dt,
-        "start": args.start, "log_every": args.log_every, "substeps": args.substeps, "noise": args.noise,
-        "quantization": args.quantization, "seed": args.seed, "state_bound": args.state_bound,
-        "K": robot.K.tolist(), "J": robot.J.tolist(), "B": robot.B.tolist(), "design": design_dict,
-    }
-    return robot, controller, observer, scenario, settings
-
-
-#: The files of a run's result set, in ``--out``.
-OUTPUTS = ("result.npz", "metrics.json")
-#: Memory a run may plan to use, as a share of the memory available when it starts.
-MEMORY_SHARE = 0.5
-
-
-def log_bytes(n: int, observer_order: int, steps: int, log_every: int) -> int:
-    """Bytes of the run's log and of its post-run arrays, as :func:`flexjoint.simulate.simulate`
-    allocates them (float64): per logged row t, x (4n), τ_cmd, τ, S, τ_v (n each), the observer
-    state (n·(m + 4)), and after the run the reference and true jets (5n each) and ξ (n); twice
-    that for the copies made when the result is sliced and written."""
-    rows = -(-int(steps) // int(log_every))
-    per_row = 1 + 4 * n + 4 * n + n * (observer_order + 4) + 11 * n
-    return 2 * 8 * rows * per_row
-
-
-def resolve_defaults(args: argparse.Namespace, robot) -> None:
-    """The robot-dependent defaults, before any check that depends on them: the paper's arm
-    (:data:`PAPER_ARMS`) gets the paper scenario and gains, any other robot the arm scenario and
-    the design; ``--duration`` defaults to 50 s (paper, none) or 10 s (arm)."""
-    paper_arm = robot.name in PAPER_ARMS
-    args.scenario = args.scenario or ("paper" if paper_arm else "arm")
-    args.gains = args.gains or ("paper" if paper_arm else "auto")
-    if args.duration is None:
-        args.duration = 10.0 if args.scenario == "arm" else 50.0
-
-
-def check_run_size(args: argparse.Namespace) -> int:
-    """Validate --duration, --dt and --log-every together before anything is built; returns the
-    number of control periods.
+def case_from_args(args: argparse.Namespace):
+    """The :class:`~flexjoint.experiments.Case` the parsed arguments describe: every option of
+    ``flexjoint simulate`` but ``--out`` and ``--progress`` is a case field. Defaults left open
+    (``--scenario``, ``--gains``, ``--duration``, ``--torque-limit``, ``--amplitude``) are
+    resolved by the case from the robot's name.
 
     Raises
     ------
-    InvalidArgument
-        --duration not a whole number of --dt periods, or --log-every leaving fewer than two
-        logged samples (the metrics need two).
+    InvalidArgument, InvalidArgumentType
+        Any value the case refuses, naming the option (:data:`OPTIONS`).
     """
-    duration = 50.0 if args.duration is None else args.duration
-    ratio = duration / args.dt
-    steps = round(ratio) if np.isfinite(ratio) else 0
-    if steps < 1 or abs(steps * args.dt - duration) > 1e-9 * duration:
-        raise InvalidArgument("--duration", f"{duration:g} s is not a whole number of --dt "
-                                            f"{args.dt:g} s periods; give a multiple of --dt")
-    rows = -(-steps // args.log_every)
-    if rows < 2:
-        most = steps - 1
-        raise InvalidArgument("--log-every", (
-            f"{args.log_every} logs {rows} sample of a run of {steps} control periods "
-            f"(--duration {duration:g} s, --dt {args.dt:g} s); the metrics need at least 2: "
-            + (f"use --log-every ≤ {most}" if most >= 1 else "use a longer --duration")))
-    return steps
+    from ..experiments import Case  # the experiments package pulls in the simulator: not at start-up
+
+    kw = dict(
+        robot=args.robot or "two-link", stiffness=args.stiffness, motor_inertia=args.motor_inertia,
+        motor_damping=args.motor_damping, lock=tuple(args.lock or ()), gravity=args.gravity,
+        scheme=args.controller, gains=GAINS_OF.get(args.gains), order=args.order, omega_o=args.omega_o,
+        omega_c=args.omega_c, lam=args.lam, anti_windup=args.anti_windup, compensation=args.compensation,
+        eta=args.eta, phi=args.phi, discretization=args.discretization,
+        scenario=SCENARIO_OF.get(args.scenario, args.scenario), variation=args.variation,
+        torque_limit="auto" if args.torque_limit is None else args.torque_limit, amplitude=args.amplitude,
+        disturbance_scale=args.disturbance_scale, start=args.start, duration=args.duration, dt=args.dt,
+        substeps=args.substeps, log_every=args.log_every, quantization=args.quantization,
+        noise_std=args.noise, seed=args.seed, state_bound=args.state_bound, compute_xi=not args.no_xi,
+        windows=args.windows,
+    )
+    return Case.named(kw, OPTIONS)
 
 
-def check_memory(args: argparse.Namespace, n: int, observer_order: int, steps: int) -> None:
-    """Refuse a run whose log cannot fit in memory, naming the size and the options to change.
-
-    Raises
-    ------
-    InvalidArgument
-        When :func:`log_bytes` exceeds :data:`MEMORY_SHARE` of the available memory.
-    """
-    need = log_bytes(n, observer_order, steps, args.log_every)
-    avail = _io.available_memory()
-    limit = MEMORY_SHARE * avail if avail else 2**47
-    if need > limit:
-        raise InvalidArgument("--duration", (
-            f"{steps:.4g} control periods logged every {args.log_every} need about "
-            f"{need / 1e9:.3g} GB for the log; {limit / 1e9:.3g} GB can be used here: shorten "
-            "--duration or raise --log-every"))
-
-
-def check_robot_options(args: argparse.Namespace, robot) -> None:
-    """Per-joint options against the robot's joint count and their ranges."""
-    n, name = robot.n, robot.name
-    per_joint("--amplitude", args.amplitude, n, name)
-    per_joint("--disturbance-scale", args.disturbance_scale, n, name)
-    if args.torque_limit is not None:  # None: the scenario's default (100, or the URDF's efforts)
-        per_joint("--torque-limit", args.torque_limit, n, name, minimum=0.0)
-
-
-def unlimited_as_inf(limit):
-    """--torque-limit with 0 entries (= unlimited, per joint) as inf; all zero stays 0."""
-    if limit is None:
-        return None
-    values = np.atleast_1d(np.asarray(limit, float))
-    if np.all(values == 0):
-        return limit
-    values = np.where(values == 0, np.inf, values)
-    return float(values[0]) if np.ndim(limit) == 0 else values.tolist()
-
-
-def resolve_variation(args: argparse.Namespace, robot) -> None:
-    """``--variation auto``: 'paper' when the paper's absolute variation keeps K, J and the masses
-    positive on this robot, else 'relative' (with a note). Decided by building the paper
-    scenario with its defaults, so no other option's problem is mistaken for this one."""
-    if args.scenario != "paper" or args.variation != "auto":
-        return
-    from .. import scenarios
-
-    try:
-        scenarios.paper_scenario(robot, variation="paper", duration=args.dt, dt=args.dt)
-        args.variation = "paper"
-    except ValueError as exc:
-        args.variation = "relative"
-        why = str(exc).split(": use variation=")[0].replace("variation='paper'", "--variation paper")
-        print(f"flexjoint simulate: note: {why}; using --variation relative", file=sys.stderr)
-
-
-def output_folder(args: argparse.Namespace, robot) -> Path:
-    """--out, or the default name; checked before any work."""
-    out = args.out or Path(f"simulate-{Path(str(robot.name)).name}-{args.controller}-{args.scenario}")
+def output_folder(args: argparse.Namespace, case, robot) -> Path:
+    """--out, or the default name (the scenario as typed); checked before any work."""
+    out = args.out or Path(f"simulate-{Path(str(robot.name)).name}-{case.scheme}-{args.scenario or case.scenario}")
     _io.check_output_dir(out, "--out", names=OUTPUTS)
     return Path(out)
 
@@ -282,10 +198,10 @@ def _fmt(values) -> str:
     return "[" + ", ".join("null" if x is None else f"{x:.4g}" for x in values) + "]"
 
 
-def _summary(args: argparse.Namespace, robot, res, report: dict, written: list[Path]) -> None:
+def _summary(case, robot, res, report: dict, written: list[Path]) -> None:
     span = ("" if report.get("t_start") is None
             else f"  over [{report['t_start']:g}, {report['t_end']:g}) s")
-    print(f"{robot.name} / {args.controller} / {args.scenario}: {res.t.size} samples, "
+    print(f"{robot.name} / {case.scheme} / {case.scenario}: {res.t.size} samples, "
           f"simulator {report['wall_time_s']:.2f} s, total {report['wall_time_total_s']:.2f} s")
     print(f"  joints {', '.join(res.joint_names)}")
     print(f"  IAE  {_fmt(report.get('iae'))} rad·s   ITAE {_fmt(report.get('itae'))} rad·s²{span}")
@@ -313,90 +229,47 @@ def _window_notes(args: argparse.Namespace, report: dict) -> list[str]:
     return notes
 
 
-def _scenario(args: argparse.Namespace, robot):
-    """The scenario of ``args.scenario`` (resolved), its variation name and the torque limit."""
-    from .. import scenarios
-
-    lim = args.torque_limit
-    if lim is not None and np.all(np.asarray(lim, float) == 0):
-        lim = "none"
-    if args.scenario == "arm":
-        duration = 10.0 if args.duration is None else args.duration
-        tl = "urdf" if lim is None else (None if lim == "none" else lim)
-        sc = scenarios.arm_scenario(robot, torque_limit=tl, duration=duration, dt=args.dt, start=args.start)
-        return sc, "relative 10 %", None if sc.torque_limit is None else np.asarray(sc.torque_limit).tolist()
-    lim = 100.0 if lim is None else (None if lim == "none" else lim)
-    duration = 50.0 if args.duration is None else args.duration
-    if args.scenario == "none":
-        return scenarios.nominal_scenario(robot, amplitude=args.amplitude, torque_limit=lim, duration=duration,
-                                          dt=args.dt, start=args.start), None, lim
-    common = dict(amplitude=args.amplitude, disturbance_scale=args.disturbance_scale, torque_limit=lim,
-                  duration=duration, dt=args.dt, start=args.start)
-    resolve_variation(args, robot)
-    variation = None if args.variation == "none" else args.variation
-    return scenarios.paper_scenario(robot, variation=variation, **common), variation, lim
-
-
-def _gains(args: argparse.Namespace, robot, scenario, law: str, m: int):
-    """ω_o, ω_c, λ: the paper's, or the design's (explicit options override either)."""
-    given = {"omega_o": args.omega_o, "omega_c": args.omega_c, "lam": args.lam}
-    if args.gains == "paper":
-        return {k: (PAPER_GAINS[k] if v is None else float(v)) for k, v in given.items()}, None
-    from ..design import design
-
-    d = design(robot, scheme="adrc" if law == "adrc" else "csmc", order=m, dt=args.dt, scenario=scenario,
-               discretization=args.discretization,
-               compensation=None if args.compensation == "none" else args.compensation, **given)
-    if not d.dt_ok:
-        print(f"flexjoint simulate: warning: --dt {args.dt:g} s is too coarse for the design's ω_o = "
+def _notes(setup) -> None:
+    """The notes and warnings of a built run, worded for the command line."""
+    if setup.variation_note is not None:
+        why = setup.variation_note.replace("variation='paper'", "--variation paper")
+        print(f"flexjoint simulate: note: {why}; using --variation relative", file=sys.stderr)
+    d = setup.design
+    if d is not None and not d.dt_ok:
+        print(f"flexjoint simulate: warning: --dt {setup.case.dt:g} s is too coarse for the design's ω_o = "
               f"{d.omega_o:.4g} rad/s (ω_o·dt = {d.omega_o_dt:.3g}); the design proposes --dt {d.dt_suggested:g}",
               file=sys.stderr)
-    lam = d.lam if d.lam is not None else (PAPER_GAINS["lam"] if args.lam is None else float(args.lam))
-    return {"omega_o": d.omega_o, "omega_c": d.omega_c, "lam": lam}, d.to_dict()
 
 
-def _controller(law: str, n: int, m: int, gains: dict, args: argparse.Namespace):
-    """The law from :data:`flexjoint.paper.SCHEMES` with the resolved gains."""
-    compensation = None if args.compensation == "none" else args.compensation
-    if compensation is not None and law not in ("csmc", "adrc"):
-        raise InvalidArgument("--compensation", f"'model' is built for csmc and adrc, not {law}")
-    return paper.scheme(law).controller(
-        n, omega_o=gains["omega_o"], omega_c=gains["omega_c"], order=m, lam=gains["lam"],
-        anti_windup=args.anti_windup, eta=args.eta, phi=args.phi, compensation=compensation)
+def prepare(args: argparse.Namespace):
+    """Every check before any work, in order: the options (as a case), the robot, the per-joint
+    options, ``--out``, the log's memory; then the build. Returns ``(case, setup, out)``."""
+    from ..experiments import build, robot_for  # the simulator's modules: not at start-up
+
+    case = case_from_args(args)
+    with robot_errors(case.robot):
+        robot = robot_for(case)
+    case.check_robot(robot, OPTIONS)
+    out = output_folder(args, case, robot)
+    rules.check_log_memory(robot.n, case.order + 4, case.steps, case.log_every, duration_arg="--duration",
+                           log_every_arg="--log-every")
+    setup = build(case)
+    _notes(setup)
+    return case, setup, out
 
 
 def run(args: argparse.Namespace) -> int:
-    """Validate every option and the output folder, run the simulation, compute the metrics,
-    then write ``result.npz`` and ``metrics.json`` as one set; returns the exit code (0, or 3 when
-    the run diverged or lost tracking; the set is still written)."""
-    from .. import metrics as mt
-    from ..simulate import simulate
+    """Validate every option and the output folder, run the case
+    (:func:`flexjoint.experiments.run_case`), compute its metrics, then write ``result.npz`` and
+    ``metrics.json`` as one set; returns the exit code (0, or 3 when the run diverged or lost
+    tracking; the set is still written)."""
+    from ..experiments import case_metrics, result_json, run_case
 
     t_start = time.perf_counter()
-    robot = robot_from_args(args)
-    resolve_defaults(args, robot)
-    steps = check_run_size(args)
-    check_robot_options(args, robot)
-    out = output_folder(args, robot)
-    args.torque_limit = unlimited_as_inf(args.torque_limit)
-    resolve_variation(args, robot)
-    robot, controller, observer, scenario, settings = build(args, robot)
-    check_memory(args, robot.n, observer.m, steps)
-
-    res = simulate(
-        robot, controller, scenario, observer=observer, dt=args.dt, start=args.start,
-        substeps=args.substeps, log_every=args.log_every, noise_std=args.noise,
-        quantization=args.quantization, seed=args.seed, state_bound=args.state_bound,
-        on_divergence="stop", progress=args.progress, compute_xi=not args.no_xi,
-    )
-    res.meta["settings"] = settings
-    windows = args.windows if args.windows is not None else ("paper" if args.scenario == "paper" else None)
-    report = mt.metrics(res, windows=windows)
-    report["wall_time_total_s"] = time.perf_counter() - t_start
-    report["argv"] = list(sys.argv)  # the process's command line (the console script's, if run from it)
-    report["settings"] = _io.sanitize(settings)
-    report["versions"] = _io.versions()
-    report["files"] = {"result": "result.npz"}
+    case, setup, out = prepare(args)
+    _, res = run_case(case, keep=True, progress=args.progress, setup=setup, errors="raise")
+    report = result_json(res, case_metrics(case, res), wall_time_total_s=time.perf_counter() - t_start,
+                         argv=list(sys.argv))  # the process's command line (the console script's, if run from it)
     with _io.ResultSet(out, argument="--out", kind="simulate") as rs:
         res.to_npz(rs.path("result.npz"))
         rs.write_json("metrics.json", report)
@@ -413,5 +286,5 @@ def run(args: argparse.Namespace) -> int:
         print(f"flexjoint simulate: wrote {', '.join(str(p) for p in rs.written)} (partial run)",
               file=sys.stderr)
         return EXIT_DIVERGED
-    _summary(args, robot, res, report, rs.written)
+    _summary(case, setup.robot, res, report, rs.written)
     return EXIT_OK

@@ -3,8 +3,10 @@
 Writes to ``--out DIR``: ``results/`` (Parquet parts, one per batch; ``pandas.read_parquet(DIR /
 "results")`` reads them as one table), ``summary.csv`` (one row per case of the spec),
 ``summary.md`` (the renderer's tables), ``spec.toml`` (a copy of the spec) and the figures
-(``iae.png``, plus the study's). Ctrl-C keeps every finished case; ``--resume`` then runs only
-the missing ones.
+(``iae.png``, plus the study's); with ``--keep-results`` also ``cases/<case_id>/result.npz`` and
+``metrics.json`` per case (the files ``flexjoint simulate`` writes for that case, each case's
+pair written as one set as it finishes, before its row). Ctrl-C keeps every finished case;
+``--resume`` then runs only the missing ones.
 
 Exit codes: 0 every case ran (a diverged run is a result, not a failure); 3 some case raised
 (its row has status "error"); 1 bad input; 130 interrupted.
@@ -43,6 +45,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--batch", type=positive_int, default=16, metavar="N",
                    help="cases per Parquet part (a part is also written every 5 s and on Ctrl-C; default 16)")
     p.add_argument("--resume", action="store_true", help="run only the cases missing from DIR/results/")
+    p.add_argument("--keep-results", action="store_true",
+                   help="also write each case's result.npz and metrics.json to DIR/cases/<case_id>/ (as "
+                        "flexjoint simulate writes them)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary lines")
     p.set_defaults(func=run)
     return p
@@ -90,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
     say(f"flexjoint sweep: {len(plan)} cases on {executor.describe()} → {out}/results/")
     try:
         rs = collect(plan, executor, store=out / "results", resume=args.resume, progress=not args.quiet,
-                     batch_rows=args.batch)
+                     batch_rows=args.batch, results_dir=out / "cases" if args.keep_results else None)
     except KeyboardInterrupt:
         from ..experiments import read_results
 

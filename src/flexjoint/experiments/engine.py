@@ -3,23 +3,31 @@ row per case; :func:`collect` → a :class:`RunSet` (the table plus, on request,
 simulation results, for renderers that draw time series).
 
 Columns: ``case_id``, the case's fields (:func:`~flexjoint.experiments.store.case_columns`),
-``status``, ``error``, the metric columns (:mod:`flexjoint.experiments.run`), ``wall_time_s``;
-rows in plan order.
+``status``, ``error``, the metric columns (:mod:`flexjoint.columns`), ``wall_time_s``; rows in
+plan order. With ``results_dir`` each case's full result is also written as it finishes, as
+``<results_dir>/<case_id>/result.npz`` and ``metrics.json`` — the files ``flexjoint simulate``
+writes for the same case.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Callable, Mapping
 
-from ..errors import InvalidArgument
+from tqdm.auto import tqdm
+
+from .. import _io
+from ..columns import metric_columns
+from ..errors import InvalidArgument, InvalidArgumentType
 from .case import Case, Plan
 from .executors import Executor, LocalExecutor
-from .run import metric_columns, robot_for
+from .run import case_metrics, result_json, robot_for
 from .store import ResultStore, table_columns, table_row
 
-__all__ = ["RunSet", "execute", "collect", "plan_columns"]
+__all__ = ["RunSet", "execute", "collect", "plan_columns", "write_case_result"]
 
 
 @dataclass(frozen=True)
@@ -63,13 +71,35 @@ def plan_columns(plan: Plan) -> list[str]:
             n = robot_for(c).n
         except Exception as exc:
             raise InvalidArgument("robot", f"cannot load robot {c.robot!r}: {exc}") from exc
-        cols.update(dict.fromkeys(metric_columns(c, n)))
+        cols.update(dict.fromkeys(metric_columns(c.metric_windows, n)))
     return list(cols)
+
+
+def write_case_result(folder: str | os.PathLike, case: Case, result) -> Path:
+    """``<folder>/<case_id>/result.npz`` and ``metrics.json`` of a finished case, written as one
+    set (:class:`flexjoint._io.ResultSet`: staged, then moved into place); returns the case's
+    folder."""
+    where = Path(folder) / case.case_id
+    with _io.ResultSet(where, argument="--keep-results", kind="case") as rs:
+        result.to_npz(rs.path("result.npz"))
+        rs.write_json("metrics.json", result_json(result, case_metrics(case, result)))
+    return where
+
+
+def _check_call(plan: Any, executor: Any) -> None:
+    """The documented argument types of :func:`collect` / :func:`execute`."""
+    if not isinstance(plan, Plan):
+        hint = " (wrap cases in Plan.of([...]))" if isinstance(plan, (list, tuple, Case)) else ""
+        raise InvalidArgumentType("plan", f"expected a flexjoint.experiments.Plan, got {type(plan).__name__}{hint}")
+    if executor is not None and not isinstance(executor, Executor):
+        raise InvalidArgumentType("executor", f"expected an Executor (LocalExecutor(n), DaskExecutor(...)) or "
+                                              f"None, got {executor!r}")
 
 
 def collect(plan: Plan, executor: Executor | None = None, *, store: str | None = None, resume: bool = False,
             keep: bool = False, progress: bool | None = None,
-            on_row: Callable[[Case, dict], None] | None = None, batch_rows: int = 16) -> RunSet:
+            on_row: Callable[[Case, dict], None] | None = None, batch_rows: int = 16,
+            results_dir: str | os.PathLike | None = None) -> RunSet:
     """Run every case of ``plan`` (only the missing ones with ``resume``) and return a RunSet.
 
     Parameters
@@ -91,9 +121,19 @@ def collect(plan: Plan, executor: Executor | None = None, *, store: str | None =
         Called with ``(case, row)`` as each case finishes (in this process).
     batch_rows : int
         Rows per Parquet part in ``store`` (a part is also written every 5 s and at the end).
-    """
-    import pandas as pd
+    results_dir : path, optional
+        Write each case's ``result.npz`` and ``metrics.json`` to ``<results_dir>/<case_id>/`` as
+        it finishes (:func:`write_case_result`), before its row is stored; the results are not
+        held in memory unless ``keep``.
 
+    Raises
+    ------
+    InvalidArgumentType
+        ``plan`` is not a :class:`Plan`, or ``executor`` not an :class:`Executor` (or None).
+    """
+    import pandas as pd  # optional heavy dependency of the tables, loaded when a plan runs
+
+    _check_call(plan, executor)
     cols = plan_columns(plan)
     st = ResultStore(store, cols, batch_rows=batch_rows) if store is not None else None
     todo = plan
@@ -107,15 +147,15 @@ def collect(plan: Plan, executor: Executor | None = None, *, store: str | None =
     rows: dict[str, dict] = {}
     results: dict[str, Any] = {}
     show = sys.stderr.isatty() if progress is None else progress
-    from tqdm.auto import tqdm
-
     bar = tqdm(total=len(todo), desc=plan.name, unit="case", disable=not show, file=sys.stderr)
     try:
-        for case, row, res in ex.run(todo.cases, keep=keep):
+        for case, row, res in ex.run(todo.cases, keep=keep or results_dir is not None):
             if case.case_id in rows:  # a result delivered twice counts once
                 continue
             rows[case.case_id] = row
-            if res is not None:
+            if res is not None and results_dir is not None:
+                write_case_result(results_dir, case, res)
+            if res is not None and keep:
                 results[case.case_id] = res
             if st is not None:
                 st.add(case, row)
@@ -143,5 +183,5 @@ def collect(plan: Plan, executor: Executor | None = None, *, store: str | None =
 
 def execute(plan: Plan, executor: Executor | None = None, **kwargs) -> Any:
     """Run ``plan`` and return its results table (a pandas DataFrame, one row per case); keyword
-    arguments as :func:`collect`."""
+    arguments and errors as :func:`collect`."""
     return collect(plan, executor, **kwargs).table

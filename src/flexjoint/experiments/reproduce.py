@@ -196,7 +196,8 @@ def analyse(rp: ReproducePlan) -> dict[str, Any]:
     tt = out["t"]
     for p in rp.plants:
         case = rp.main[(p, "proposed")].replace(duration=paper.SECTION4["duration"])
-        robot, _, _, sc = build(case)
+        setup = build(case)
+        robot, sc = setup.robot, setup.scenario
         out[f"alpha_ratio_{p}"] = alpha_ratio(robot, sc, tt)
         out[f"frozen_growth_m5_{p}"] = frozen_growth_rate(robot, sc, tt, m=5)
         out[f"frozen_growth_m1_{p}"] = frozen_growth_rate(robot, sc, tt, m=1)

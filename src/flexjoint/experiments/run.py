@@ -1,42 +1,55 @@
-"""The case function: :func:`run_case` turns a :class:`~flexjoint.experiments.case.Case` into one
-results row (and, on request, the full :class:`~flexjoint.simulate.SimulationResult`).
+"""One case, one way: :func:`build` turns a :class:`~flexjoint.experiments.case.Case` into
+everything its run needs (a :class:`Setup`), and :func:`run_case` runs it — the case function of
+``flexjoint simulate``, ``flexjoint sweep`` and ``flexjoint reproduce``.
 
+``run_case`` returns one results row (and, on request, the full
+:class:`~flexjoint.simulate.SimulationResult`, whose ``meta["settings"]`` is :attr:`Setup.settings`).
 It is pure: the row depends only on the case (``wall_time_s`` aside), so every executor, in any
-process, gives the same numbers. Robots are loaded once per process (a cache keyed by the
-case's robot fields). A case that raises becomes a row with ``status = "error"`` and the message
-in ``error``; it never takes the sweep down.
+process, gives the same numbers. Robots are loaded once per process (a cache keyed by the case's
+robot fields). A case that raises becomes a row with ``status = "error"`` and the message in
+``error``; it never takes a sweep down.
 
-Metric columns (joints named q1…qn, windows ``[t0, t1)`` written ``{t0:g}_{t1:g}``):
+The row: ``case_id``, ``status``, ``error``, the metric columns of
+:meth:`flexjoint.metrics.RunMetrics.row` (named by :mod:`flexjoint.columns`: ``iae_<w>_q<j>``,
+``itae_…``, ``sat_…`` per window, ``max_abs_error_last_1s_q<j>``, ``max_abs_tau_cmd_q<j>``,
+``chattering_q<j>``, ``t_end``) on the case's :attr:`~flexjoint.experiments.case.Case.metric_windows`,
+and ``wall_time_s``.
 
-``iae_<w>_q<j>``, ``itae_<w>_q<j>``
-    ∫|e| dt [rad·s] and ∫(t − t0)|e| dt [rad·s²], rectangle rule on the logged samples
-    (:func:`flexjoint.metrics.integrate_abs_error`); NaN for a window the run does not reach.
-``sat_<w>_q<j>``
-    Share of the window's samples where the torque saturated (τ_cmd ≠ τ).
-``max_abs_error_last_1s_q<j>``
-    max |e| [rad] over the last second of the run.
-``max_abs_tau_cmd_q<j>``, ``chattering_q<j>``
-    max |τ_cmd| [N·m]; total variation of the applied torque per second [N·m/s] on the logged
-    samples (:func:`flexjoint.metrics.chattering`).
-``t_end``
-    Simulated time reached [s] (less than ``duration`` when the run stopped early).
+How a case becomes a run (the drift fixes of the one builder are marked *):
+
+- the scenario: ``paper`` (:func:`flexjoint.scenarios.paper_scenario`, ``variation="auto"``
+  decided by :func:`flexjoint.scenarios.paper_variation_problem`), ``nominal``, or ``arm``
+  (:func:`flexjoint.scenarios.arm_scenario`, with the case's amplitude when given*); the torque
+  limit read by :func:`flexjoint.scenarios.torque_limit_of` (the arm scenario's default is the
+  URDF's effort limits*); constant parameter errors on top (true = nominal × scale);
+- the gains: the case's (``gains="paper"``), or :func:`flexjoint.design.design` of the robot and
+  the scenario with the case's given gains (``gains="design"``*);
+- the law from :data:`flexjoint.paper.SCHEMES` with the case's compensation*, its observer at the
+  case's dt and discretization; the loop with the case's substeps, quantization*, noise, seed and
+  state bound.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import inspect
 import time
 import traceback
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, Mapping
 
 import numpy as np
 
-from .. import paper
-from ..errors import InvalidArgument
+from .. import _io, paper, rules
+from .. import scenarios as sc
+from ..design import Design, design
+from ..errors import InvalidArgument, InvalidArgumentType
+from ..loading import load
+from ..metrics import RunMetrics
+from ..signals import Constant, Scaled
+from ..simulate import SimulationResult, simulate
 from .case import Case
 
-__all__ = ["run_case", "robot_for", "build", "metric_columns", "window_label", "column"]
+__all__ = ["Setup", "build", "run_case", "robot_for", "case_metrics", "result_json", "settings_of"]
 
 _ROBOTS: dict[tuple, Any] = {}
 
@@ -45,8 +58,6 @@ def robot_for(case: Case):
     """The nominal robot of ``case`` (loaded once per process)."""
     key = case.robot_key()
     if key not in _ROBOTS:
-        from ..loading import load
-
         def one(v):  # one value broadcasts to every joint
             return v[0] if v is not None and len(v) == 1 else v
 
@@ -56,122 +67,204 @@ def robot_for(case: Case):
     return _ROBOTS[key]
 
 
-def window_label(w: tuple[float, float]) -> str:
-    """``(0.0, 10.0)`` → ``"0_10"``."""
-    return f"{w[0]:g}_{w[1]:g}"
+@dataclass(frozen=True)
+class Setup:
+    """Everything a case's run needs, built by :func:`build`.
+
+    Attributes
+    ----------
+    case : Case
+    robot : FlexibleJointRobot
+        The nominal robot.
+    controller : flexjoint.controllers.Controller
+    observer : flexjoint.observers.GPIO
+    scenario : flexjoint.scenarios.Scenario
+    design : flexjoint.design.Design or None
+        With ``gains="design"``: the design whose gains the law uses (``design.dt_ok`` says
+        whether dt can carry them).
+    variation : str or None
+        The paper scenario's variation as applied ("auto" resolved); None for none.
+    variation_note : str or None
+        Why "auto" chose "relative" (the paper's absolute variation would make a true K, J or
+        mass non-positive).
+    settings : dict
+        The run's settings as ``metrics.json`` records them (JSON types).
+    """
+
+    case: Case
+    robot: Any
+    controller: Any
+    observer: Any
+    scenario: Any
+    design: Design | None
+    variation: str | None
+    variation_note: str | None
+    settings: dict[str, Any]
 
 
-def column(metric: str, j: int, window: tuple[float, float] | None = None) -> str:
-    """Column name of ``metric`` for joint index ``j`` (0-based), e.g. ``iae_0_10_q1``."""
-    return f"{metric}_{window_label(window)}_q{j + 1}" if window is not None else f"{metric}_q{j + 1}"
-
-
-def metric_columns(case: Case, n: int) -> list[str]:
-    """The metric columns of a case on an ``n``-joint robot, in table order."""
-    cols = []
-    for w in case.metric_windows:
-        for metric in ("iae", "itae", "sat"):
-            cols += [column(metric, j, w) for j in range(n)]
-    for metric in ("max_abs_error_last_1s", "max_abs_tau_cmd", "chattering"):
-        cols += [column(metric, j) for j in range(n)]
-    return cols + ["t_end"]
-
-
-def _scale(sig, nominal, scale: float, Constant, Scaled):
+def _scaled(sig, nominal, scale: float):
+    """A parameter signal times a constant error ``scale`` (nominal values when ``sig`` is None)."""
     if scale == 1.0:
         return sig
     return Constant(scale * np.asarray(nominal, float)) if sig is None else Scaled(sig, scale)
 
 
-def _scenario(case: Case, robot):
-    from .. import scenarios as sc
-    from ..signals import Constant, Scaled
+def _variation(case: Case, robot) -> tuple[str | None, str | None]:
+    """The paper scenario's variation ("auto" decided on the robot) and, when "auto" had to fall
+    back to "relative", why."""
+    if case.variation != "auto":
+        return case.variation, None
+    problem = sc.paper_variation_problem(robot)
+    return ("paper", None) if problem is None else ("relative", problem)
 
-    common = dict(torque_limit=case.torque_limit, duration=case.duration, dt=case.dt, start=case.start)
+
+def _scenario(case: Case, robot):
+    """(scenario, variation, variation_note, torque limit as applied)."""
+    limit = sc.torque_limit_of(robot, case.torque_limit)
+    common = dict(torque_limit=limit, duration=case.duration, dt=case.dt, start=case.start)
+    variation = note = None
     if case.scenario == "paper":
-        var = {"paper": "paper", "paper-no-dJ": "paper", "relative": "relative", "none": None}[case.variation]
+        variation, note = _variation(case, robot)
+        var = {"paper": "paper", "paper-no-dJ": "paper", "relative": "relative", "none": None}[variation]
         s = sc.paper_scenario(robot, amplitude=case.amplitude, disturbance_scale=case.disturbance_scale,
                               variation=var, **common)
-        if case.variation == "paper-no-dJ":
+        if variation == "paper-no-dJ":
             s = dataclasses.replace(s, motor_inertia=None)
+        variation = None if variation == "none" else variation
     elif case.scenario == "nominal":
         s = sc.nominal_scenario(robot, amplitude=case.amplitude, **common)
     else:
-        arm = getattr(sc, "arm_scenario", None)
-        if arm is None:
-            raise InvalidArgument("scenario", "'arm' needs flexjoint.scenarios.arm_scenario, which this "
-                                              "installation does not have yet; use 'paper' or 'nominal'")
-        accepted = inspect.signature(arm).parameters
-        s = arm(robot, **{k: v for k, v in {**common, "amplitude": case.amplitude}.items() if k in accepted})
-    nb = int(robot.links.n_bodies)
-    return dataclasses.replace(
+        s = sc.arm_scenario(robot, amplitude=case.amplitude, **common)
+        variation = f"relative {100 * sc.ARM_VARIATION:g} %"
+    s = dataclasses.replace(
         s,
-        stiffness=_scale(s.stiffness, robot.K, case.stiffness_scale, Constant, Scaled),
-        motor_inertia=_scale(s.motor_inertia, robot.J, case.motor_inertia_scale, Constant, Scaled),
-        mass_scale=_scale(s.mass_scale, np.ones(nb), case.mass_scale, Constant, Scaled),
+        stiffness=_scaled(s.stiffness, robot.K, case.stiffness_scale),
+        motor_inertia=_scaled(s.motor_inertia, robot.J, case.motor_inertia_scale),
+        mass_scale=_scaled(s.mass_scale, np.ones(int(robot.links.n_bodies)), case.mass_scale),
     )
+    return s, variation, note, limit
 
 
-def build(case: Case):
-    """(robot, controller, observer, scenario) of a case."""
+def _gains(case: Case, robot, scenario) -> tuple[dict[str, float], Design | None]:
+    """ω_o, ω_c, λ: the case's (paper), or the design's for this robot and scenario with the
+    case's given gains evaluated instead of chosen."""
+    if case.gains == "paper":
+        return {"omega_o": case.omega_o, "omega_c": case.omega_c, "lam": case.lam}, None
+    d = design(robot, scheme="adrc" if case.scheme == "adrc" else "csmc", order=case.order, dt=case.dt,
+               scenario=scenario, discretization=case.discretization,
+               compensation=None if case.compensation == "none" else case.compensation,
+               omega_o=case.omega_o, omega_c=case.omega_c, lam=case.lam)
+    lam = d.lam if d.lam is not None else (float(paper.GAINS["lam"]) if case.lam is None else case.lam)
+    return {"omega_o": d.omega_o, "omega_c": d.omega_c, "lam": lam}, d
+
+
+def settings_of(case: Case, robot, scenario, gains: Mapping[str, float], design_: Design | None,
+                variation: str | None, limit: Any) -> dict[str, Any]:
+    """The settings ``metrics.json`` records for a run (JSON types): what ran, resolved."""
+    return _io.sanitize({
+        "robot": robot.name, "controller": case.scheme, "gains": case.gains, "observer_order": case.order,
+        "discretization": case.discretization, "omega_c": gains["omega_c"], "omega_o": gains["omega_o"],
+        "lam": gains["lam"], "anti_windup": case.anti_windup, "compensation": case.compensation,
+        "eta": case.eta, "phi": case.phi, "torque_limit": limit, "scenario": case.scenario,
+        "variation": variation, "amplitude": case.amplitude, "disturbance_scale": case.disturbance_scale,
+        "duration": scenario.duration, "dt": case.dt, "start": case.start, "log_every": case.log_every,
+        "substeps": case.substeps, "noise": case.noise_std, "quantization": case.quantization,
+        "seed": case.seed, "state_bound": case.state_bound, "K": robot.K.tolist(), "J": robot.J.tolist(),
+        "B": robot.B.tolist(), "design": None if design_ is None else design_.to_dict(),
+        "plant": case.plant, "compute_xi": case.compute_xi, "case_id": case.case_id,
+    })
+
+
+def build(case: Case) -> Setup:
+    """Everything the run of ``case`` needs: robot, controller, observer, scenario, design,
+    settings. Validates first: the per-joint fields against the robot
+    (:meth:`Case.check_robot`) and the log's size (:func:`flexjoint.rules.check_log_memory`).
+
+    Raises
+    ------
+    InvalidArgumentType
+        ``case`` is not a Case.
+    InvalidArgument
+        A per-joint field of the wrong length, a log that cannot fit in memory, a robot that
+        cannot be loaded (the loader's errors), the paper's absolute variation on a robot it
+        makes non-physical.
+    """
+    if not isinstance(case, Case):
+        raise InvalidArgumentType("case", f"expected a flexjoint.experiments.Case, got {type(case).__name__}")
     robot = robot_for(case)
-    ctl = paper.scheme(case.scheme).controller(
-        robot.n, omega_o=case.omega_o, omega_c=case.omega_c, order=case.order, lam=case.lam,
-        anti_windup=case.anti_windup, eta=case.eta, phi=case.phi)
-    obs = ctl.make_observer(robot.n, case.dt, case.discretization)
-    return robot, ctl, obs, _scenario(case, robot)
+    case.check_robot(robot)
+    rules.check_log_memory(robot.n, case.order + 4, case.steps, case.log_every)
+    scenario, variation, note, limit = _scenario(case, robot)
+    gains, d = _gains(case, robot, scenario)
+    controller = paper.scheme(case.scheme).controller(
+        robot.n, omega_o=gains["omega_o"], omega_c=gains["omega_c"], order=case.order, lam=gains["lam"],
+        anti_windup=case.anti_windup, eta=case.eta, phi=case.phi,
+        compensation=None if case.compensation == "none" else case.compensation)
+    observer = controller.make_observer(robot.n, case.dt, case.discretization)
+    return Setup(case, robot, controller, observer, scenario, d, variation, note,
+                 settings_of(case, robot, scenario, gains, d, variation, limit))
 
 
-def _metrics(case: Case, res) -> dict[str, float]:
-    from .. import metrics as mt
-
-    n = res.n
-    row: dict[str, float] = {}
-    t = np.asarray(res.t, float)
-    period = mt.sample_period(res) if t.size else case.dt * case.log_every
-    for w in case.metric_windows:
-        t0, t1 = w
-        if t.size:
-            i, it, cov = mt.integrate_abs_error(t, res.error, t0, t1, period=period)
-        ok = t.size > 0 and cov > 1e-9 * (t1 - t0)  # a window past the run's end is covered only to rounding
-        m = (t >= t0) & (t < t1)
-        sat = np.mean(res.tau_cmd[m] != res.tau[m], axis=0) if np.any(m) else np.full(n, np.nan)
-        for j in range(n):
-            row[column("iae", j, w)] = float(i[j]) if ok else np.nan
-            row[column("itae", j, w)] = float(it[j]) if ok else np.nan
-            row[column("sat", j, w)] = float(sat[j])
-    empty = np.full(n, np.nan)
-    last = mt.max_abs_error(res, 1.0) if t.size else empty
-    taumax = np.max(np.abs(res.tau_cmd), axis=0) if t.size else empty
-    chat = mt.chattering(res) if t.size else empty
-    for j in range(n):
-        row[column("max_abs_error_last_1s", j)] = float(last[j])
-        row[column("max_abs_tau_cmd", j)] = float(taumax[j])
-        row[column("chattering", j)] = float(chat[j])
-    row["t_end"] = float(t[-1] + period) if t.size else 0.0
-    return row
+def case_metrics(case: Case, result: SimulationResult) -> RunMetrics:
+    """The metrics of a case's run, on its :attr:`~Case.metric_windows`; ``metrics.json`` lists
+    the case's windows when it names them, else Table 2's (those the run reaches) for the paper
+    scenario, else the whole run — as ``flexjoint simulate`` always has."""
+    listed = "all" if case.windows is not None else "reached" if case.scenario == "paper" else "run"
+    return RunMetrics.compute(result, case.metric_windows, listed=listed)
 
 
-def run_case(case: Case, keep: bool = False) -> dict[str, Any] | tuple[dict[str, Any], Any]:
+def result_json(result: SimulationResult, metrics: RunMetrics, **extra: Any) -> dict[str, Any]:
+    """The ``metrics.json`` of a case's run: the metrics (:meth:`RunMetrics.to_json`), then
+    ``extra`` (``flexjoint simulate``: ``wall_time_total_s``, ``argv``), the settings
+    (``result.meta["settings"]``), the versions and the files of the set."""
+    return {**metrics.to_json(), **extra, "settings": _io.sanitize(result.meta.get("settings")),
+            "versions": _io.versions(), "files": {"result": "result.npz"}}
+
+
+def run_case(case: Case, keep: bool = False, *, progress: bool | None = False, setup: Setup | None = None,
+             errors: str = "row") -> dict[str, Any] | tuple[dict[str, Any], Any]:
     """Simulate one case; returns its row (and the SimulationResult when ``keep``).
 
-    The row holds ``case_id``, ``status`` (the simulator's "ok" / "diverged at …" / …, or "error"
-    when building or running the case raised), ``error`` (the exception, or ""), the metric
-    columns of the module docstring and ``wall_time_s`` (build + simulation + metrics, in this
-    process). Never raises for a bad case.
-    """
-    from ..simulate import simulate
+    Parameters
+    ----------
+    case : Case
+    keep : bool
+        Return ``(row, result)`` (the result None when the case raised).
+    progress : bool, optional
+        The simulator's progress bar (None: when stderr is a terminal).
+    setup : Setup, optional
+        ``build(case)`` when the caller already built it (``flexjoint simulate`` builds first, to
+        check and to warn before the run).
+    errors : {"row", "raise"}
+        A case that raises becomes an error row ("row", for sweeps), or the exception goes to the
+        caller ("raise", for ``flexjoint simulate``).
 
+    Returns
+    -------
+    dict or (dict, SimulationResult or None)
+        The row: ``case_id``, ``status`` (the simulator's "ok" / "diverged at …" / …, or
+        "error" when building or running the case raised), ``error`` (the exception, or ""),
+        the metric columns and ``wall_time_s`` (build + simulation + metrics, in this process).
+    """
+    if errors not in ("row", "raise"):
+        raise InvalidArgument("errors", f"must be 'row' or 'raise', got {errors!r}")
+    if setup is not None and setup.case != case:
+        raise InvalidArgument("setup", "was built for another case")
     t0 = time.perf_counter()
-    row: dict[str, Any] = {"case_id": case.case_id}
+    row: dict[str, Any] = {"case_id": case.case_id if isinstance(case, Case) else ""}
     result = None
     try:
-        robot, ctl, obs, sc = build(case)
-        result = simulate(robot, ctl, sc, observer=obs, log_every=case.log_every, noise_std=case.noise_std,
-                          seed=case.seed, progress=False)
+        s = setup if setup is not None else build(case)
+        result = simulate(s.robot, s.controller, s.scenario, observer=s.observer, dt=case.dt, start=case.start,
+                          substeps=case.substeps, log_every=case.log_every, noise_std=case.noise_std,
+                          quantization=case.quantization, seed=case.seed, state_bound=case.state_bound,
+                          on_divergence="stop", progress=progress, compute_xi=case.compute_xi)
+        result.meta["settings"] = s.settings
         row.update(status=result.status, error="")
-        row.update(_metrics(case, result))
+        row.update(case_metrics(case, result).row())
     except Exception as exc:  # a failed case is a row, not a crashed sweep
+        if errors == "raise":
+            raise
         tb = traceback.extract_tb(exc.__traceback__)
         where = f" ({tb[-1].filename.rsplit('/', 1)[-1]}:{tb[-1].lineno})" if tb else ""
         row.update(status="error", error=f"{type(exc).__name__}: {exc}{where}")

@@ -19,13 +19,9 @@ from typing import Any, Iterable
 import numpy as np
 
 from ..errors import OutputPathError, ResultFileError
-from .case import CASE_FIELDS, Case
+from .case import CASE_FIELDS, FIELD_KINDS, Case
 
 __all__ = ["ResultStore", "arrow_schema", "case_columns", "table_row", "table_columns", "read_results"]
-
-_STR_FIELDS = {"robot", "stiffness", "motor_inertia", "motor_damping", "lock", "scheme", "anti_windup",
-               "discretization", "scenario", "variation", "start", "windows"}
-_INT_FIELDS = {"order", "log_every", "seed"}
 
 
 def _text(v: Any) -> str:
@@ -39,15 +35,19 @@ def _text(v: Any) -> str:
 
 
 def case_columns(case: Case) -> dict[str, Any]:
-    """A case's fields as table scalars: tuples become comma-joined text ("" for None), None
-    numbers become NaN (``torque_limit``: unlimited; ``gravity``: the source's)."""
+    """A case's fields as table scalars, by their kind (:data:`~flexjoint.experiments.case.FIELD_KINDS`):
+    text fields as text (tuples comma-joined, "" for None: the source's spring data, an
+    unlimited torque, the default windows), None numbers as NaN (``gravity``: the source's;
+    ``omega_o``, ``omega_c``, ``lam``: the design's choice)."""
     out: dict[str, Any] = {}
     for k in CASE_FIELDS:
-        v = getattr(case, k)
-        if k in _STR_FIELDS:
+        v, kind = getattr(case, k), FIELD_KINDS[k]
+        if kind == "text":
             out[k] = _text(v)
-        elif k in _INT_FIELDS:
+        elif kind == "int":
             out[k] = int(v)
+        elif kind == "bool":
+            out[k] = bool(v)
         else:
             out[k] = float("nan") if v is None else float(v)
     return out
@@ -55,11 +55,12 @@ def case_columns(case: Case) -> dict[str, Any]:
 
 def arrow_schema(metric_columns: Iterable[str]):
     """The pyarrow schema of a results table with these metric columns."""
-    import pyarrow as pa
+    import pyarrow as pa  # optional heavy dependency of the tables, loaded when a store is made
 
+    kinds = {"text": pa.string(), "int": pa.int64(), "bool": pa.bool_(), "float": pa.float64()}
     fields = [pa.field("case_id", pa.string())]
     for k in CASE_FIELDS:
-        fields.append(pa.field(k, pa.string() if k in _STR_FIELDS else pa.int64() if k in _INT_FIELDS else pa.float64()))
+        fields.append(pa.field(k, kinds[FIELD_KINDS[k]]))
     fields += [pa.field("status", pa.string()), pa.field("error", pa.string())]
     fields += [pa.field(c, pa.float64()) for c in metric_columns]
     fields.append(pa.field("wall_time_s", pa.float64()))

@@ -22,7 +22,11 @@ from typing import Any
 
 import numpy as np
 
+from .. import columns
+from ..design import design, input_gain_margin
 from ..errors import InvalidArgument
+from .case import Case
+from .run import robot_for
 
 __all__ = ["STUDIES", "STUDY_KEYS", "study_path", "check_study", "render", "total_iae",
            "robustness_boundary", "stable"]
@@ -41,28 +45,23 @@ def study_path(name: str):
 
 
 def check_study(spec: dict[str, Any]) -> None:
-    """Fail early, with a clear message, when a study needs something this installation lacks."""
+    """The ``[study]`` table of a spec: ``name`` (optional) one of :data:`STUDIES`.
+
+    Raises
+    ------
+    InvalidArgument
+        Naming ``study.name``, with the valid names.
+    """
     name = spec.get("study", {}).get("name")
-    scen = set(spec.get("grid", {}).get("scenario", [])) | {spec.get("scenario", "paper")}
-    if "arm" in scen:
-        from .. import scenarios
-
-        if not hasattr(scenarios, "arm_scenario"):
-            raise InvalidArgument("scenario", "the 'arm' scenario needs flexjoint.scenarios.arm_scenario, "
-                                              "which this installation does not have yet")
-    if name == "tuning":
-        from .. import design
-
-        if not callable(getattr(design, "design", None)):
-            raise InvalidArgument("--study", "'tuning' marks the gains of flexjoint.design.design(), which this "
-                                             "installation does not have yet")
+    if name is not None and name not in STUDIES:
+        raise InvalidArgument("study.name", f"unknown study {name!r}; valid: {', '.join(STUDIES)} (or leave it "
+                                            "out for the generic summary)")
 
 
 def total_iae(table, windows=None) -> np.ndarray:
-    """Σ IAE over the joints and windows of each row (NaN windows skipped; NaN if none)."""
-    cols = [c for c in table.columns if c.startswith("iae_")]
-    if windows is not None:
-        cols = [c for c in cols if any(c.startswith(f"iae_{w}_") for w in windows)]
+    """Σ IAE over the joints and windows (labels, e.g. ``"0_10"``) of each row (NaN windows
+    skipped; NaN if none)."""
+    cols = columns.select(table.columns, "iae", windows)
     v = table[cols].to_numpy(float)
     s = np.nansum(v, axis=1)
     s[np.all(np.isnan(v), axis=1)] = np.nan
@@ -85,15 +84,11 @@ def _md(header, rows) -> str:
 
 
 def _windows(table) -> list[str]:
-    seen: dict[str, None] = {}
-    for c in table.columns:
-        if c.startswith("iae_"):
-            seen["_".join(c.split("_")[1:3])] = None
-    return list(seen)
+    return columns.windows_of(columns.select(table.columns, "iae"))
 
 
-def _joints(table) -> list[str]:
-    return sorted({c.rsplit("_", 1)[1] for c in table.columns if c.startswith("iae_")}, key=lambda q: int(q[1:]))
+def _joints(table) -> list[int]:
+    return columns.joints_of(columns.select(table.columns, "iae"))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -134,7 +129,7 @@ def render_generic(table) -> tuple[str, dict[str, Any]]:
 def stable(table, bound: float) -> np.ndarray:
     """A run counts as stable when it finished ("ok") with max |e| over its last second below
     ``bound`` [rad] on every joint."""
-    cols = [c for c in table.columns if c.startswith("max_abs_error_last_1s_")]
+    cols = columns.select(table.columns, "max_abs_error_last_1s")
     err = table[cols].to_numpy(float).max(axis=1)
     return (table["status"] == "ok").to_numpy() & (err < bound)
 
@@ -159,8 +154,6 @@ def robustness_boundary(r: np.ndarray, ok: np.ndarray) -> tuple[float, float]:
 def render_robustness(table, study: dict[str, Any]) -> tuple[str, dict[str, Any]]:
     """Heatmap of max |e| (last second) over (r, m), the simulated stable interval per m against
     the chain model's linear margin, and whether they agree within the grid step."""
-    from ..design import input_gain_margin
-
     bound = float(study.get("stable_error", 0.1))
     t = table.assign(r=1.0 / table["motor_inertia_scale"].to_numpy(float))
     rs = np.array(sorted(set(np.round(t["r"].to_numpy(), 12))))
@@ -168,7 +161,7 @@ def render_robustness(table, study: dict[str, Any]) -> tuple[str, dict[str, Any]
     step = float(np.max(np.diff(rs))) if rs.size > 1 else math.nan
     err = np.full((len(ms), rs.size), np.nan)
     okm = np.zeros((len(ms), rs.size), bool)
-    cols = [c for c in t.columns if c.startswith("max_abs_error_last_1s_")]
+    cols = columns.select(t.columns, "max_abs_error_last_1s")
     flags = stable(t, bound)
     for k, (_, row) in enumerate(t.iterrows()):
         i, j = ms.index(int(row["order"])), int(np.argmin(np.abs(rs - row["r"])))
@@ -229,10 +222,10 @@ def montecarlo_summary(table, quantiles=(0.05, 0.25, 0.5, 0.75, 0.95)):
     for s in dict.fromkeys(table["scheme"]):
         sub = table[(table["scheme"] == s) & (table["status"] == "ok")]
         for w in _windows(table):
-            for q in _joints(table):
-                v = sub[f"iae_{w}_{q}"].to_numpy(float)
+            for j in _joints(table):
+                v = sub[columns.Column("iae", j, w).name].to_numpy(float)
                 v = v[np.isfinite(v)]
-                rec = {"scheme": s, "window": w.replace("_", "–"), "joint": q, "runs": int(v.size),
+                rec = {"scheme": s, "window": w.replace("_", "–"), "joint": f"q{j + 1}", "runs": int(v.size),
                        "failed": int(((table["scheme"] == s) & (table["status"] != "ok")).sum())}
                 for p in quantiles:
                     rec[f"q{round(100 * p):02d}"] = float(np.quantile(v, p)) if v.size else math.nan
@@ -254,16 +247,17 @@ def render_montecarlo(table, study: dict[str, Any]) -> tuple[str, dict[str, Any]
     fig = _figure(3.2 * len(ws), 2.8 * len(js))
     axes = np.atleast_2d(fig.subplots(len(js), len(ws), squeeze=False))
     schemes = list(dict.fromkeys(table["scheme"]))
-    for a, q in enumerate(js):
+    for a, j in enumerate(js):
         for b, w in enumerate(ws):
             ax = axes[a, b]
             data = []
             for s in schemes:
-                v = table[(table["scheme"] == s) & (table["status"] == "ok")][f"iae_{w}_{q}"].to_numpy(float)
+                ok = table[(table["scheme"] == s) & (table["status"] == "ok")]
+                v = ok[columns.Column("iae", j, w).name].to_numpy(float)
                 data.append(v[np.isfinite(v)])
             ax.boxplot(data, tick_labels=schemes)
             ax.set_yscale("log")
-            ax.set_title(f"IAE {q}, {w.replace('_', '–')} s", fontsize=9)
+            ax.set_title(f"IAE q{j + 1}, {w.replace('_', '–')} s", fontsize=9)
             ax.grid(True, lw=0.3)
     return text, {"montecarlo_iae.png": fig}, summ
 
@@ -272,20 +266,13 @@ def render_montecarlo(table, study: dict[str, Any]) -> tuple[str, dict[str, Any]
 # tuning
 
 
-def _design_choice(table) -> tuple[float, float] | None:
-    from .. import design as dz
-    from .case import Case
-    from .run import robot_for
-
+def _design_choice(table) -> tuple[float, float]:
+    """ω_o, ω_c of :func:`flexjoint.design.design` for the table's robot (its first row's)."""
     row = table.iloc[0]
     case = Case(robot=row["robot"], stiffness=_tuple(row["stiffness"]), motor_inertia=_tuple(row["motor_inertia"]),
                 motor_damping=_tuple(row["motor_damping"]), lock=tuple(x for x in row["lock"].split(",") if x))
-    d = dz.design(robot_for(case))
-    get = (lambda k: d[k]) if isinstance(d, dict) else (lambda k: getattr(d, k))
-    try:
-        return float(np.max(get("omega_o"))), float(np.max(get("omega_c")))
-    except (KeyError, AttributeError):
-        return None
+    d = design(robot_for(case))
+    return float(d.omega_o), float(d.omega_c)
 
 
 def _tuple(text: str):
@@ -300,7 +287,7 @@ def render_tuning(table, study: dict[str, Any]) -> tuple[str, dict[str, Any]]:
     scen = list(dict.fromkeys(table["scenario"]))
     fig = _figure(5.0 * len(scen), 4.0)
     axes = np.atleast_1d(fig.subplots(1, len(scen), squeeze=False)[0])
-    cols = [c for c in table.columns if c.startswith("max_abs_error_last_1s_")]
+    cols = columns.select(table.columns, "max_abs_error_last_1s")
     lines = []
     for ax, s in zip(axes, scen):
         grid = np.full((len(ocs), len(oos)), np.nan)
@@ -314,15 +301,14 @@ def render_tuning(table, study: dict[str, Any]) -> tuple[str, dict[str, Any]]:
         ax.set_ylabel("ω_c [rad/s]")
         ax.set_title(f"{s} scenario: log10 max |e| last 1 s (blank: failed)", fontsize=9)
         fig.colorbar(im, ax=ax)
-        if choice is not None:
-            x = np.interp(choice[0], oos, range(len(oos)))
-            y = np.interp(choice[1], ocs, range(len(ocs)))
-            ax.plot([x], [y], marker="*", color="red", ms=14, label="design()")
-            ax.legend(fontsize=7)
+        x = np.interp(choice[0], oos, range(len(oos)))
+        y = np.interp(choice[1], ocs, range(len(ocs)))
+        ax.plot([x], [y], marker="*", color="red", ms=14, label="design()")
+        ax.legend(fontsize=7)
         i, j = np.unravel_index(np.nanargmin(grid), grid.shape) if np.isfinite(grid).any() else (None, None)
         if i is not None:
             lines.append(f"- {s}: smallest max |e| {grid[i, j]:.3g} rad at ω_o = {oos[j]:g}, ω_c = {ocs[i]:g}.")
-    lines.append("- design(): " + (f"ω_o = {choice[0]:g}, ω_c = {choice[1]:g}" if choice else "no ω_o/ω_c given"))
+    lines.append(f"- design(): ω_o = {choice[0]:g}, ω_c = {choice[1]:g}")
     return "## Tuning grid\n\n" + "\n".join(lines) + "\n", {"tuning.png": fig}
 
 
