@@ -22,7 +22,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-__all__ = ["binomial", "hurwitz_check", "ObserverGains", "ControllerGains"]
+__all__ = ["binomial", "hurwitz_check", "ObserverGains", "ControllerGains", "DISCRETIZATIONS"]
+
+#: How a GPIO's continuous design (these gains) becomes the sampled observer
+#: (:func:`flexjoint.observers.discretize`): exact zero-order hold, forward Euler, or the matched
+#: discretization (poles mapped by e^{λ dt}). Defined here, with the gains and without the
+#: observer's compiled code, so the command line can offer the names without loading it.
+DISCRETIZATIONS = ("zoh", "euler", "matched")
 
 
 def binomial(order: int, bandwidth: ArrayLike) -> np.ndarray:

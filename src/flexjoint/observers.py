@@ -59,7 +59,7 @@ from .gains import ObserverGains
 __all__ = ["GPIO", "ESO", "GPIOEstimates", "discretize", "gpio_step", "DISCRETIZATIONS"]
 
 #: Accepted ``discretization`` names.
-DISCRETIZATIONS = ("zoh", "euler", "matched")
+from .gains import DISCRETIZATIONS  # noqa: E402  (the names live with the gains: see there)
 
 
 class GPIOEstimates(NamedTuple):

@@ -40,7 +40,7 @@ import numpy as np
 
 from .. import _io, paper, rules
 from ..errors import EXIT_OK, EXIT_RUN_FAILED
-from ..observers import DISCRETIZATIONS
+from ..gains import DISCRETIZATIONS
 from ..scenarios import SCENARIOS, STARTS
 from ._robot_args import (add_robot_arguments, floats, nonnegative_float, nonnegative_int, positive_float,
                           positive_int, robot_errors)

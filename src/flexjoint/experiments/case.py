@@ -23,6 +23,8 @@ fields that were defaulted, so ``case.replace(robot="ur5")`` gets ur5's scenario
 
 The :attr:`Case.case_id` is a hash of the canonical JSON of the resolved fields, the same in
 every process, on every machine and in every result file.
+
+(A little over 600 lines: the field checks are the definition of a case and stay beside it.)
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
 from .. import paper, rules
 from ..errors import InvalidArgument, InvalidArgumentType
 from ..loading import TWO_LINK_URDF
-from ..observers import DISCRETIZATIONS
+from ..gains import DISCRETIZATIONS
 from ..scenarios import SCENARIOS, STARTS
 
 __all__ = ["Case", "Plan", "CASE_FIELDS", "FIELD_KINDS", "SCENARIOS", "VARIATIONS", "DISCRETIZATIONS",
