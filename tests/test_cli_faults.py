@@ -145,6 +145,10 @@ SIMULATE_BAD = [
     (["--controller", "smc", "--eta", "0"], "--eta"),
     (["--stiffness", "0"], "--stiffness"),
     (["--motor-damping", "0.9,-0.1"], "--motor-damping"),
+    (["--controller", "smc", "--compensation", "model"], "--compensation"),
+    (["--scenario", "arm", "--variation", "paper"], "--variation"),  # the paper scenario's only
+    (["--scenario", "none", "--disturbance-scale", "2"], "--disturbance-scale"),
+    (["--lock", "joint1", "joint1"], "--lock"),
     (["--robot", "ur5"], "--stiffness"),  # no spring–motor data: the options, not load(...)
     (["--robot", "ur55"], "ur55"),
     (["--robot", "no/such/arm.urdf"], "arm.urdf"),

@@ -229,3 +229,60 @@ def test_rectangle_rule_ignores_a_nan_sample_outside_the_window():
     assert iae == pytest.approx(0.2, rel=1e-15, abs=1e-16)  # a few roundings of 0.1-multiples
     assert itae == pytest.approx(0.0375, rel=1e-14)
     assert covered == pytest.approx(0.25, rel=1e-15)
+
+
+# ----------------------------------------------------------------------------------------------
+# RunMetrics: one object, the table row and metrics.json
+
+
+def test_run_metrics_row_and_json_are_one_computation():
+    """A 3 s run logged every 5 ms with a clipped torque: the row's IAE/ITAE per window equal
+    ``integrate_abs_error`` on the samples and metrics.json's windows; the row has all three of
+    Table 2's windows (NaN past the run's end) while metrics.json lists the one the run reaches;
+    the saturated share equals the fraction of samples with τ_cmd ≠ τ counted directly."""
+    from flexjoint.columns import column
+
+    dt, every = 1e-3, 5
+    t = np.arange(0.0, 3.0 - 1e-12, dt * every)
+    e = _errors(t)
+    cmd = np.column_stack((3 * np.sin(t), np.cos(t)))
+    res = _result(t, e, cmd.copy(), dt, every)  # τ_cmd = cmd; τ (applied) clipped below
+    res.tau[:] = np.clip(cmd, -2.0, 2.0)  # joint 1 saturates where |3 sin t| > 2
+    m = mt.RunMetrics.compute(res, "paper")
+    row, js = m.row(), m.to_json()
+    assert js == mt.metrics(res, windows="paper")
+    assert [w["t0"] for w in js["windows"]] == [0.0]  # listed: the windows the run reaches
+    want_i, want_w, _ = mt.integrate_abs_error(t, e, 0.0, 10.0, period=dt * every)
+    for j in range(2):
+        assert row[column("iae", j, (0.0, 10.0))] == want_i[j] == js["windows"][0]["iae"][j]
+        assert row[column("itae", j, (0.0, 10.0))] == want_w[j] == js["windows"][0]["itae"][j]
+        assert math.isnan(row[column("iae", j, (10.0, 30.0))]) and math.isnan(row[column("itae", j, (30.0, 50.0))])
+        assert math.isnan(row[column("sat", j, (10.0, 30.0))])  # no sample in that window
+    sat = np.count_nonzero(np.abs(3 * np.sin(t)) > 2.0) / t.size
+    assert row[column("sat", 0, (0.0, 10.0))] == pytest.approx(sat, abs=0.5 / t.size) and sat > 0.1
+    assert row[column("sat", 1, (0.0, 10.0))] == 0.0
+    assert js["saturated_fraction"][0] == row[column("sat", 0, (0.0, 10.0))]
+    assert row["t_end"] == js["t_end"] and row[column("max_abs_tau_cmd", 0)] == np.abs(cmd[:, 0]).max()
+    assert [row[column("max_abs_error_last_1s", j)] for j in range(2)] == js["max_abs_error_last"]
+    assert [row[column("chattering", j)] for j in range(2)] == js["chattering_index"]
+
+
+def test_run_metrics_listings_and_an_empty_run():
+    t = np.arange(0.0, 1.0, 0.01)
+    res = _result(t, _errors(t), np.zeros((t.size, 2)), 0.01)
+    whole = mt.RunMetrics.compute(res)  # no windows: metrics.json lists the whole run
+    assert whole.row().keys() >= {"t_end", "chattering_q1"} and not any(k.startswith("iae") for k in whole.row())
+    w = whole.to_json()["windows"]
+    assert len(w) == 1 and (w[0]["t0"], w[0]["t1"]) == (0.0, pytest.approx(1.0))
+    assert w[0]["iae"] == whole.to_json()["iae"]
+    given = mt.RunMetrics.compute(res, [(0.0, 0.5), (2.0, 3.0)])  # explicit: all listed, unreached null
+    assert [x["t0"] for x in given.to_json()["windows"]] == [0.0, 2.0]
+    assert given.to_json()["windows"][1]["iae"] == [None, None]
+    with pytest.raises(ValueError, match="listed"):
+        mt.RunMetrics.compute(res, listed="some")
+    with pytest.raises(ValueError, match="1 s"):
+        mt.RunMetrics.compute(res, last=2.0).row()
+    empty = mt.RunMetrics.compute(_result(t[:0], _errors(t[:0]), np.zeros((0, 2)), 0.01), [(0.0, 1.0)])
+    row = empty.row()
+    assert row["t_end"] == 0.0 and all(math.isnan(v) for k, v in row.items() if k != "t_end")
+    assert empty.to_json()["windows"] == [] and empty.to_json()["iae"] is None

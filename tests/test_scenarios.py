@@ -151,3 +151,46 @@ def test_scenario_validation():
         Scenario(ref, mass_scale=Constant([1.0, 1.0, 1.0])).sample([0.0], fake_robot())
     with pytest.raises(ValueError, match="n=3"):
         Scenario(ref).sample([0.0], fake_robot(n=3))
+
+
+# ----------------------------------------------------------------------------------------------
+# the one reading of a torque-limit setting; the arm scenario's amplitude
+
+
+def test_torque_limit_of_reads_every_form():
+    import flexjoint
+    from flexjoint.errors import InvalidArgument
+    from flexjoint.scenarios import effort_limits, torque_limit_of
+
+    robot = flexjoint.load()  # the URDF two-link: effort limits on both joints
+    eff = effort_limits(robot)
+    assert np.all(np.isfinite(eff))
+    np.testing.assert_array_equal(torque_limit_of(robot, "urdf"), eff)
+    assert torque_limit_of(robot, None) is None
+    assert torque_limit_of(robot, 0) is None and torque_limit_of(robot, [0, 0]) is None  # 0: unlimited
+    assert torque_limit_of(robot, 50) == 50.0 and isinstance(torque_limit_of(robot, 50), float)
+    assert torque_limit_of(robot, [100, 0]) == [100.0, np.inf]  # a 0 entry: that joint unlimited
+    assert torque_limit_of(flexjoint.load("paper-printed"), "urdf") is None  # a closed form has no efforts
+    with pytest.raises(InvalidArgument, match="urdf"):
+        torque_limit_of(robot, "max")
+
+
+def test_arm_scenario_amplitude_replaces_the_range_rule():
+    import flexjoint
+    from flexjoint.errors import InvalidArgument
+    from flexjoint.scenarios import arm_scenario, joint_limits
+
+    robot = flexjoint.load()
+    lo, hi = joint_limits(robot)
+    t = np.linspace(0.0, 6.0, 13)
+    pattern = np.column_stack((np.sin(t), 0.5 * np.sin(t) + 0.5 * np.sin(1.5 * t)))
+    for amplitude in (0.05, [0.05, -0.2]):
+        sc = arm_scenario(robot, amplitude=amplitude, duration=1.0)
+        want = 0.5 * (lo + hi) + np.broadcast_to(amplitude, (2,)) * pattern
+        np.testing.assert_allclose(sc.reference(t), want, rtol=0, atol=4 * EPS * np.abs(want).max())
+    default = arm_scenario(robot, duration=1.0).reference(t)
+    np.testing.assert_allclose(default, 0.5 * (lo + hi) + np.minimum(0.1 * (hi - lo), 0.5) * pattern,
+                               rtol=0, atol=4 * EPS * np.abs(default).max())
+    for bad in ([0.1, 0.2, 0.3], np.nan):
+        with pytest.raises(InvalidArgument, match="amplitude"):
+            arm_scenario(robot, amplitude=bad)

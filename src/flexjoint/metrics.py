@@ -39,6 +39,12 @@ Other quantities
     the loop accumulates at every control period (:func:`chattering`), so it does not depend on
     ``log_every``; results without it fall back to the logged samples
     (:func:`flexjoint.controllers.chattering_index`, a lower bound when decimated).
+
+One object, two presentations
+    :class:`RunMetrics` computes all of the above once per run; :meth:`RunMetrics.to_json` is
+    the ``metrics.json`` dict (:func:`metrics`) and :meth:`RunMetrics.row` the metric columns of
+    a results table (names: :mod:`flexjoint.columns`). The module is a little over 600 lines
+    because the quadrature, the result-level quantities and that object are one topic.
 """
 
 from __future__ import annotations
