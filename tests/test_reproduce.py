@@ -18,7 +18,9 @@ from flexjoint import cli, paper, report
 from flexjoint.errors import InvalidArgument
 from flexjoint.experiments import LocalExecutor
 from flexjoint.experiments.engine import RunSet
+from flexjoint.experiments.findings import findings
 from flexjoint.experiments.reproduce import compute, reproduce_plan
+from flexjoint.report._format import num
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 KEYS = {"plant", "scheme", "window", "iae", "itae", "paper_iae", "paper_itae"}
@@ -35,7 +37,7 @@ def rep():
 @pytest.fixture(scope="module")
 def out(rep, tmp_path_factory):
     d = tmp_path_factory.mktemp("repro")
-    report.write(report.render(rep), d)
+    report.write(report.render(findings(rep)), d)
     return d
 
 
@@ -129,7 +131,7 @@ def test_report_says_where_numbers_come_from(out):
 
 
 def _cell(iae: float) -> str:
-    return report._f(iae)
+    return num(iae)
 
 
 def test_report_numbers_follow_the_results(rep):
@@ -138,16 +140,16 @@ def test_report_numbers_follow_the_results(rep):
     faithful = rep.plan.main[("printed", "proposed")]
     col = "iae_0_10_q1"
     old = float(rep.row(faithful)[col])
-    md = report.render(rep, images=False)["report.md"]
+    md = report.render(findings(rep), images=False)["report.md"]
     assert f"| proposed | 0–10 s | {_cell(old)} / 0.0839" in md
     table = rep.runs.table.copy()
     table.loc[table["case_id"] == faithful.case_id, col] = 3.0 * old
     changed = replace(rep, runs=RunSet(rep.runs.plan, table, rep.runs.results, rep.runs.executor))
-    md2 = report.render(changed, images=False)["report.md"]
+    md2 = report.render(findings(changed), images=False)["report.md"]
     assert f"| proposed | 0–10 s | {_cell(3.0 * old)} / 0.0839" in md2
     assert f"| faithful (as Table 2) | csmc m=5 ω_o=40 matched start=rest var=paper τmax=100 | [{_cell(3.0 * old)}," in md2
     # the investigation's J minimum comes from the scenario: 23.6 s is where 0.2 sin(0.2 t) is lowest
-    t_min = rep.analysis["t"][np.argmin(rep.analysis["J_printed"][:, 0])]
+    t_min = rep.analysis.t[np.argmin(rep.analysis.plants["printed"].J[:, 0])]
     assert abs(t_min - 1.5 * math.pi / 0.2) < 0.1  # sin(0.2 t) = −1 at t = 7.5π ≈ 23.56 s; 0.1 s grid
     assert f"at t = {t_min:.1f} s" in md
 

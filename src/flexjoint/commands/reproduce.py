@@ -65,14 +65,15 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 
 def run(args: argparse.Namespace) -> int:
-    """Plan, compute (every run, then the analysis), render, write; returns the exit code (0, or
-    3 if a main run stopped early or raised)."""
+    """Plan, compute (every run, then the analysis), find, render, write; returns the exit code
+    (0, or 3 if a main run stopped early or raised)."""
+    # lazy: the simulator, pandas and matplotlib load only when the command runs (CLI start-up)
     from .. import report
+    from .._io import check_output_dir
     from ..errors import EXIT_OK, EXIT_RUN_FAILED
     from ..experiments import make_executor
+    from ..experiments.findings import findings
     from ..experiments.reproduce import compute, reproduce_plan
-
-    from .._io import check_output_dir
 
     plants = ("printed", "physical") if args.plant == "both" else (args.plant,)
     check_output_dir(args.out, "--out")  # before any run: a file in the way, no permission
@@ -96,10 +97,10 @@ def run(args: argparse.Namespace) -> int:
                   file=sys.stderr, flush=True)
     with make_executor(args.jobs, args.scheduler, args.dask_local) as ex:
         rep = compute(rp, ex, progress=False, on_row=echo, command=command)
-    files = report.render(rep)
+    found = findings(rep)
+    files = report.render(found)
     report.write(files, args.out)
     if not args.quiet:
         print(f"wrote {len(files)} files to {args.out}/ in {time.perf_counter() - t0:.1f} s "
               f"(report: {args.out}/report.md)", file=sys.stderr)
-    bad = [c for c in rp.main.values() if rep.row(c)["status"] != "ok"]
-    return EXIT_RUN_FAILED if bad else EXIT_OK
+    return EXIT_RUN_FAILED if any(not run.ok for run in found.main.values()) else EXIT_OK
