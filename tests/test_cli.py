@@ -33,8 +33,10 @@ def test_cli_info(capsys):
     assert "shoulder_pan_joint" in out and "--stiffness" in out
     assert cli_main(["info", "ur5", "--stiffness", "1000", "--motor-inertia", "0.5", "--motor-damping", "1"]) == 0
     assert "[1000, 1000, 1000, 1000, 1000, 1000]" in capsys.readouterr().out
-    assert cli_main(["info", "kinova"]) == 1
-    assert "lock" in capsys.readouterr().err
+    assert cli_main(["info", "kinova"]) == 0  # continuous joints: revolute without limits
+    assert "joint kinds:   continuous, revolute" in capsys.readouterr().out
+    assert cli_main(["info", "hector"]) == 1
+    assert "no movable joints" in capsys.readouterr().err
 
 
 def test_cli_info_rejects_an_impossible_urdf(tmp_path, capsys):

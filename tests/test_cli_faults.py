@@ -173,11 +173,18 @@ def test_huge_duration_names_the_size(tmp_path, capsys):
     assert code == EXIT_BAD_INPUT and "GB" in err and "1e+304 control periods" in err
 
 
-def test_panda_lock_hint_is_the_option(capsys):
-    code, _, err = run(["simulate", *TINY, "--robot", "panda", "--stiffness", "1000",
+def test_lock_hint_is_the_option(tmp_path, capsys):
+    """A joint flexjoint cannot model (planar) is refused naming the --lock that removes it."""
+    path = tmp_path / "planar.urdf"
+    path.write_text(
+        '<?xml version="1.0"?><robot name="planar"><link name="base"/>'
+        '<link name="l1"><inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" '
+        'izz="0.1"/></inertial></link><joint name="slide" type="planar"><parent link="base"/>'
+        '<child link="l1"/><axis xyz="0 0 1"/></joint></robot>')
+    code, _, err = run(["simulate", *TINY, "--robot", str(path), "--stiffness", "1000",
                         "--motor-inertia", "0.5", "--motor-damping", "1"], capsys)
     assert code == EXIT_BAD_INPUT
-    assert_one_line_error(err, "simulate", "--lock panda_finger_joint1 panda_finger_joint2")
+    assert_one_line_error(err, "simulate", "--lock slide")
     assert "lock=(" not in err and "flexjoint.load" not in err
 
 
@@ -249,7 +256,7 @@ INFO_BAD = [
     (["ur55"], "ur55"),
     (["missing/arm.urdf"], "arm.urdf"),
     (["--gravity", "nan"], "--gravity"),
-    (["kinova"], "--lock"),
+    (["hector"], "hector"),
 ]
 
 

@@ -105,23 +105,12 @@ def test_floating_base(tmp_path):
         flexjoint.load(path, **SPRING)
 
 
-def test_continuous_joints_kinova_names_them_and_suggests_lock():
-    with pytest.raises(ValueError) as info:
-        flexjoint.load("kinova", **SPRING)
-    msg = str(info.value)
-    for name in ("j2s6s200_joint_1", "j2s6s200_joint_4", "j2s6s200_joint_6"):
-        assert name in msg
-    assert "continuous" in msg and "nq=2, nv=1" in msg
-    assert "lock=('j2s6s200_joint_1', 'j2s6s200_joint_4', 'j2s6s200_joint_6')" in msg
-    # ... and the suggestion works
-    locked = flexjoint.load("kinova", lock=("j2s6s200_joint_1", "j2s6s200_joint_4", "j2s6s200_joint_6"), **SPRING)
-    assert locked.n == 3
-
-
-def test_continuous_joint_in_a_urdf(tmp_path):
+def test_continuous_joint_in_a_urdf_loads_as_revolute(tmp_path):
+    """A continuous joint is a revolute joint without limits (tests/test_joints.py checks its
+    dynamics); a joint of another kind is still refused with the lock that removes it."""
     path = write_urdf(tmp_path, joint("spin", "continuous", "base", "l1") + joint("j2", "revolute", "l1", "l2"))
-    with pytest.raises(ValueError, match=r"'spin' \(JointModelRUBZ, nq=2, nv=1\).*lock=\('spin',\)"):
-        flexjoint.load(path, **SPRING)
+    robot = flexjoint.load(path, **SPRING)
+    assert robot.joint_kinds == ("continuous", "revolute") and robot.links.model.nq == 2
 
 
 def test_planar_joint(tmp_path):
@@ -139,10 +128,13 @@ def test_spherical_joint():
         PinocchioLinks(model)
 
 
-def test_mimic_joint_not_locked():
-    with pytest.raises(ValueError, match="'panda_finger_joint2' mimics 'panda_finger_joint1'") as info:
-        flexjoint.load("panda", **SPRING)
-    assert "lock=('panda_finger_joint1', 'panda_finger_joint2')" in str(info.value)
+def test_a_mimic_joint_is_not_refused(tmp_path):
+    """A mimic joint is locked with the joint it mimics (tests/test_joints.py), not refused."""
+    path = write_urdf(tmp_path, joint("a", "revolute", "base", "l1") + joint("b", "revolute", "l1", "l2")
+                      + joint("c", "revolute", "l2", "l3", '<mimic joint="b"/>'))
+    with pytest.warns(flexjoint.errors.ModelWarning, match="locked b = 0, c = 0 \\(mimics 'b'\\)"):
+        robot = flexjoint.load(path, **SPRING)
+    assert robot.joint_names == ("a",)
 
 
 def test_lock_unknown_joint():

@@ -161,8 +161,7 @@ IMPOSSIBLE = [
     ("mass text", dict(mass="heavy"), ("link1", "mass value=\"heavy\"", "finite number")),
     ("inertia entry text", dict(iyy="0.1kg"), ("link1", "inertia iyy", "finite number")),
     ("zero mass moving", dict(mass="0", ixx="0", iyy="0", izz="0"), ("joint1", "moves no mass")),
-    ("inertia not positive semi-definite", dict(ixx="-0.1"), ("joint1", "not positive semi-definite")),
-    ("triangle inequality", dict(ixx="0.01", iyy="0.01", izz="1"), ("joint1", "triangle inequality")),
+    ("inertia not positive semi-definite", dict(ixx="-0.1"), ("link1", "is not positive semi-definite")),
     ("zero axis", dict(axis="0 0 0"), ("joint1", "zero-length axis")),
     ("non-finite axis", dict(axis="0 inf 1"), ("joint1", "axis xyz", "finite numbers")),
     ("short axis", dict(axis="0 1"), ("joint1", "axis xyz", "3 finite numbers")),
@@ -171,7 +170,7 @@ IMPOSSIBLE = [
      ("link2", "child of two joints", "joint2", "joint3", "loop")),
     ("unknown child link", dict(extra=_joint("joint2", "link1", "link9")), ("joint2", "link9")),
     ("singular M", dict(extra=_POINT_LINK2 + _joint("joint2", "link1", "link2", axis="1 0 0")),
-     ("mass matrix", "singular", "joint2")),
+     ("mass matrix", "singular", "joint 'joint2' moves no inertia", "no inertia of its own", "lock=('joint2',)")),
 ]
 
 
@@ -222,3 +221,98 @@ def test_example_robot_data_arms_pass_the_checks():
     for name in ("two-link", "ur5", "ur10", "z1", "xarm7", "so100"):
         assert load_links(name).n >= 2
     assert load_links("panda", lock=("panda_finger_joint1", "panda_finger_joint2")).n == 7
+
+
+# ---------------------------------------------------------------------------------------------
+# a singular M, joints that move no mass, no movable joint
+# ---------------------------------------------------------------------------------------------
+
+
+def test_singular_mass_matrix_names_the_joint_and_the_lock_that_fixes_it(tmp_path):
+    """A wrist turning a point mass about an axis through it: M is singular everywhere; the message
+    names that joint (and no other), says it carries no inertia of its own, and its suggested lock
+    loads the arm."""
+    from arm_urdfs import point_mass_wrist
+
+    path = point_mass_wrist(tmp_path)
+    with pytest.raises(InvalidModel) as info:
+        load_links(path)
+    msg = str(info.value)
+    for word in ("singular at the neutral configuration", "joint 'wrist' moves no inertia there",
+                 "carries no inertia of its own", "lock=('wrist',) makes M regular"):
+        assert word in msg, (word, msg)
+    assert "'j1'" not in msg and "'j2'" not in msg
+    assert load_links(path, lock=("wrist",)).n == 2
+
+
+def test_singular_mass_matrix_message_for_the_command_line(tmp_path, capsys):
+    from arm_urdfs import point_mass_wrist
+
+    from flexjoint.cli import main as cli_main
+
+    assert cli_main(["info", str(point_mass_wrist(tmp_path))]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--lock wrist makes M regular" in err[0] and "lock=(" not in err[0]
+
+
+def test_joints_that_move_no_mass_are_locked_without_changing_the_dynamics(rng):
+    """bravo7_gripper's fingers have no <inertial>: their rows and columns of M are zero, so
+    locking them leaves M, G of the six arm joints exactly as in the full model."""
+    import pinocchio as pin
+
+    from flexjoint.errors import ModelWarning
+    from flexjoint.joints import revolute_for_continuous
+
+    with pytest.warns(ModelWarning, match="locked bravo_finger1_joint, bravo_finger2_joint: they move no mass"):
+        links = load_links("bravo7_gripper")
+    assert links.n == 6 and dict(links.auto_locked) == {"bravo_finger1_joint": "moves no mass",
+                                                         "bravo_finger2_joint": "moves no mass"}
+    full = revolute_for_continuous(pin.buildModelFromUrdf(str(links.urdf_path)))
+    keep = [full.getJointId(name) - 1 for name in links.joint_names]
+    drop = [full.getJointId(name) - 1 for name in links.auto_locked]
+    for _ in range(5):
+        q = np.zeros(full.nq)
+        q[keep] = rng.uniform(-1, 1, 6)
+        M = pin.crba(full, full.createData(), q)
+        M = np.triu(M) + np.triu(M, 1).T
+        assert np.all(M[drop] == 0.0)
+        np.testing.assert_allclose(links.mass_matrix(q[keep]), M[np.ix_(keep, keep)], rtol=1e-14, atol=1e-16)
+        G = pin.computeGeneralizedGravity(full, full.createData(), q)
+        np.testing.assert_allclose(links.gravity(q[keep]), G[keep], rtol=1e-14, atol=1e-14)
+
+
+def test_no_movable_joints_is_a_clear_refusal():
+    with pytest.raises(InvalidModel, match="URDF 'hector' has no movable joints .*revolute, continuous or prismatic"):
+        load_links("hector")
+
+
+#: The names of `flexjoint info --list` that stay refused, and why (the words of the message).
+REFUSED = {
+    "hector": "no movable joints",
+    "iris": "no movable joints",
+    "icub": "lock=('neck_yaw',) makes M regular",  # a point-mass head on the neck's yaw axis
+}
+
+
+def test_every_listed_robot_loads_with_only_spring_data():
+    """The floor of "any arm as it comes": every name offered loads with K, J, B alone (continuous
+    joints, mimic grippers, CAD-rounded inertias, massless fingers and all), except those of
+    :data:`REFUSED`, each with its reason."""
+    import warnings
+
+    from flexjoint.errors import ModelWarning
+
+    refused = {}
+    for name in available_robots():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ModelWarning)
+            try:
+                robot = flexjoint.load(name, stiffness=1000, motor_inertia=0.5, motor_damping=1)
+            except (ValueError, FileNotFoundError) as exc:
+                refused[name] = str(exc)
+                continue
+        model = getattr(robot.links, "model", None)  # the closed forms have none
+        assert robot.n >= 1 and (model is None or model.nq == robot.n)
+    assert sorted(refused) == sorted(REFUSED), refused
+    for name, words in REFUSED.items():
+        assert words in refused[name], (name, refused[name])

@@ -558,11 +558,15 @@ def test_bad_input(spatial, spatial_flat):
     ball.appendBodyToJoint(j, pin.Inertia.FromSphere(1.0, 0.1), pin.SE3.Identity())
     with pytest.raises(ValueError, match="lock"):
         symbolic.link_dynamics(ball)
-    cont = pin.Model()
-    j = cont.addJoint(0, pin.JointModelRUBZ(), pin.SE3.Identity(), "wheel")
-    cont.appendBodyToJoint(j, pin.Inertia.FromSphere(1.0, 0.1), pin.SE3.Identity())
-    with pytest.raises(ValueError, match="lock"):
-        symbolic.link_dynamics(cont)
+    # a continuous joint (nq = 2) is a revolute joint without limits: taken as the RZ joint it is
+    cont, rev = pin.Model(), pin.Model()
+    for model, jm in ((cont, pin.JointModelRUBZ()), (rev, pin.JointModelRZ())):
+        j = model.addJoint(0, jm, pin.SE3(np.eye(3), np.array([0.1, 0.0, 0.0])), "wheel")
+        model.appendBodyToJoint(j, pin.Inertia(1.0, np.array([0.2, 0.0, 0.0]), np.diag([0.01, 0.02, 0.03])),
+                                pin.SE3.Identity())
+    q, qd = np.array([2.5]), np.array([0.7])
+    for x, y in zip(symbolic.link_dynamics(cont).numeric()(q, qd), symbolic.link_dynamics(rev).numeric()(q, qd)):
+        np.testing.assert_array_equal(x, y)
 
 
 def test_simplify_two_link_keeps_values(rng):

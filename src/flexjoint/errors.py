@@ -21,6 +21,10 @@ type                           also a                  raised for
 :class:`ResultFileError`       ``ValueError``          a result file that is truncated, empty,
                                                        foreign or inconsistent
 =============================  ======================  =============================================
+
+:class:`ModelWarning` (a ``UserWarning``) is not an error: it says what flexjoint changed in, or
+accepted from, a robot description as it loaded it (joints it locked, a link inertia it used as
+given or repaired), one line each; the command line prints each as a ``note:`` line on stderr.
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ __all__ = [
     "InvalidModel",
     "OutputPathError",
     "ResultFileError",
+    "ModelWarning",
     "EXIT_OK",
     "EXIT_BAD_INPUT",
     "EXIT_RUN_FAILED",
@@ -87,3 +92,10 @@ class OutputPathError(FlexjointError, OSError):
 
 class ResultFileError(FlexjointError, ValueError):
     """A result file that cannot be read back; the message names the file and what is wrong."""
+
+
+class ModelWarning(UserWarning):
+    """What flexjoint changed in, or accepted from, a robot description while loading it: mimic
+    joints it locked, a link inertia that breaks the triangle inequality used as given or
+    repaired. One line naming the robot, the joint or link, and how to choose otherwise; the same
+    facts are on the loaded robot (``robot.links.locked``, ``.inertia_notes``)."""

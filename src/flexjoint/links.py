@@ -7,7 +7,8 @@ The link side of eq. (1) of the paper is
 and this module computes its pieces (``M``, ``C``, ``G``, inverse and forward dynamics) for
 
 - :class:`PinocchioLinks` — any fixed-base serial arm described by a URDF (Pinocchio: CRBA, RNEA,
-  ABA, ``computeCoriolisMatrix``, ``computeGeneralizedGravity``);
+  ABA, ``computeCoriolisMatrix``, ``computeGeneralizedGravity``); continuous joints become revolute
+  joints without limits (:func:`flexjoint.joints.revolute_for_continuous`);
 - :class:`ClosedFormLinks` — two closed-form two-link plants (docs/MODEL.md):
   ``"paper-printed"`` (Section 4 of the paper, exactly as printed) and ``"two-link-physical"``
   (the physical double pendulum with point masses at the link tips that
@@ -26,11 +27,16 @@ from __future__ import annotations
 import abc
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
+
+from .inertias import InertiaNote, inertia_problem
+from .joints import SUPPORTED_JOINT_TYPES, check_supported_joints, revolute_for_continuous
+from .joints import joint_kinds as kinds_of_joints
 
 __all__ = [
     "LinkModel",
@@ -55,20 +61,6 @@ TABLE1_LINK_PARAMS: Mapping[str, float] = {"m1": 2.0, "m2": 3.0, "l1": 1.0, "l2"
 
 #: The closed-form plants :class:`ClosedFormLinks` knows.
 CLOSED_FORM_KINDS: tuple[str, ...] = ("paper-printed", "two-link-physical")
-
-#: Pinocchio joint types with one degree of freedom and nq == nv (1-dof revolute and prismatic).
-SUPPORTED_JOINT_TYPES: frozenset[str] = frozenset(
-    {
-        "JointModelRX",
-        "JointModelRY",
-        "JointModelRZ",
-        "JointModelRevoluteUnaligned",
-        "JointModelPX",
-        "JointModelPY",
-        "JointModelPZ",
-        "JointModelPrismaticUnaligned",
-    }
-)
 
 
 # --------------------------------------------------------------------------------------------
@@ -164,37 +156,6 @@ def per_joint_array(
     return arr
 
 
-def inertia_problem(
-    inertia: ArrayLike, *, rtol: float = 1e-12, atol: float = 0.0, allow_singular: bool = False
-) -> str | None:
-    """What makes a rotational inertia about the centre of mass [kg·m²] unphysical, or ``None``.
-
-    Physical: a symmetric 3×3 matrix, positive definite (``allow_singular``: semi-definite, so a
-    point mass with zero inertia passes), whose principal moments satisfy the triangle inequality
-    ``I_a + I_b ≥ I_c``; symmetry, semi-definiteness and the inequality are checked up to
-    ``rtol`` times the sum of the moments' magnitudes plus ``atol``.
-
-    Returns
-    -------
-    str or None
-        ``"not a symmetric 3×3 matrix"``, ``"not positive definite"`` (or ``"... semi-definite"``)
-        or ``"breaks the triangle inequality I1 + I2 >= I3"``; ``None`` when physical.
-    """
-    inertia = np.asarray(inertia, dtype=float)
-    if inertia.shape != (3, 3) or not np.allclose(inertia, inertia.T, rtol=0,
-                                                  atol=rtol * abs(np.trace(inertia)) + atol):
-        return "not a symmetric 3×3 matrix"
-    w = np.linalg.eigvalsh(0.5 * (inertia + inertia.T))
-    tol = rtol * max(float(np.sum(np.abs(w))), np.finfo(float).tiny) + atol
-    if allow_singular and not w[0] >= -tol:
-        return "not positive semi-definite"
-    if not allow_singular and not w[0] > 0:
-        return "not positive definite"
-    if not w[0] + w[1] >= w[2] - tol:
-        return "breaks the triangle inequality I1 + I2 >= I3"
-    return None
-
-
 def _check_mass_scale(mass_scale: ArrayLike | None, n_bodies: int) -> FloatArray | None:
     if mass_scale is None:
         return None
@@ -224,6 +185,9 @@ class LinkModel(abc.ABC):
         ``"pinocchio"``, ``"paper-printed"`` or ``"two-link-physical"``.
     joint_names : tuple of str
         Joint names in the order of ``q``.
+    joint_kinds : tuple of str
+        Per joint, as the source describes it: ``"revolute"``, ``"continuous"`` (a revolute
+        joint without position limits) or ``"prismatic"`` (:data:`flexjoint.joints.JOINT_KINDS`).
 
     Notes
     -----
@@ -237,6 +201,7 @@ class LinkModel(abc.ABC):
     body_masses: FloatArray
     kind: str
     joint_names: tuple[str, ...]
+    joint_kinds: tuple[str, ...]
 
     @abc.abstractmethod
     def mass_matrix(self, q: ArrayLike, mass_scale: ArrayLike | None = None) -> FloatArray:
@@ -285,19 +250,44 @@ class PinocchioLinks(LinkModel):
     Parameters
     ----------
     model
-        A Pinocchio model whose joints are all 1-dof revolute or prismatic (nq == nv == n). It is
-        copied; the copy is never mutated afterwards.
+        A Pinocchio model whose joints are all 1-dof revolute or prismatic, or continuous
+        (Pinocchio's unbounded revolute joints, nq = 2, nv = 1: rebuilt as revolute joints without
+        position limits, :func:`flexjoint.joints.revolute_for_continuous`, so that nq == nv == n).
+        It is copied; the copy is never mutated afterwards.
     source
         Where the model came from (a path or a name), for messages only.
+    joint_kinds
+        The kind of each joint as the source describes it (:data:`flexjoint.joints.JOINT_KINDS`);
+        default: read from ``model`` (its unbounded revolute joints are ``"continuous"``). The
+        loader passes the kinds of the URDF, whose continuous joints it has already rebuilt.
+    urdf_path
+        The URDF file the model was read from, if any.
+    locked
+        Joints of the source that were locked (a reduced model) → their position [rad or m]
+        (NaN for a multi-dof joint locked at its neutral configuration).
+    auto_locked
+        The joints among ``locked`` that the loader locked itself → why: ``"mimics 'j'"`` (a mimic
+        joint), ``"mimicked"`` (the joint a group of mimic joints follows) or ``"moves no mass"``.
+    inertia_notes
+        The source's link inertias that break the triangle inequality, and what was done
+        (:class:`flexjoint.inertias.InertiaNote`).
 
     Attributes
     ----------
     urdf_path : pathlib.Path or None
-        The URDF file (set by :func:`flexjoint.loading.links_from_urdf`).
+        The URDF file.
     model : pinocchio.Model
-        The nominal model (reduced when joints were locked). Treat as read-only.
+        The nominal model (reduced when joints were locked; continuous joints as revolute ones).
+        Treat as read-only.
     data : pinocchio.Data
         Scratch data for :attr:`model`, created once and reused by every call.
+    joint_kinds : tuple of str
+        ``"revolute"``, ``"continuous"`` or ``"prismatic"`` per joint.
+    locked : Mapping[str, float]
+        Locked joints → position, read-only (empty when none).
+    auto_locked : Mapping[str, str]
+        Joints the loader locked itself → why; read-only (empty when none).
+    inertia_notes : tuple of InertiaNote
 
     Notes
     -----
@@ -310,12 +300,30 @@ class PinocchioLinks(LinkModel):
 
     kind = "pinocchio"
 
-    def __init__(self, model: pin.Model, source: str = "<pinocchio model>") -> None:
-        check_supported_joints(model, source, mimic={})
-        self.model: pin.Model = model.copy()
+    def __init__(
+        self,
+        model: pin.Model,
+        source: str = "<pinocchio model>",
+        *,
+        joint_kinds: Sequence[str] | None = None,
+        urdf_path: str | Path | None = None,
+        locked: Mapping[str, float] | None = None,
+        auto_locked: Mapping[str, str] | None = None,
+        inertia_notes: Sequence[InertiaNote] = (),
+    ) -> None:
+        check_supported_joints(model, source)
+        kinds = tuple(str(k) for k in (kinds_of_joints(model) if joint_kinds is None else joint_kinds))
+        self.model: pin.Model = revolute_for_continuous(model).copy()
+        if len(kinds) != self.model.njoints - 1:
+            raise ValueError(f"joint_kinds: got {len(kinds)} kinds for the {self.model.njoints - 1} joints of "
+                             f"'{source}'; give one of 'revolute', 'continuous', 'prismatic' per joint")
         self.data: pin.Data = self.model.createData()
         self.source = source
-        self.urdf_path: Path | None = None
+        self.urdf_path: Path | None = None if urdf_path is None else Path(urdf_path)
+        self.joint_kinds = kinds
+        self.locked: Mapping[str, float] = MappingProxyType(dict(locked or {}))
+        self.auto_locked: Mapping[str, str] = MappingProxyType(dict(auto_locked or {}))
+        self.inertia_notes = tuple(inertia_notes)
         self.n = int(self.model.nv)
         self.joint_names = tuple(str(name) for name in list(self.model.names)[1:])
         self.n_bodies = int(self.model.njoints) - 1
@@ -409,54 +417,6 @@ class PinocchioLinks(LinkModel):
         return f"PinocchioLinks(source={self.source!r}, n={self.n}, joints={self.joint_names})"
 
 
-def check_supported_joints(
-    model: pin.Model, source: str, mimic: Mapping[str, str], skip: set[str] | None = None
-) -> None:
-    """Raise ``ValueError`` naming every joint flexjoint cannot model (and not locked)."""
-    skip = skip or set()
-    floating: list[str] = []
-    other: list[str] = []
-    for j in range(1, model.njoints):
-        name = str(model.names[j])
-        if name in skip:
-            continue
-        jm = model.joints[j]
-        kind = jm.shortname()
-        if kind in SUPPORTED_JOINT_TYPES:
-            continue
-        label = f"'{name}' ({kind}, nq={jm.nq}, nv={jm.nv})"
-        if kind == "JointModelFreeFlyer":
-            floating.append(label)
-        else:
-            other.append(label)
-    problems: list[str] = []
-    lockable: list[str] = []
-    if floating:
-        problems.append(
-            "a floating base " + ", ".join(floating) + " (flexjoint models fixed-base arms; remove the "
-            "floating root joint from the URDF)"
-        )
-        lockable += [lab.split("'")[1] for lab in floating]
-    if other:
-        problems.append(
-            "joints that are not 1-dof revolute or prismatic with nq = nv (continuous, spherical, "
-            "planar, ...): " + ", ".join(other) + " (or declare a continuous joint as "
-            'type="revolute" with limits in the URDF)'
-        )
-        lockable += [lab.split("'")[1] for lab in other]
-    if mimic:
-        problems.append(
-            "mimic joints (not independent, no spring-motor of their own): "
-            + ", ".join(f"'{j}' mimics '{m}'" for j, m in mimic.items())
-            + " (a gripper's fingers: lock the joint they mimic too)"
-        )
-        lockable += [m for m in mimic.values() if m not in lockable and m not in skip] + list(mimic)
-    if problems:
-        raise ValueError(
-            f"'{source}' has " + "; and ".join(problems) + f". Lock them: lock={tuple(lockable)!r}"
-        )
-
-
 # --------------------------------------------------------------------------------------------
 # Closed-form backend
 # --------------------------------------------------------------------------------------------
@@ -547,6 +507,7 @@ class ClosedFormLinks(LinkModel):
         self.kind = kind
         self.params: Mapping[str, float] = dict(vals)
         self.joint_names = ("joint1", "joint2")
+        self.joint_kinds = ("revolute", "revolute")
         masses = np.array([vals["m1"], vals["m2"]])
         masses.setflags(write=False)
         self.body_masses = masses

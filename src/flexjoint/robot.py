@@ -86,6 +86,13 @@ class FlexibleJointRobot:
     name
         Robot name (``"two-link"``, ``"ur5"``, a URDF stem, ...).
 
+    Attributes
+    ----------
+    joint_names, joint_kinds : tuple of str
+        Per joint, its name and its kind in the source: ``"revolute"``, ``"continuous"`` (a
+        revolute joint without position limits; its angle is one coordinate like any other) or
+        ``"prismatic"``.
+
     Notes
     -----
     An immutable description: ``K``, ``J``, ``B`` are read-only. The link backend holds one
@@ -106,6 +113,7 @@ class FlexibleJointRobot:
         self.name = str(name) if name is not None else links.kind
         self.n = int(links.n)
         self.joint_names: tuple[str, ...] = tuple(links.joint_names)
+        self.joint_kinds: tuple[str, ...] = tuple(links.joint_kinds)
         self.K: FloatArray = spring_array("stiffness", stiffness, self.joint_names)
         self.J: FloatArray = spring_array("motor_inertia", motor_inertia, self.joint_names)
         self.B: FloatArray = spring_array("motor_damping", motor_damping, self.joint_names)

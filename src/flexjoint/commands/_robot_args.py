@@ -1,14 +1,21 @@
-"""Arguments shared by the sub-commands: the robot (``ROBOT``/``--robot``, K, J, B, lock), number
-parsers that refuse nonsense at parse time, and the translation of the loader's API-worded
-messages into the options a command-line user types."""
+"""Arguments shared by the sub-commands: the robot (``ROBOT``/``--robot``, K, J, B, lock, the
+inertia policy), number parsers that refuse nonsense at parse time, and the translation of the
+loader's API-worded messages into the options a command-line user types. The loader's
+:class:`~flexjoint.errors.ModelWarning` lines (joints it locked, link inertias it used as given or
+repaired) are printed once each as ``flexjoint <command>: note: …`` on stderr."""
 
 from __future__ import annotations
 
 import argparse
 import math
 import re
+import sys
+import warnings
+from collections.abc import Callable
+from typing import Any
 
-from ..errors import InvalidArgument
+from ..errors import InvalidArgument, InvalidModel, ModelWarning
+from ..inertias import INERTIA_MODES
 
 _NUMBERS = "a number or comma-separated numbers"
 
@@ -65,6 +72,15 @@ def _integer(text: str, lo: int) -> int:
     return v
 
 
+def lock_item(text: str) -> tuple[str, float | None]:
+    """``"JOINT"`` → ``("JOINT", None)`` (its neutral position); ``"JOINT=0.02"`` → ``("JOINT", 0.02)``
+    [rad or m]."""
+    name, sep, value = text.partition("=")
+    if not name:
+        raise argparse.ArgumentTypeError(f"expected JOINT or JOINT=POSITION, got {text!r}")
+    return name, (_number(value, " (the position of the joint, rad or m)") if sep else None)
+
+
 def positive_int(text: str) -> int:
     """An integer ≥ 1 (counts: --log-every, --substeps, --jobs, --samples, …)."""
     return _integer(text, 1)
@@ -111,16 +127,22 @@ def add_robot_arguments(p: argparse.ArgumentParser, positional: bool = False) ->
                    help="motor inertia [kg·m²]: scalar or comma list")
     g.add_argument("--motor-damping", type=floats, default=None, metavar="B",
                    help="motor damping [N·m·s/rad]: scalar or comma list")
-    g.add_argument("--lock", nargs="+", default=(), metavar="JOINT",
-                   help="joints to lock (reduced model), e.g. panda_finger_joint1 panda_finger_joint2")
+    g.add_argument("--lock", nargs="+", type=lock_item, default=(), metavar="JOINT[=POS]",
+                   help="joints to lock (reduced model), at their neutral position or at POS [rad or m], "
+                        "e.g. panda_finger_joint1=0.02 (mimic joints and the joints they mimic are "
+                        "locked anyway)")
     g.add_argument("--gravity", type=finite_float, default=None, metavar="G",
                    help="gravity magnitude [m/s²] along −z")
+    g.add_argument("--inertia", choices=INERTIA_MODES, default="warn",
+                   help="a link inertia that breaks the triangle inequality I1 + I2 >= I3 (CAD "
+                        "exports): warn = use it as given with a note (default), repair = use the "
+                        "nearest physical inertia with a note, strict = refuse the robot")
 
 
 #: The loader's keyword → the option a command-line user types.
 OPTION_OF = {"stiffness": "--stiffness", "motor_inertia": "--motor-inertia",
              "motor_damping": "--motor-damping", "lock": "--lock", "gravity": "--gravity",
-             "source": "ROBOT"}
+             "inertia": "--inertia", "source": "ROBOT"}
 
 
 def cli_message(text: str) -> str:
@@ -131,7 +153,13 @@ def cli_message(text: str) -> str:
         names = re.findall(r"'([^']*)'", m.group(1))
         return "--lock " + " ".join(names)
 
+    def positions(m: re.Match) -> str:
+        items = re.findall(r"'([^']*)':\s*([^,}]+)", m.group(1))
+        return "--lock " + " ".join(f"{name}={value.strip()}" for name, value in items)
+
     text = re.sub(r"lock=\(([^)]*)\)", lock, text)
+    text = re.sub(r"lock=\{([^}]*)\}", positions, text)
+    text = re.sub(r"inertia='(\w+)'", r"--inertia \1", text)
     text = text.replace("flexjoint.loading.available_robots()", "'flexjoint info --list'")
     text = re.sub(r"\b(stiffness|motor_inertia|motor_damping)\b(?= \()",
                   lambda m: OPTION_OF[m.group(1)], text)
@@ -148,25 +176,86 @@ def missing_parameters_error(robot: str | None, missing) -> InvalidArgument:
         + f" (a scalar, or one value per joint separated by commas, joints {', '.join(joints)})"))
 
 
+#: Notes already printed in this process (a command may load its robot more than once).
+_PRINTED: set[str] = set()
+
+
+def _with_notes(args: argparse.Namespace, call: Callable[[], Any]) -> Any:
+    """``call()`` with the loader's :class:`~flexjoint.errors.ModelWarning` lines printed as
+    ``flexjoint <command>: note: …`` on stderr (once each per process, worded for the command
+    line); other warnings pass through."""
+    prog = f"flexjoint {getattr(args, 'command', None) or ''}".strip()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ModelWarning)
+        try:
+            return call()
+        finally:
+            for w in caught:
+                if not issubclass(w.category, ModelWarning):
+                    warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+                    continue
+                line = f"{prog}: note: {cli_message(str(w.message))}"
+                if line not in _PRINTED:
+                    _PRINTED.add(line)
+                    print(line, file=sys.stderr)
+
+
+def lock_arg(args: argparse.Namespace) -> tuple[str, ...] | dict[str, float | None]:
+    """``--lock`` as the loader's ``lock=``: names, or ``{name: position or None}`` when a
+    position was given."""
+    items = [item if isinstance(item, tuple) else (item, None) for item in (args.lock or ())]
+    if any(value is not None for _, value in items):
+        return dict(items)
+    return tuple(name for name, _ in items)
+
+
+def _worded(exc: BaseException) -> BaseException | None:
+    """The loader's exception reworded for the command line (:func:`cli_message`), or ``None``
+    when it words itself (the typed errors other than :class:`~flexjoint.errors.InvalidModel`)."""
+    if isinstance(exc, InvalidModel):  # its fix may name lock= or inertia=
+        return InvalidModel(cli_message(str(exc)))
+    if type(exc) in (ValueError, FileNotFoundError):
+        return type(exc)(cli_message(str(exc)))
+    return None
+
+
+def links_from_args(args: argparse.Namespace):
+    """``flexjoint.loading.load_links`` with the parsed robot arguments (its notes on stderr, its
+    errors worded for the command line)."""
+    from ..loading import load_links
+
+    try:
+        return _with_notes(args, lambda: load_links(args.robot, lock=lock_arg(args), gravity=args.gravity,
+                                                    inertia=getattr(args, "inertia", "warn")))
+    except (ValueError, FileNotFoundError) as exc:
+        worded = _worded(exc)
+        if worded is None:
+            raise
+        raise worded from None
+
+
 def robot_from_args(args: argparse.Namespace, *, keep_missing: bool = False):
     """``flexjoint.load`` with the parsed robot arguments, its errors worded for the command line.
 
     A robot without spring–motor data raises :class:`~flexjoint.errors.InvalidArgument` naming
     ``--stiffness`` / ``--motor-inertia`` / ``--motor-damping`` (``keep_missing=True`` lets the
     loader's ``MissingParameterError`` through instead: ``info`` shows such a robot), and the
-    loader's ``lock=(…)`` / ``stiffness (K)`` hints read ``--lock …`` / ``--stiffness (K)``.
+    loader's ``lock=(…)`` / ``stiffness (K)`` / ``inertia='…'`` hints read ``--lock …`` /
+    ``--stiffness (K)`` / ``--inertia …``. The loader's notes go to stderr (:func:`_with_notes`).
     """
     from ..loading import MissingParameterError, load
 
     try:
-        return load(args.robot, stiffness=args.stiffness, motor_inertia=args.motor_inertia,
-                    motor_damping=args.motor_damping, lock=tuple(args.lock or ()),
-                    gravity=args.gravity)
+        return _with_notes(args, lambda: load(
+            args.robot, stiffness=args.stiffness, motor_inertia=args.motor_inertia,
+            motor_damping=args.motor_damping, lock=lock_arg(args), gravity=args.gravity,
+            inertia=getattr(args, "inertia", "warn")))
     except MissingParameterError as exc:
         if keep_missing:
             raise
         raise missing_parameters_error(args.robot or "two-link", exc.missing) from None
     except (ValueError, FileNotFoundError) as exc:
-        if type(exc) not in (ValueError, FileNotFoundError):  # typed errors word themselves
+        worded = _worded(exc)
+        if worded is None:
             raise
-        raise type(exc)(cli_message(str(exc))) from None
+        raise worded from None

@@ -1,6 +1,7 @@
 """Symbolic link side ``M(q)``, ``C(q, q̇)``, ``G(q)`` from a Pinocchio model or a closed form.
 
-For a Pinocchio model (fixed base, 1-dof revolute / prismatic joints, serial or tree): forward
+For a Pinocchio model (fixed base, 1-dof revolute / prismatic joints, serial or tree; continuous
+joints are taken as revolute joints, :func:`flexjoint.joints.revolute_for_continuous`): forward
 kinematics with ``sin q`` / ``cos q`` (Rodrigues for unaligned axes),
 ``M = Σ_b s_b (m_b J_vᵀJ_v + J_ωᵀ R_b I_b R_bᵀ J_ω) + diag(armature)``, ``G = −Σ_b s_b m_b J_vᵀ g``
 and ``C`` from the Christoffel symbols of the first kind of ``M`` (Pinocchio's
@@ -18,6 +19,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 import sympy as sp
 
+from ..joints import revolute_for_continuous
 from ..links import (
     CLOSED_FORM_KINDS,
     TABLE1_LINK_PARAMS,
@@ -252,8 +254,8 @@ def _pinocchio_links(P: Program, model: Any, s: tuple, q: tuple, qd: tuple, budg
     if int(model.nq) != n or int(model.njoints) - 1 != n:
         raise ValueError(
             f"the Pinocchio model has nq={model.nq}, nv={model.nv}, {model.njoints - 1} joints; "
-            "flexjoint.symbolic needs one 1-dof joint per coordinate (lock continuous, floating, "
-            "spherical or mimic joints)"
+            "flexjoint.symbolic needs one 1-dof joint per coordinate (lock floating, spherical or "
+            "planar joints)"
         )
     kin = _forward_kinematics(P, model, q, budget)
     g = matrix(model.gravity.linear)
@@ -297,7 +299,7 @@ def source_links(source: Any) -> tuple[str, Any]:
     except ImportError:  # pragma: no cover - pinocchio is a dependency
         pin = None
     if pin is not None and isinstance(source, pin.Model):
-        return "pinocchio", source
+        return "pinocchio", revolute_for_continuous(source)  # continuous joints: one angle each
     if isinstance(source, str):
         if source not in _CLOSED_FORMS:
             raise ValueError(
