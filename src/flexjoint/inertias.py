@@ -154,8 +154,8 @@ def inertia_problem(
         ``"breaks the triangle inequality I1 + I2 >= I3"``; ``None`` when physical.
     """
     inertia = np.asarray(inertia, dtype=float)
-    if inertia.shape != (3, 3) or not np.allclose(inertia, inertia.T, rtol=0,
-                                                  atol=rtol * abs(np.trace(inertia)) + atol):
+    if inertia.shape != (3, 3) or not (np.abs(inertia - inertia.T).max()  # NaN fails too
+                                       <= rtol * abs(np.trace(inertia)) + atol):
         return "is not a symmetric 3×3 matrix"
     w = np.linalg.eigvalsh(0.5 * (inertia + inertia.T))
     tol = rtol * max(float(np.sum(np.abs(w))), np.finfo(float).tiny) + atol

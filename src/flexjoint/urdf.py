@@ -264,17 +264,15 @@ def check_inertia_mode(inertia: Any) -> str:
     return inertia
 
 
-def _link_inertia(path: Path, link: ET.Element) -> tuple[ET.Element | None, FloatArray | None]:
-    """A link's ``<inertia>`` element and its matrix [kg·m²] (``None, None`` without one)."""
-    inertial = link.find("inertial")
-    el = None if inertial is None else inertial.find("inertia")
+def _link_inertia(link: ET.Element) -> FloatArray | None:
+    """A link's ``<inertia>`` as a matrix [kg·m²] (``None`` without one); its numbers were
+    checked by :func:`check_urdf_values`."""
+    el = link.find("inertial/inertia")
     if el is None:
-        return None, None
-    where = f"link '{link.get('name')}'"
-    v = {k: _numbers(path, where, f"<inertia {k}", el.get(k), 1, "0")[0] for k in _INERTIA_KEYS}
-    matrix = np.array([[v["ixx"], v["ixy"], v["ixz"]], [v["ixy"], v["iyy"], v["iyz"]],
-                       [v["ixz"], v["iyz"], v["izz"]]])
-    return el, matrix
+        return None
+    v = {k: float(el.get(k, "0")) for k in _INERTIA_KEYS}
+    return np.array([[v["ixx"], v["ixy"], v["ixz"]], [v["ixy"], v["iyy"], v["iyz"]],
+                     [v["ixz"], v["iyz"], v["izz"]]])
 
 
 def _moving_links(root: ET.Element) -> set[str]:
@@ -327,7 +325,8 @@ def check_link_inertias(
     path
         The URDF file (for the messages).
     root
-        Its ``<robot>`` element (:func:`parse_urdf`, numbers checked by :func:`check_urdf_values`).
+        Its ``<robot>`` element (:func:`parse_urdf`), its numbers already checked by
+        :func:`check_urdf_values`.
     inertia
         ``"warn"``, ``"repair"`` or ``"strict"`` (:data:`~flexjoint.inertias.INERTIA_MODES`).
 
@@ -356,8 +355,8 @@ def check_link_inertias(
     moving = _moving_links(root)
     for link in root.findall("link"):
         name = str(link.get("name"))
-        _, matrix = _link_inertia(p, link)
-        if matrix is None or name not in moving:
+        matrix = _link_inertia(link) if name in moving else None
+        if matrix is None:
             continue
         problem = inertia_problem(matrix, rtol=INERTIA_RTOL, atol=INERTIA_ATOL, allow_singular=True)
         if problem is None:
