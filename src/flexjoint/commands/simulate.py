@@ -55,7 +55,8 @@ OUTPUTS = ("result.npz", "metrics.json")
 #: Each :class:`~flexjoint.experiments.Case` field → the option that sets it (for messages).
 OPTIONS = {
     "robot": "--robot", "stiffness": "--stiffness", "motor_inertia": "--motor-inertia",
-    "motor_damping": "--motor-damping", "lock": "--lock", "gravity": "--gravity", "scheme": "--controller",
+    "motor_damping": "--motor-damping", "lock": "--lock", "inertia": "--inertia",
+    "gravity": "--gravity", "scheme": "--controller",
     "gains": "--gains", "order": "--order", "omega_o": "--omega-o", "omega_c": "--omega-c", "lam": "--lam",
     "anti_windup": "--anti-windup", "compensation": "--compensation", "eta": "--eta", "phi": "--phi",
     "discretization": "--discretization", "scenario": "--scenario", "variation": "--variation",
@@ -171,7 +172,8 @@ def case_from_args(args: argparse.Namespace):
 
     kw = dict(
         robot=args.robot or "two-link", stiffness=args.stiffness, motor_inertia=args.motor_inertia,
-        motor_damping=args.motor_damping, lock=tuple(args.lock or ()), gravity=args.gravity,
+        motor_damping=args.motor_damping, lock=tuple(args.lock or ()), inertia=args.inertia,
+        gravity=args.gravity,
         scheme=args.controller, gains=GAINS_OF.get(args.gains), order=args.order, omega_o=args.omega_o,
         omega_c=args.omega_c, lam=args.lam, anti_windup=args.anti_windup, compensation=args.compensation,
         eta=args.eta, phi=args.phi, discretization=args.discretization,
@@ -247,7 +249,7 @@ def prepare(args: argparse.Namespace):
     from ..experiments import build, robot_for  # the simulator's modules: not at start-up
 
     case = case_from_args(args)
-    with robot_errors(case.robot):
+    with robot_errors(case.robot, prog="flexjoint simulate"):
         robot = robot_for(case)
     case.check_robot(robot, OPTIONS)
     out = output_folder(args, case, robot)

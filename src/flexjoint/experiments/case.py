@@ -41,6 +41,7 @@ from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
 
 from .. import paper, rules
 from ..errors import InvalidArgument, InvalidArgumentType
+from ..inertias import INERTIA_MODES
 from ..loading import TWO_LINK_URDF
 from ..gains import DISCRETIZATIONS
 from ..scenarios import SCENARIOS, STARTS
@@ -164,17 +165,48 @@ def _robot(v: Any, arg: str) -> str:
     return v
 
 
+def _lock_entry(item: Any, arg: str) -> str:
+    """A ``lock`` entry as ``"JOINT"`` or ``"JOINT=POS"`` (the command line's syntax)."""
+    if isinstance(item, (list, tuple)) and len(item) == 2 and isinstance(item[0], str) and item[0]:
+        name, pos = item
+        return name if pos is None else f"{name}={_real(pos, arg, unit='rad or m')!r}"
+    if isinstance(item, str) and item and not item.startswith("="):
+        name, sep, pos = item.partition("=")
+        if not sep:
+            return name
+        try:
+            return f"{name}={_real(float(pos), arg, unit='rad or m')!r}"
+        except ValueError:
+            pass
+    raise InvalidArgumentType(arg, f"expected joint names, JOINT=POSITION strings or (name, position) "
+                                   f"pairs, got {item!r}")
+
+
+def lock_names(lock: Sequence[str]) -> list[str]:
+    """The joint names of a normalised ``lock`` (``"JOINT=POS"`` → ``"JOINT"``)."""
+    return [item.partition("=")[0] for item in lock]
+
+
+def loader_lock(lock: Sequence[str]) -> tuple[str, ...] | dict[str, float | None]:
+    """A normalised ``lock`` as ``flexjoint.load``'s ``lock=``: names, or ``{name: position or
+    None}`` when a position was given."""
+    if not any("=" in item for item in lock):
+        return tuple(lock)
+    return {name: (float(pos) if sep else None) for name, sep, pos in (item.partition("=") for item in lock)}
+
+
 def _lock(v: Any, arg: str) -> tuple[str, ...]:
     if isinstance(v, str):
         raise InvalidArgumentType(arg, f"expected a list of joint names, got the string {v!r} "
                                        f"(one joint: ({v!r},))")
-    names = _sequence(v, arg, "a list of joint names")
-    if not all(isinstance(j, str) and j for j in names):
-        raise InvalidArgumentType(arg, f"expected joint names (non-empty strings), got {v!r}")
+    if isinstance(v, Mapping):
+        v = list(v.items())
+    items = tuple(_lock_entry(item, arg) for item in _sequence(v, arg, "a list of joint names"))
+    names = lock_names(items)
     twice = sorted({j for j in names if names.count(j) > 1})
     if twice:
         raise InvalidArgument(arg, f"joint {twice[0]!r} is listed twice: name each joint once")
-    return tuple(names)
+    return items
 
 
 def _as_tuple(v: Any) -> tuple:
@@ -254,6 +286,7 @@ _FIELDS: Mapping[str, tuple[Callable[[Any, str], Any], str]] = {
     "motor_inertia": (_springs, "text"),
     "motor_damping": (_springs, "text"),
     "lock": (_lock, "text"),
+    "inertia": (lambda v, a: _choice(v, a, INERTIA_MODES), "text"),
     "gravity": (_optional(lambda v, a: _real(v, a, unit="m/s²")), "float"),
     "plant": (lambda v, a: _plant(v, a), "text"),
     "scheme": (lambda v, a: _scheme(v, a).name, "text"),
@@ -375,7 +408,12 @@ class Case:
     stiffness, motor_inertia, motor_damping : tuple of float, optional
         K [N·m/rad], J [kg·m²], B [N·m·s/rad], > 0 (one value broadcasts); None: the source's.
     lock : tuple of str
-        Joints fixed at their neutral position (a list of names; a bare string is refused).
+        Joints fixed at their neutral position, ``"JOINT"``, or at a position [rad or m],
+        ``"JOINT=POS"`` (given as a list of names, of such strings, of ``(name, position)`` pairs
+        or a mapping; a bare string is refused).
+    inertia : str
+        A link inertia that breaks the triangle inequality: "warn" (use it as given, default),
+        "repair" (the nearest physical inertia) or "strict" (refuse the robot).
     gravity : float, optional
         Gravity magnitude [m/s²] along −z (Pinocchio robots); None: the source's.
     plant : {"flexjoint"}
@@ -443,6 +481,7 @@ class Case:
     motor_inertia: tuple[float, ...] | None = None
     motor_damping: tuple[float, ...] | None = None
     lock: tuple[str, ...] = ()
+    inertia: str = "warn"
     gravity: float | None = None
     plant: str = "flexjoint"
     scheme: str = "csmc"
@@ -540,7 +579,8 @@ class Case:
 
     def robot_key(self) -> tuple:
         """The fields that decide the loaded robot."""
-        return (self.robot, self.stiffness, self.motor_inertia, self.motor_damping, self.lock, self.gravity)
+        return (self.robot, self.stiffness, self.motor_inertia, self.motor_damping, self.lock, self.inertia,
+                self.gravity)
 
     def check_robot(self, robot: Any, names: Mapping[str, str] | None = None) -> None:
         """The per-joint fields (amplitude, disturbance_scale, torque_limit) against ``robot``'s

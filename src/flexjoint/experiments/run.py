@@ -47,7 +47,7 @@ from ..loading import load
 from ..metrics import RunMetrics
 from ..signals import Constant, Scaled
 from ..simulate import SimulationResult, simulate
-from .case import Case
+from .case import Case, loader_lock
 
 __all__ = ["Setup", "build", "run_case", "robot_for", "case_metrics", "result_json", "settings_of"]
 
@@ -63,7 +63,8 @@ def robot_for(case: Case):
 
         source = None if case.robot == "two-link" else case.robot
         _ROBOTS[key] = load(source, stiffness=one(case.stiffness), motor_inertia=one(case.motor_inertia),
-                            motor_damping=one(case.motor_damping), lock=case.lock, gravity=case.gravity)
+                            motor_damping=one(case.motor_damping), lock=loader_lock(case.lock),
+                            gravity=case.gravity, inertia=case.inertia)
     return _ROBOTS[key]
 
 
