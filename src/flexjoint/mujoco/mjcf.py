@@ -87,13 +87,13 @@ def _pinocchio_model(robot: object, argument: str = "robot") -> pin.Model:
         raise InvalidArgument(argument, (
             "'paper-printed' cannot be written as MuJoCo bodies: the paper's printed M, C, G are "
             "not the dynamics of any rigid bodies (M12 = m1 l1 l2 cos(q1 - q2) has m1, its C is "
-            "not the Christoffel C of its M, G1 is a constant); use the physical two-link, "
-            "flexjoint.load() (models/two_link_fj.urdf)"))
+            "not the Christoffel C of its M, G1 is a constant); use the physical two-link "
+            "instead: the robot 'two-link' (flexjoint.load(), models/two_link_fj.urdf)"))
     if not isinstance(links, PinocchioLinks):
         raise InvalidArgument(argument, (
-            f"'{robot.name}' is a closed-form link model ({links.kind}) without bodies; load the "
-            "same arm as bodies with flexjoint.load() (models/two_link_fj.urdf), or give a URDF "
-            "or example-robot-data robot"))
+            f"'{robot.name}' is a closed-form link model ({links.kind}) without bodies; use the "
+            "same arm as bodies, the robot 'two-link' (flexjoint.load(), models/two_link_fj.urdf), "
+            "or a URDF or example-robot-data robot"))
     return links.model
 
 

@@ -32,11 +32,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import InvalidArgument, InvalidArgumentType
+from ..errors import InvalidArgument, InvalidArgumentType, InvalidModel
 from ..scenarios import Scenario
 from .mjcf import MJCFNames, check_timestep, mjcf_names, to_mjcf
 
-__all__ = ["StateMap", "MuJoCoPlant", "import_mujoco"]
+__all__ = ["StateMap", "MuJoCoPlant", "compile_model", "import_mujoco"]
 
 FloatArray = NDArray[np.float64]
 #: Control periods of scenario signals sampled at once (one vectorized ``Scenario.sample``).
@@ -54,6 +54,16 @@ def import_mujoco():
         raise ImportError("the MuJoCo engine needs the 'mujoco' package: pip install "
                           "'flexjoint[mujoco]'") from exc
     return mujoco
+
+
+def compile_model(mjcf: str, name: str = "robot"):
+    """``mujoco.MjModel`` of the MJCF text ``mjcf``; MuJoCo's refusal (e.g. a body inertia that
+    breaks the triangle inequality by more than MuJoCo tolerates) as InvalidModel naming ``name``."""
+    mujoco = import_mujoco()
+    try:
+        return mujoco.MjModel.from_xml_string(mjcf)
+    except ValueError as exc:
+        raise InvalidModel(f"'{name}': MuJoCo refuses its model: {str(exc).strip()}") from None
 
 
 @dataclass(frozen=True)
@@ -189,8 +199,8 @@ class MuJoCoPlant:
         self.n = int(robot.n)
         mujoco = import_mujoco()
         self._mj = mujoco
-        self.model = mujoco.MjModel.from_xml_string(to_mjcf(robot, dt=self.dt, substeps=self.substeps,
-                                                            visual=False))
+        self.model = compile_model(to_mjcf(robot, dt=self.dt, substeps=self.substeps, visual=False),
+                                   robot.name)
         self.data = mujoco.MjData(self.model)
         self.state_map = StateMap.from_model(self.model, self.names)
         self._ids = self._element_ids()
