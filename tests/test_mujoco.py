@@ -284,7 +284,9 @@ def test_open_loop_equals_flexjoints_plant(name, duration, request):
     taus = _held_torques(robot, q0, DT * np.arange(round(duration / DT)))
     q_mj, x_mj = _mujoco_run(MuJoCoPlant(robot, dt=DT), x0, 0.0, taus)
     q_fj, x_fj = _rk4(lambda t, x, tau, ts: robot.state_derivative(t, x, tau), x0, 0.0, taus, DT)
-    assert np.abs(q_fj - q0).max() > 0.05  # the arm moves: the comparison is not of a resting arm
+    # the arm moves (≥ 0.027 rad or m on every arm, spatial3's 0.5 s the least), eight orders above
+    # the tolerance: the comparison is not of a resting arm
+    assert np.abs(q_fj - q0).max() > 1e-2
     assert np.abs(q_mj - q_fj).max() <= 1e-10
     assert np.abs(x_mj - x_fj).max() <= 1e-8 * max(1.0, np.abs(x_fj).max())  # θ, velocities too
 
