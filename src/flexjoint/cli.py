@@ -33,7 +33,8 @@ from .errors import (EXIT_BAD_INPUT, EXIT_INTERNAL_ERROR, EXIT_INTERRUPTED, EXIT
 
 #: Sub-command modules, in the order ``flexjoint --help`` lists them. Every public module of
 #: :mod:`flexjoint.commands` must be listed (a test checks it) and every listed one must import.
-COMMANDS = ("reproduce", "simulate", "sweep", "design", "flatness_check", "bench", "info", "export")
+COMMANDS = ("reproduce", "simulate", "sweep", "design", "flatness_check", "bench", "info", "export",
+            "animate")
 
 
 class UsageError(FlexjointError, ValueError):

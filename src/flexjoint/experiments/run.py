@@ -163,7 +163,7 @@ def settings_of(case: Case, robot, scenario, gains: Mapping[str, float], design_
                 variation: str | None, limit: Any) -> dict[str, Any]:
     """The settings ``metrics.json`` records for a run (JSON types): what ran, resolved."""
     return _io.sanitize({
-        "robot": robot.name, "controller": case.scheme, "gains": case.gains, "observer_order": case.order,
+        "robot": robot.name, "source": case.robot, "lock": list(case.lock), "controller": case.scheme, "gains": case.gains, "observer_order": case.order,
         "discretization": case.discretization, "omega_c": gains["omega_c"], "omega_o": gains["omega_o"],
         "lam": gains["lam"], "anti_windup": case.anti_windup, "compensation": case.compensation,
         "eta": case.eta, "phi": case.phi, "torque_limit": limit, "scenario": case.scenario,
