@@ -50,7 +50,7 @@ def test_gif_frames_follow_the_run(run, tmp_path):
 
 
 def test_max_frames_caps_a_long_run(run, tmp_path):
-    assert animate(run, tmp_path / "a.gif", fps=1000, max_frames=7)[1] == 7
+    assert run.animate(tmp_path / "a.gif", fps=1000, max_frames=7)[1] == 7
 
 
 @pytest.mark.parametrize("kw, arg", [({"fps": 0}, "fps"), ({"max_frames": 1}, "max_frames"),

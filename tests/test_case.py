@@ -44,7 +44,7 @@ UR5 = dict(robot="ur5", stiffness=1000.0, motor_inertia=1.0, motor_damping=1.0)
     ({"windows": [[1]]}, "windows", InvalidArgument),
     ({"windows": "0:1"}, "windows", InvalidArgumentType),
     ({"windows": []}, "windows", InvalidArgument),
-    ({"plant": "mujoco"}, "plant", InvalidArgument),
+    ({"plant": "bullet"}, "plant", InvalidArgument),
     ({"scheme": 5}, "scheme", InvalidArgumentType),
     ({"scheme": "pid"}, "scheme", InvalidArgument),
     ({"gains": "auto"}, "gains", InvalidArgument),
@@ -72,8 +72,8 @@ def test_every_field_is_checked_and_named(kw, key, kind):
 
 
 def test_messages_say_what_would_be_valid():
-    with pytest.raises(InvalidArgument, match="'flexjoint'"):
-        Case(plant="mujoco")
+    with pytest.raises(InvalidArgument, match="one of flexjoint, mujoco"):
+        Case(plant="bullet")
     with pytest.raises(InvalidArgument, match="use log_every ≤ 9"):
         Case(duration=0.001)
     with pytest.raises(InvalidArgumentType, match=r"\('joint1',\)"):

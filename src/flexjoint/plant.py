@@ -13,7 +13,13 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Plant"]
+__all__ = ["Plant", "PLANTS"]
+
+#: The plants a run (``flexjoint.experiments.Case.plant``, ``flexjoint simulate --plant``) can
+#: name: flexjoint's own compiled RK4 integration of eq. (1), or MuJoCo's model of the same arm
+#: (the optional ``mujoco`` extra: :class:`flexjoint.mujoco.MuJoCoPlant`, rotor bodies and spring
+#: tendons, the scenario's parameter variation and disturbances applied per period).
+PLANTS = ("flexjoint", "mujoco")
 
 
 @runtime_checkable

@@ -481,9 +481,13 @@ def _state_status(x, state_bound, counters):
 
 
 #: Phases of :func:`_run_periods` (bit mask): steps 1–2, the built-in law's command (3), steps
-#: 3–4 after the command, the built-in law's state update, steps 5–6.
-PH_BEGIN, PH_COMMAND, PH_APPLY, PH_UPDATE, PH_ADVANCE = 1, 2, 4, 8, 16
-PH_ALL = PH_BEGIN | PH_COMMAND | PH_APPLY | PH_UPDATE | PH_ADVANCE
+#: 3–4 after the command, the built-in law's state update, the GPIO sample (5), the plant's RK4
+#: period with the state check (6). ``PH_ADVANCE`` is steps 5–6; ``PH_CONTROL`` is every step
+#: of the controller (1–5), what a plant outside the loop is driven by.
+PH_BEGIN, PH_COMMAND, PH_APPLY, PH_UPDATE, PH_OBSERVE, PH_PLANT = 1, 2, 4, 8, 16, 32
+PH_ADVANCE = PH_OBSERVE | PH_PLANT
+PH_CONTROL = PH_BEGIN | PH_COMMAND | PH_APPLY | PH_UPDATE | PH_OBSERVE
+PH_ALL = PH_CONTROL | PH_PLANT
 
 
 @njit(cache=True, error_model="numpy")
@@ -560,12 +564,13 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
                 counters[C_ROW] = row + 1
         if phases & PH_UPDATE:
             _ctl.law_state_update(law, params, dt, y, ref_now, z, u, tau_cmd, tau, ctrl)
-        if phases & PH_ADVANCE:  # 5: GPIO sample
+        if phases & PH_OBSERVE:  # 5: GPIO sample
             _obs.gpio_step(Ad, Bd, z, u, y, z_next)
             for j in range(n):
                 for a in range(nz):
                     z[j, a] = z_next[j, a]
-            # 6: plant RK4 with the held τ; table rows 0–3 k1…k4, 4 stage state, 5 start state
+        if phases & PH_PLANT:  # 6: plant RK4 with the held τ; table rows 0–3 k1…k4, 4 stage
+            # state, 5 start state
             for sub in range(substeps):
                 g0 = 2 * (substeps * i + sub)  # grid index of the substep's start (mid, end)
                 for a in range(nx):
@@ -706,6 +711,138 @@ def _run_chunk_python(controller, model, state, log, grid, ws):
 
 
 # ----------------------------------------------------------------------------------------------
+# a plant outside the loop: the loop's structures behind a one-element typed list (a "handle"),
+# so that one period costs one cheap dispatch from Python (unboxing the structures themselves,
+# ~70 arrays, costs tens of µs a call)
+
+
+def _handle(run, grid) -> _TypedList:
+    """The structures of ``run`` with the chunk's ``grid`` as one compiled-side object."""
+    handle = _TypedList()
+    handle.append((run.model, run.state, run.log, grid, run.ws))
+    return handle
+
+
+@njit(cache=True, error_model="numpy")
+def _control_period(handle, i, ring):
+    """Every controller step of period ``i`` of the chunk (``PH_CONTROL``: measure the state's
+    ``q``, M_0(y), Γ̂, the law, saturation, log, the law's update, the GPIO sample) and the
+    period count; the status. ``ring``: log into row 0 every period (a loop without a log)."""
+    model, state, log, grid, ws = handle[0]
+    if ring:
+        state.counters[C_ROW] = 0
+    status = _run_periods(model, state, log, grid, ws, i, i + 1, np.int64(PH_CONTROL))
+    if status == ST_OK:
+        state.counters[C_PERIOD] += 1
+    return status
+
+
+@njit(cache=True, error_model="numpy")
+def _plant_period(handle, i):
+    """The plant's RK4 period ``i`` of the chunk under the held ``ws.tau`` (``PH_PLANT``: the
+    period count and the state check included); the status."""
+    model, state, log, grid, ws = handle[0]
+    return _run_periods(model, state, log, grid, ws, i, i + 1, np.int64(PH_PLANT))
+
+
+@njit(cache=True, error_model="numpy")
+def _state_check(handle, check):
+    """``ST_OK``, ``ST_NONFINITE`` or ``ST_BOUND`` of the state's first ``check`` components."""
+    model, state, log, grid, ws = handle[0]
+    return _state_status(state.x[:check], model.state_bound, state.counters)
+
+
+def _take_state(plant, q, x: np.ndarray, n: int) -> None:
+    """The plant's state into the loop's ``x`` after a step: its full state where it has one,
+    else its measured ``q`` (the rest of ``x`` stays NaN)."""
+    state = plant.state
+    if state is not None:
+        x[:] = state
+    else:
+        x[:n] = q
+
+
+def _run_external(run: _Run, plant, grid: SignalGrid) -> int:
+    """One chunk against a plant outside the loop, one period at a time: the loop's controller
+    steps on the plant's state (:func:`_control_period`), then ``plant.step`` under the applied
+    torque, then the state check; the status."""
+    handle = _handle(run, grid)
+    x, n, tau = run.state.x, run.robot.n, run.ws.tau
+    check = run.checked or x.shape[0]
+    for i in range(grid.reference.shape[0]):
+        code = _control_period(handle, i, False)
+        if code != ST_OK:
+            return code
+        q = plant.step(tau.copy())  # a copy: the plant may keep what it is given
+        _take_state(plant, q, x, n)
+        code = _state_check(handle, check)
+        if code != ST_OK:
+            return code
+    return ST_OK
+
+
+def _check_plant(plant, run: _Run) -> None:
+    """A plant for ``simulate(plant=…)``: the protocol, the run's joints and control period."""
+    from .plant import Plant  # the protocol only (no dependency of the loop)
+
+    if not isinstance(plant, Plant):
+        raise InvalidArgumentType("plant", f"must implement flexjoint.plant.Plant (n, dt, t, state, "
+                                  f"reset(x0, t0), step(tau)), got {type(plant).__name__}")
+    if int(plant.n) != run.robot.n:
+        raise InvalidArgument("plant", f"has n = {plant.n} joints; the robot has n = {run.robot.n}")
+    if not abs(float(plant.dt) - run.model.dt) <= 1e-12 * run.model.dt:
+        raise InvalidArgument("plant", f"steps dt = {plant.dt} s; the run's control period is "
+                              f"dt = {run.model.dt} s")
+    if run.model.law == _ctl.LAW_PYTHON:
+        raise InvalidArgument("plant", "a law written in Python runs only against flexjoint's own "
+                              "plant (plant=None); use a built-in law (CSMC, ADRC, SMC, BLSMC)")
+    if run.model.substeps != 1:
+        raise InvalidArgument("substeps", "belongs to the plant when plant= is given (e.g. "
+                              "MuJoCoPlant(substeps=…)); leave it 1")
+
+
+def _reset_plant(run: _Run, plant) -> None:
+    """Put ``plant`` in the run's initial state; the loop's ``x`` then holds what it reports."""
+    n, x = run.robot.n, run.state.x
+    q = np.asarray(plant.reset(run.x0.copy(), 0.0), dtype=float)
+    if plant.state is None:
+        x[n:] = np.nan
+        run.checked = n
+    _take_state(plant, q, x, n)
+
+
+def _plant_run(robot, scenario, dt: float, substeps: int, state_bound: float) -> _Run:
+    """The structures of flexjoint's own plant alone (:class:`flexjoint.control_loop.FlexjointPlant`):
+    the nominal robot's link model with the scenario's true K(t), J(t), mass scales and
+    disturbances; the controller's fields are zeros the plant phase never reads."""
+    n, nb = robot.n, robot.links.n_bodies
+    run = _Run()
+    run.robot, run.scenario, run.controller, run.observer = robot, scenario, None, None
+    run.opts = _Options(int(substeps), 1, 0.0, 0.0, float(state_bound), None, "stop", 5000, False)
+    run.rng = np.random.default_rng(0)
+    run.steps, run.x0, run.seed = 0, np.zeros(4 * n), 0
+    km = type(robot.kernel_model)(*(np.array(a) if isinstance(a, np.ndarray) else a
+                                    for a in robot.kernel_model))
+    z3 = np.zeros((3, n))
+    run.model = LoopModel(km, km, np.array(robot.K, dtype=float), np.array(robot.J, dtype=float),
+                          np.array(robot.B, dtype=float), np.zeros((n, 4, 4)), np.zeros((n, 4, 2)), 0,
+                          np.zeros((_ctl.N_PARAMS, n)), False, z3, z3.copy(), np.zeros((3, nb)),
+                          np.full(n, np.inf), float(dt), int(substeps), float(state_bound),
+                          np.full(n, np.inf), 0.0, 1)
+    run.state = LoopState(np.zeros(4 * n), np.zeros((n, 4)), np.zeros((1, n)), np.zeros(n),
+                          np.zeros(n), np.zeros(4, np.int64), np.zeros(1))
+    run.log = _ring_log(n, 4)
+    run.ws = _workspace(n, nb, 4)
+    return run
+
+
+def _ring_log(n: int, nz: int) -> LoopLog:
+    """A one-row log (a loop that keeps only its latest period)."""
+    return LoopLog(np.zeros(1), np.zeros((1, 4 * n)), np.zeros((1, n)), np.zeros((1, n)),
+                   np.zeros((1, n, nz)), np.zeros((1, n)), np.zeros((1, n)), np.zeros((1, n)))
+
+
+# ----------------------------------------------------------------------------------------------
 # result
 
 
@@ -796,6 +933,13 @@ class SimulationResult:
     _ARRAYS = ("t", "q", "dq", "theta", "dtheta", "tau_cmd", "tau", "ref", "estimates", "S",
                "tau_v", "true_jets", "xi")
     _OPTIONAL = ("torque_variation", "torque_variation_end")
+
+    def animate(self, path: str | os.PathLike, robot: Any = None, **kw: Any):
+        """An animated GIF of the run (:func:`flexjoint.animation.animate`: the arm at ``q`` and
+        at the reference, the spring deflection θ − q); returns ``(path, frames)``."""
+        from .animation import animate  # matplotlib's animation writer: only when drawing
+
+        return animate(self, path, robot, **kw)
 
     def to_npz(self, path: str | os.PathLike) -> Path:
         """Write all arrays and the metadata (JSON) to ``path`` atomically."""
@@ -1117,6 +1261,8 @@ class _Run:
     opts: _Options
     status: str = "ok"
     code: int = ST_OK
+    checked: int = 0  # state components the divergence check reads (0: all; a plant without a
+    # state reports only q)
 
 
 def _prepare(robot, controller, scenario, observer, dt, duration, x0, start, seed, opts,
@@ -1264,7 +1410,7 @@ def _status_text(run: _Run, code: int) -> str:
     if code == ST_NOMINAL_MASS:
         return (f"diverged at t = {t:.4f} s: the nominal mass matrix M0(y) is not positive definite "
                 f"at the measured q; {kept}")
-    x = run.state.x
+    x = run.state.x[:run.checked or None]
     bound = run.model.state_bound
     bad = np.where(~np.isfinite(x) | (np.abs(x) > bound))[0]
     labels = [f"{('q', 'dq', 'theta', 'dtheta')[c // n]}[{names[c % n]}]" for c in bad[:4]]
@@ -1339,7 +1485,7 @@ def simulate(robot, controller, scenario, *, observer=None, dt: float | None = N
              quantization: float = 0.0, seed: int = 0, state_bound: float = 1e6,
              tracking_bound: Any = "auto", on_divergence: str = "stop",
              progress: bool | None = None, chunk: int = 5000,
-             compute_xi: bool = True) -> SimulationResult:
+             compute_xi: bool = True, plant: Any = None) -> SimulationResult:
     """Run the sampled closed loop of eq. (1) with a GPIO-based law (fixed step, ZOH).
 
     Parameters
@@ -1383,6 +1529,16 @@ def simulate(robot, controller, scenario, *, observer=None, dt: float | None = N
         Periods per compiled call (signals are sampled per chunk; results do not depend on it).
     compute_xi : bool
         Compute the true ξ and jets after the run (reverse flatness map).
+    plant : flexjoint.plant.Plant, optional
+        The arm the controller drives, when it is not flexjoint's own compiled plant: any object
+        with ``n``, ``dt``, ``t``, ``state``, ``reset(x0, t0)`` and ``step(tau)`` (a
+        :class:`~flexjoint.mujoco.MuJoCoPlant`, a user's simulator, a hardware bridge). The
+        loop resets it to the initial state, then each period runs the same compiled controller
+        steps on what it reports (its full state where it has one, else ``q``; the log's other
+        state columns are then NaN) and steps it under the applied torque. Its ``dt`` must be
+        the run's; ``substeps`` stays 1 (sub-stepping is the plant's own); a built-in law only.
+        The scenario still gives the reference and the torque limit; its disturbances and
+        parameter variation reach the plant only if the plant applies them itself.
 
     Returns
     -------
@@ -1398,11 +1554,14 @@ def simulate(robot, controller, scenario, *, observer=None, dt: float | None = N
     opts = _options(substeps, log_every, noise_std, quantization, state_bound, tracking_bound,
                     on_divergence, chunk, compute_xi, progress)
     run = _prepare(robot, controller, scenario, observer, dt, duration, x0, start, seed, opts)
+    if plant is not None:
+        _check_plant(plant, run)
+        _reset_plant(run, plant)
     bar = _progress_bar(progress, run.steps * run.model.dt, run.steps, f"simulate {robot.name}")
     # A compiled law runs with the GIL released, so the next chunk's signals are sampled on a
     # helper thread meanwhile (in chunk order: the same numbers, noise included).
     pool = (ThreadPoolExecutor(1) if run.model.law != _ctl.LAW_PYTHON and run.steps > opts.chunk
-            else None)
+            and plant is None else None)
     try:
         upcoming = None
         while run.state.counters[C_PERIOD] < run.steps:
@@ -1413,7 +1572,7 @@ def simulate(robot, controller, scenario, *, observer=None, dt: float | None = N
             k1 = k0 + length
             upcoming = (pool.submit(_grid, run, min(opts.chunk, run.steps - k1), k1)
                         if pool is not None and k1 < run.steps else None)
-            code = _advance_run(run, grid)
+            code = _advance_run(run, grid) if plant is None else _run_external(run, plant, grid)
             if bar is not None:
                 bar.update(int(run.state.counters[C_PERIOD]) - k0)
             if code != ST_OK:
@@ -1425,6 +1584,8 @@ def simulate(robot, controller, scenario, *, observer=None, dt: float | None = N
         if bar is not None:
             bar.close()
     res = _finish(run, time.perf_counter() - t_wall)
+    if plant is not None:
+        res.meta["plant"] = type(plant).__name__
     if not res.ok and opts.on_divergence == "raise":
         raise SimulationDiverged(res.status)
     return res

@@ -12,8 +12,7 @@ import math
 import re
 import sys
 import warnings
-from collections.abc import Callable, Iterator
-from typing import Any
+from collections.abc import Iterator
 
 from ..errors import InvalidArgument, InvalidModel, ModelWarning
 from ..inertias import INERTIA_MODES

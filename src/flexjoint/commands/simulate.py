@@ -39,8 +39,9 @@ from pathlib import Path
 import numpy as np
 
 from .. import _io, paper, rules
-from ..errors import EXIT_OK, EXIT_RUN_FAILED
+from ..errors import EXIT_OK, EXIT_RUN_FAILED, InvalidArgument
 from ..gains import DISCRETIZATIONS
+from ..plant import PLANTS
 from ..scenarios import SCENARIOS, STARTS
 from ._robot_args import (add_robot_arguments, floats, nonnegative_float, nonnegative_int, positive_float,
                           positive_int, robot_errors)
@@ -61,7 +62,7 @@ OPTIONS = {
     "anti_windup": "--anti-windup", "compensation": "--compensation", "eta": "--eta", "phi": "--phi",
     "discretization": "--discretization", "scenario": "--scenario", "variation": "--variation",
     "torque_limit": "--torque-limit", "amplitude": "--amplitude", "disturbance_scale": "--disturbance-scale",
-    "start": "--start", "duration": "--duration", "dt": "--dt", "substeps": "--substeps",
+    "start": "--start", "duration": "--duration", "dt": "--dt", "substeps": "--substeps", "plant": "--plant",
     "log_every": "--log-every", "quantization": "--quantization", "noise_std": "--noise", "seed": "--seed",
     "state_bound": "--state-bound", "compute_xi": "--no-xi", "windows": "--windows",
 }
@@ -116,6 +117,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--discretization", choices=DISCRETIZATIONS, default="matched",
                    help="GPIO discretization (default: matched)")
     p.add_argument("--substeps", type=positive_int, default=1, help="RK4 steps per control period (default 1)")
+    p.add_argument("--plant", choices=PLANTS, default="flexjoint",
+                   help="the plant the controller drives: flexjoint's compiled RK4 of eq. (1) (default), or "
+                        "MuJoCo's model of the same arm (rotor bodies, spring tendons; needs the mujoco "
+                        "extra); --substeps then sets MuJoCo's steps per period")
     c = p.add_argument_group("controller and observer gains (default: the paper's on its two-link, the design elsewhere)")
     c.add_argument("--gains", choices=tuple(GAINS_OF), default=None,
                    help="auto: flexjoint.design.design from the robot's elastic modes; paper: ω_o = 40, ω_c = 9, "
@@ -180,7 +185,7 @@ def case_from_args(args: argparse.Namespace):
         scenario=SCENARIO_OF.get(args.scenario, args.scenario), variation=args.variation,
         torque_limit="auto" if args.torque_limit is None else args.torque_limit, amplitude=args.amplitude,
         disturbance_scale=args.disturbance_scale, start=args.start, duration=args.duration, dt=args.dt,
-        substeps=args.substeps, log_every=args.log_every, quantization=args.quantization,
+        substeps=args.substeps, plant=args.plant, log_every=args.log_every, quantization=args.quantization,
         noise_std=args.noise, seed=args.seed, state_bound=args.state_bound, compute_xi=not args.no_xi,
         windows=args.windows,
     )
@@ -255,7 +260,12 @@ def prepare(args: argparse.Namespace):
     out = output_folder(args, case, robot)
     rules.check_log_memory(robot.n, case.order + 4, case.steps, case.log_every, duration_arg="--duration",
                            log_every_arg="--log-every")
-    setup = build(case)
+    try:
+        setup = build(case)
+    except InvalidArgument as exc:  # a field the builder refuses: named as the option
+        if exc.argument not in OPTIONS:
+            raise
+        raise InvalidArgument(OPTIONS[exc.argument], str(exc).split(": ", 1)[1]) from None
     _notes(setup)
     return case, setup, out
 

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import importlib.util
 import json
 import math
 import numbers
@@ -43,6 +44,7 @@ from .. import paper, rules
 from ..errors import InvalidArgument, InvalidArgumentType
 from ..inertias import INERTIA_MODES
 from ..loading import TWO_LINK_URDF
+from ..plant import PLANTS
 from ..gains import DISCRETIZATIONS
 from ..scenarios import SCENARIOS, STARTS
 
@@ -51,8 +53,7 @@ __all__ = ["Case", "Plan", "CASE_FIELDS", "FIELD_KINDS", "SCENARIOS", "VARIATION
 
 #: The paper's Section 4 arm under its built-in names: these get the paper's scenario and gains.
 PAPER_ARMS = ("two-link", "two-link-closed-form", "paper-printed")
-#: Plants a case can run on: flexjoint's own RK4 integration of eq. (1).
-PLANTS = ("flexjoint",)
+
 #: Where the gains come from: the paper's (ω_o = 40, ω_c = 9, λ = 2500) or
 #: :func:`flexjoint.design.design` (from the arm's elastic modes); explicit ω_o, ω_c, λ override
 #: either.
@@ -249,8 +250,10 @@ def _windows(v: Any, arg: str) -> tuple[tuple[float, float], ...] | None:
 
 def _plant(v: Any, arg: str) -> str:
     if v not in PLANTS:
-        raise InvalidArgument(arg, f"this installation runs the plant {', '.join(map(repr, PLANTS))} (flexjoint's "
-                                   f"RK4 integration of eq. 1) only, got {v!r}")
+        raise InvalidArgument(arg, f"must be one of {', '.join(PLANTS)} (flexjoint's RK4 integration of "
+                                   f"eq. 1, or MuJoCo's), got {v!r}")
+    if v == "mujoco" and importlib.util.find_spec("mujoco") is None:
+        raise InvalidArgument(arg, "'mujoco' needs the mujoco package: pip install 'flexjoint[mujoco]'")
     return v
 
 

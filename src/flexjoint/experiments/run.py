@@ -90,6 +90,9 @@ class Setup:
         mass non-positive).
     settings : dict
         The run's settings as ``metrics.json`` records them (JSON types).
+    plant : flexjoint.plant.Plant or None
+        The plant outside the loop (``plant="mujoco"``: a MuJoCoPlant of the scenario); None:
+        flexjoint's own compiled plant.
     """
 
     case: Case
@@ -101,6 +104,7 @@ class Setup:
     variation: str | None
     variation_note: str | None
     settings: dict[str, Any]
+    plant: Any = None
 
 
 def _scaled(sig, nominal, scale: float):
@@ -203,7 +207,23 @@ def build(case: Case) -> Setup:
         compensation=None if case.compensation == "none" else case.compensation)
     observer = controller.make_observer(robot.n, case.dt, case.discretization)
     return Setup(case, robot, controller, observer, scenario, d, variation, note,
-                 settings_of(case, robot, scenario, gains, d, variation, limit))
+                 settings_of(case, robot, scenario, gains, d, variation, limit),
+                 _plant_of(case, robot, scenario))
+
+
+def _plant_of(case: Case, robot, scenario):
+    """The plant outside the loop of ``case`` (built here, so a robot MuJoCo cannot model is
+    refused before any work), or None for flexjoint's own."""
+    if case.plant == "flexjoint":
+        return None
+    from ..mujoco import MuJoCoPlant  # the optional mujoco extra: only for a case that runs it
+
+    try:
+        return MuJoCoPlant(robot, scenario, dt=case.dt, substeps=case.substeps)
+    except InvalidArgument as exc:
+        if exc.argument != "robot":
+            raise
+        raise InvalidArgument("plant", f"'mujoco' cannot model this robot: {str(exc).split(': ', 1)[1]}") from None
 
 
 def case_metrics(case: Case, result: SimulationResult) -> RunMetrics:
@@ -257,7 +277,8 @@ def run_case(case: Case, keep: bool = False, *, progress: bool | None = False, s
     try:
         s = setup if setup is not None else build(case)
         result = simulate(s.robot, s.controller, s.scenario, observer=s.observer, dt=case.dt, start=case.start,
-                          substeps=case.substeps, log_every=case.log_every, noise_std=case.noise_std,
+                          substeps=case.substeps if s.plant is None else 1, plant=s.plant,
+                          log_every=case.log_every, noise_std=case.noise_std,
                           quantization=case.quantization, seed=case.seed, state_bound=case.state_bound,
                           on_divergence="stop", progress=progress, compute_xi=case.compute_xi)
         result.meta["settings"] = s.settings

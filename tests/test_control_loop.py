@@ -1,0 +1,240 @@
+"""The controller outside the simulator (flexjoint.control_loop) and simulate(plant=…): stepped
+against flexjoint's own plant they reproduce simulate bit for bit (the same compiled steps in
+the same order); against MuJoCo (an independent engine of the same equations) they agree to
+what the two engines' rounding allows."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from flexjoint import controllers, signals
+from flexjoint import simulate as sim
+from flexjoint.control_loop import ControlLoop, ControlLoopStopped, FlexjointPlant
+from flexjoint.design import design
+from flexjoint.errors import InvalidArgument, InvalidArgumentType
+from flexjoint.experiments import Case, build, run_case
+from flexjoint.plant import Plant
+
+SPRING = {"stiffness": (1000.0,), "motor_inertia": (1.0,), "motor_damping": (1.0,)}
+CASES = {
+    "printed": dict(robot="paper-printed"),
+    "physical": dict(robot="two-link"),
+    "ur5": dict(robot="ur5", scenario="arm", **SPRING),
+    "panda": dict(robot="panda", scenario="arm", **SPRING),
+}
+DURATION = 0.1
+FIELDS = ("t", "q", "dq", "theta", "dtheta", "tau_cmd", "tau", "estimates", "S", "tau_v",
+          "torque_variation", "torque_variation_end")
+
+
+def _setup(name, scheme="csmc", compensation="none", duration=DURATION):
+    return build(Case(**CASES[name], scheme=scheme, compensation=compensation, duration=duration))
+
+
+def _simulate(s, **kw):
+    c = s.case
+    return sim.simulate(s.robot, s.controller, s.scenario, observer=s.observer, dt=c.dt,
+                        duration=c.duration, start=c.start, compute_xi=False, progress=False, **kw)
+
+
+def _stepped(s, plant, loop=None):
+    """The user's loop: reset both, then step the controller and the plant in turn; the torques."""
+    loop = loop or ControlLoop(s.robot, s.controller, s.scenario, observer=s.observer, dt=s.case.dt)
+    y = plant.reset(sim.initial_state(s.robot, s.scenario, s.case.start))
+    loop.reset(y)
+    taus = np.empty((round(s.case.duration / s.case.dt), s.robot.n))
+    for k in range(taus.shape[0]):
+        taus[k] = loop.step(y)
+        y = plant.step(taus[k])
+    return taus, loop, plant
+
+
+@pytest.mark.parametrize("comp", ["none", "model"])
+@pytest.mark.parametrize("scheme", ["csmc", "adrc"])
+@pytest.mark.parametrize("name", list(CASES))
+def test_stepping_equals_simulate_bit_for_bit(name, scheme, comp):
+    s = _setup(name, scheme, comp)
+    ref = _simulate(s)
+    assert ref.ok
+    taus, loop, plant = _stepped(s, FlexjointPlant(s.robot, s.scenario, dt=s.case.dt))
+    np.testing.assert_array_equal(taus, ref.tau)
+    assert loop.k == taus.shape[0] and loop.t == pytest.approx(s.case.duration)
+    np.testing.assert_array_equal(loop.estimates, _final_observer(s, ref))
+
+
+def _final_observer(s, ref):
+    """The GPIO state after the run's last period, from a run one period longer (its last log row)."""
+    one_more = sim.simulate(s.robot, s.controller, s.scenario, observer=s.observer, dt=s.case.dt,
+                            duration=s.case.duration + s.case.dt, start=s.case.start,
+                            compute_xi=False, progress=False)
+    return one_more.estimates[-1]
+
+
+@pytest.mark.parametrize("name", ["physical", "ur5"])
+def test_simulate_with_flexjoints_plant_object_is_simulate(name):
+    """simulate(plant=FlexjointPlant) drives the plant from Python, period by period; every log
+    array equals the compiled loop's."""
+    s = _setup(name, duration=0.2)
+    a = _simulate(s)
+    b = _simulate(s, plant=FlexjointPlant(s.robot, s.scenario, dt=s.case.dt))
+    for f in FIELDS:
+        np.testing.assert_array_equal(getattr(b, f), getattr(a, f), err_msg=f)
+    assert b.status == a.status == "ok" and b.meta["plant"] == "FlexjointPlant"
+
+
+class QOnly:
+    """A plant that reports only q (hardware): flexjoint's plant behind a narrower window."""
+
+    def __init__(self, inner):
+        self.inner, self.n, self.dt = inner, inner.n, inner.dt
+
+    t = property(lambda self: self.inner.t)
+    state = None
+
+    def reset(self, x0, t0=0.0):
+        return self.inner.reset(x0, t0)
+
+    def step(self, tau):
+        return self.inner.step(tau)
+
+
+def test_a_plant_without_state_gives_the_same_torques_and_nan_velocities():
+    s = _setup("physical", duration=0.2)
+    a = _simulate(s)
+    b = _simulate(s, plant=QOnly(FlexjointPlant(s.robot, s.scenario, dt=s.case.dt)))
+    np.testing.assert_array_equal(b.tau, a.tau)
+    np.testing.assert_array_equal(b.q, a.q)
+    assert np.isnan(b.dq).all() and np.isnan(b.theta).all() and b.ok
+
+
+def test_snapshot_and_restore_replay_the_same_torques():
+    s = _setup("physical", duration=0.05)
+    plant = FlexjointPlant(s.robot, s.scenario, dt=s.case.dt)
+    loop = ControlLoop(s.robot, s.controller, s.scenario, dt=s.case.dt, chunk=64)
+    y = plant.reset(sim.initial_state(s.robot, s.scenario, "rest"))
+    loop.reset(y)
+    for _ in range(100):
+        y = plant.step(loop.step(y))
+    snap, x, ys = loop.snapshot(), plant.state, y.copy()
+    first = []
+    for _ in range(150):  # across a chunk boundary of the reference
+        first.append(loop.step(y).copy())
+        y = plant.step(first[-1])
+    loop.restore(snap)
+    plant.reset(x, 100 * s.case.dt)
+    y = ys
+    for k in range(150):
+        tau = loop.step(y)
+        np.testing.assert_array_equal(tau, first[k])
+        y = plant.step(tau)
+
+
+def test_a_design_and_a_bare_reference():
+    """A Design is a controller; a bare reference signal takes dt and the torque limit."""
+    s = _setup("physical")
+    d = design(s.robot)
+    ref = signals.Sinusoids([[0.1], [0.2]], [[1.0], [2.0]])
+    loop = ControlLoop(s.robot, d, ref, dt=1e-3, torque_limit=5.0)
+    loop.reset(np.zeros(2))
+    tau = loop.step(np.array([0.05, -0.05]))
+    assert tau.shape == (2,) and np.all(np.abs(tau) <= 5.0) and not tau.flags.writeable
+    assert loop.dt == 1e-3 and loop.k == 1
+
+
+def test_bad_inputs_name_themselves():
+    s = _setup("physical")
+    loop = ControlLoop(s.robot, s.controller, s.scenario, dt=s.case.dt)
+    for bad in ([0.0], [np.nan, 0.0], "ab"):
+        with pytest.raises(InvalidArgument, match="^y"):
+            loop.step(bad)
+    with pytest.raises(InvalidArgument, match="^t0"):
+        loop.reset(np.zeros(2), t0=0.5 * s.case.dt)
+    with pytest.raises(InvalidArgument, match="^dt"):
+        ControlLoop(s.robot, s.controller, signals.Constant([0.0, 0.0]))
+    with pytest.raises(InvalidArgumentType, match="^scenario"):
+        ControlLoop(s.robot, s.controller, "paper")
+    with pytest.raises(InvalidArgument, match="^controller"):
+        ControlLoop(s.robot, _PythonLaw(2), s.scenario)
+
+
+class _PythonLaw(controllers.Controller):
+    """A law written in Python (no compiled step): zero torque."""
+
+    def __init__(self, n):
+        self.observer_gains = controllers.ObserverGains.from_bandwidth(n, 40.0, 2)
+
+    def compute(self, t, y, ref, z, alpha0, state):
+        return np.zeros(self.n)
+
+
+def test_a_tracking_bound_stops_the_loop():
+    s = _setup("physical")
+    loop = ControlLoop(s.robot, s.controller, s.scenario, dt=s.case.dt, tracking_bound=0.01)
+    loop.reset(np.zeros(2))
+    with pytest.raises(ControlLoopStopped, match="tracking lost"):
+        loop.step(np.array([1.0, 0.0]))  # the reference starts near 0: 1 rad away
+    assert not loop.ok
+    with pytest.raises(ControlLoopStopped):
+        loop.step(np.zeros(2))
+
+
+def test_simulate_refuses_a_plant_that_does_not_fit():
+    s = _setup("physical")
+    with pytest.raises(InvalidArgumentType, match="^plant"):
+        _simulate(s, plant=object())
+    with pytest.raises(InvalidArgument, match="^plant"):
+        _simulate(s, plant=FlexjointPlant(s.robot, s.scenario, dt=2 * s.case.dt))
+    with pytest.raises(InvalidArgument, match="^substeps"):
+        _simulate(s, plant=FlexjointPlant(s.robot, s.scenario, dt=s.case.dt), substeps=2)
+    assert isinstance(FlexjointPlant(s.robot, s.scenario), Plant)
+
+
+# ---------------------------------------------------------------------------------------------
+# against MuJoCo: an independent engine of the same equations (rotor bodies, spring tendons)
+
+
+@pytest.mark.parametrize("robot", ["two-link", "ur5"])
+def test_closed_loop_on_mujoco(robot):
+    """1 s of the nominal scenario (MuJoCo applies no time-varying parameters between periods,
+    so the nominal scenario is where the two plants are the same equations), through the same
+    Case with plant="mujoco". ADRC is a smooth law: the two runs differ only by the engines'
+    rounding, grown by the loop (measured 2e-13 rad on the two-link, 1.3e-10 on ur5; bound 1e-9).
+    CSMC switches on sign(S) where τ_v sits near 0, so last-bit differences flip some signs and
+    its error at the chattering floor differs: the last second's max |e| per joint agrees to
+    5 % (measured ≤ 3.3 %, ur5 joint 5)."""
+    pytest.importorskip("mujoco")
+    kw = dict(robot=robot, scenario="nominal", duration=1.0)
+    if robot == "ur5":
+        kw.update(SPRING)
+    for scheme in ("adrc", "csmc"):
+        a = Case(**kw, scheme=scheme)
+        _, fj = run_case(a, keep=True, errors="raise")
+        _, mj = run_case(a.replace(plant="mujoco"), keep=True, errors="raise")
+        assert fj.ok and mj.ok and mj.meta["plant"] == "MuJoCoPlant"
+        if scheme == "adrc":
+            assert np.abs(mj.q - fj.q).max() <= 1e-9
+        else:
+            last = fj.t >= fj.t[-1] - 1.0 + 1e-12
+            ea = np.abs(fj.ref[:, 0] - fj.q)[last].max(axis=0)
+            eb = np.abs(mj.ref[:, 0] - mj.q)[last].max(axis=0)
+            np.testing.assert_allclose(eb, ea, rtol=0.05)
+
+
+def test_cli_simulate_plant_mujoco(tmp_path, capsys):
+    pytest.importorskip("mujoco")
+    from flexjoint.cli import main
+
+    out = tmp_path / "mj"
+    assert main(["simulate", "--plant", "mujoco", "--robot", "ur5", "--stiffness", "1000", "--motor-inertia", "1",
+                 "--motor-damping", "1", "--scenario", "nominal", "--duration", "0.05", "--out", str(out),
+                 "--no-progress"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["settings"]["plant"] == "mujoco" and m["status"] == "ok"
+    capsys.readouterr()
+    assert main(["simulate", "--plant", "mujoco", "--robot", "paper-printed", "--duration", "0.05",
+                 "--out", str(tmp_path / "pp")]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--plant" in err[0] and not (tmp_path / "pp").exists()
