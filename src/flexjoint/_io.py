@@ -316,14 +316,14 @@ def check_output_file(path: str | os.PathLike, argument: str,
     """
     shown = Path(path)
     p = Path(os.path.abspath(shown))
+    if p.is_dir():  # before the suffix: a folder named like a file is still a folder
+        raise OutputPathError(f"{argument} {shown}: is a folder; give a file name, e.g. "
+                              f"{shown / ('out' + (next(iter(suffixes)) if suffixes else ''))}")
     if suffixes is not None:
         ok = tuple(s.lower() for s in suffixes)
         if not p.name.lower().endswith(ok):
             raise OutputPathError(
                 f"{argument} {shown}: expected a file name ending in {' or '.join(ok)}")
-    if p.is_dir():
-        raise OutputPathError(f"{argument} {shown}: is a folder; give a file name, e.g. "
-                              f"{shown / ('out' + (next(iter(suffixes)) if suffixes else ''))}")
     if p.exists():
         _probe_writable(p.parent, argument, shown)  # the atomic replace writes beside it
     else:

@@ -221,8 +221,10 @@ class MuJoCoPlant:
         sc = self.scenario
         self._vary = {key: sc is not None and getattr(sc, key) is not None
                       for key in ("stiffness", "motor_inertia", "mass_scale", "d1", "d2")}
+        # a bad state, or a control MuJoCo refuses as "huge" (it zeroes it and goes on: the arm
+        # would no longer be driven by the torque asked of it)
         self._warnings = [int(getattr(mujoco.mjtWarning, w)) for w in
-                          ("mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADQACC")]
+                          ("mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADQACC", "mjWARN_BADCTRL")]
         self.reset(np.zeros(4 * self.n))
 
     def _element_ids(self) -> dict[str, np.ndarray]:
