@@ -2,7 +2,7 @@
 
 :class:`ControlLoop` is the GPIO-based law of :func:`flexjoint.simulate` as a object a user's
 loop calls once per control period: the measured link positions in, the applied motor torque
-out. It runs the simulator's own compiled controller steps (:func:`flexjoint.simulate._control_period`:
+out. It runs the simulator's own compiled controller steps (:func:`flexjoint.simulate._measured_period`:
 measurement, M_0(y) and its Cholesky factor, model compensation Γ̂ where the law has it, the
 law's virtual input and torque command, saturation, the observer input u = α_0(τ − Γ̂), the
 law's state update, the GPIO sample), so a :class:`ControlLoop` stepped against
@@ -114,6 +114,7 @@ class ControlLoop:
         self.n, self.dt = robot.n, run.model.dt
         self._chunk = int(chunk)
         self._q = run.state.x[:robot.n]
+        self._shape = (robot.n,)
         self._tau = run.ws.tau.view()
         self._tau.flags.writeable = False
         self.reset(np.zeros(robot.n))
@@ -139,7 +140,7 @@ class ControlLoop:
         st.counters[_sim.C_PERIOD] = k0
         st.error_at_stop[:] = 0.0
         run.ws.tau[:] = 0.0
-        self.status = "ok"
+        self.status, self._stopped = "ok", False
         self._sample(k0)
 
     def _sample(self, k0: int) -> None:
@@ -172,23 +173,27 @@ class ControlLoop:
         ControlLoopStopped
             The controller cannot compute a torque (:attr:`status`).
         """
-        if self.status != "ok":
+        if self._stopped:
             raise ControlLoopStopped(self.status)
-        q = self._q
-        try:
-            q[:] = y
-        except (TypeError, ValueError):
-            self._vector(y, "y")
-        if np.shape(y) != q.shape or not (q == q).all():  # a broadcast scalar, NaN
-            self._vector(y, "y")
+        if type(y) is not np.ndarray or y.shape != self._shape:  # the slow path: convert, check
+            y = self._vector(y, "y")
+        self._q[:] = y
         if self._i == self._chunk:
             self._sample(self._k0 + self._chunk)
-        code = _sim._control_period(self._handle, self._i, True)
+        code = _sim._measured_period(self._handle, self._i)  # checks that y is finite
+        if code:
+            self._stop(code, y)
         self._i += 1
-        if code != _sim.ST_OK:
-            self.status = _sim._status_text(self._run, code)
-            raise ControlLoopStopped(self.status)
         return self._tau
+
+    def _stop(self, code: int, y) -> None:
+        """A step that did not compute a torque: a non-finite y is the caller's, the rest a stop."""
+        if code == _sim.ST_NONFINITE:
+            self._vector(y, "y")  # raises, naming y
+        self._i += 1
+        self.status = _sim._status_text(self._run, code)
+        self._stopped = True
+        raise ControlLoopStopped(self.status)
 
     # -- what the controller knows ---------------------------------------------------------------
 
@@ -237,6 +242,7 @@ class ControlLoop:
         for dst, src in zip(self._run.state, arrays, strict=True):
             dst[...] = src
         self.status = snapshot["status"]
+        self._stopped = self.status != "ok"
         self._sample(int(self._run.state.counters[_sim.C_PERIOD]))
 
     def __repr__(self) -> str:

@@ -727,13 +727,30 @@ def _handle(run, grid) -> _TypedList:
 def _control_period(handle, i, ring):
     """Every controller step of period ``i`` of the chunk (``PH_CONTROL``: measure the state's
     ``q``, M_0(y), Γ̂, the law, saturation, log, the law's update, the GPIO sample) and the
-    period count; the status. ``ring``: log into row 0 every period (a loop without a log)."""
+    period count; the status. ``ring``: log into row 0 every period (a loop without a log).
+    Straight-line code (no branch here), so numba drops the reference counting of the
+    structures taken out of the handle."""
     model, state, log, grid, ws = handle[0]
-    if ring:
-        state.counters[C_ROW] = 0
+    state.counters[C_ROW] = state.counters[C_ROW] * (1 - ring)
     status = _run_periods(model, state, log, grid, ws, i, i + 1, np.int64(PH_CONTROL))
-    if status == ST_OK:
-        state.counters[C_PERIOD] += 1
+    state.counters[C_PERIOD] += status == ST_OK
+    return status
+
+
+@njit(cache=True, error_model="numpy")
+def _measured_period(handle, i):
+    """:func:`_control_period` of a loop without a log (``ring``) whose measured ``q`` was just
+    written into the state: ``ST_NONFINITE`` (and nothing done) when it is not finite."""
+    model, state, log, grid, ws = handle[0]
+    x = state.x
+    finite = True
+    for j in range(ws.y.shape[0]):
+        finite = finite and np.isfinite(x[j])
+    if not finite:
+        return ST_NONFINITE
+    state.counters[C_ROW] = 0
+    status = _run_periods(model, state, log, grid, ws, i, i + 1, np.int64(PH_CONTROL))
+    state.counters[C_PERIOD] += status == ST_OK
     return status
 
 
