@@ -254,7 +254,7 @@ class Sinusoids(Signal):
 
     Parameters
     ----------
-    amplitudes : array_like, shape (*shape, n_terms)
+    amplitudes : array_like, shape (\*shape, n_terms)
         ``a_i`` per component (unit of the value). A 1-D array is one scalar signal.
     frequencies : array_like, broadcastable to ``amplitudes``
         ``ω_i`` (rad/s).

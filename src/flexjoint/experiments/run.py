@@ -1,4 +1,4 @@
-"""One case, one way: :func:`build` turns a :class:`~flexjoint.experiments.case.Case` into
+r"""One case, one way: :func:`build` turns a :class:`~flexjoint.experiments.case.Case` into
 everything its run needs (a :class:`Setup`), and :func:`run_case` runs it — the case function of
 ``flexjoint simulate``, ``flexjoint sweep`` and ``flexjoint reproduce``.
 
@@ -15,17 +15,17 @@ The row: ``case_id``, ``status``, ``error``, the metric columns of
 ``chattering_q<j>``, ``t_end``) on the case's :attr:`~flexjoint.experiments.case.Case.metric_windows`,
 and ``wall_time_s``.
 
-How a case becomes a run (the drift fixes of the one builder are marked *):
+How a case becomes a run (the drift fixes of the one builder are marked \*):
 
 - the scenario: ``paper`` (:func:`flexjoint.scenarios.paper_scenario`, ``variation="auto"``
   decided by :func:`flexjoint.scenarios.paper_variation_problem`), ``nominal``, or ``arm``
-  (:func:`flexjoint.scenarios.arm_scenario`, with the case's amplitude when given*); the torque
+  (:func:`flexjoint.scenarios.arm_scenario`, with the case's amplitude when given\*); the torque
   limit read by :func:`flexjoint.scenarios.torque_limit_of` (the arm scenario's default is the
-  URDF's effort limits*); constant parameter errors on top (true = nominal × scale);
+  URDF's effort limits\*); constant parameter errors on top (true = nominal × scale);
 - the gains: the case's (``gains="paper"``), or :func:`flexjoint.design.design` of the robot and
-  the scenario with the case's given gains (``gains="design"``*);
-- the law from :data:`flexjoint.paper.SCHEMES` with the case's compensation*, its observer at the
-  case's dt and discretization; the loop with the case's substeps, quantization*, noise, seed and
+  the scenario with the case's given gains (``gains="design"``\*);
+- the law from :data:`flexjoint.paper.SCHEMES` with the case's compensation\*, its observer at the
+  case's dt and discretization; the loop with the case's substeps, quantization\*, noise, seed and
   state bound.
 """
 

@@ -9,7 +9,7 @@ Files: ``table2.csv``, ``table2.json``, ``runs.csv``, ``investigation.json``, ``
 / ``ablations.json`` (with ablations), ``metadata.json`` (:mod:`.files`);
 ``fig{3,4,5,6}_<scheme>_<kind>_<plant>.png`` (the paper's Figures 3–6 per plant) and
 ``investigation_printed.png`` (:mod:`.figures`); ``report.md`` (:mod:`.markdown`,
-:mod:`.investigation`).
+:mod:`~flexjoint.report.investigation`).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """``report.md`` of the reproduction, section by section, formatted from its findings
 (:class:`flexjoint.experiments.findings.Findings`); the investigation's sections are in
-:mod:`.investigation`. Every number printed is a field of the findings."""
+:mod:`~flexjoint.report.investigation`. Every number printed is a field of the findings."""
 
 from __future__ import annotations
 

@@ -16,8 +16,9 @@ figures) → :func:`flexjoint.report.write` (one result set).
 - :attr:`~Findings.main` — the Table 2 runs summarised (saturation shares, torque peaks), and
   :attr:`~Findings.results` — their full results, which Figures 3–6 draw;
 - :attr:`~Findings.checks`, :attr:`~Findings.margins`, :attr:`~Findings.investigation`
-  (:mod:`.investigation`), :attr:`~Findings.physical` (:mod:`.physical`) — the variant runs, the
-  chain-model margins and the two plants' investigations;
+  (:mod:`~flexjoint.experiments.findings.investigation`), :attr:`~Findings.physical`
+  (:mod:`.physical`) — the variant runs, the chain-model margins and the two plants'
+  investigations;
 - :attr:`~Findings.ablations` (:mod:`.ablations`);
 - :attr:`~Findings.metadata` — versions, machine, robots, every run's label and wall time.
 """
