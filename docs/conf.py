@@ -88,6 +88,8 @@ sphinx_gallery_conf = {
     "show_memory": False,
     "min_reported_time": 1,
     "plot_gallery": "True",
+    # flexjoint's figures are made without pyplot (flexjoint.plots): figure_scraper saves those
+    "image_scrapers": ("matplotlib", "figure_scraper.scrape"),
 }
 
 html_theme = "pydata_sphinx_theme"

@@ -8,8 +8,6 @@ proposed scheme (GPIO of order m = 5 + the continuous sliding-mode law, the pape
 variation, disturbances and the ±100 N·m torque limit. Only the link positions are measured.
 """
 
-import matplotlib.pyplot as plt
-
 import flexjoint
 from flexjoint import controllers, metrics, scenarios, simulate
 
@@ -25,13 +23,11 @@ for w in m["windows"]:
 
 # %%
 # Positions against the references, the errors and the torques (the paper's Fig. 4).
-res.plot("tracking")
-plt.show()
+fig = res.plot("tracking")   # a matplotlib Figure: fig.savefig("tracking.png") in a script
 
 # %%
 # The GPIO's estimates Λ̂0…Λ̂3 and ξ̂0 against the true q, q̇, q̈, q⃛ and ξ (the paper's Fig. 6).
-res.plot("estimates")
-plt.show()
+fig_estimates = res.plot("estimates")
 
 # %%
 # The baseline on the same scenario: ADRC (an extended-state observer, GPIO with m = 1).

@@ -34,8 +34,9 @@ fig, ax = plt.subplots(figsize=(5.5, 3.4), layout="constrained")
 for scheme, rows in table.groupby("scheme"):
     ok = rows["status"] == "ok"
     ax.semilogy(rows["motor_inertia_scale"][ok], rows[err][ok], "o-", label=scheme)
-    ax.semilogy(rows["motor_inertia_scale"][~ok], [1.0] * int((~ok).sum()), "x", ms=9,
-                label=f"{scheme}: tracking lost")
+    if (~ok).any():
+        ax.semilogy(rows["motor_inertia_scale"][~ok], [1.0] * int((~ok).sum()), "x", ms=9,
+                    label=f"{scheme}: tracking lost")
 ax.set(xlabel="true J / nominal J0", ylabel="max |e| of q1, last 1 s [rad]",
        title="printed plant, paper scenario, 10 s")
 ax.legend(fontsize=8)
