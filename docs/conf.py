@@ -10,6 +10,7 @@ module or a name of ``flexjoint.__all__`` is missing from the reference.
 
 from __future__ import annotations
 
+import importlib
 import sys
 from pathlib import Path
 
@@ -21,8 +22,9 @@ sys.path.insert(0, str(DOCS / "_ext"))
 sys.path.insert(0, str(ROOT / "src"))  # the checkout's sources, installed or not
 matplotlib.use("Agg")
 
-import flexjoint  # noqa: E402  (after sys.path: the sources of this checkout)
-from api_coverage import shadowed_names, undocumented_data, write_module_pages  # noqa: E402
+# imported once sys.path has the checkout's sources and docs/_ext
+flexjoint = importlib.import_module("flexjoint")
+api_coverage = importlib.import_module("api_coverage")
 
 project = "flexjoint"
 author = "the flexjoint authors"
@@ -67,8 +69,9 @@ autodoc_typehints = "none"  # numpydoc documents the types; signatures stay read
 # (the template: docs/_templates/autosummary/module.rst); constants of an __all__ without a
 # doc comment, which automodule leaves out, get an explicit autodata; a module hidden behind a
 # function of the same name in its package gets a page written here (docs/_generated/modules)
-autosummary_context = {"exclude_members": shadowed_names(), "data_members": undocumented_data()}
-write_module_pages(DOCS / "_generated" / "modules")
+autosummary_context = {"exclude_members": api_coverage.shadowed_names(),
+                       "data_members": api_coverage.undocumented_data()}
+api_coverage.write_module_pages(DOCS / "_generated" / "modules")
 numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False

@@ -18,7 +18,7 @@ TESTS = 'python3 -m venv .venv && .venv/bin/pip install -q -e ".[test]" && .venv
 
 
 def _bash_blocks(text: str) -> list[str]:
-    return [b.strip() for b in re.findall(r"```bash\n(.*?)```", text, flags=re.S)]
+    return [b.strip() for b in re.findall(r"```bash\n(.*?)```", text, flags=re.DOTALL)]
 
 
 def test_readme_is_a_front_page():

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from sphinx.application import Sphinx
 from sphinx.environment import BuildEnvironment
-from sphinx.errors import ExtensionError
+from sphinx.errors import ExtensionError, PycodeError
 from sphinx.pycode import ModuleAnalyzer
 
 
@@ -140,7 +140,7 @@ def undocumented_data(package: str = "flexjoint") -> dict[str, list[str]]:
         module = importlib.import_module(mod)
         try:
             documented = {name for (ns, name) in ModuleAnalyzer.for_module(mod).find_attr_docs() if ns == ""}
-        except Exception:  # no source to analyse (cannot happen for a source checkout)
+        except PycodeError:  # no source to analyse (cannot happen for a source checkout)
             documented = set()
         names = [n for n in getattr(module, "__all__", ())
                  if n not in documented and not inspect.isclass(getattr(module, n, None))

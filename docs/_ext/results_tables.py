@@ -59,8 +59,8 @@ def _track(r: dict) -> str:
 def design_omega(data: dict) -> str:
     """The observer bandwidth the design chose for each robot of ``bench.json`` and its 1 s run."""
     dur = data["config"]["track_duration"]
-    lines = [f"| robot | n | design ω_o [rad/s] | {dur:g} s tracking run (0.1 rad sinusoids, gravity, "
-             "no torque limit) |", "|---|---|---|---|"]
+    lines = [(f"| robot | n | design ω_o [rad/s] | {dur:g} s tracking run (0.1 rad sinusoids, gravity, "
+              "no torque limit) |"), "|---|---|---|---|"]
     for r in data["results"]:
         lines.append(f"| {r['robot']} | {r['n']} | {_fmt(r['track_design']['omega_o'], '.4g')} | {_track(r)} |")
     return "\n".join(lines) + "\n"
@@ -119,8 +119,8 @@ def simulate_speed(data: dict) -> str:
             f"{m.get('cpu', '?')}, {m.get('cpu_count', '?')} cores, load average "
             f"{_load(m.get('load_average_at_start'))} at the start and {_load(m.get('load_average_at_end'))} "
             f"at the end; {_versions(data['versions'])}.")
-    lines = ["| arm | n | Pinocchio ABA [µs] | RK4 plant period [µs] (× ABA) | whole control period [µs] "
-             "(× ABA) | CPU time: RK4 / period (× ABA) |", "|---|---|---|---|---|---|"]
+    lines = [("| arm | n | Pinocchio ABA [µs] | RK4 plant period [µs] (× ABA) | whole control period [µs] "
+              "(× ABA) | CPU time: RK4 / period (× ABA) |"), "|---|---|---|---|---|---|"]
     for a in data["arms"]:
         lines.append(
             f"| {a['robot']} | {a['n']} | {_fmt(a['aba_ref_us'])} | {_fmt(a['plant_rk4_us'])} "
@@ -138,8 +138,8 @@ def kernels(data: dict) -> str:
             f"{data['batch']}, {data['threads']} thread; {m.get('cpu_model', '?')}, {m.get('cpu_count', '?')} "
             f"cores, load average {_load(m.get('load_average'))} at the start; "
             f"{_versions(data['versions'])}). Times in µs per call, ratios against `pin.abaInParallel`.")
-    lines = ["| robot | n | Pinocchio ABA | ABA (× Pinocchio) | CRBA | RNEA (into) | RK4 step | "
-             "`flatness.forward`: kernel + overhead |", "|---|---|---|---|---|---|---|---|"]
+    lines = [("| robot | n | Pinocchio ABA | ABA (× Pinocchio) | CRBA | RNEA (into) | RK4 step | "
+              "`flatness.forward`: kernel + overhead |"), "|---|---|---|---|---|---|---|---|"]
     for name, r in data["robots"].items():
         fwd = (f"{_fmt(r.get('forward_kernel_us'))} + {_fmt(r.get('forward_overhead_us'))}"
                if r.get("forward_kernel_us") is not None else "—")
