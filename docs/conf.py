@@ -105,5 +105,6 @@ html_theme_options = {
 }
 html_sidebars = {"index": []}
 
-# results_tables: each JSON of benchmarks/results → docs/_generated/<name>.md (included by pages)
-results_dir = str(ROOT / "benchmarks" / "results")
+# results_tables: benchmarks/results/*.json and tests/reference/table2.json → docs/_generated/<name>.md
+# (included by the pages); paths in results_tables.TABLES are relative to the repository
+results_root = str(ROOT)

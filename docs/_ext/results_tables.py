@@ -1,4 +1,4 @@
-"""Render the committed benchmark results (``benchmarks/results/*.json``) as Markdown tables.
+"""Render the committed results (``benchmarks/results/*.json``, Table 2's reference) as Markdown tables.
 
 At ``builder-inited`` each renderer reads one results file and writes
 ``docs/_generated/<name>.md``, which the pages include (MyST ``{include}``); a file is rewritten
@@ -149,23 +149,49 @@ def kernels(data: dict) -> str:
     return head + "\n\n" + "\n".join(lines) + "\n"
 
 
-#: output name → (results file, renderer)
+def _ratio_cell(ours: float, paper: float) -> str:
+    return f"{ours:.4g} / {paper:.4g} ({ours / paper:.2f}×)"
+
+
+def table2(data: dict) -> str:
+    """Table 2 of the reproduction on the printed plant, ours / paper (ratio), from the reference file.
+
+    ``tests/reference/table2.json`` is what the slow regression test holds ``flexjoint reproduce``
+    to; its rows are ours, its ``paper_table2`` the paper's cells.
+    """
+    prod = data["produced_by"]
+    paper = data["paper_table2"]["cells"]
+    head = (f"From `tests/reference/table2.json` (`{prod['command']}`, source commit {prod['source_commit']}; "
+            f"{_versions(prod['versions'])}).")
+    lines = ["| scheme | window | IAE q1 | IAE q2 | ITAE q1 | ITAE q2 |", "|---|---|---|---|---|---|"]
+    for r in data["rows"]:
+        if r["plant"] != "printed":
+            continue
+        t0, t1 = r["window"]
+        cell = paper[f"{r['scheme']}/{t0:g}-{t1:g}"]
+        cells = [_ratio_cell(r[k][j], cell[k][j]) for k in ("iae", "itae") for j in (0, 1)]
+        lines.append(f"| {r['scheme']} | {t0:g}–{t1:g} s | " + " | ".join(cells) + " |")
+    return head + "\n\n" + "\n".join(lines) + "\n"
+
+
+#: output name → (results file, relative to the repository, renderer)
 TABLES: dict[str, tuple[str, Callable[[dict], str]]] = {
-    "bench_scaling": ("bench.json", scaling),
-    "bench_design_omega": ("bench.json", design_omega),
-    "design_table": ("design_table.json", design_table),
-    "simulate_speed": ("simulate.json", simulate_speed),
-    "kernels": ("kernels.json", kernels),
+    "bench_scaling": ("benchmarks/results/bench.json", scaling),
+    "bench_design_omega": ("benchmarks/results/bench.json", design_omega),
+    "design_table": ("benchmarks/results/design_table.json", design_table),
+    "simulate_speed": ("benchmarks/results/simulate.json", simulate_speed),
+    "kernels": ("benchmarks/results/kernels.json", kernels),
+    "table2": ("tests/reference/table2.json", table2),
 }
 
 
-def render_all(results_dir: Path, out_dir: Path) -> list[Path]:
+def render_all(root: Path, out_dir: Path) -> list[Path]:
     """Write every table of :data:`TABLES` into ``out_dir``; return the files written.
 
     Parameters
     ----------
-    results_dir : Path
-        The folder of the results files (``benchmarks/results``).
+    root : Path
+        The repository (the results files' paths in :data:`TABLES` are relative to it).
     out_dir : Path
         Where the ``.md`` includes go (``docs/_generated``).
 
@@ -179,7 +205,7 @@ def render_all(results_dir: Path, out_dir: Path) -> list[Path]:
     written = []
     for name, (source, render) in TABLES.items():
         if source not in cache:
-            cache[source] = json.loads((results_dir / source).read_text(encoding="utf-8"))
+            cache[source] = json.loads((root / source).read_text(encoding="utf-8"))
         text = render(cache[source])
         path = out_dir / f"{name}.md"
         if not path.exists() or path.read_text(encoding="utf-8") != text:
@@ -189,10 +215,10 @@ def render_all(results_dir: Path, out_dir: Path) -> list[Path]:
 
 
 def _builder_inited(app: Sphinx) -> None:
-    render_all(Path(app.config.results_dir), Path(app.srcdir) / "_generated")
+    render_all(Path(app.config.results_root), Path(app.srcdir) / "_generated")
 
 
 def setup(app: Sphinx) -> dict:
-    app.add_config_value("results_dir", "", "env")
+    app.add_config_value("results_root", "", "env")
     app.connect("builder-inited", _builder_inited)
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}
