@@ -10,6 +10,7 @@ physical two-link and are compared sample by sample.
 """
 
 import time
+import timeit
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -20,9 +21,7 @@ from flexjoint import flatness, symbolic
 robot = flexjoint.load()                                   # the physical two-link (its URDF)
 jets = np.random.default_rng(0).normal(size=(256, 5, robot.n))   # 256 random jets (q, q̇, q̈, q⃛, q⁗)
 
-t0 = time.perf_counter()
 fw = flatness.forward(robot, jets)                         # .theta .dtheta .ddtheta .tau .gamma
-t_num = time.perf_counter() - t0
 
 t0 = time.perf_counter()
 sym = symbolic.derive(robot)
@@ -31,8 +30,13 @@ t_derive = time.perf_counter() - t0
 sw = evaluate(jets)
 
 rel = np.abs(sw.tau - fw.tau) / np.maximum(np.abs(fw.tau), 1.0)
-print(f"numeric map on 256 samples: {t_num * 1e3:.2f} ms (compile or cache load included on first use)")
 print(f"SymPy derivation + lambdify: {t_derive:.2f} s")
+
+# one call on one jet, each map (best of 5 × 200 calls; the numeric map is compiled by now)
+one = jets[0].copy()
+t_num = min(timeit.repeat(lambda: flatness.forward(robot, one), number=200, repeat=5)) / 200
+t_sym = min(timeit.repeat(lambda: evaluate(one), number=200, repeat=5)) / 200
+print(f"one sample: numeric {t_num * 1e6:.1f} µs, SymPy {t_sym * 1e6:.0f} µs ({t_sym / t_num:.0f}×)")
 print(f"max |τ_sym − τ_num| / max(|τ_num|, 1 N·m) = {rel.max():.2e}")
 
 # %%
