@@ -1,7 +1,7 @@
 """The compiled link-side kernels, one by one, against Pinocchio and the closed forms.
 
 Each kernel (:func:`crba` / :func:`crba_into`, :func:`aba_into`, :func:`rnea` / :func:`rnea_into`,
-:func:`minv_mul`, :func:`id_jets`, the Cholesky pair and the α0 helpers) is compared at seeded
+:func:`id_jets`, the Cholesky pair and the α0 helpers, the flat buffers) is compared at seeded
 random states with an independent computation: ``pin.crba`` (upper triangle, symmetrized here),
 ``pin.aba``, ``pin.rnea``, ``pin.computeRNEADerivatives``, ``inv(pin.crba)``, finite differences in
 time, ``numpy.linalg.cholesky`` / ``solve``, and :class:`flexjoint.links.ClosedFormLinks`.
@@ -26,6 +26,7 @@ from numba import njit
 
 import flexjoint
 from flexjoint import _kernels as K
+from flexjoint._kernels import linalg
 from flexjoint import chains
 from flexjoint.links import ClosedFormLinks
 
@@ -146,7 +147,7 @@ def test_rnea_and_rnea_into_match_pinocchio(name, models):
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_aba_and_minv_mul_match_pinocchio(name, models):
+def test_aba_and_the_inverse_mass_product_match_pinocchio(name, models):
     model = models[name]
     km = K.pack_pinocchio(model)
     n = model.nv
@@ -162,7 +163,7 @@ def test_aba_and_minv_mul_match_pinocchio(name, models):
         # a solve: c · n · eps · cond(M) · |q̈|
         assert np.abs(out - ref).max() <= C * n * EPS * cond * np.abs(ref).max()
         np.testing.assert_array_equal(K.aba(km, q, v, tau, s, True), out)
-        x = K.minv_mul(km, q, tau, s)
+        x = K.aba(km, q, np.zeros(n), tau, s, False)  # zero velocity, no gravity: M⁻¹ τ
         ref = np.linalg.inv(M) @ tau
         assert np.abs(x - ref).max() <= C * n * EPS * cond * np.abs(ref).max()
 
@@ -231,7 +232,9 @@ def test_cholesky_pair_and_alpha0_helpers(name, models):
     n = model.nv
     ws = K.aba_workspace(n)
     rng = np.random.default_rng(6)
-    kj = rng.uniform(100.0, 2000.0, n)  # K0 / J0 [1/s² per unit inertia]
+    K0 = rng.uniform(100.0, 2000.0, n)  # nominal stiffness [N·m/rad]
+    J0 = rng.uniform(0.2, 2.0, n)  # nominal motor inertia [kg·m²]
+    kj = K0 / J0
     ones = np.ones(n)
     L = np.empty((n, n))
     out = np.empty(n)
@@ -249,13 +252,22 @@ def test_cholesky_pair_and_alpha0_helpers(name, models):
         K.cho_solve_into(Lc, x, out)
         assert np.abs(out - np.linalg.solve(M, x)).max() <= tol
         ref = np.linalg.solve(M, kj * x)
-        K.alpha0_mul_into(L, kj, x, out)
+        K.alpha0_mul_into(L, K0, J0, x, out)
         assert np.abs(out - ref).max() <= C * n * EPS * cond * np.abs(ref).max()
-        K.alpha0_inv_mul_into(L, kj, x, out)  # a product: no conditioning, |M||x| / kj
+        y = x.copy()
+        K.alpha0_mul_into(L, K0, J0, y, y)  # in place
+        np.testing.assert_array_equal(y, out)
+        K.alpha0_inv_mul_into(L, K0, J0, x, out)  # a product: no conditioning, |M||x| / kj
         assert np.abs(out - (M @ x) / kj).max() <= C * n * EPS * ((np.abs(M) @ np.abs(x)) / kj).max()
-        K.alpha0_matrix_into(L, kj, A)
+        y = x.copy()
+        K.alpha0_inv_mul_into(L, K0, J0, y, y)
+        np.testing.assert_array_equal(y, out)
+        K.alpha0_matrix_into(L, K0, J0, A)
         ref = np.linalg.solve(M, np.diag(kj))
         assert np.abs(A - ref).max() <= C * n * EPS * cond * np.abs(ref).max()
+        for j in range(n):  # column j is the product of the unit vector, to the bit
+            K.alpha0_mul_into(L, K0, J0, np.eye(n)[j], out)
+            np.testing.assert_array_equal(A[:, j], out)
     indefinite = np.eye(n)
     indefinite[-1, -1] = -1.0
     assert not K.cholesky_into(indefinite)
@@ -288,7 +300,7 @@ def test_closed_forms_match_closed_form_links(kind):
 
 
 @njit
-def _per_call_loop(km, q, v, a, tau, s, ws, out, L, kj, times, grav):
+def _per_call_loop(km, q, v, a, tau, s, ws, out, L, K0, J0, times, grav):
     # ``grav`` comes from Python (a plain bool): a literal True here would compile its own copy
     # of each kernel
     for _ in range(times):
@@ -296,8 +308,8 @@ def _per_call_loop(km, q, v, a, tau, s, ws, out, L, kj, times, grav):
         K.crba_into(km, q, s, ws, L)
         K.rnea_into(km, q, v, a, s, grav, ws, out)
         K.alpha0_factor_into(km, q, s, ws, L)
-        K.alpha0_mul_into(L, kj, tau, out)
-        K.alpha0_inv_mul_into(L, kj, tau, out)
+        K.alpha0_mul_into(L, K0, J0, tau, out)
+        K.alpha0_inv_mul_into(L, K0, J0, tau, out)
 
 
 def test_per_call_kernels_allocate_nothing(models):
@@ -314,7 +326,7 @@ def test_per_call_kernels_allocate_nothing(models):
         km = K.pack_pinocchio(models[name])
         n = km.parent.shape[0]
         args = (km, *next(_states(n, 9))[:4], np.ones(n), K.aba_workspace(n), np.empty(n),
-                np.empty((n, n)), np.ones(n))
+                np.empty((n, n)), np.full(n, 100.0), np.ones(n))
         _per_call_loop(*args, 1, True)  # compile
         counts = []
         for times in (1, 21):
@@ -370,7 +382,7 @@ def test_cholesky_on_both_sides_of_the_reassociation_threshold(n):
     products (the same body compiled without reassociation); from it on, the reassociated factor
     still meets the Cholesky backward-error bound ``|L Lᵀ − M| ≤ c n eps |L| |L|ᵀ``
     (Higham, Thm 10.3) and equals numpy's factor to ``c n eps cond(M)``."""
-    sequential = njit(error_model="numpy")(K._cholesky_body.py_func)
+    sequential = njit(error_model="numpy")(linalg._cholesky_body.py_func)
     rng = np.random.default_rng(n)
     X = rng.normal(size=(n, n))
     M = X @ X.T + 0.1 * n * np.eye(n)
@@ -385,3 +397,25 @@ def test_cholesky_on_both_sides_of_the_reassociation_threshold(n):
     assert np.all(np.abs(L @ L.T - M) <= bound)
     ref = np.linalg.cholesky(M)
     assert np.abs(L - ref).max() <= C * n * EPS * np.linalg.cond(M) * np.abs(ref).max()
+
+
+@pytest.mark.parametrize("name", NAMES + ["paper-printed", "two-link-physical"])
+def test_flat_buffers_give_every_field_back(name, models):
+    """``flatten`` / ``unflatten`` (compiled) round-trip every ``KernelModel`` field exactly, with
+    its shape and dtype, and hand back the extra arrays after the model; the layout is the
+    fields' own declarations, so a field of the wrong dimension is refused by name."""
+    from flexjoint.links import TABLE1_LINK_PARAMS
+
+    km = (K.closed_form_model(name, dict(TABLE1_LINK_PARAMS)) if name not in models
+          else K.pack_pinocchio(models[name]))
+    extra = (np.arange(6.0).reshape(2, 3), np.array([7.5]))
+    fbuf, ibuf = K.flatten(km, *extra)
+    back, tail = K.unflatten(fbuf, ibuf)
+    assert tuple(back._fields) == K.KernelModel._fields
+    for field in K.KernelModel._fields:
+        a, b = np.asarray(getattr(km, field)), np.asarray(getattr(back, field))
+        assert a.shape == b.shape and a.dtype.kind == b.dtype.kind, field
+        np.testing.assert_array_equal(a, b, err_msg=field)
+    np.testing.assert_array_equal(tail, np.concatenate([e.ravel() for e in extra]))
+    with pytest.raises(ValueError, match="KernelModel.mass has 2 dimensions"):
+        K.flatten(km._replace(mass=np.zeros((2, 1))))

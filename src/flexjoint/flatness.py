@@ -316,57 +316,26 @@ def _reverse_rows(km, km0, xa, ta, d1j, d2a, Kj, Jj, B, sj, K0, J0):
 
 
 def _pack_buffers(robot):
-    """``(fbuf, ibuf)``: every array of ``robot.kernel_model`` and the nominal parameter jets
-    ``K, J (3, n), B (n,), s (3, nb)`` flattened (float64 / int64), in the order
-    :func:`_unpack` reads them, then ``4 n`` zeros (no disturbance: d1 jets (3, n), d2 (n,))."""
-    km = robot.kernel_model
+    """``(fbuf, ibuf)``: ``robot.kernel_model`` in the kernels' flat buffers
+    (:func:`flexjoint._kernels.flatten`), then the nominal parameter jets ``K, J (3, n), B (n,),
+    s (3, nb)`` and ``4 n`` zeros (no disturbance: d1 jets (3, n), d2 (n,)) appended, in the
+    order :func:`_unpack` reads them."""
     p = _constant_parameters(robot)
-    n = km.parent.shape[0]
-    nb = km.mass.shape[0]
-    ibuf = np.concatenate([np.array([km.kind, n, nb, km.dof.shape[0]], np.int64), km.parent,
-                           km.jtype, km.dof]).astype(np.int64)
-    parts = (km.S, km.plac_R, km.plac_p, km.mass, km.lever, km.inertia, km.gravity, km.cf,
-             km.axis, km.jsign, km.hcom, km.inertia_o, p.K, p.J, p.B, p.s, np.zeros(4 * n))
-    fbuf = np.concatenate([np.asarray(a, np.float64).ravel() for a in parts])
-    # left writable (never written): a read-only array is another numba type, and every
-    # kernel it reaches would compile a second time for it
-    return fbuf, ibuf
-
-
-@njit(cache=True, inline="always")
-def _take(buf, o, size):
-    return buf[o : o + size], o + size
+    n = robot.n
+    return _k.flatten(robot.kernel_model, p.K, p.J, p.B, p.s, np.zeros(4 * n))
 
 
 @njit(cache=True)
 def _unpack(fbuf, ibuf):
     """The KernelModel and nominal ``(K, J, B, s)`` of :func:`_pack_buffers`, as views."""
-    kind, n, nb, nd = ibuf[0], ibuf[1], ibuf[2], ibuf[3]
-    parent = ibuf[4 : 4 + n]
-    jtype = ibuf[4 + n : 4 + 2 * n]
-    dof = ibuf[4 + 2 * n : 4 + 2 * n + nd]
-    o = 0
-    S, o = _take(fbuf, o, 6 * n)
-    R, o = _take(fbuf, o, 9 * n)
-    pp, o = _take(fbuf, o, 3 * n)
-    mass, o = _take(fbuf, o, nb)
-    lever, o = _take(fbuf, o, 3 * nb)
-    inertia, o = _take(fbuf, o, 9 * nb)
-    grav, o = _take(fbuf, o, 3)
-    cf, o = _take(fbuf, o, 5)
-    axis, o = _take(fbuf, o, 3 * n)
-    jsign, o = _take(fbuf, o, n)
-    hcom, o = _take(fbuf, o, 3 * nb)
-    Io, o = _take(fbuf, o, 6 * nb)
-    K, o = _take(fbuf, o, 3 * n)
-    J, o = _take(fbuf, o, 3 * n)
-    B, o = _take(fbuf, o, n)
-    s, o = _take(fbuf, o, 3 * nb)
-    km = _k.KernelModel(kind, parent, jtype, S.reshape((n, 6)), R.reshape((n, 3, 3)),
-                        pp.reshape((n, 3)), mass, lever.reshape((nb, 3)),
-                        inertia.reshape((nb, 3, 3)), grav, cf, dof, axis.reshape((n, 3)), jsign,
-                        hcom.reshape((nb, 3)), Io.reshape((nb, 6)))
-    return km, K.reshape((3, n)), J.reshape((3, n)), B, s.reshape((3, nb))
+    km, tail = _k.unflatten(fbuf, ibuf)
+    n = km.parent.shape[0]
+    nb = km.mass.shape[0]
+    K = tail[: 3 * n].reshape((3, n))
+    J = tail[3 * n : 6 * n].reshape((3, n))
+    B = tail[6 * n : 7 * n]
+    s = tail[7 * n : 7 * n + 3 * nb].reshape((3, nb))
+    return km, K, J, B, s
 
 
 @njit(cache=True, inline="always")
@@ -389,12 +358,12 @@ def _forward_nominal0(fbuf, ibuf, qj, out):
     Compiled for one signature only (C-ordered writable float64 buffers and 2-D arrays; see
     :func:`_fast_arrays`): any other argument type is a ``TypeError`` at dispatch, which is the
     type check of the single-call fast path."""
-    n = ibuf[1]
+    km, K, J, B, s = _unpack(fbuf, ibuf)
+    n = km.parent.shape[0]
     if qj.shape[0] != 5 or qj.shape[1] != n or out.shape[0] != 5 or out.shape[1] != n:
         return _NOT_5N
     if not _all_finite(qj):
         return _NOT_FINITE
-    km, K, J, B, s = _unpack(fbuf, ibuf)
     z = fbuf[fbuf.shape[0] - 4 * n :]  # the zeros _pack_buffers appends
     _forward_one(km, qj, z[: 3 * n].reshape((3, n)), z[3 * n :], K, J, B, s, out)
     return _DONE

@@ -26,7 +26,6 @@ from __future__ import annotations
 import abc
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -43,9 +42,6 @@ __all__ = [
     "check_vector",
     "per_joint_array",
     "inertia_problem",
-    "closed_form_mass_matrix",
-    "closed_form_coriolis",
-    "closed_form_gravity",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -462,42 +458,10 @@ def check_supported_joints(
 # --------------------------------------------------------------------------------------------
 
 
-def closed_form_mass_matrix(kind: str, q: Any, m1: Any, m2: Any, l1: Any, l2: Any, math: Any = np) -> list:
-    """``M(q)`` of a closed-form two-link plant as nested lists ``[[M11, M12], [M12, M22]]``.
-
-    The one written form of these formulas (:class:`ClosedFormLinks` documents them); the SymPy
-    derivation calls it with ``math=sympy`` and symbols, the NumPy backend with ``math=numpy`` and
-    floats, so both evaluate the same expressions. ``q`` is indexable (q1, q2) [rad]; masses [kg],
-    lengths [m].
-    """
-    if kind == "paper-printed":
-        m12 = m1 * l1 * l2 * math.cos(q[0] - q[1])
-        return [[(m1 + m2) * l1 * l1, m12], [m12, m2 * l2 * l2]]
-    c2 = math.cos(q[1])
-    m11 = m1 * l1 * l1 + m2 * (l1 * l1 + l2 * l2 + 2 * l1 * l2 * c2)
-    m12 = m2 * (l2 * l2 + l1 * l2 * c2)
-    return [[m11, m12], [m12, m2 * l2 * l2]]
-
-
-def closed_form_coriolis(kind: str, q: Any, v: Any, m2: Any, l1: Any, l2: Any, math: Any = np) -> list:
-    """``C(q, q̇)`` of a closed-form two-link plant, nested lists (see :func:`closed_form_mass_matrix`)."""
-    if kind == "paper-printed":
-        c = m2 * l1 * l2 * math.sin(q[1] - q[0])
-        return [[0, -c * v[1]], [-c * v[0], 0]]
-    h = -m2 * l1 * l2 * math.sin(q[1])
-    return [[h * v[1], h * (v[0] + v[1])], [-h * v[0], 0]]
-
-
-def closed_form_gravity(kind: str, q: Any, m1: Any, m2: Any, l1: Any, l2: Any, g: Any, math: Any = np) -> list:
-    """``G(q)`` [N·m] of a closed-form two-link plant, a list (see :func:`closed_form_mass_matrix`)."""
-    if kind == "paper-printed":
-        return [-(m1 + m2) * l1 * l1, -m2 * l2 * g * math.sin(q[1])]
-    c12 = math.cos(q[0] + q[1])
-    return [(m1 + m2) * g * l1 * math.cos(q[0]) + m2 * g * l2 * c12, m2 * g * l2 * c12]
-
-
 class ClosedFormLinks(LinkModel):
-    """Closed-form two-link link side: the one home of the printed plant's formulas (docs/MODEL.md).
+    """Closed-form two-link link side (docs/MODEL.md), evaluated by the compiled closed forms
+    (:func:`flexjoint._kernels.closed_forms.closed_form_terms`, the formulas' one written form,
+    which the simulator's kernels and the SymPy derivation use too).
 
     Parameters
     ----------
@@ -550,6 +514,10 @@ class ClosedFormLinks(LinkModel):
         masses = np.array([vals["m1"], vals["m2"]])
         masses.setflags(write=False)
         self.body_masses = masses
+        # the compiled closed forms' arguments (writable C arrays: one numba specialization)
+        self._cf = np.array([vals[k] for k in ("m1", "m2", "l1", "l2", "g")])
+        self._ones = np.ones(2)
+        self._zeros = np.zeros(2)
 
     def _masses(self, mass_scale: ArrayLike | None) -> tuple[float, float]:
         s = _check_mass_scale(mass_scale, 2)
@@ -558,20 +526,22 @@ class ClosedFormLinks(LinkModel):
             return m1, m2
         return m1 * float(s[0]), m2 * float(s[1])
 
-    def _mass_matrix(self, q: FloatArray, m1: float, m2: float) -> FloatArray:
-        return np.array(closed_form_mass_matrix(self.kind, q, m1, m2, self.params["l1"], self.params["l2"], np))
+    def _terms(self, q: FloatArray, v: FloatArray | None, mass_scale: FloatArray | None):
+        """``(M, C, G)`` at ``(q, v)`` (``v = 0`` when None) from the compiled closed forms."""
+        from . import _kernels  # lazy: numba's import (start-up time) only when a closed form runs
 
-    def _coriolis(self, q: FloatArray, v: FloatArray, m1: float, m2: float) -> FloatArray:
-        return np.array(closed_form_coriolis(self.kind, q, v, m2, self.params["l1"], self.params["l2"], np))
+        def arg(a):
+            return np.require(a, np.float64, ("C", "W"))
 
-    def _gravity(self, q: FloatArray, m1: float, m2: float) -> FloatArray:
-        p = self.params
-        return np.array(closed_form_gravity(self.kind, q, m1, m2, p["l1"], p["l2"], p["g"], np))
+        s = self._ones if mass_scale is None else arg(mass_scale)
+        v = self._zeros if v is None else arg(v)
+        return _kernels.closed_form_matrices(_kernels.CLOSED_FORM_CODES[self.kind], self._cf,
+                                             arg(q), v, s)
 
     def mass_matrix(self, q: ArrayLike, mass_scale: ArrayLike | None = None) -> FloatArray:
         """Closed-form ``M(q)`` [kg·m²], shape ``(2, 2)``, symmetric."""
         q = check_vector("q", q, 2)
-        return self._mass_matrix(q, *self._masses(mass_scale))
+        return self._terms(q, None, _check_mass_scale(mass_scale, 2))[0]
 
     def coriolis_matrix(
         self, q: ArrayLike, v: ArrayLike, mass_scale: ArrayLike | None = None
@@ -579,12 +549,12 @@ class ClosedFormLinks(LinkModel):
         """Closed-form ``C(q, q̇)``, shape ``(2, 2)`` (not Christoffel for ``"paper-printed"``)."""
         q = check_vector("q", q, 2)
         v = check_vector("v", v, 2)
-        return self._coriolis(q, v, *self._masses(mass_scale))
+        return self._terms(q, v, _check_mass_scale(mass_scale, 2))[1]
 
     def gravity(self, q: ArrayLike, mass_scale: ArrayLike | None = None) -> FloatArray:
         """Closed-form ``G(q)`` [N·m], shape ``(2,)``."""
         q = check_vector("q", q, 2)
-        return self._gravity(q, *self._masses(mass_scale))
+        return self._terms(q, None, _check_mass_scale(mass_scale, 2))[2]
 
     def inverse_dynamics(
         self, q: ArrayLike, v: ArrayLike, a: ArrayLike, mass_scale: ArrayLike | None = None
@@ -593,8 +563,8 @@ class ClosedFormLinks(LinkModel):
         q = check_vector("q", q, 2)
         v = check_vector("v", v, 2)
         a = check_vector("a", a, 2)
-        m1, m2 = self._masses(mass_scale)
-        return self._mass_matrix(q, m1, m2) @ a + self._coriolis(q, v, m1, m2) @ v + self._gravity(q, m1, m2)
+        M, C, G = self._terms(q, v, _check_mass_scale(mass_scale, 2))
+        return M @ a + C @ v + G
 
     def forward_dynamics(
         self, q: ArrayLike, v: ArrayLike, tau_link: ArrayLike, mass_scale: ArrayLike | None = None
@@ -608,9 +578,8 @@ class ClosedFormLinks(LinkModel):
     def _forward_dynamics_unchecked(
         self, q: FloatArray, v: FloatArray, tau_link: FloatArray, mass_scale: FloatArray | None
     ) -> FloatArray:
-        m1, m2 = self._masses(mass_scale)
-        M = self._mass_matrix(q, m1, m2)
-        rhs = tau_link - self._coriolis(q, v, m1, m2) @ v - self._gravity(q, m1, m2)
+        M, C, G = self._terms(q, v, mass_scale)
+        rhs = tau_link - C @ v - G
         det = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
         return np.array(
             [(M[1, 1] * rhs[0] - M[0, 1] * rhs[1]) / det, (M[0, 0] * rhs[1] - M[1, 0] * rhs[0]) / det]

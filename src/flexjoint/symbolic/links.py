@@ -5,8 +5,8 @@ kinematics with ``sin q`` / ``cos q`` (Rodrigues for unaligned axes),
 ``M = Σ_b s_b (m_b J_vᵀJ_v + J_ωᵀ R_b I_b R_bᵀ J_ω) + diag(armature)``, ``G = −Σ_b s_b m_b J_vᵀ g``
 and ``C`` from the Christoffel symbols of the first kind of ``M`` (Pinocchio's
 ``computeCoriolisMatrix``), each entry an auxiliary of a :class:`~.program.Program`. For
-``"paper-printed"`` and ``"two-link-physical"``: the closed-form backend's formulas
-(:mod:`flexjoint.links`, their one written form) evaluated with SymPy.
+``"paper-printed"`` and ``"two-link-physical"``: the closed forms' one written form
+(:func:`flexjoint._kernels.closed_forms.closed_form_terms`) evaluated with SymPy.
 """
 
 from __future__ import annotations
@@ -18,13 +18,9 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 import sympy as sp
 
-from ..links import (
-    CLOSED_FORM_KINDS,
-    TABLE1_LINK_PARAMS,
-    closed_form_coriolis,
-    closed_form_gravity,
-    closed_form_mass_matrix,
-)
+from .._kernels.closed_forms import closed_form_terms
+from .._kernels.model import CLOSED_FORM_CODES
+from ..links import CLOSED_FORM_KINDS, TABLE1_LINK_PARAMS
 from .evaluate import lambdify_program, program_assignments
 from .program import Budget, Program, let_matrix, matrix, number, symbols_of
 
@@ -279,15 +275,15 @@ def _pinocchio_links(P: Program, model: Any, s: tuple, q: tuple, qd: tuple, budg
 
 
 def _closed_form_links(kind: str, vals: Mapping[str, Any], s: tuple, q: tuple, qd: tuple) -> tuple:
-    """``M, C, G`` of a closed-form two-link plant from the backend's formulas
-    (:func:`flexjoint.links.closed_form_mass_matrix` and siblings, their one written form), with
-    SymPy functions and the mass scales ``s`` on ``m1, m2``."""
+    """``M, C, G`` of a closed-form two-link plant from the compiled closed forms' Python body
+    (:func:`flexjoint._kernels.closed_forms.closed_form_terms`, their one written form) with
+    SymPy's ``sin`` and ``cos``, and the mass scales ``s`` on ``m1, m2``."""
     m1, m2 = s[0] * vals["m1"], s[1] * vals["m2"]
-    l1, l2, g = vals["l1"], vals["l2"], vals["g"]
-    M = sp.Matrix(closed_form_mass_matrix(kind, q, m1, m2, l1, l2, sp))
-    C = sp.Matrix(closed_form_coriolis(kind, q, qd, m2, l1, l2, sp))
-    G = sp.Matrix(closed_form_gravity(kind, q, m1, m2, l1, l2, g, sp))
-    return M, C, G
+    M00, M01, M11, C00, C01, C10, C11, G0, G1, _, _ = closed_form_terms.py_func(
+        CLOSED_FORM_CODES[kind], m1, m2, vals["l1"], vals["l2"], vals["g"], q[0], q[1], qd[0],
+        qd[1], True, sp.sin, sp.cos)
+    return (sp.Matrix([[M00, M01], [M01, M11]]), sp.Matrix([[C00, C01], [C10, C11]]),
+            sp.Matrix([G0, G1]))
 
 
 def source_links(source: Any) -> tuple[str, Any]:

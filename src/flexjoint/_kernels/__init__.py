@@ -1,0 +1,42 @@
+"""Compiled (numba) link-side kernels on a packed, immutable :class:`KernelModel`.
+
+The per-sample flatness map and the fixed-step closed loop run on these, without Python overhead;
+``tests/test_kernels.py`` cross-checks every kernel against Pinocchio (or the closed forms) on
+fresh data. By concept:
+
+- :mod:`.model` — :class:`KernelModel`, packing (:func:`pack_pinocchio`,
+  :func:`closed_form_model`; joint types resolved once), the flat buffers (:func:`flatten`,
+  :func:`unflatten`);
+- :mod:`.spatial` — the spatial algebra: one placement ``liMi(q)`` per joint on a workspace row,
+  motion/force transforms, body and articulated inertias on 3-vectors;
+- :mod:`.dynamics` — ABA, CRBA, RNEA (``*_into``: no allocation; scratch from
+  :func:`aba_workspace`);
+- :mod:`.jets` — :func:`id_jets`, the time derivatives of the inverse dynamics (higher-order
+  Newton–Euler for chains, jet arithmetic for the closed forms);
+- :mod:`.closed_forms` — the closed-form two-links' M, C, G, written once
+  (:func:`closed_form_terms`) for the kernels, the NumPy backend and SymPy;
+- :mod:`.linalg` — the in-place Cholesky pair and α0 = M0⁻¹ K0 J0⁻¹ (eq. 4) from it;
+- :mod:`.runtime` — :func:`plain` (one numba type for a constant flag) and
+  :func:`interruptible` (Ctrl-C through a ``nogil`` call).
+
+The names below are what the rest of flexjoint uses (``from . import _kernels as _k;
+_k.aba_into``).
+"""
+
+from __future__ import annotations
+
+from .closed_forms import closed_form_matrices, closed_form_terms
+from .dynamics import aba, aba_into, aba_workspace, crba, crba_into, rnea, rnea_into
+from .jets import id_jets
+from .linalg import (CHOLESKY_REASSOC_MIN, alpha0_factor_into, alpha0_inv_mul_into,
+                     alpha0_matrix_into, alpha0_mul_into, cho_solve_into, cholesky_into)
+from .model import (CHAIN, CLOSED_FORM_CODES, PHYSICAL, PRINTED, PRISMATIC, REVOLUTE, KernelModel,
+                    closed_form_model, flatten, pack_pinocchio, unflatten)
+from .runtime import interruptible, plain
+
+__all__ = ["CHAIN", "PRINTED", "PHYSICAL", "REVOLUTE", "PRISMATIC", "CLOSED_FORM_CODES",
+           "KernelModel", "pack_pinocchio", "closed_form_model", "flatten", "unflatten",
+           "aba_workspace", "aba", "aba_into", "crba", "crba_into", "rnea", "rnea_into", "id_jets",
+           "closed_form_terms", "closed_form_matrices", "CHOLESKY_REASSOC_MIN", "cholesky_into",
+           "cho_solve_into", "alpha0_factor_into", "alpha0_mul_into", "alpha0_inv_mul_into",
+           "alpha0_matrix_into", "interruptible", "plain"]

@@ -1,0 +1,316 @@
+"""The link side's dynamics on a packed :class:`~flexjoint._kernels.model.KernelModel`:
+forward dynamics (ABA), the joint-space inertia (CRBA) and inverse dynamics (RNEA).
+
+These mirror the Pinocchio algorithms the public API calls, so that the per-sample flatness map
+and the fixed-step closed loop run without Python overhead; ``tests/test_kernels.py`` checks each
+against Pinocchio (or the closed forms) on fresh data. Gravity enters as the fictitious base
+acceleration ``a_0 = −g``. The ``*_into`` kernels allocate nothing: their scratch comes from
+:func:`aba_workspace`; each joint's type was resolved when the model was packed, so an
+axis-aligned joint touches one motion component (``U = I S`` a signed column, ``D = Sᵀ I S`` one
+entry). A closed-form two-link runs the same kernels: its ``dof`` is empty, the chain passes do
+nothing, and :func:`flexjoint._kernels.closed_forms.closed_form_terms` writes the result.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .closed_forms import _closed_fd, _closed_inputs, _cos, _sin, closed_form_terms
+from .model import CHAIN
+from .spatial import (_add_joint_motion, _bias_into, _body_inertia_into, _body_mul, _cross3,
+                      _force_to_parent, _inertia_times_s, _inertia_to_parent, _inv_motion,
+                      _placement_into, _s_dot, _sym)
+
+__all__ = ["aba_workspace", "aba", "aba_into", "crba", "crba_into", "rnea", "rnea_into"]
+
+
+@njit(cache=True, error_model="numpy")
+def aba_workspace(n):
+    """Scratch of :func:`aba_into`, :func:`crba_into`, :func:`rnea_into` (allocate once, reuse).
+
+    A tuple ``(X (n, 12), V (n, 6), C (n, 6), IA (n, 6, 6), P (n, 6), U (n, 6), Du (n, 2),
+    A (n, 6))``: placements, velocities, bias accelerations, articulated (or composite)
+    inertias (upper triangles only), bias forces (RNEA: body forces), ``U = IA S``,
+    ``(1/D, u)``, accelerations.
+    """
+    return (np.empty((n, 12)), np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6, 6)),
+            np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 2)), np.empty((n, 6)))
+
+
+@njit(cache=True, error_model="numpy")
+def aba(km, q, v, tau, s, grav=True):
+    """Link-side forward dynamics q̈ = M⁻¹(τ − C v − G), O(n) for chains (ABA), new array."""
+    out = np.empty(q.shape[0])
+    aba_into(km, q, v, tau, s, grav, aba_workspace(q.shape[0]), out)
+    return out
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _aba_forward_pass(km, q, v, s, ws, vo=0):
+    """ABA pass 1: placements, velocities, bias accelerations, body inertias and bias forces
+    (``q̇_i = v[vo + i]``: ``v`` may be the whole state vector)."""
+    X, V, C, IA, P, U, Du, A = ws
+    for i in range(km.dof.shape[0]):
+        _placement_into(km, i, q[i], X)
+        pa = km.parent[i]
+        if pa >= 0:
+            _inv_motion(X, i, V, pa, V, i)
+        else:
+            for c in range(6):
+                V[i, c] = 0.0
+        _add_joint_motion(km, i, v[vo + i], V, i)
+        _bias_into(km, i, v[vo + i], V, C)
+        _body_inertia_into(km, i, s[i], IA)
+        v0, v1, v2, w0, w1, w2 = V[i, 0], V[i, 1], V[i, 2], V[i, 3], V[i, 4], V[i, 5]
+        f0, f1, f2, n0, n1, n2 = _body_mul(km, i, s[i], v0, v1, v2, w0, w1, w2)
+        # P = v ×* (I v) = (ω × f, ω × n + v × f)
+        a0, a1, a2 = _cross3(w0, w1, w2, f0, f1, f2)
+        b0, b1, b2 = _cross3(w0, w1, w2, n0, n1, n2)
+        c0, c1, c2 = _cross3(v0, v1, v2, f0, f1, f2)
+        P[i, 0] = a0
+        P[i, 1] = a1
+        P[i, 2] = a2
+        P[i, 3] = b0 + c0
+        P[i, 4] = b1 + c1
+        P[i, 5] = b2 + c2
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _aba_backward_pass(km, tau, ws):
+    """ABA pass 2: articulated inertias and bias forces, leaf to root."""
+    X, V, C, IA, P, U, Du, A = ws
+    for i in range(km.dof.shape[0] - 1, -1, -1):
+        _inertia_times_s(km, i, IA, U, i)
+        D = _s_dot(km, i, U, i)
+        u = tau[i] - _s_dot(km, i, P, i)
+        Dinv = 1.0 / D
+        Du[i, 0] = Dinv
+        Du[i, 1] = u
+        pa = km.parent[i]
+        if pa < 0:
+            continue
+        # Ia = IA − U Uᵀ / D (in place), pa = P + Ia c + U u / D
+        for r in range(6):
+            ur = U[i, r] * Dinv
+            for c in range(r, 6):
+                IA[i, r, c] -= ur * U[i, c]
+        t0 = P[i, 0] + U[i, 0] * u * Dinv
+        t1 = P[i, 1] + U[i, 1] * u * Dinv
+        t2 = P[i, 2] + U[i, 2] * u * Dinv
+        t3 = P[i, 3] + U[i, 3] * u * Dinv
+        t4 = P[i, 4] + U[i, 4] * u * Dinv
+        t5 = P[i, 5] + U[i, 5] * u * Dinv
+        for c in range(6):
+            cc = C[i, c]
+            t0 += _sym(IA, i, 0, c) * cc
+            t1 += _sym(IA, i, 1, c) * cc
+            t2 += _sym(IA, i, 2, c) * cc
+            t3 += _sym(IA, i, 3, c) * cc
+            t4 += _sym(IA, i, 4, c) * cc
+            t5 += _sym(IA, i, 5, c) * cc
+        _inertia_to_parent(X, IA, i, pa)
+        f0, f1, f2, n0, n1, n2 = _force_to_parent(X, i, t0, t1, t2, t3, t4, t5)
+        P[pa, 0] += f0
+        P[pa, 1] += f1
+        P[pa, 2] += f2
+        P[pa, 3] += n0
+        P[pa, 4] += n1
+        P[pa, 5] += n2
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _aba_acceleration_pass(km, grav, ws, qdd):
+    """ABA pass 3: accelerations, root to leaf (the base accelerates at ``−g`` with gravity)."""
+    X, V, C, IA, P, U, Du, A = ws
+    g0, g1, g2 = km.gravity[0], km.gravity[1], km.gravity[2]  # read outside any branch
+    for i in range(km.dof.shape[0]):
+        pa = km.parent[i]
+        if pa >= 0:
+            _inv_motion(X, i, A, pa, A, i)
+        else:  # X⁻¹ (−g, 0) = (−Rᵀ g, 0)
+            for c in range(6):
+                A[i, c] = 0.0
+            if grav:
+                A[i, 0] = -(X[i, 0] * g0 + X[i, 3] * g1 + X[i, 6] * g2)
+                A[i, 1] = -(X[i, 1] * g0 + X[i, 4] * g1 + X[i, 7] * g2)
+                A[i, 2] = -(X[i, 2] * g0 + X[i, 5] * g1 + X[i, 8] * g2)
+        acc = 0.0
+        for c in range(6):
+            A[i, c] += C[i, c]
+            acc += U[i, c] * A[i, c]
+        qdd[i] = (Du[i, 1] - acc) * Du[i, 0]
+        _add_joint_motion(km, i, qdd[i], A, i)
+
+
+@njit(cache=True, error_model="numpy")
+def aba_into(km, q, v, tau, s, grav, ws, qdd):
+    """Forward dynamics ``q̈ = M(q)⁻¹ (τ − C(q, v) v − G(q))`` into ``qdd`` (n,), no allocation.
+
+    Parameters
+    ----------
+    km : KernelModel
+    q, v, tau : (n,)
+        Link position [rad or m], velocity, joint torque/force [N·m or N].
+    s : (nb,)
+        Per-body mass scale (mass and rotational inertia together).
+    grav : bool
+        Include gravity.
+    ws : tuple
+        Scratch from :func:`aba_workspace` (n).
+    qdd : (n,)
+        Output, link acceleration [rad/s² or m/s²].
+
+    Notes
+    -----
+    Featherstone's articulated-body algorithm in three passes (O(n)) on 3-vector algebra; the
+    closed-form two-links solve their 2×2 system directly.
+    """
+    # Everything below is inlined and nothing branches around the passes: a call to another
+    # compiled function or an early return defeats numba's reference-count pruning (atomic
+    # increfs/decrefs at every array access, up to twice the run time). The passes do nothing
+    # for a closed form (its ``dof`` is empty); the closed form then writes ``qdd``.
+    _aba_forward_pass(km, q, v, s, ws)
+    _aba_backward_pass(km, tau, ws)
+    _aba_acceleration_pass(km, grav, ws, qdd)
+    kind, m1, m2, l1, l2, g, q0, q1, v0, v1, t0, t1 = _closed_inputs(km, q, v, tau, s)
+    if kind != CHAIN:
+        a0, a1 = _closed_fd(kind, m1, m2, l1, l2, g, q0, q1, v0, v1, t0, t1, grav)
+        qdd[0] = a0
+        qdd[1] = a1
+
+
+@njit(cache=True, error_model="numpy")
+def crba_into(km, q, s, ws, M):
+    """Joint-space inertia ``M(q)`` into ``M`` (n, n), full symmetric, no allocation.
+
+    Composite rigid-body algorithm: composite inertias leaf to root (block transforms), then
+    each column ``F = I^c_i S_i`` carried to the root by force transforms,
+    ``M[j, i] = S_jᵀ F`` for every ancestor j. ``ws`` from :func:`aba_workspace`; ``s`` (nb,)
+    per-body mass scale.
+    """
+    X, V, C, IA, P, U, Du, A = ws
+    n = km.dof.shape[0]  # 0 for a closed form (see aba_into for why there is no early return)
+    for i in range(n):
+        _placement_into(km, i, q[i], X)
+        _body_inertia_into(km, i, s[i], IA)
+        for j in range(n):
+            M[i, j] = 0.0
+    for i in range(n - 1, -1, -1):
+        pa = km.parent[i]
+        if pa >= 0:
+            _inertia_to_parent(X, IA, i, pa)
+    for i in range(n):
+        _inertia_times_s(km, i, IA, U, i)
+        M[i, i] = _s_dot(km, i, U, i)
+        f0, f1, f2, n0, n1, n2 = U[i, 0], U[i, 1], U[i, 2], U[i, 3], U[i, 4], U[i, 5]
+        j = i
+        while km.parent[j] >= 0:
+            f0, f1, f2, n0, n1, n2 = _force_to_parent(X, j, f0, f1, f2, n0, n1, n2)
+            j = km.parent[j]
+            P[0, 0] = f0
+            P[0, 1] = f1
+            P[0, 2] = f2
+            P[0, 3] = n0
+            P[0, 4] = n1
+            P[0, 5] = n2
+            mji = _s_dot(km, j, P, 0)
+            M[i, j] = mji
+            M[j, i] = mji
+    kind, m1, m2, l1, l2, g, q0, q1, v0, v1, t0, t1 = _closed_inputs(km, q, q, q, s)
+    if kind != CHAIN:
+        M00, M01, M11, _, _, _, _, _, _, _, _ = closed_form_terms(
+            kind, m1, m2, l1, l2, g, q0, q1, 0.0, 0.0, False, _sin, _cos)
+        M[0, 0] = M00
+        M[0, 1] = M01
+        M[1, 0] = M01
+        M[1, 1] = M11
+
+
+@njit(cache=True, error_model="numpy")
+def crba(km, q, s):
+    """Joint-space inertia matrix M(q) (n, n), symmetric, with body mass scales ``s`` (new array)."""
+    n = q.shape[0]
+    M = np.empty((n, n))
+    crba_into(km, q, s, aba_workspace(n), M)
+    return M
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _rnea_backward_pass(km, ws, tau):
+    """RNEA pass 2: joint torques ``S_iᵀ f_i`` and body forces carried to the parents."""
+    X, V, C, IA, F, U, Du, A = ws
+    for i in range(km.dof.shape[0] - 1, -1, -1):
+        tau[i] = _s_dot(km, i, F, i)
+        pa = km.parent[i]
+        if pa < 0:
+            continue
+        f0, f1, f2, n0, n1, n2 = _force_to_parent(X, i, F[i, 0], F[i, 1], F[i, 2], F[i, 3],
+                                                  F[i, 4], F[i, 5])
+        F[pa, 0] += f0
+        F[pa, 1] += f1
+        F[pa, 2] += f2
+        F[pa, 3] += n0
+        F[pa, 4] += n1
+        F[pa, 5] += n2
+
+
+@njit(cache=True, error_model="numpy")
+def rnea_into(km, q, v, a, s, grav, ws, tau):
+    """Inverse dynamics ``M(q) a + C(q, v) v + G(q)`` into ``tau`` (n,), no allocation.
+
+    Recursive Newton–Euler on 3-vector algebra: twists and accelerations root to leaf, body
+    forces ``I a + v ×* I v`` leaf to root. ``s`` (nb,) per-body mass scale; ``grav`` includes
+    gravity; ``ws`` from :func:`aba_workspace`.
+    """
+    X, V, C, IA, F, U, Du, A = ws
+    n = km.dof.shape[0]  # 0 for a closed form (see aba_into for why there is no early return)
+    g0, g1, g2 = km.gravity[0], km.gravity[1], km.gravity[2]  # read outside any branch
+    for i in range(n):
+        _placement_into(km, i, q[i], X)
+        pa = km.parent[i]
+        if pa >= 0:
+            _inv_motion(X, i, V, pa, V, i)
+            _inv_motion(X, i, A, pa, A, i)
+        else:
+            for c in range(6):
+                V[i, c] = 0.0
+                A[i, c] = 0.0
+            if grav:
+                A[i, 0] = -(X[i, 0] * g0 + X[i, 3] * g1 + X[i, 6] * g2)
+                A[i, 1] = -(X[i, 1] * g0 + X[i, 4] * g1 + X[i, 7] * g2)
+                A[i, 2] = -(X[i, 2] * g0 + X[i, 5] * g1 + X[i, 8] * g2)
+        _add_joint_motion(km, i, v[i], V, i)
+        _bias_into(km, i, v[i], V, C)
+        for c in range(6):
+            A[i, c] += C[i, c]
+        _add_joint_motion(km, i, a[i], A, i)
+        v0, v1, v2, w0, w1, w2 = V[i, 0], V[i, 1], V[i, 2], V[i, 3], V[i, 4], V[i, 5]
+        f0, f1, f2, n0, n1, n2 = _body_mul(km, i, s[i], v0, v1, v2, w0, w1, w2)
+        a0, a1, a2 = _cross3(w0, w1, w2, f0, f1, f2)
+        b0, b1, b2 = _cross3(w0, w1, w2, n0, n1, n2)
+        c0, c1, c2 = _cross3(v0, v1, v2, f0, f1, f2)
+        g0, g1, g2, h0, h1, h2 = _body_mul(km, i, s[i], A[i, 0], A[i, 1], A[i, 2], A[i, 3],
+                                           A[i, 4], A[i, 5])
+        F[i, 0] = g0 + a0
+        F[i, 1] = g1 + a1
+        F[i, 2] = g2 + a2
+        F[i, 3] = h0 + b0 + c0
+        F[i, 4] = h1 + b1 + c1
+        F[i, 5] = h2 + b2 + c2
+    _rnea_backward_pass(km, ws, tau)
+    kind, m1, m2, l1, l2, g, q0, q1, v0, v1, a0, a1 = _closed_inputs(km, q, v, a, s)
+    if kind != CHAIN:
+        M00, M01, M11, _, _, _, _, _, _, b0, b1 = closed_form_terms(
+            kind, m1, m2, l1, l2, g, q0, q1, v0, v1, grav, _sin, _cos)
+        tau[0] = M00 * a0 + M01 * a1 + b0
+        tau[1] = M01 * a0 + M11 * a1 + b1
+
+
+@njit(cache=True, error_model="numpy")
+def rnea(km, q, v, a, s, grav=True):
+    """``M(q) a + C(q, v) v + G(q)`` with body mass scales ``s`` (nb,), new array (n,)."""
+    n = q.shape[0]
+    out = np.empty(n)
+    rnea_into(km, q, v, a, s, grav, aba_workspace(n), out)
+    return out

@@ -1,0 +1,299 @@
+"""Time derivatives (jets) of the link-side inverse dynamics: the higher-order Newton–Euler
+recursion of a chain and the derivative-jet arithmetic of the closed-form two-links.
+
+Jets are *derivative-form*: ``jets[k]`` is the k-th time derivative at one instant.
+
+The recursion (:func:`id_jets`) propagates the time derivatives of the body twists through the
+chain with the identities (ω_p = X S q̇ is a constant direction in the parent frame for a 1-dof
+joint, ω = S q̇ in the child frame)::
+
+    d/dt (ⁱX_p u) = ⁱX_p (u̇ − ω_p × u)          motion, parent → child
+    d/dt (ᵖX_i* g) = ᵖX_i* (ġ + ω ×* g)          force, child → parent
+
+so every derivative of a transformed quantity is the transform of a sequence computed in one frame
+by Leibniz products: O(n K²) for K derivatives, exact, no finite differences. The base's
+fictitious acceleration ``−g`` is exact for every derivative (a uniformly accelerated base frame
+is equivalent to gravity at all times), so the base jets are ``(0, −g, 0, …)``. Each body's
+inertia may carry a time-varying scale ``s_b(t)`` (mass and rotational inertia together); the
+body force is linear in it, so its jets enter by one more Leibniz product. The placements and
+transforms are the per-call kernels' (:mod:`flexjoint._kernels.spatial`, one workspace row per
+joint).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .model import CHAIN, PRINTED
+from .spatial import (_cross_force_add, _cross_motion_add, _dot6, _force_to_parent, _inertia_mul,
+                      _inv_motion, _motion_to_parent, _placement_into)
+
+__all__ = ["id_jets"]
+
+
+@njit(cache=True, error_model="numpy")
+def _binom(k, r):
+    out = 1.0
+    for j in range(1, r + 1):
+        out = out * (k - r + j) / j
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# chain: higher-order RNEA
+
+
+@njit(cache=True, error_model="numpy")
+def _chain_id_jets(km, qj, sj, grav, out):
+    """Time derivatives 0..K of ID along the jets ``qj`` (K+3, n); ``sj`` (K+1, nb)."""
+    n = km.parent.shape[0]
+    K = qj.shape[0] - 3
+    V = np.zeros((n, K + 2, 6))
+    F = np.zeros((n, K + 1, 6))
+    X = np.empty((n, 12))  # placements liMi(q_i), as the per-call kernels keep them
+    u = np.zeros((K + 2, 6))
+    mnew = np.zeros((K + 2, 6))
+    Sp = np.empty(6)
+    w = np.empty(6)
+    tmp = np.empty((1, 6))
+    Iv = np.empty((K + 2, 6))
+    ft = np.zeros((K + 1, 6))
+    for i in range(n):
+        _placement_into(km, i, qj[0, i], X)
+        pa = km.parent[i]
+        u[:, :] = 0.0
+        if pa < 0:
+            if grav:
+                u[1, 0] = -km.gravity[0]
+                u[1, 1] = -km.gravity[1]
+                u[1, 2] = -km.gravity[2]
+        else:
+            u[:, :] = V[pa]
+        # ω_p direction: X S (the joint's own motion leaves its axis fixed)
+        Sp[0], Sp[1], Sp[2], Sp[3], Sp[4], Sp[5] = _motion_to_parent(
+            X, i, km.S[i, 0], km.S[i, 1], km.S[i, 2], km.S[i, 3], km.S[i, 4], km.S[i, 5])
+        for j in range(K + 2):
+            _inv_motion(X, i, u, 0, tmp, 0)
+            for c in range(6):
+                V[i, j, c] = tmp[0, c] + km.S[i, c] * qj[j + 1, i]
+            if j == K + 1:
+                break
+            for k in range(K + 1 - j):
+                for c in range(6):
+                    mnew[k, c] = u[k + 1, c]
+                for r in range(k + 1):
+                    for c in range(6):
+                        w[c] = Sp[c] * qj[r + 1, i]
+                    _cross_motion_add(w, u[k - r], -_binom(k, r), mnew[k])
+            for k in range(K + 1 - j):
+                u[k, :] = mnew[k, :]
+        # body force jets, unscaled then scaled
+        for k in range(K + 2):
+            _inertia_mul(km, i, V[i, k], Iv[k])
+        for k in range(K + 1):
+            for c in range(6):
+                ft[k, c] = Iv[k + 1, c]
+            for r in range(k + 1):
+                _cross_force_add(V[i, r], Iv[k - r], _binom(k, r), ft[k])
+        for k in range(K + 1):
+            for r in range(k + 1):
+                b = _binom(k, r) * sj[r, i]
+                for c in range(6):
+                    F[i, k, c] += b * ft[k - r, c]
+    _chain_forces_to_root(km, qj, X, F, w, out)
+
+
+@njit(cache=True, error_model="numpy")
+def _chain_forces_to_root(km, qj, X, F, w, out):
+    """The recursion's backward pass: joint torque jets ``S_iᵀ F_i`` into ``out`` and each body's
+    force jets carried to its parent (``F`` is accumulated in place)."""
+    K = qj.shape[0] - 3
+    n = km.parent.shape[0]
+    h = np.zeros((K + 1, 6))
+    hn = np.zeros((K + 1, 6))
+    for i in range(n - 1, -1, -1):
+        for k in range(K + 1):
+            out[k, i] = _dot6(km.S[i], F[i, k])
+        pa = km.parent[i]
+        if pa < 0:
+            continue
+        h[:, :] = F[i]
+        for j in range(K + 1):
+            f0, f1, f2, n0, n1, n2 = _force_to_parent(X, i, h[0, 0], h[0, 1], h[0, 2], h[0, 3],
+                                                      h[0, 4], h[0, 5])
+            F[pa, j, 0] += f0
+            F[pa, j, 1] += f1
+            F[pa, j, 2] += f2
+            F[pa, j, 3] += n0
+            F[pa, j, 4] += n1
+            F[pa, j, 5] += n2
+            if j == K:
+                break
+            for k in range(K - j):
+                for c in range(6):
+                    hn[k, c] = h[k + 1, c]
+                for r in range(k + 1):
+                    for c in range(6):
+                        w[c] = km.S[i, c] * qj[r + 1, i]
+                    _cross_force_add(w, h[k - r], _binom(k, r), hn[k])
+            for k in range(K - j):
+                h[k, :] = hn[k, :]
+
+
+# ----------------------------------------------------------------------------------------------
+# closed forms with derivative-jet arithmetic (the jets of closed_forms.closed_form_terms' ID)
+
+
+@njit(cache=True, error_model="numpy")
+def _jmul(a, b, out):
+    K = out.shape[0] - 1
+    for k in range(K + 1):
+        acc = 0.0
+        for r in range(k + 1):
+            acc += _binom(k, r) * a[r] * b[k - r]
+        out[k] = acc
+
+
+@njit(cache=True, error_model="numpy")
+def _jsincos(x, s, c):
+    K = s.shape[0] - 1
+    s[0] = np.sin(x[0])
+    c[0] = np.cos(x[0])
+    for k in range(1, K + 1):
+        a = 0.0
+        b = 0.0
+        for j in range(k):
+            bn = _binom(k - 1, j)
+            a += bn * c[j] * x[k - j]
+            b -= bn * s[j] * x[k - j]
+        s[k] = a
+        c[k] = b
+
+@njit(cache=True, error_model="numpy")
+def _printed_terms(l1, l2, g, gc, q1, q2, v1, v2, a1, a2, A1, A2, B1, B2, t1, t2, s, c):
+    """Jets of the printed plant's ID per unit mass: ``ID_1 = m1 A1 + m2 B1``,
+    ``ID_2 = m1 A2 + m2 B2`` with
+    A1 = l1² a1 + l1 l2 c12 a2 − l1², A2 = l1 l2 c12 a1, B1 = l1² a1 − l1 l2 S21 v2² − l1²,
+    B2 = l2² a2 − l1 l2 S21 v1² − l2 g sin q2 (G1 = −(m1+m2) l1² as printed: a constant with
+    no g, present with gravity, ``gc = 1``)."""
+    L = A1.shape[0]
+    _jsincos(q1 - q2, s, c)  # c = cos(q1−q2), −s = sin(q2−q1)
+    _jmul(c, a2, t1)
+    _jmul(c, a1, t2)
+    for k in range(L):
+        A1[k] = l1 * l1 * a1[k] + l1 * l2 * t1[k]
+        A2[k] = l1 * l2 * t2[k]
+    A1[0] -= gc * l1 * l1
+    _jmul(v2, v2, t1)
+    _jmul(s, t1, t2)  # sin(q1−q2) v2²
+    for k in range(L):
+        B1[k] = l1 * l1 * a1[k] + l1 * l2 * t2[k]
+    B1[0] -= gc * l1 * l1
+    _jmul(v1, v1, t1)
+    _jmul(s, t1, t2)  # sin(q1−q2) v1²
+    _jsincos(q2, s, c)
+    for k in range(L):
+        B2[k] = l2 * l2 * a2[k] + l1 * l2 * t2[k] - l2 * g * s[k]
+
+
+@njit(cache=True, error_model="numpy")
+def _physical_terms(l1, l2, g, q1, q2, v1, v2, a1, a2, A1, A2, B1, B2, t1, t2, s, c):
+    """Jets of the physical two-link's ID per unit mass (angles from the horizontal, relative;
+    see :func:`_printed_terms` for the split; A2 stays zero)."""
+    L = A1.shape[0]
+    _jsincos(q1, s, c)
+    for k in range(L):
+        A1[k] = l1 * l1 * a1[k] + g * l1 * c[k]
+        B1[k] = g * l1 * c[k]
+    c12 = np.zeros(L)
+    s12 = np.zeros(L)
+    _jsincos(q1 + q2, s12, c12)
+    s2 = np.zeros(L)
+    c2 = np.zeros(L)
+    _jsincos(q2, s2, c2)
+    for k in range(L):
+        B1[k] += (l1 * l1 + l2 * l2) * a1[k] + l2 * l2 * a2[k] + g * l2 * c12[k]
+        B2[k] = l2 * l2 * (a1[k] + a2[k]) + g * l2 * c12[k]
+    _jmul(c2, a1, t1)
+    _jmul(c2, a2, t2)
+    for k in range(L):
+        B1[k] += l1 * l2 * (2.0 * t1[k] + t2[k])
+        B2[k] += l1 * l2 * t1[k]
+    w = np.zeros(L)
+    for k in range(L):
+        w[k] = 2.0 * v1[k] + v2[k]
+    _jmul(w, v2, t1)  # 2 v1 v2 + v2²
+    _jmul(s2, t1, t2)
+    for k in range(L):
+        B1[k] -= l1 * l2 * t2[k]
+    _jmul(v1, v1, t1)
+    _jmul(s2, t1, t2)
+    for k in range(L):
+        B2[k] += l1 * l2 * t2[k]
+
+
+@njit(cache=True, error_model="numpy")
+def _closed_id_jets(km, qj, sj, grav, out):
+    """Time derivatives 0..K of a closed-form two-link's ID along ``qj`` (K+3, 2) into ``out``."""
+    K = qj.shape[0] - 3
+    m1, m2, l1, l2, g = km.cf[0], km.cf[1], km.cf[2], km.cf[3], km.cf[4]
+    gc = 1.0  # the printed G1 = −(m1+m2) l1² (no g) belongs to G too
+    if not grav:
+        g = 0.0
+        gc = 0.0
+    L = K + 1
+    q1 = qj[:L, 0].copy()
+    q2 = qj[:L, 1].copy()
+    v1 = qj[1 : L + 1, 0].copy()
+    v2 = qj[1 : L + 1, 1].copy()
+    a1 = qj[2 : L + 2, 0].copy()
+    a2 = qj[2 : L + 2, 1].copy()
+    A1 = np.zeros(L)
+    A2 = np.zeros(L)
+    B1 = np.zeros(L)
+    B2 = np.zeros(L)
+    t1 = np.zeros(L)
+    t2 = np.zeros(L)
+    s = np.zeros(L)
+    c = np.zeros(L)
+    if km.kind == PRINTED:
+        _printed_terms(l1, l2, g, gc, q1, q2, v1, v2, a1, a2, A1, A2, B1, B2, t1, t2, s, c)
+    else:
+        _physical_terms(l1, l2, g, q1, q2, v1, v2, a1, a2, A1, A2, B1, B2, t1, t2, s, c)
+    s1j = sj[:L, 0].copy()
+    s2j = sj[:L, 1].copy()
+    _jmul(s1j, A1, t1)
+    _jmul(s2j, B1, t2)
+    for k in range(L):
+        out[k, 0] = m1 * t1[k] + m2 * t2[k]
+    _jmul(s1j, A2, t1)
+    _jmul(s2j, B2, t2)
+    for k in range(L):
+        out[k, 1] = m1 * t1[k] + m2 * t2[k]
+
+
+@njit(cache=True, error_model="numpy")
+def id_jets(km, qj, sj, grav=True):
+    """Time derivatives of the link-side inverse dynamics along a trajectory.
+
+    Parameters
+    ----------
+    qj : (K+3, n)
+        Jets of q: ``q, q̇, …, q^(K+2)``.
+    sj : (K+1, nb)
+        Jets of the per-body mass scale.
+    grav : bool
+        Include gravity.
+
+    Returns
+    -------
+    (K+1, n)
+        ``ID, d/dt ID, …, d^K/dt^K ID`` [N·m or N], with ``ID = M q̈ + C q̇ + G``.
+    """
+    out = np.zeros((qj.shape[0] - 2, qj.shape[1]))
+    if km.kind == CHAIN:
+        _chain_id_jets(km, qj, sj, grav, out)
+    else:
+        _closed_id_jets(km, qj, sj, grav, out)
+    return out

@@ -1,0 +1,336 @@
+r"""The closed loop's one body: a control period in phases, compiled, and the chunk runners.
+
+One loop
+    The period (steps 1–6 of :mod:`flexjoint.simulate`) is one compiled (numba) function,
+    :func:`_run_periods`, over the named structures of :mod:`flexjoint.simulate.structures`, with
+    a phase mask: ``PH_BEGIN`` (steps 1–2: measure, tracking check, ``M_0(y) = L Lᵀ``, Γ̂),
+    ``PH_COMMAND`` (the built-in law's command), ``PH_APPLY`` (saturation, torque variation,
+    ``u``, log), ``PH_UPDATE`` (the built-in law's state), ``PH_OBSERVE`` (step 5, the GPIO),
+    ``PH_PLANT`` (step 6, the plant's RK4 advance, :func:`_plant_rk4`) and ``PH_END`` (the
+    period counter and the divergence check). A built-in law (a ``law_code``) runs all phases
+    over a whole chunk (:func:`_run_chunk`; :func:`_run_chunks_parallel` for an ensemble); a law
+    written in Python (``law_code = LAW_PYTHON``) runs the *same function* one period and phase
+    at a time (:func:`_run_chunk_python`) with ``Controller.compute``/``update`` between the
+    phases. There is one loop body, so the paths cannot drift apart; a Python law pays one
+    dispatch per phase and period, which is the price of calling Python at all. The plant's
+    advance is its own phase and its own (inlined) function, so a plant outside the compiled
+    code (:class:`flexjoint.plant.Plant`) can take its place between ``PH_OBSERVE`` and
+    ``PH_END`` the way a Python law does between the other phases.
+
+    α0 comes from the kernels' routines on the period's Cholesky factor
+    (:mod:`flexjoint._kernels.linalg`): ``α_0⁻¹ v = diag(J_0/K_0) L (Lᵀ v)`` needs no solve and
+    ``u = α_0(τ − Γ̂)`` one.
+
+Cost
+    The period costs its arithmetic (CRBA, Cholesky, the law, the GPIO, four ABAs) and nothing
+    else. Nothing allocates per period (every buffer lives in the workspace; the kernels write
+    into given arrays). Compiled code increfs and decrefs (atomically) every array it binds:
+    each array of a structure passed to a function, each slice or row view, each argument of a
+    called function whose body numba cannot prune (loops with early exits, a call inside). So
+    :func:`_run_periods` takes every array out of the structures once per call, addresses rows
+    of the grid and of the RK4 table by index (or copies one small row into the workspace, e.g.
+    the period's reference jets), inlines the small steps and the plant's RK4 (``inline=
+    "always"``: no binding at all), and calls only leaf kernels (CRBA, Cholesky, ABA, the law,
+    the GPIO). This took the two-link's period from ≈ 7.7 µs to ≈ 2.1 µs of CPU time (paper
+    scenario, CSMC, GPIO m = 5; four ABAs are ≈ 1.6 µs of it); binding the kernel model and the
+    ABA workspace in a call of their own costs ≈ 0.5 µs, more than one ABA. No ``fastmath``:
+    results stay bit-identical to the plain evaluation order.
+
+Legend of the short names: x plant state (q, q̇, θ, θ̇) (4n,); z GPIO state (n, N); ctrl law state;
+y measured q; i period index within the chunk; g index on the RK4 half-step grid; K, J, S, d1, d2
+the grid's true stiffness, motor inertia, mass scale and disturbances.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from .. import _kernels as _k
+from .. import controllers as _ctl
+from .. import flatness as _flat
+from .. import observers as _obs
+from ..errors import InvalidArgument
+from .structures import (C_JOINT, C_PERIOD, C_ROW, C_STATUS, ST_BOUND, ST_NOMINAL_MASS,
+                         ST_NONFINITE, ST_OK, ST_TRACKING)
+
+__all__ = ["PH_BEGIN", "PH_COMMAND", "PH_APPLY", "PH_UPDATE", "PH_OBSERVE", "PH_PLANT", "PH_END",
+           "PH_ADVANCE", "PH_ALL"]
+
+#: Phases of :func:`_run_periods` (bit mask): steps 1–2, the built-in law's command (3), steps
+#: 3–4 after the command, the built-in law's state update, the GPIO sample (5), the plant's RK4
+#: advance (6), the period's end (counter, divergence check).
+PH_BEGIN, PH_COMMAND, PH_APPLY, PH_UPDATE, PH_OBSERVE, PH_PLANT, PH_END = 1, 2, 4, 8, 16, 32, 64
+#: Steps 5–6 and the period's end: what follows the law.
+PH_ADVANCE = PH_OBSERVE | PH_PLANT | PH_END
+PH_ALL = PH_BEGIN | PH_COMMAND | PH_APPLY | PH_UPDATE | PH_ADVANCE
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _measure(i, x, reference, noise, tracking_bound, quantization, y, ref_now, counters,
+             error_at_stop):
+    """Step 1: copy the period's reference row into ``ref_now``, check tracking, measure ``y``.
+
+    Returns ``ST_OK`` or ``ST_TRACKING`` (then ``counters`` and ``error_at_stop`` name the
+    first joint beyond its bound). Inlined into the loop: as a call, the reference counting of
+    its arguments costs ≈ 60 ns a period."""
+    n = y.shape[0]
+    for d in range(5):
+        for j in range(n):
+            ref_now[d, j] = reference[i, d, j]
+    status = ST_OK
+    for j in range(n):
+        e = abs(ref_now[0, j] - x[j])
+        if status == ST_OK and e > tracking_bound[j]:
+            counters[C_STATUS] = ST_TRACKING
+            counters[C_JOINT] = j
+            error_at_stop[0] = e
+            status = ST_TRACKING
+        yj = x[j] + noise[i, j]
+        if quantization > 0.0:
+            yj = quantization * np.round(yj / quantization)
+        y[j] = yj
+    return status
+
+
+@njit(cache=True, error_model="numpy")
+def _gamma_hat(nominal, y, z, flat_in, flat_out, zero_d1, zero_d2, flat_K, flat_J, B, flat_s,
+               gamma):
+    """Γ̂ = Γ(y, Λ̂_1, Λ̂_2, Λ̂_3) of the nominal flatness map into ``gamma`` [N·m]."""
+    n = y.shape[0]
+    for j in range(n):
+        flat_in[0, j] = y[j]
+        flat_in[1, j] = z[j, 1]
+        flat_in[2, j] = z[j, 2]
+        flat_in[3, j] = z[j, 3]
+        flat_in[4, j] = 0.0
+    _flat._forward_one(nominal, flat_in, zero_d1, zero_d2, flat_K, flat_J, B, flat_s, flat_out)
+    for j in range(n):
+        gamma[j] = flat_out[4, j]
+
+
+@njit(cache=True, error_model="numpy")
+def _log_period(log, row, t, law, params, y, ref_now, x, z, ctrl, tau_cmd, tau, u):
+    """Write log row ``row`` (but its torque variation): time, state, torques, GPIO state,
+    sliding variable, τ_v."""
+    n = y.shape[0]
+    log.t[row] = t
+    for a in range(x.shape[0]):
+        log.x[row, a] = x[a]
+    for j in range(n):
+        log.tau_cmd[row, j] = tau_cmd[j]
+        log.tau[row, j] = tau[j]
+        for a in range(z.shape[1]):
+            log.z[row, j, a] = z[j, a]
+        if law == _ctl.LAW_CSMC:
+            log.S[row, j] = _ctl._tau_eq_j(params, j, y, ref_now, z) - u[j]
+        elif law == _ctl.LAW_SMC or law == _ctl.LAW_BLSMC:
+            log.S[row, j] = _ctl._sigma(params, j, y, ref_now, z)
+        else:
+            log.S[row, j] = 0.0
+        log.tau_v[row, j] = ctrl[_ctl.S_TAU_V, j]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _state_status(x, state_bound, counters):
+    """``ST_OK``, ``ST_NONFINITE`` or ``ST_BOUND`` (first offending component in ``C_JOINT``;
+    a non-finite one first). Inlined into the loop (see :func:`_measure`)."""
+    status = ST_OK
+    for c in range(x.shape[0]):
+        if status != ST_NONFINITE and not np.isfinite(x[c]):
+            counters[C_JOINT] = c
+            status = ST_NONFINITE
+    for c in range(x.shape[0]):
+        if status == ST_OK and abs(x[c]) > state_bound:
+            counters[C_JOINT] = c
+            status = ST_BOUND
+    if status != ST_OK:
+        counters[C_STATUS] = status
+    return status
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _plant_rk4(plant, B, K, J, S, d1, d2, i, substeps, h, tau, with_gravity, x, st, q, v_st, s,
+               spring, link_torque, qdd, aba_ws):
+    """Step 6: the true plant (eq. 1) over period ``i`` of the chunk under the held torque
+    ``tau`` [N·m], ``substeps`` classical RK4 steps of ``h = dt/substeps`` [s], ``x`` in place.
+
+    The true K(t), J(t), mass scales, d1, d2 are read from the grid at the stage times (its
+    half-step points ``g``). The stage table ``st``: rows 0–3 k1…k4, row 4 the stage state, row 5
+    the substep's start. Inlined into the loop (no call, no array bound twice); the one piece a
+    plant outside the compiled code would replace (:class:`flexjoint.plant.Plant`'s ``step``).
+    """
+    n, nb, nx = q.shape[0], s.shape[0], x.shape[0]
+    for sub in range(substeps):
+        g0 = 2 * (substeps * i + sub)  # grid index of the substep's start (mid, end)
+        for a in range(nx):
+            st[5, a] = x[a]
+        for c in range(4):  # stage c + 1 evaluates ẋ at row src into row c
+            src = 5 if c == 0 else 4
+            g = g0 + (0 if c == 0 else (2 if c == 3 else 1))
+            for j in range(n):  # eq. (1) with the true K(t), J(t), scales, d1, d2
+                q[j] = st[src, j]
+                v_st[j] = st[src, n + j]
+                spring[j] = K[g, j] * (st[src, 2 * n + j] - st[src, j])
+                link_torque[j] = spring[j] + d1[g, j]
+            for b in range(nb):
+                s[b] = S[g, b]
+            _k.aba_into(plant, q, v_st, link_torque, s, with_gravity, aba_ws, qdd)
+            for j in range(n):
+                st[c, j] = st[src, n + j]
+                st[c, n + j] = qdd[j]
+                st[c, 2 * n + j] = st[src, 3 * n + j]
+                st[c, 3 * n + j] = ((tau[j] + d2[g, j] - B[j] * st[src, 3 * n + j]
+                                     - spring[j]) / J[g, j])
+            if c < 2:  # next stage state: x + h/2 k1, x + h/2 k2, x + h k3
+                for a in range(nx):
+                    st[4, a] = st[5, a] + 0.5 * h * st[c, a]
+            elif c == 2:
+                for a in range(nx):
+                    st[4, a] = st[5, a] + h * st[c, a]
+        for a in range(nx):
+            x[a] += h / 6.0 * (st[0, a] + 2.0 * st[1, a] + 2.0 * st[2, a] + st[3, a])
+
+
+@njit(cache=True, error_model="numpy")
+def _run_periods(model, state, log, grid, ws, i0, i1, phases):
+    """Periods ``i0 … i1 − 1`` of the chunk, the phases in ``phases`` (``PH_*``); the status.
+
+    The one loop body: the compiled chunk is ``phases = PH_ALL`` over the whole chunk; a law
+    written in Python runs one period at a time as ``PH_BEGIN``, its ``compute``, ``PH_APPLY``,
+    its ``update``, ``PH_ADVANCE``. Every array is taken out of the structures once per call,
+    here, and the period reads and writes them by index (module docstring); the small steps and
+    the plant's RK4 are inlined rather than called, because a call that binds the kernel model
+    and the ABA workspace (22 arrays) costs ≈ 0.5 µs of reference counting, more than an ABA of
+    the two-link. For the same reason the unpacking of the structures stays in this function,
+    which makes it longer than 80 lines.
+    """
+    plant, nominal, B, K0, J0, Ad, Bd = (model.plant, model.nominal, model.B, model.K0, model.J0,
+                                         model.Ad, model.Bd)
+    law, params, tau_limit, tracking_bound = (model.law, model.params, model.tau_limit,
+                                              model.tracking_bound)
+    dt, substeps, state_bound = model.dt, model.substeps, model.state_bound
+    quantization, log_every = model.quantization, model.log_every
+    reference, noise = grid.reference, grid.noise
+    K, J, S, d1, d2 = grid.stiffness, grid.motor_inertia, grid.mass_scale, grid.d1, grid.d2
+    x, z, ctrl, tau_prev, variation = state.x, state.z, state.ctrl, state.tau_prev, state.variation
+    counters, error_at_stop = state.counters, state.error_at_stop
+    aba_ws, st, q, v_st, s = ws.aba, ws.stages, ws.q_st, ws.v_st, ws.s_st
+    spring, link_torque, qdd, ref_now = ws.spring, ws.link_torque, ws.qdd, ws.ref_now
+    y, chol, ones, v, tau_cmd, tau, u = ws.y, ws.chol, ws.ones, ws.v, ws.tau_cmd, ws.tau, ws.u
+    gamma, tmp, z_next = ws.gamma, ws.tmp, ws.z_next
+    n, nz = y.shape[0], z.shape[1]
+    h = dt / substeps  # RK4 step
+    with_gravity = _k.plain(True)
+    status = ST_OK
+    for i in range(i0, i1):
+        if phases & PH_BEGIN:  # 1–2: measure, tracking check, M_0(y) = L Lᵀ, Γ̂
+            status = _measure(i, x, reference, noise, tracking_bound, quantization, y, ref_now,
+                              counters, error_at_stop)
+            if status != ST_OK:
+                break
+            if not _k.alpha0_factor_into(nominal, y, ones, aba_ws, chol):
+                counters[C_STATUS] = ST_NOMINAL_MASS
+                status = ST_NOMINAL_MASS
+                break
+            if model.compensate:
+                _gamma_hat(nominal, y, z, ws.flat_in, ws.flat_out, ws.zero_d1, ws.zero_d2,
+                           model.flat_K, model.flat_J, B, model.flat_s, gamma)
+            else:
+                for j in range(n):
+                    gamma[j] = 0.0
+        if phases & PH_COMMAND:  # 3: the law's v; τ_cmd = α_0⁻¹ v + Γ̂
+            _ctl.law_virtual_input(law, params, y, ref_now, z, ctrl, v)
+            _k.alpha0_inv_mul_into(chol, K0, J0, v, tmp)
+            for j in range(n):
+                tau_cmd[j] = tmp[j] + gamma[j]
+        if phases & PH_APPLY:  # 3–4: saturation, variation, u = α_0(τ − Γ̂), log
+            k = counters[C_PERIOD]
+            logged = k % log_every == 0
+            row = counters[C_ROW]
+            for j in range(n):
+                if logged:  # V(t_k) = Σ_{i<k}: before this period's jump
+                    log.variation[row, j] = variation[j]
+                t = tau_cmd[j]
+                if t == t:  # a NaN command stays NaN (min/max would turn it into −τ_max): the
+                    t = min(tau_limit[j], max(-tau_limit[j], t))  # plant state then diverges
+                tau[j] = t
+                if k != 0:
+                    variation[j] += abs(t - tau_prev[j])
+                tau_prev[j] = t
+                tmp[j] = t - gamma[j]
+            _k.alpha0_mul_into(chol, K0, J0, tmp, u)
+            if logged:  # not t0 + i dt: the same times whatever the chunking
+                _log_period(log, row, k * dt, law, params, y, ref_now, x, z, ctrl, tau_cmd, tau,
+                            u)
+                counters[C_ROW] = row + 1
+        if phases & PH_UPDATE:
+            _ctl.law_state_update(law, params, dt, y, ref_now, z, u, tau_cmd, tau, ctrl)
+        if phases & PH_OBSERVE:  # 5: GPIO sample
+            _obs.gpio_step(Ad, Bd, z, u, y, z_next)
+            for j in range(n):
+                for a in range(nz):
+                    z[j, a] = z_next[j, a]
+        if phases & PH_PLANT:  # 6: the plant over the period with the held τ
+            _plant_rk4(plant, B, K, J, S, d1, d2, i, substeps, h, tau, with_gravity, x, st, q,
+                       v_st, s, spring, link_torque, qdd, aba_ws)
+        if phases & PH_END:
+            counters[C_PERIOD] += 1
+            status = _state_status(x, state_bound, counters)
+            if status != ST_OK:
+                break
+    return status
+
+
+@njit(cache=True, nogil=True)
+def _run_chunk(model, state, log, grid, ws):
+    """All periods of one chunk with a built-in law; returns the status (``ST_*``)."""
+    # np.int64(…): a literal 0 or PH_ALL would be typed Literal[int] and compile a second copy
+    # of the loop besides the one the Python-law path uses (≈ 8 s of compile each)
+    return _run_periods(model, state, log, grid, ws, np.int64(0), grid.reference.shape[0],
+                        np.int64(PH_ALL))
+
+
+@njit(cache=True, parallel=True, nogil=True)
+def _run_chunks_parallel(models, states, logs, grids, workspaces, statuses):
+    """:func:`_run_chunk` of every member at once, members spread over the cores."""
+    for i in prange(len(models)):
+        b = np.int64(i)
+        if statuses[b] == ST_OK and grids[b].reference.shape[0] > 0:
+            statuses[b] = _run_chunk(models[b], states[b], logs[b], grids[b], workspaces[b])
+
+
+def _run_chunk_python(controller, model, state, log, grid, ws):
+    """The same periods for a law written in Python (``Controller.compute``/``update``)."""
+    gamma_kw = getattr(controller, "compensation", None) == "model"
+    n = ws.y.shape[0]
+    name = type(controller).__name__
+    for i in range(grid.reference.shape[0]):
+        status = _run_periods(model, state, log, grid, ws, i, i + 1, PH_BEGIN)
+        if status != ST_OK:
+            return status
+        t = float(state.counters[C_PERIOD]) * model.dt
+        alpha0 = np.empty((n, n))  # a new one each period: the law may keep it
+        _k.alpha0_matrix_into(ws.chol, model.K0, model.J0, alpha0)
+        ref = grid.reference[i]
+        kw = {"gamma_hat": ws.gamma.copy()} if gamma_kw else {}
+        tau_cmd = np.asarray(controller.compute(t, ws.y.copy(), ref, state.z.copy(), alpha0,
+                                                state.ctrl.copy(), **kw), dtype=float)
+        if tau_cmd.shape != ws.tau_cmd.shape:
+            raise InvalidArgument("controller", f"{name}.compute returned shape {tau_cmd.shape}; "
+                                  f"it must return the torque command ({n},)")
+        ws.tau_cmd[:] = tau_cmd
+        _run_periods(model, state, log, grid, ws, i, i + 1, PH_APPLY)
+        new_state = controller.update(t, ws.y.copy(), ref, state.z.copy(), alpha0, ws.tau_cmd.copy(),
+                                      ws.tau.copy(), state.ctrl.copy(), model.dt, **kw)
+        if new_state is not None:
+            new_state = np.asarray(new_state, dtype=float)
+            if new_state.shape != state.ctrl.shape:
+                raise InvalidArgument("controller", f"{name}.update returned shape "
+                                      f"{new_state.shape}; the state from reset() has "
+                                      f"{state.ctrl.shape}")
+            state.ctrl[...] = new_state  # Controller.update returns the new state
+        status = _run_periods(model, state, log, grid, ws, i, i + 1, PH_ADVANCE)
+        if status != ST_OK:
+            return status
+    return ST_OK
