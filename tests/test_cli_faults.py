@@ -145,6 +145,10 @@ SIMULATE_BAD = [
     (["--controller", "smc", "--eta", "0"], "--eta"),
     (["--stiffness", "0"], "--stiffness"),
     (["--motor-damping", "0.9,-0.1"], "--motor-damping"),
+    (["--controller", "smc", "--compensation", "model"], "--compensation"),
+    (["--scenario", "arm", "--variation", "paper"], "--variation"),  # the paper scenario's only
+    (["--scenario", "none", "--disturbance-scale", "2"], "--disturbance-scale"),
+    (["--lock", "joint1", "joint1"], "--lock"),
     (["--robot", "ur5"], "--stiffness"),  # no spring–motor data: the options, not load(...)
     (["--robot", "ur55"], "ur55"),
     (["--robot", "no/such/arm.urdf"], "arm.urdf"),
@@ -168,16 +172,28 @@ def test_amplitude_message_names_the_joint_count(tmp_path, capsys):
 
 
 def test_huge_duration_names_the_size(tmp_path, capsys):
+    # 1e300 s / 1e-4 s = 1e304 periods: beyond flexjoint.rules.MAX_PERIODS, refused by count
     code, _, err = run(["simulate", "--duration", "1e300", "--out", str(tmp_path / "o")], capsys)
-    # 1e300 s / 1e-4 s = 1e304 periods, 1e303 logged rows of (1 + 8n + n(m+4) + 11n) floats
-    assert code == EXIT_BAD_INPUT and "GB" in err and "1e+304 control periods" in err
+    assert code == EXIT_BAD_INPUT and "1e+304 control periods" in err and "--duration" in err
+    # 1e8 s = 1e12 periods (the most a run may have), 1e11 logged rows of ~100 floats: the memory
+    # estimate refuses it, naming the size in GB and the options to change
+    code, _, err = run(["simulate", "--duration", "1e8", "--out", str(tmp_path / "o")], capsys)
+    assert code == EXIT_BAD_INPUT and "GB" in err and "1e+12 control periods" in err and "--log-every" in err
+    assert not (tmp_path / "o").exists()
 
 
-def test_panda_lock_hint_is_the_option(capsys):
-    code, _, err = run(["simulate", *TINY, "--robot", "panda", "--stiffness", "1000",
+def test_lock_hint_is_the_option(tmp_path, capsys):
+    """A joint flexjoint cannot model (planar) is refused naming the --lock that removes it."""
+    path = tmp_path / "planar.urdf"
+    path.write_text(
+        '<?xml version="1.0"?><robot name="planar"><link name="base"/>'
+        '<link name="l1"><inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" '
+        'izz="0.1"/></inertial></link><joint name="slide" type="planar"><parent link="base"/>'
+        '<child link="l1"/><axis xyz="0 0 1"/></joint></robot>')
+    code, _, err = run(["simulate", *TINY, "--robot", str(path), "--stiffness", "1000",
                         "--motor-inertia", "0.5", "--motor-damping", "1"], capsys)
     assert code == EXIT_BAD_INPUT
-    assert_one_line_error(err, "simulate", "--lock panda_finger_joint1 panda_finger_joint2")
+    assert_one_line_error(err, "simulate", "--lock slide")
     assert "lock=(" not in err and "flexjoint.load" not in err
 
 
@@ -249,7 +265,7 @@ INFO_BAD = [
     (["ur55"], "ur55"),
     (["missing/arm.urdf"], "arm.urdf"),
     (["--gravity", "nan"], "--gravity"),
-    (["kinova"], "--lock"),
+    (["hector"], "hector"),
 ]
 
 
