@@ -21,8 +21,8 @@ and the same springs, generated spatial chains n = 8, 16, 32, 64 from :mod:`flex
     Four ``aba_into`` calls per state (an RK4 period's worth of forward dynamics).
 ``rk4_us``
     One RK4 step of the flexible-joint plant (eq. 1: 4 × ABA + the spring/motor arithmetic and
-    the stage combinations). The plant's own RK4 function belongs to the simulator; this is a
-    small equivalent compiled function written here (:func:`_rk4_step`), the same arithmetic.
+    the stage combinations): the simulator's own plant period
+    (:func:`flexjoint.simulate.loop._plant_rk4`), called from a compiled loop over the batch.
 ``*_ratio``
     Each of the above divided by ``pin_aba_us`` of the same run (the targets are ratios).
 
@@ -57,6 +57,7 @@ from numba import njit
 import flexjoint
 from flexjoint import _kernels as _k
 from flexjoint import flatness
+from flexjoint.simulate.loop import _plant_rk4
 
 HERE = Path(__file__).resolve().parent
 ARM_SPRING = {"stiffness": 1000.0, "motor_inertia": 0.5, "motor_damping": 1.0}
@@ -89,47 +90,14 @@ def _loop_rnea(km, Q, V, A, s, out):
         out[k] = _k.rnea(km, Q[k], V[k], A[k], s, True)
 
 
-@njit(cache=False, inline="always")
-def _plant_rhs(km, x, tau, K, J, B, s, out, ws, sc):
-    """ẋ of eq. (1) (no disturbances), as the simulator's plant evaluates it (inlined into the
-    RK4 step: a call to a compiled function that takes the model costs reference counts)."""
-    n = tau.shape[0]
-    q = x[:n]
-    v = x[n : 2 * n]
-    spring, a = sc[0], sc[1]
-    for i in range(n):
-        spring[i] = K[i] * (x[2 * n + i] - q[i])
-    _k.aba_into(km, q, v, spring, s, True, ws, a)
-    for i in range(n):
-        out[i] = v[i]
-        out[n + i] = a[i]
-        out[2 * n + i] = x[3 * n + i]
-        out[3 * n + i] = (tau[i] - B[i] * x[3 * n + i] - spring[i]) / J[i]
-
-
-@njit(cache=False, inline="always")
-def _rk4_step(km, x, tau, K, J, B, s, h, ws, st, sc):
-    """One classical RK4 step of eq. (1) in place (four plant evaluations)."""
-    m = x.shape[0]
-    k1, k2, k3, k4, xt = st[0], st[1], st[2], st[3], st[4]
-    _plant_rhs(km, x, tau, K, J, B, s, k1, ws, sc)
-    for c in range(m):
-        xt[c] = x[c] + 0.5 * h * k1[c]
-    _plant_rhs(km, xt, tau, K, J, B, s, k2, ws, sc)
-    for c in range(m):
-        xt[c] = x[c] + 0.5 * h * k2[c]
-    _plant_rhs(km, xt, tau, K, J, B, s, k3, ws, sc)
-    for c in range(m):
-        xt[c] = x[c] + h * k3[c]
-    _plant_rhs(km, xt, tau, K, J, B, s, k4, ws, sc)
-    for c in range(m):
-        x[c] += h / 6.0 * (k1[c] + 2.0 * k2[c] + 2.0 * k3[c] + k4[c])
-
-
 @njit(cache=False)
-def _loop_rk4(km, X, T, K, J, B, s, h, ws, st, sc):
+def _loop_rk4(plant, X, T, B, K, J, S, d1, d2, h, grav, st, q, v, s, spring, link_torque, qdd, ws):
+    """The simulator's own plant period (:func:`flexjoint.simulate.loop._plant_rk4`, one RK4
+    step, inlined here as in the loop) from each state ``X[k]`` under the held torque ``T[k]``;
+    the signal rows (K, J, S, d1, d2) are the grid of one period (start, middle, end)."""
     for k in range(X.shape[0]):
-        _rk4_step(km, X[k], T[k], K, J, B, s, h, ws, st, sc)
+        _plant_rk4(plant, B, K, J, S, d1, d2, 0, 1, h, T[k], grav, X[k], st, q, v, s, spring,
+                   link_torque, qdd, ws)
 
 
 @njit(cache=False)
@@ -211,16 +179,21 @@ def bench_robot(robot, batch: int, repeats: int) -> dict:
     t_rnea = _median_time(lambda: _loop_rnea(km, Q, V, T, s, out), repeats) / batch
 
     X = np.concatenate([Q, V, Q + 0.01, V], axis=1)
-    K = np.asarray(robot.K, float)
-    J = np.asarray(robot.J, float)
+    # one period's signal grid (start, middle, end of the RK4 step): constant parameters, no
+    # disturbance
+    K, J = (np.tile(np.asarray(a, float), (3, 1)) for a in (robot.K, robot.J))
     B = np.asarray(robot.B, float)
-    st = np.empty((5, 4 * n))
-    sc = np.empty((2, n))
+    S = np.ones((3, km.mass.shape[0]))
+    d1, d2 = np.zeros((3, n)), np.zeros((3, n))
+    st = np.empty((6, 4 * n))
+    scratch = tuple(np.empty(n) for _ in range(5))  # q, v, spring, link torque, q̈
+    q_st, v_st, spring, link_torque, qdd = scratch
     Xw = X.copy()
 
     def rk4():
         Xw[:] = X
-        _loop_rk4(km, Xw, T, K, J, B, s, 1e-4, ws, st, sc)
+        _loop_rk4(km, Xw, T, B, K, J, S, d1, d2, 1e-4, True, st, q_st, v_st, s, spring,
+                  link_torque, qdd, ws)
 
     t_copy = _median_time(lambda: Xw.__setitem__(slice(None), X), repeats) / batch
     t_rk4 = _median_time(rk4, repeats) / batch - t_copy
@@ -308,8 +281,8 @@ def run(quick: bool) -> dict:
     calls = 200 if quick else 2000
     result = {"machine_before": machine(), "versions": versions(), "batch": batch,
               "repeats": repeats, "statistic": STATISTIC, "threads": 1,
-              "note": "rk4 is a compiled RK4 step written in this benchmark (4 aba_into + the "
-                      "plant arithmetic of eq. (1)); ratios are against pin.abaInParallel "
+              "note": "rk4 is the simulator's plant period (simulate.loop._plant_rk4: 4 aba_into + "
+                      "the plant arithmetic of eq. (1)); ratios are against pin.abaInParallel "
                       "(1 thread) timed in the same run; the machine may be shared.",
               "robots": {}, "flatness": {}, "symbolic": {}}
     for label, robot in robots(quick):

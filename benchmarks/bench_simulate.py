@@ -12,18 +12,21 @@ machine moves both sides together (absolute times are reported too, with the mac
 - ``aba_ref_us``: Pinocchio's C++ ABA per state, ``pin.abaInParallel`` with 1 thread on a batch of
   4096 random states (best of 5).
 - ``plant_rk4_us``: one RK4 plant period of the loop (four link-side ABAs with the spring–motor
-  layer, true parameters from the signal grid): the loop's advance phase alone
-  (``simulate._run_periods`` with ``PH_ADVANCE`` over a chunk) minus the GPIO sample timed
-  alone; target ≤ 4.5 × ABA.
-- ``control_period_us``: the whole control period of ``simulate._run_chunk`` (measurement,
+  layer, true parameters from the signal grid): the loop's plant phase alone
+  (``simulate.loop._run_periods`` with ``PH_PLANT`` over a chunk, the held torque zero); target
+  ≤ 4.5 × ABA.
+- ``control_period_us``: the whole control period (``simulate.loop._run_periods`` with
+  ``PH_ALL``, what ``_run_chunk`` runs: measurement,
   tracking check, CRBA + in-place Cholesky of M0, CSMC with GPIO m = 5, α0 τ by one Cholesky
   solve, GPIO sample, RK4 plant period, state check, logging every period) over a chunk of
   periods on a sampled nominal scenario; target ≤ 7 × ABA, on the two-link (physical, URDF), ur5,
   panda (fingers locked) and generated spatial chains (``chains.load_chain``); the step exponent
   (log-log slope of the control period over the chains' n) ≤ 1.2. The split reports the time of
-  each piece measured alone (``alpha0_us`` CRBA + Cholesky, ``law_us`` CSMC command and update
-  with the α0 τ solve, ``observer_us``, ``plant_rk4_us``) and ``overhead_us`` = the period minus
-  their sum (the loop's own cost: measurement, checks, logging, argument passing).
+  each piece, the loop's own phases run alone over a chunk (``PIECES``: ``begin_us`` measurement,
+  tracking check, CRBA + Cholesky of M0; ``law_us`` CSMC command through α0⁻¹, saturation,
+  variation, the α0 τ solve, logging and the CSMC update; ``observer_us``; ``plant_rk4_us``) and
+  ``overhead_us`` = the period minus their sum (the period's end: counter and state check, and
+  what the phases cost together beyond their sum).
   ``control_period_cpu_us``, ``plant_rk4_cpu_us`` (and their ``*_cpu_over_aba`` ratios,
   ``overhead_cpu_us``) are the same in CPU time of the thread: on a shared machine the wall
   time also counts the time the thread waited for a core; ``paper.*.cpu_s`` likewise.
@@ -56,11 +59,11 @@ from pathlib import Path
 import numpy as np
 
 import flexjoint
-from flexjoint import chains
+from flexjoint import chains, scenarios
 from flexjoint import controllers as ctl
-from flexjoint import scenarios
 from flexjoint import simulate as sim
 from flexjoint._io import versions, write_json
+from flexjoint.simulate import drivers, loop, prepare, structures
 
 HERE = Path(__file__).resolve().parent
 ARM_SPRING = {"stiffness": 1000.0, "motor_inertia": 1.0, "motor_damping": 1.0}
@@ -93,105 +96,57 @@ def _timing_run(robot, periods: int):
     """A prepared loop (GPIO m = 5 + CSMC) on a still reference, and its sampled signal grid."""
     n = robot.n
     sc = scenarios.nominal_scenario(robot, amplitude=0.0, duration=periods * 1e-4, torque_limit=None)
-    opts = sim._options(1, 1, 0.0, 0.0, np.inf, None, "stop", periods, False, False)
+    opts = prepare._options(1, 1, 0.0, 0.0, np.inf, None, "stop", periods, False, False)
     law = ctl.CSMC.from_bandwidth(n, omega_c=15.0, omega_o=1000.0)  # holds still on every arm here
-    run = sim._prepare(robot, law, sc, None, None, None, None, "rest", 0, opts)
-    return run, sim._grid(run, periods)
+    run = prepare._prepare(robot, law, sc, None, None, None, None, "rest", 0, opts)
+    return run, drivers._grid(run, periods)
 
 
-def _compiled_pieces():
-    from numba import njit
-
-    # every array is taken out of the structures once, as in the loop (simulate._run_periods)
-    @njit(cache=True)
-    def alpha0_loop(model, ws, reps):
-        nominal, y, ones, aba_ws, chol = model.nominal, ws.y, ws.ones, ws.aba, ws.chol
-        acc = 0.0
-        for _ in range(reps):
-            sim._k.crba_into(nominal, y, ones, aba_ws, chol)
-            sim._k.cholesky_into(chol)
-            acc += chol[0, 0]
-        return acc
-
-    @njit(cache=True)
-    def law_loop(model, state, grid, ws, reps):
-        law, params, dt, K0, J0 = model.law, model.params, model.dt, model.K0, model.J0
-        y, ref, z, ctrl, chol = ws.y, ws.ref_now, state.z, state.ctrl, ws.chol
-        v, tmp, gamma, tau_cmd, tau, u = ws.v, ws.tmp, ws.gamma, ws.tau_cmd, ws.tau, ws.u
-        acc = 0.0
-        ctrl0 = ctrl.copy()
-        for _ in range(reps):
-            sim._ctl.law_virtual_input(law, params, y, ref, z, ctrl, v)
-            sim._torque_command(J0, K0, chol, v, gamma, tmp, tau_cmd)
-            for j in range(tau.shape[0]):
-                tau[j] = tau_cmd[j]
-                tmp[j] = K0[j] / J0[j] * tau[j]
-            sim._k.cho_solve_into(chol, tmp, u)
-            sim._ctl.law_state_update(law, params, dt, y, ref, z, u, tau_cmd, tau, ctrl)
-            for j in range(ctrl.shape[1]):  # the law's state as before (no drift)
-                ctrl[0, j] = ctrl0[0, j]
-            acc += u[0]
-        return acc
-
-    @njit(cache=True)
-    def observer_loop(model, state, ws, reps):
-        Ad, Bd, z, u, y, z_next = model.Ad, model.Bd, state.z, ws.u, ws.y, ws.z_next
-        for _ in range(reps):
-            sim._obs.gpio_step(Ad, Bd, z, u, y, z_next)
-        return z_next[0, 0]
-
-    return alpha0_loop, law_loop, observer_loop
+#: The pieces of a period, each the loop's own phases (:func:`flexjoint.simulate.loop._run_periods`)
+#: run alone over a chunk: the begin (measure, tracking check, CRBA + Cholesky of M0), the law
+#: (CSMC command through α0⁻¹, saturation, variation, α0 τ by one Cholesky solve, logging, CSMC
+#: update), the GPIO sample and the plant's RK4 period.
+PIECES = {"begin_us": loop.PH_BEGIN, "law_us": loop.PH_COMMAND | loop.PH_APPLY | loop.PH_UPDATE,
+          "observer_us": loop.PH_OBSERVE, "plant_rk4_us": loop.PH_PLANT}
 
 
-def control_period(robot, periods: int = 5000, reps: int = 20000) -> dict:
-    """Whole control period and its split [µs] (module docstring)."""
-    alpha0_loop, law_loop, observer_loop = _compiled_pieces()
-    run, grid = _timing_run(robot, periods)
-    sim._period_begin(run.model, run.state, grid, 0, run.ws)  # y, M0 factor for the pieces
-    out = {}
-    for name, fn, args in (
-        ("alpha0_us", alpha0_loop, (run.model, run.ws)),
-        ("law_us", law_loop, (run.model, run.state, grid, run.ws)),
-        ("observer_us", observer_loop, (run.model, run.state, run.ws)),
-    ):
-        fn(*args, 3)  # compile / load
-        best = np.inf
-        for _ in range(3):
-            t = time.perf_counter()
-            fn(*args, reps)
-            best = min(best, time.perf_counter() - t)
-        out[name] = best / reps * 1e6
-    # the plant: the loop's advance phase alone (GPIO sample + RK4 period + state check, the
-    # held torque zero) over the chunk, minus the GPIO sample timed above
-    best = best_cpu = np.inf
-    for _ in range(3):
-        run_a, grid_a = _timing_run(robot, periods)
-        t, c = time.perf_counter(), time.thread_time()
-        sim._run_periods(run_a.model, run_a.state, run_a.log, grid_a, run_a.ws, 0, periods,
-                         sim.PH_ADVANCE)
-        best = min(best, (time.perf_counter() - t) / periods)
-        best_cpu = min(best_cpu, (time.thread_time() - c) / periods)
-    out["plant_rk4_us"] = max(best * 1e6 - out["observer_us"], 0.0)
-    out["plant_rk4_cpu_us"] = max(best_cpu * 1e6 - out["observer_us"], 0.0)
-    sim._period_begin(run.model, run.state, grid, 0, run.ws)
+def _time_phases(robot, periods: int, phases: int, prime: bool) -> tuple[float, float, int, int]:
+    """Best of 3 of ``phases`` over a fresh chunk of ``periods`` [s per period, wall and CPU of the
+    thread], the periods done and the status; ``prime`` runs ``PH_BEGIN`` once first (y, M0's
+    factor) for pieces that read them."""
     best = best_cpu = np.inf
     for _ in range(3):
         run, grid = _timing_run(robot, periods)
+        args = (run.model, run.state, run.log, grid, run.ws)
+        if prime:
+            loop._run_periods(*args, np.int64(0), np.int64(1), np.int64(loop.PH_BEGIN))
         t, c = time.perf_counter(), time.thread_time()
-        code = sim._run_chunk(run.model, run.state, run.log, grid, run.ws)
+        code = loop._run_periods(*args, np.int64(0), np.int64(periods), np.int64(phases))
         wall, cpu = time.perf_counter() - t, time.thread_time() - c
-        done = int(run.state.counters[sim.C_PERIOD])
+        done = periods if phases != loop.PH_ALL else int(run.state.counters[structures.C_PERIOD])
         best = min(best, wall / max(done, 1))
         best_cpu = min(best_cpu, cpu / max(done, 1))
-    out["control_period_us"] = best * 1e6
+    return best, best_cpu, done, int(code)
+
+
+def control_period(robot, periods: int = 5000) -> dict:
+    """Whole control period and its split [µs] (module docstring)."""
+    out = {}
+    for name, phases in PIECES.items():
+        wall, cpu, _, _ = _time_phases(robot, periods, phases, prime=phases != loop.PH_BEGIN)
+        out[name] = wall * 1e6
+        if name == "plant_rk4_us":
+            out["plant_rk4_cpu_us"] = cpu * 1e6
+    wall, cpu, done, code = _time_phases(robot, periods, loop.PH_ALL, prime=False)
+    out["control_period_us"] = wall * 1e6
     # CPU time of the calling thread: what the period costs when the machine is shared
-    out["control_period_cpu_us"] = best_cpu * 1e6
+    out["control_period_cpu_us"] = cpu * 1e6
     out["periods_timed"] = done
-    out["status_code"] = int(code)
-    parts = out["plant_rk4_us"] + out["alpha0_us"] + out["law_us"] + out["observer_us"]
+    out["status_code"] = code
+    parts = sum(out[name] for name in PIECES)
     out["kernels_us"] = parts
     out["overhead_us"] = out["control_period_us"] - parts
-    cpu_parts = out["plant_rk4_cpu_us"] + out["alpha0_us"] + out["law_us"] + out["observer_us"]
+    cpu_parts = parts - out["plant_rk4_us"] + out["plant_rk4_cpu_us"]
     out["overhead_cpu_us"] = out["control_period_cpu_us"] - cpu_parts
     return out
 
@@ -339,7 +294,7 @@ def arms(chain_ns) -> list:
         robot = make()
         aba = aba_reference_us(robot)
         scale = max(1, robot.n // 4)  # keep each timing at ~constant wall time
-        cp = control_period(robot, periods=max(1000, 5000 // scale), reps=max(500, 20000 // scale))
+        cp = control_period(robot, periods=max(1000, 5000 // scale))
         row = {"robot": name, "n": robot.n, "aba_ref_us": aba, **cp,
                "plant_rk4_over_aba": cp["plant_rk4_us"] / aba,
                "control_period_over_aba": cp["control_period_us"] / aba,
@@ -348,7 +303,7 @@ def arms(chain_ns) -> list:
         out.append(row)
         print(f"  {name:11s} n={robot.n:3d}  ABA {aba:7.3f} µs  RK4 {cp['plant_rk4_us']:8.2f} µs "
               f"({row['plant_rk4_over_aba']:5.1f}×)  period {cp['control_period_us']:8.2f} µs "
-              f"({row['control_period_over_aba']:5.1f}×)  [α0 {cp['alpha0_us']:.2f}, law {cp['law_us']:.2f}, "
+              f"({row['control_period_over_aba']:5.1f}×)  [begin {cp['begin_us']:.2f}, law {cp['law_us']:.2f}, "
               f"obs {cp['observer_us']:.2f}, overhead {cp['overhead_us']:.2f}]; CPU time: RK4 "
               f"{cp['plant_rk4_cpu_us']:.2f} µs ({row['plant_rk4_cpu_over_aba']:.1f}×), period "
               f"{cp['control_period_cpu_us']:.2f} µs ({row['control_period_cpu_over_aba']:.1f}×), "

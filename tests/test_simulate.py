@@ -530,50 +530,38 @@ def test_from_npz_bad_files_raise_result_file_error(small_npz, tmp_path):
         assert "pickled" not in msg and "BadZipFile" not in msg.replace("(BadZipFile)", ""), msg
 
 
-_ALLOC_SCRIPT = r'''
-import sys
+_ALLOC_SCRIPT = r"""
 import numpy as np
-from numba import njit
 from numba.core.runtime import rtsys
 import flexjoint
-from flexjoint import controllers as ctl, scenarios, simulate as sim
+from flexjoint import controllers as ctl, scenarios
+from flexjoint.simulate import drivers, loop, prepare, structures
 
 robot = flexjoint.load()
 sc = scenarios.paper_scenario(robot, duration=0.1)
-opts = sim._options(1, 1, 0.0, 0.0, 1e6, "auto", "stop", 1000, False, False)
-run = sim._prepare(robot, ctl.CSMC.from_bandwidth(2), sc, None, None, None, None, "rest", 0, opts)
-grid = sim._grid(run, 1000)
-sim._period_begin(run.model, run.state, grid, 0, run.ws)
-
-
-@njit
-def loop_parts(model, state, log, grid, ws, reps):
-    for _ in range(reps):
-        sim._builtin_command(model, state, grid, 0, ws)
-        state.counters[sim.C_ROW] = 0
-        sim._period_apply(model, state, log, grid, 0, ws)
-        sim._ctl.law_state_update(model.law, model.params, model.dt, ws.y, grid.reference[0],
-                                  state.z, ws.u, ws.tau_cmd, ws.tau, state.ctrl)
-        sim._obs.gpio_step(model.Ad, model.Bd, state.z, ws.u, ws.y, ws.z_next)
-        sim._check_state(model, state)
-    return 0
-
-
+opts = prepare._options(1, 1, 0.0, 0.0, 1e6, "auto", "stop", 1000, False, False)
+run = prepare._prepare(robot, ctl.CSMC.from_bandwidth(2), sc, None, None, None, None, "rest", 0,
+                       opts)
+grid = drivers._grid(run, 1000)
 counts = []
-for reps in (1, 10, 1000):
+for periods in (1, 10, 1000):  # the loop itself, all phases, from period 0 of the chunk
+    run.state.counters[structures.C_PERIOD] = 0
+    run.state.counters[structures.C_ROW] = 0
     a0 = rtsys.get_allocation_stats().alloc
-    loop_parts(run.model, run.state, run.log, grid, run.ws, reps)
+    status = loop._run_periods(run.model, run.state, run.log, grid, run.ws, np.int64(0),
+                               np.int64(periods), np.int64(loop.PH_ALL))
     counts.append(rtsys.get_allocation_stats().alloc - a0)
+    assert status == structures.ST_OK, status
 print(*counts)
-'''
+"""
 
 
 @pytest.mark.slow  # a subprocess that compiles the loop again with allocation statistics on
 def test_the_loop_allocates_nothing_per_period():
-    """Law command (τ = diag(J0/K0) M0 v), saturation, variation, α0 τ (Cholesky solve), logging,
-    CSMC update, GPIO sample and state check: the heap allocations of a call do not grow with the
-    number of periods (NRT statistics; the constant is the boxing of the arguments). The kernels'
-    CRBA and ABA are measured separately (kernel contract)."""
+    """The loop's own period (:func:`flexjoint.simulate.loop._run_periods`, every phase: measure,
+    CRBA + Cholesky of M0, CSMC command through α0⁻¹, saturation, variation, α0 τ, logging, CSMC
+    update, GPIO sample, the plant's RK4, state check): the heap allocations of a call do not grow
+    with the number of periods (NRT statistics; the constant is the boxing of the arguments)."""
     import subprocess
     import sys
 

@@ -202,8 +202,7 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
     here, and the period reads and writes them by index (module docstring); the small steps and
     the plant's RK4 are inlined rather than called, because a call that binds the kernel model
     and the ABA workspace (22 arrays) costs ≈ 0.5 µs of reference counting, more than an ABA of
-    the two-link. For the same reason the unpacking of the structures stays in this function,
-    which makes it longer than 80 lines.
+    the two-link. For the same reason the unpacking of the structures stays in this function.
     """
     plant, nominal, B, K0, J0, Ad, Bd = (model.plant, model.nominal, model.B, model.K0, model.J0,
                                          model.Ad, model.Bd)
