@@ -28,7 +28,7 @@ import flexjoint
 from flexjoint import _kernels as K
 from flexjoint._kernels import linalg
 from flexjoint import chains
-from flexjoint.links import ClosedFormLinks
+from flexjoint.links import TABLE1_LINK_PARAMS, ClosedFormLinks
 
 EPS = np.finfo(float).eps
 C = 64.0
@@ -404,8 +404,6 @@ def test_flat_buffers_give_every_field_back(name, models):
     """``flatten`` / ``unflatten`` (compiled) round-trip every ``KernelModel`` field exactly, with
     its shape and dtype, and hand back the extra arrays after the model; the layout is the
     fields' own declarations, so a field of the wrong dimension is refused by name."""
-    from flexjoint.links import TABLE1_LINK_PARAMS
-
     km = (K.closed_form_model(name, dict(TABLE1_LINK_PARAMS)) if name not in models
           else K.pack_pinocchio(models[name]))
     extra = (np.arange(6.0).reshape(2, 3), np.array([7.5]))

@@ -16,8 +16,8 @@ fictitious acceleration ``−g`` is exact for every derivative (a uniformly acce
 is equivalent to gravity at all times), so the base jets are ``(0, −g, 0, …)``. Each body's
 inertia may carry a time-varying scale ``s_b(t)`` (mass and rotational inertia together); the
 body force is linear in it, so its jets enter by one more Leibniz product. The placements and
-transforms are the per-call kernels' (:mod:`flexjoint._kernels.spatial`, one workspace row per
-joint).
+transforms are :mod:`flexjoint._kernels.spatial`'s (R, p) ones (that module says why they are not
+the per-call kernels' workspace rows).
 """
 
 from __future__ import annotations
@@ -26,8 +26,8 @@ import numpy as np
 from numba import njit
 
 from .model import CHAIN, PRINTED
-from .spatial import (_cross_force_add, _cross_motion_add, _dot6, _force_to_parent, _inertia_mul,
-                      _inv_motion, _motion_to_parent, _placement_into)
+from .spatial import (_act_force_add, _act_inv_motion, _act_motion, _cross_force_add,
+                      _cross_motion_add, _dot6, _inertia_mul, _joint_placement)
 
 __all__ = ["id_jets"]
 
@@ -51,16 +51,17 @@ def _chain_id_jets(km, qj, sj, grav, out):
     K = qj.shape[0] - 3
     V = np.zeros((n, K + 2, 6))
     F = np.zeros((n, K + 1, 6))
-    X = np.empty((n, 12))  # placements liMi(q_i), as the per-call kernels keep them
+    Rs = np.empty((n, 3, 3))
+    ps = np.empty((n, 3))
     u = np.zeros((K + 2, 6))
     mnew = np.zeros((K + 2, 6))
     Sp = np.empty(6)
     w = np.empty(6)
-    tmp = np.empty((1, 6))
+    tmp = np.empty(6)
     Iv = np.empty((K + 2, 6))
     ft = np.zeros((K + 1, 6))
     for i in range(n):
-        _placement_into(km, i, qj[0, i], X)
+        _joint_placement(km, i, qj[0, i], Rs[i], ps[i])
         pa = km.parent[i]
         u[:, :] = 0.0
         if pa < 0:
@@ -70,13 +71,11 @@ def _chain_id_jets(km, qj, sj, grav, out):
                 u[1, 2] = -km.gravity[2]
         else:
             u[:, :] = V[pa]
-        # ω_p direction: X S (the joint's own motion leaves its axis fixed)
-        Sp[0], Sp[1], Sp[2], Sp[3], Sp[4], Sp[5] = _motion_to_parent(
-            X, i, km.S[i, 0], km.S[i, 1], km.S[i, 2], km.S[i, 3], km.S[i, 4], km.S[i, 5])
+        _act_motion(km.plac_R[i], km.plac_p[i], km.S[i], Sp)  # ω_p's direction, X S
         for j in range(K + 2):
-            _inv_motion(X, i, u, 0, tmp, 0)
+            _act_inv_motion(Rs[i], ps[i], u[0], tmp)
             for c in range(6):
-                V[i, j, c] = tmp[0, c] + km.S[i, c] * qj[j + 1, i]
+                V[i, j, c] = tmp[c] + km.S[i, c] * qj[j + 1, i]
             if j == K + 1:
                 break
             for k in range(K + 1 - j):
@@ -101,13 +100,14 @@ def _chain_id_jets(km, qj, sj, grav, out):
                 b = _binom(k, r) * sj[r, i]
                 for c in range(6):
                     F[i, k, c] += b * ft[k - r, c]
-    _chain_forces_to_root(km, qj, X, F, w, out)
+    _chain_forces_to_root(km, qj, Rs, ps, F, w, out)
 
 
 @njit(cache=True, error_model="numpy")
-def _chain_forces_to_root(km, qj, X, F, w, out):
+def _chain_forces_to_root(km, qj, Rs, ps, F, w, out):
     """The recursion's backward pass: joint torque jets ``S_iᵀ F_i`` into ``out`` and each body's
-    force jets carried to its parent (``F`` is accumulated in place)."""
+    force jets carried to its parent through its placement ``(Rs[i], ps[i])`` (``F`` is
+    accumulated in place)."""
     K = qj.shape[0] - 3
     n = km.parent.shape[0]
     h = np.zeros((K + 1, 6))
@@ -120,14 +120,7 @@ def _chain_forces_to_root(km, qj, X, F, w, out):
             continue
         h[:, :] = F[i]
         for j in range(K + 1):
-            f0, f1, f2, n0, n1, n2 = _force_to_parent(X, i, h[0, 0], h[0, 1], h[0, 2], h[0, 3],
-                                                      h[0, 4], h[0, 5])
-            F[pa, j, 0] += f0
-            F[pa, j, 1] += f1
-            F[pa, j, 2] += f2
-            F[pa, j, 3] += n0
-            F[pa, j, 4] += n1
-            F[pa, j, 5] += n2
+            _act_force_add(Rs[i], ps[i], h[0], F[pa, j])
             if j == K:
                 break
             for k in range(K - j):

@@ -5,10 +5,11 @@ Conventions (Pinocchio's): spatial motion ``(v, ω)`` and force ``(f, n)`` are 6
 part first, expressed in the body (joint) frame; the placement ``liMi = (R, p)`` maps child-frame
 coordinates to the parent frame.
 
-One placement for every kernel: a workspace row ``X[i]`` (12,) holds ``liMi(q_i) = (R, p)``, ``R``
-row-major in ``X[i, 0:9]`` and ``p`` in ``X[i, 9:12]`` (:func:`_placement_into`), and the
-transforms read it there (:func:`_inv_motion`, :func:`_motion_to_parent`,
-:func:`_force_to_parent`). Motions and forces are rows (6,) of workspace arrays or 6-tuples of
+The per-call kernels' placement: a workspace row ``X[i]`` (12,) holds ``liMi(q_i) = (R, p)``,
+``R`` row-major in ``X[i, 0:9]`` and ``p`` in ``X[i, 9:12]`` (:func:`_placement_into`), and the
+transforms read it there (:func:`_inv_motion`, :func:`_force_to_parent`). The jet recursion keeps
+its own placement and transforms on ``(R, p)`` arrays (:func:`_joint_placement`, the last section
+says why). Motions and forces are rows (6,) of workspace arrays or 6-tuples of
 scalars; inertias ``IA[i]`` (6, 6) are symmetric with the upper triangle kept. A body inertia is
 ``(m, h = m c, I_o)`` with ``I_o`` the rotational inertia about the joint-frame origin; an
 articulated or composite inertia is the symmetric 6×6 ``[[A, B], [Bᵀ, C]]`` moved to the parent
@@ -102,18 +103,6 @@ def _inv_motion(X, i, src, j, dst, k):
     dst[k, 3] = X[i, 0] * w0 + X[i, 3] * w1 + X[i, 6] * w2
     dst[k, 4] = X[i, 1] * w0 + X[i, 4] * w1 + X[i, 7] * w2
     dst[k, 5] = X[i, 2] * w0 + X[i, 5] * w1 + X[i, 8] * w2
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _motion_to_parent(X, i, v0, v1, v2, w0, w1, w2):
-    """``liMi · (v, ω)`` for a motion: ``(R v + p × R ω, R ω)`` (a 6-tuple)."""
-    r0 = X[i, 0] * w0 + X[i, 1] * w1 + X[i, 2] * w2
-    r1 = X[i, 3] * w0 + X[i, 4] * w1 + X[i, 5] * w2
-    r2 = X[i, 6] * w0 + X[i, 7] * w1 + X[i, 8] * w2
-    c0, c1, c2 = _cross3(X[i, 9], X[i, 10], X[i, 11], r0, r1, r2)
-    return (X[i, 0] * v0 + X[i, 1] * v1 + X[i, 2] * v2 + c0,
-            X[i, 3] * v0 + X[i, 4] * v1 + X[i, 5] * v2 + c1,
-            X[i, 6] * v0 + X[i, 7] * v1 + X[i, 8] * v2 + c2, r0, r1, r2)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -390,3 +379,75 @@ def _inertia_mul(km, b, v, out):
 @njit(cache=True, error_model="numpy")
 def _dot6(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4] + a[5] * b[5]
+
+
+# ----------------------------------------------------------------------------------------------
+# the jet recursion's placement and transforms on (R, p)
+#
+# The jet recursion (flexjoint._kernels.jets) keeps its own placement, written as Rodrigues'
+# rotation about S's axis times the fixed placement for every joint, and its own transforms on
+# (R, p) arrays. The per-call kernels' placement above rotates two columns for an axis-aligned
+# joint instead, which is the same rotation to rounding but not to the bit: with it the jets of
+# the panda (fingers locked) move by 3.6e-14 N·m (of 200) and of an 8-joint spatial chain by
+# 2.3e-12 (of 2.2e3), so the flatness map, Γ̂ and ξ of those arms would change. Until such a
+# change of numbers is wanted, the jets keep these.
+
+
+@njit(cache=True, error_model="numpy")
+def _joint_placement(km, i, qi, R, p):
+    """liMi(q_i) into R (3, 3), p (3,)."""
+    R0 = km.plac_R[i]
+    p0 = km.plac_p[i]
+    if km.jtype[i] == REVOLUTE:
+        RJ00, RJ01, RJ02, RJ10, RJ11, RJ12, RJ20, RJ21, RJ22 = _rodrigues(
+            km.S[i, 3], km.S[i, 4], km.S[i, 5], qi)
+        for r in range(3):
+            a0, a1, a2 = R0[r, 0], R0[r, 1], R0[r, 2]
+            R[r, 0] = a0 * RJ00 + a1 * RJ10 + a2 * RJ20
+            R[r, 1] = a0 * RJ01 + a1 * RJ11 + a2 * RJ21
+            R[r, 2] = a0 * RJ02 + a1 * RJ12 + a2 * RJ22
+            p[r] = p0[r]
+    else:
+        for r in range(3):
+            R[r, 0] = R0[r, 0]
+            R[r, 1] = R0[r, 1]
+            R[r, 2] = R0[r, 2]
+            p[r] = p0[r] + qi * (R0[r, 0] * km.S[i, 0] + R0[r, 1] * km.S[i, 1] + R0[r, 2] * km.S[i, 2])
+
+@njit(cache=True, error_model="numpy")
+def _act_inv_motion(R, p, m, out):
+    """out = M⁻¹·m for a motion: (Rᵀ(v − p × ω), Rᵀ ω)."""
+    w0, w1, w2 = m[3], m[4], m[5]
+    c0, c1, c2 = _cross3(p[0], p[1], p[2], w0, w1, w2)
+    v0, v1, v2 = m[0] - c0, m[1] - c1, m[2] - c2
+    for r in range(3):
+        out[r] = R[0, r] * v0 + R[1, r] * v1 + R[2, r] * v2
+        out[3 + r] = R[0, r] * w0 + R[1, r] * w1 + R[2, r] * w2
+
+@njit(cache=True, error_model="numpy")
+def _act_motion(R, p, m, out):
+    """out = M·m for a motion: (R v + p × R ω, R ω)."""
+    w0 = R[0, 0] * m[3] + R[0, 1] * m[4] + R[0, 2] * m[5]
+    w1 = R[1, 0] * m[3] + R[1, 1] * m[4] + R[1, 2] * m[5]
+    w2 = R[2, 0] * m[3] + R[2, 1] * m[4] + R[2, 2] * m[5]
+    c0, c1, c2 = _cross3(p[0], p[1], p[2], w0, w1, w2)
+    out[0] = R[0, 0] * m[0] + R[0, 1] * m[1] + R[0, 2] * m[2] + c0
+    out[1] = R[1, 0] * m[0] + R[1, 1] * m[1] + R[1, 2] * m[2] + c1
+    out[2] = R[2, 0] * m[0] + R[2, 1] * m[1] + R[2, 2] * m[2] + c2
+    out[3] = w0
+    out[4] = w1
+    out[5] = w2
+
+@njit(cache=True, error_model="numpy")
+def _act_force_add(R, p, f, out):
+    """out += M·f for a force: (R f, R n + p × R f)."""
+    Rf0 = R[0, 0] * f[0] + R[0, 1] * f[1] + R[0, 2] * f[2]
+    Rf1 = R[1, 0] * f[0] + R[1, 1] * f[1] + R[1, 2] * f[2]
+    Rf2 = R[2, 0] * f[0] + R[2, 1] * f[1] + R[2, 2] * f[2]
+    c0, c1, c2 = _cross3(p[0], p[1], p[2], Rf0, Rf1, Rf2)
+    out[0] += Rf0
+    out[1] += Rf1
+    out[2] += Rf2
+    out[3] += R[0, 0] * f[3] + R[0, 1] * f[4] + R[0, 2] * f[5] + c0
+    out[4] += R[1, 0] * f[3] + R[1, 1] * f[4] + R[1, 2] * f[5] + c1
+    out[5] += R[2, 0] * f[3] + R[2, 1] * f[4] + R[2, 2] * f[5] + c2
