@@ -15,6 +15,10 @@ rates enter through the Leibniz products (the "rate terms" the paper's appendix 
 :func:`forward` maps flat-output jets to the motor state and torque; :func:`reverse` maps the
 full state and torque back to the jets and the true lumped disturbance ξ = q⁗ − α0 τ, where α0
 uses the *nominal* robot (the controller's model).
+
+About 650 lines, over the house's ~600: the two directions of the map share their
+parameter jets (:class:`FlatParameters`), argument preparation (:func:`_prepare`) and batching,
+and splitting them would put one concept in two files.
 """
 
 from __future__ import annotations
