@@ -33,8 +33,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from ._kernels.closed_forms import closed_form_terms
-from ._kernels.model import CLOSED_FORM_CODES
+from .closed_forms import CLOSED_FORM_CODES, closed_form_terms
 from .inertias import InertiaNote, inertia_problem
 from .joints import SUPPORTED_JOINT_TYPES, check_supported_joints, revolute_for_continuous
 from .joints import joint_kinds as kinds_of_joints
@@ -422,8 +421,8 @@ class PinocchioLinks(LinkModel):
 
 class ClosedFormLinks(LinkModel):
     """Closed-form two-link link side (docs/MODEL.md): the formulas' one written form,
-    :func:`flexjoint._kernels.closed_forms.closed_form_terms`, evaluated here in Python with NumPy's
-    ``sin`` and ``cos`` (the kernels compile it, the SymPy derivation evaluates it with symbols).
+    :func:`flexjoint.closed_forms.closed_form_terms`, evaluated here in Python with NumPy's ``sin``
+    and ``cos`` (the kernels compile it, the SymPy derivation evaluates it with symbols).
 
     Parameters
     ----------
@@ -492,7 +491,7 @@ class ClosedFormLinks(LinkModel):
         """``(M, C, G)`` at ``(q, v)`` (``v = 0`` when None) for the (scaled) masses [kg]."""
         p = self.params
         v0, v1 = (0.0, 0.0) if v is None else (v[0], v[1])
-        M00, M01, M11, C00, C01, C10, C11, G0, G1, _, _ = closed_form_terms.py_func(
+        M00, M01, M11, C00, C01, C10, C11, G0, G1, _, _ = closed_form_terms(
             self._code, m1, m2, p["l1"], p["l2"], p["g"], q[0], q[1], v0, v1, True, np.sin, np.cos
         )
         return np.array([[M00, M01], [M01, M11]]), np.array([[C00, C01], [C10, C11]]), np.array([G0, G1])

@@ -13,8 +13,8 @@ fresh data. By concept:
   :func:`aba_workspace`);
 - :mod:`.jets` — :func:`id_jets`, the time derivatives of the inverse dynamics (higher-order
   Newton–Euler for chains, jet arithmetic for the closed forms);
-- :mod:`.closed_forms` — the closed-form two-links' M, C, G, written once
-  (:func:`closed_form_terms`) for the kernels, the NumPy backend and SymPy;
+- :mod:`.closed_forms` — the closed-form two-links' M, C, G (written once in
+  :mod:`flexjoint.closed_forms`, for the kernels, the NumPy backend and SymPy) compiled;
 - :mod:`.linalg` — the in-place Cholesky pair and α0 = M0⁻¹ K0 J0⁻¹ (eq. 4) from it;
 - :mod:`.runtime` — :func:`plain` (one numba type for a constant flag) and
   :func:`interruptible` (Ctrl-C through a ``nogil`` call).
@@ -25,7 +25,7 @@ _k.aba_into``).
 
 from __future__ import annotations
 
-from .closed_forms import closed_form_matrices, closed_form_terms
+from .closed_forms import closed_form_terms
 from .dynamics import aba, aba_into, aba_workspace, crba, crba_into, rnea, rnea_into
 from .jets import id_jets
 from .linalg import (CHOLESKY_REASSOC_MIN, alpha0_factor_into, alpha0_inv_mul_into,
@@ -37,6 +37,6 @@ from .runtime import interruptible, plain
 __all__ = ["CHAIN", "PRINTED", "PHYSICAL", "REVOLUTE", "PRISMATIC", "CLOSED_FORM_CODES",
            "KernelModel", "pack_pinocchio", "closed_form_model", "flatten", "unflatten",
            "aba_workspace", "aba", "aba_into", "crba", "crba_into", "rnea", "rnea_into", "id_jets",
-           "closed_form_terms", "closed_form_matrices", "CHOLESKY_REASSOC_MIN", "cholesky_into",
+           "closed_form_terms", "CHOLESKY_REASSOC_MIN", "cholesky_into",
            "cho_solve_into", "alpha0_factor_into", "alpha0_mul_into", "alpha0_inv_mul_into",
            "alpha0_matrix_into", "interruptible", "plain"]

@@ -8,7 +8,7 @@ acceleration ``a_0 = −g``. The ``*_into`` kernels allocate nothing: their scra
 :func:`aba_workspace`; each joint's type was resolved when the model was packed, so an
 axis-aligned joint touches one motion component (``U = I S`` a signed column, ``D = Sᵀ I S`` one
 entry). A closed-form two-link runs the same kernels: its ``dof`` is empty, the chain passes do
-nothing, and :func:`flexjoint._kernels.closed_forms.closed_form_terms` writes the result.
+nothing, and :func:`flexjoint.closed_forms.closed_form_terms` (compiled) writes the result.
 """
 
 from __future__ import annotations

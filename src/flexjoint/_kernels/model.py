@@ -24,14 +24,15 @@ from typing import Annotated, NamedTuple, get_type_hints
 import numpy as np
 from numba import njit
 
+from ..closed_forms import CLOSED_FORM_CODES, PHYSICAL, PRINTED
+
 __all__ = ["CHAIN", "PRINTED", "PHYSICAL", "REVOLUTE", "PRISMATIC", "CLOSED_FORM_CODES", "Flat",
            "KernelModel", "pack_pinocchio", "closed_form_model", "flatten", "unflatten"]
 
-#: Kernel kinds.
-CHAIN, PRINTED, PHYSICAL = 0, 1, 2
+#: Kernel kinds: a Pinocchio chain; the closed forms' ``PRINTED``, ``PHYSICAL`` and their
+#: ``CLOSED_FORM_CODES`` are :mod:`flexjoint.closed_forms`'.
+CHAIN = 0
 REVOLUTE, PRISMATIC = 0, 1
-#: The closed-form link backends' kinds (:class:`flexjoint.links.ClosedFormLinks`) → kernel kind.
-CLOSED_FORM_CODES = {"paper-printed": PRINTED, "two-link-physical": PHYSICAL}
 
 
 @dataclass(frozen=True)
@@ -183,7 +184,7 @@ def _origin_inertias(mass: np.ndarray, lever: np.ndarray, inertia: np.ndarray):
 
 def closed_form_model(kind: str, params: dict) -> KernelModel:
     """Pack a closed-form two-link (``"paper-printed"`` or ``"two-link-physical"``; the formulas
-    are :func:`flexjoint._kernels.closed_forms.closed_form_terms`)."""
+    are :func:`flexjoint.closed_forms.closed_form_terms`)."""
     code = CLOSED_FORM_CODES[kind]
     cf = np.array([params["m1"], params["m2"], params["l1"], params["l2"], params["g"]], float)
     z2 = np.zeros(2, np.int64)

@@ -7,7 +7,7 @@ kinematics with ``sin q`` / ``cos q`` (Rodrigues for unaligned axes),
 and ``C`` from the Christoffel symbols of the first kind of ``M`` (Pinocchio's
 ``computeCoriolisMatrix``), each entry an auxiliary of a :class:`~.program.Program`. For
 ``"paper-printed"`` and ``"two-link-physical"``: the closed forms' one written form
-(:func:`flexjoint._kernels.closed_forms.closed_form_terms`) evaluated with SymPy.
+(:func:`flexjoint.closed_forms.closed_form_terms`) evaluated with SymPy.
 """
 
 from __future__ import annotations
@@ -20,8 +20,7 @@ import numpy as np
 import sympy as sp
 
 from ..joints import revolute_for_continuous
-from .._kernels.closed_forms import closed_form_terms
-from .._kernels.model import CLOSED_FORM_CODES
+from ..closed_forms import CLOSED_FORM_CODES, closed_form_terms
 from ..links import CLOSED_FORM_KINDS, TABLE1_LINK_PARAMS
 from .evaluate import lambdify_program, program_assignments
 from .program import Budget, Program, let_matrix, matrix, number, symbols_of
@@ -277,11 +276,11 @@ def _pinocchio_links(P: Program, model: Any, s: tuple, q: tuple, qd: tuple, budg
 
 
 def _closed_form_links(kind: str, vals: Mapping[str, Any], s: tuple, q: tuple, qd: tuple) -> tuple:
-    """``M, C, G`` of a closed-form two-link plant from the compiled closed forms' Python body
-    (:func:`flexjoint._kernels.closed_forms.closed_form_terms`, their one written form) with
-    SymPy's ``sin`` and ``cos``, and the mass scales ``s`` on ``m1, m2``."""
+    """``M, C, G`` of a closed-form two-link plant from the formulas' one written form
+    (:func:`flexjoint.closed_forms.closed_form_terms`) with SymPy's ``sin`` and ``cos``, and the
+    mass scales ``s`` on ``m1, m2``."""
     m1, m2 = s[0] * vals["m1"], s[1] * vals["m2"]
-    M00, M01, M11, C00, C01, C10, C11, G0, G1, _, _ = closed_form_terms.py_func(
+    M00, M01, M11, C00, C01, C10, C11, G0, G1, _, _ = closed_form_terms(
         CLOSED_FORM_CODES[kind], m1, m2, vals["l1"], vals["l2"], vals["g"], q[0], q[1], qd[0],
         qd[1], True, sp.sin, sp.cos)
     return (sp.Matrix([[M00, M01], [M01, M11]]), sp.Matrix([[C00, C01], [C10, C11]]),
