@@ -20,7 +20,8 @@ One control period ``k`` (``dt``, default 0.1 ms, the paper's sampling period) i
 The package, by concept: :mod:`.structures` (the loop's named structures), :mod:`.loop` (the one
 compiled loop body in phases and the chunk runners), :mod:`.prepare` (validation, the initial
 state, one run's structures), :mod:`.drivers` (:func:`simulate`, :func:`simulate_many` and their
-one chunk loop), :mod:`.result` (:class:`SimulationResult`).
+one chunk loop), :mod:`.external` (a plant outside the loop: ``simulate(plant=…)`` and
+:mod:`flexjoint.control_loop`), :mod:`.result` (:class:`SimulationResult`).
 
 Signals
     The loop runs in chunks of ``chunk`` periods; before each chunk

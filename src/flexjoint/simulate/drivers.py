@@ -17,6 +17,7 @@ from .. import _kernels as _k
 from .. import controllers as _ctl
 from .. import flatness as _flat
 from ..errors import InvalidArgument, InvalidArgumentType
+from .external import _check_plant, _reset_plant, _run_external
 from .loop import _run_chunk, _run_chunk_python, _run_chunks_parallel
 from .prepare import Member, _options, _prepare, _Run, _check_robot
 from .result import SimulationResult
@@ -91,7 +92,7 @@ def _status_text(run: _Run, code: int) -> str:
     if code == ST_NOMINAL_MASS:
         return (f"diverged at t = {t:.4f} s: the nominal mass matrix M0(y) is not positive definite "
                 f"at the measured q; {kept}")
-    x = run.state.x
+    x = run.state.x[:run.checked or None]
     bound = run.model.state_bound
     bad = np.where(~np.isfinite(x) | (np.abs(x) > bound))[0]
     labels = [f"{('q', 'dq', 'theta', 'dtheta')[c // n]}[{names[c % n]}]" for c in bad[:4]]
@@ -233,7 +234,7 @@ def simulate(robot, controller, scenario, *, observer=None, dt: float | None = N
              quantization: float = 0.0, seed: int = 0, state_bound: float = 1e6,
              tracking_bound: Any = "auto", on_divergence: str = "stop",
              progress: bool | None = None, chunk: int = 5000,
-             compute_xi: bool = True) -> SimulationResult:
+             compute_xi: bool = True, plant: Any = None) -> SimulationResult:
     """Run the sampled closed loop of eq. (1) with a GPIO-based law (fixed step, ZOH).
 
     Parameters
@@ -277,6 +278,16 @@ def simulate(robot, controller, scenario, *, observer=None, dt: float | None = N
         Periods per compiled call (signals are sampled per chunk; results do not depend on it).
     compute_xi : bool
         Compute the true ξ and jets after the run (reverse flatness map).
+    plant : flexjoint.plant.Plant, optional
+        The arm the controller drives, when it is not flexjoint's own compiled plant: any object
+        with ``n``, ``dt``, ``t``, ``state``, ``reset(x0, t0)`` and ``step(tau)`` (a
+        :class:`~flexjoint.mujoco.MuJoCoPlant`, a user's simulator, a hardware bridge). The
+        loop resets it to the initial state, then each period runs the same compiled controller
+        steps on what it reports (its full state where it has one, else ``q``; the log's other
+        state columns are then NaN) and steps it under the applied torque. Its ``dt`` must be
+        the run's; ``substeps`` stays 1 (sub-stepping is the plant's own); a built-in law only.
+        The scenario still gives the reference and the torque limit; its disturbances and
+        parameter variation reach the plant only if the plant applies them itself.
 
     Returns
     -------
@@ -292,13 +303,25 @@ def simulate(robot, controller, scenario, *, observer=None, dt: float | None = N
     opts = _options(substeps, log_every, noise_std, quantization, state_bound, tracking_bound,
                     on_divergence, chunk, compute_xi, progress)
     run = _prepare(robot, controller, scenario, observer, dt, duration, x0, start, seed, opts)
+    if plant is not None:
+        _check_plant(plant, run)
+        _reset_plant(run, plant)
     bar = _progress_bar(progress, run.steps * run.model.dt, run.steps, f"simulate {robot.name}")
     # A compiled law runs with the GIL released, so the next chunk's signals are sampled on a
-    # helper thread meanwhile (a Python law holds the GIL: nothing to overlap)
-    prefetch = run.model.law != _ctl.LAW_PYTHON and run.steps > opts.chunk
-    _chunk_loop([run], opts.chunk, lambda grids: {b: _advance_run(run, g) for b, g in grids.items()},
-                prefetch, bar)
+    # helper thread meanwhile (a Python law or a plant outside the loop holds the GIL: nothing
+    # to overlap)
+    prefetch = run.model.law != _ctl.LAW_PYTHON and run.steps > opts.chunk and plant is None
+
+    def advance(grids: dict[int, SignalGrid]) -> dict[int, int]:
+        """The run's next chunk, against its own compiled plant or the plant given."""
+        if plant is None:
+            return {b: _advance_run(run, g) for b, g in grids.items()}
+        return {b: _run_external(run, plant, g) for b, g in grids.items()}
+
+    _chunk_loop([run], opts.chunk, advance, prefetch, bar)
     res = _finish(run, time.perf_counter() - t_wall)
+    if plant is not None:
+        res.meta["plant"] = type(plant).__name__
     if not res.ok and opts.on_divergence == "raise":
         raise SimulationDiverged(res.status)
     return res

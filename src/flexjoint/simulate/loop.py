@@ -55,7 +55,7 @@ from .structures import (C_JOINT, C_PERIOD, C_ROW, C_STATUS, ST_BOUND, ST_NOMINA
                          ST_NONFINITE, ST_OK, ST_TRACKING)
 
 __all__ = ["PH_BEGIN", "PH_COMMAND", "PH_APPLY", "PH_UPDATE", "PH_OBSERVE", "PH_PLANT", "PH_END",
-           "PH_ADVANCE", "PH_ALL"]
+           "PH_ADVANCE", "PH_CONTROL", "PH_ALL"]
 
 #: Phases of :func:`_run_periods` (bit mask): steps 1–2, the built-in law's command (3), steps
 #: 3–4 after the command, the built-in law's state update, the GPIO sample (5), the plant's RK4
@@ -63,7 +63,10 @@ __all__ = ["PH_BEGIN", "PH_COMMAND", "PH_APPLY", "PH_UPDATE", "PH_OBSERVE", "PH_
 PH_BEGIN, PH_COMMAND, PH_APPLY, PH_UPDATE, PH_OBSERVE, PH_PLANT, PH_END = 1, 2, 4, 8, 16, 32, 64
 #: Steps 5–6 and the period's end: what follows the law.
 PH_ADVANCE = PH_OBSERVE | PH_PLANT | PH_END
-PH_ALL = PH_BEGIN | PH_COMMAND | PH_APPLY | PH_UPDATE | PH_ADVANCE
+#: Every step of the controller (1–5): what a plant outside the loop is driven by
+#: (:mod:`flexjoint.simulate.external`).
+PH_CONTROL = PH_BEGIN | PH_COMMAND | PH_APPLY | PH_UPDATE | PH_OBSERVE
+PH_ALL = PH_CONTROL | PH_PLANT | PH_END
 
 
 @njit(cache=True, error_model="numpy", inline="always")

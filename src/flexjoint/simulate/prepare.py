@@ -225,6 +225,8 @@ class _Run:
     opts: _Options
     status: str = "ok"
     code: int = ST_OK
+    checked: int = 0  # state components the divergence check reads (0: all; a plant without a
+    # state reports only q)
 
 
 def _seconds(name: str, value) -> float:

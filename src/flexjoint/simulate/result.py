@@ -8,6 +8,7 @@ import os
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -104,6 +105,13 @@ class SimulationResult:
     _ARRAYS = ("t", "q", "dq", "theta", "dtheta", "tau_cmd", "tau", "ref", "estimates", "S",
                "tau_v", "true_jets", "xi")
     _OPTIONAL = ("torque_variation", "torque_variation_end")
+
+    def animate(self, path: str | os.PathLike, robot: Any = None, **kw: Any):
+        """An animated GIF of the run (:func:`flexjoint.animation.animate`: the arm at ``q`` and
+        at the reference, the spring deflection θ − q); returns ``(path, frames)``."""
+        from ..animation import animate  # lazy: matplotlib's animation writer only when drawing
+
+        return animate(self, path, robot, **kw)
 
     def to_npz(self, path: str | os.PathLike) -> Path:
         """Write all arrays and the metadata (JSON) to ``path`` atomically."""
