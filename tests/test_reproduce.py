@@ -12,6 +12,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from flexjoint import cli, paper, report
@@ -220,34 +221,46 @@ def _sig4(ref: float) -> float:
     return 0.5 * 10.0 ** (math.floor(math.log10(abs(ref))) - 3)
 
 
-def _tolerance(ref_file: dict, key: str, ref: float) -> tuple[float, str]:
-    per_cell = ref_file.get("tolerances", {}).get("cells", {})
-    if key in per_cell and per_cell[key]["rel"] * abs(ref) > _sig4(ref):
-        return per_cell[key]["rel"] * abs(ref), per_cell[key]["why"]
-    return _sig4(ref), "4 significant digits"
+def _check_cell(cell: dict | None, key: str, ours: float, ref: float, run) -> tuple[bool, str]:
+    """A cell against the reference by its kind (tests/reference/derive_table2.py): a stable cell
+    to its tolerance (3× its measured rounding sensitivity, at least 4 significant digits); a
+    chaotic one to its order of magnitude, the run's status and the window's saturated share."""
+    line = f"{key}: ours {ours:.6g}, reference {ref:.6g}"
+    if cell is None or cell["kind"] == "stable":
+        tol = max(_sig4(ref), 0.0 if cell is None else cell["rel"] * abs(ref))
+        return abs(ours - ref) <= tol, f"{line}, tol ±{tol:.2g} ({'4 digits' if cell is None else cell['why']})"
+    sat_col = "sat_{}_{}_q{}".format(*key.split("/")[2].split("-"), key[-1])
+    sat, (lo, hi), (slo, shi) = float(run[sat_col]), cell["band"], cell["saturated_band"]
+    ok = lo <= ours <= hi and str(run["status"]) in cell["statuses"] and slo <= sat <= shi
+    return ok, (f"{line}, in [{lo:g}, {hi:g}], status {run['status']!r} ({cell['statuses']}), saturated "
+                f"{sat:.3f} in [{slo:g}, {shi:g}] — {cell['why']}")
 
 
 @pytest.mark.slow
 def test_table2_regression(tmp_path):
     """Every Table 2 cell (2 plants × 2 schemes × 3 windows × IAE/ITAE × 2 joints = 48) against the
-    committed reference, to 4 significant digits (or a per-cell tolerance the reference file
-    justifies); the paper's cells are printed with ours so any drift is visible."""
+    committed reference, each by the rule its measured rounding sensitivity gives it
+    (tests/reference/derive_table2.py); the paper's cells are printed with ours so any drift is
+    visible."""
     rc = cli.main(["reproduce", "--out", str(tmp_path), "--no-investigation", "--quiet"])
     assert rc == 0
     ref_file = json.loads(REFERENCE.read_text())
     ours = {(r["plant"], r["scheme"], tuple(r["window"])): r for r in json.loads((tmp_path / "table2.json").read_text())}
+    runs = pd.read_csv(tmp_path / "runs.csv")
+    robot = {"printed": "paper-printed", "physical": "two-link"}
+    law = {"proposed": "csmc", "ADRC": "adrc"}
+    cells = ref_file["tolerances"]["cells"]
     lines, bad = [], []
     for r in ref_file["rows"]:
         o = ours[(r["plant"], r["scheme"], tuple(r["window"]))]
+        run = runs[(runs.robot == robot[r["plant"]]) & (runs.scheme == law[r["scheme"]])].iloc[0]
         for metric in ("iae", "itae"):
             for j in range(2):
                 key = f"{r['plant']}/{r['scheme']}/{r['window'][0]:g}-{r['window'][1]:g}/{metric}/q{j + 1}"
-                tol, why = _tolerance(ref_file, key, r[metric][j])
-                diff = o[metric][j] - r[metric][j]
+                ok, line = _check_cell(cells.get(key), key, o[metric][j], r[metric][j], run)
                 p = o[f"paper_{metric}"]
-                lines.append(f"{key}: ours {o[metric][j]:.6g}, reference {r[metric][j]:.6g}, tol ±{tol:.2g} ({why})"
-                             + (f", paper {p[j]:g} ({o[metric][j] / p[j]:.2f}×)" if p else ""))
-                if abs(diff) > tol:
+                lines.append(line + (f", paper {p[j]:g} ({o[metric][j] / p[j]:.2f}×)" if p else ""))
+                if not ok:
                     bad.append(lines[-1])
     print("\n".join(lines))
     assert len(lines) == 48
