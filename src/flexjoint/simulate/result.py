@@ -161,7 +161,7 @@ class SimulationResult:
             status, meta_text = str(f["status"]), str(f["meta"])
         except ResultFileError:
             raise
-        except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as exc:
+        except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError):
             # truncated members, object arrays, corrupt data
             raise bad("a member is truncated, corrupt or not a plain numeric/text array") from None
         finally:
