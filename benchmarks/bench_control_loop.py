@@ -34,6 +34,7 @@ from numba import njit
 
 from flexjoint import _io
 from flexjoint import simulate as sim
+from flexjoint.simulate.external import _measured_period
 from flexjoint.control_loop import ControlLoop
 from flexjoint.experiments import Case, build
 
@@ -46,7 +47,7 @@ def _control_only(handle, steps):
     """``steps`` controller periods inside compiled code (the reference's first row each time)."""
     status = 0
     for _ in range(steps):
-        status = sim._measured_period(handle, 0)
+        status = _measured_period(handle, 0)
     return status
 
 

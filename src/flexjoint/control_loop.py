@@ -2,7 +2,7 @@
 
 :class:`ControlLoop` is the GPIO-based law of :func:`flexjoint.simulate` as a object a user's
 loop calls once per control period: the measured link positions in, the applied motor torque
-out. It runs the simulator's own compiled controller steps (:func:`flexjoint.simulate._measured_period`:
+out. It runs the simulator's own compiled controller steps (:func:`flexjoint.simulate.external._measured_period`:
 measurement, M_0(y) and its Cholesky factor, model compensation Γ̂ where the law has it, the
 law's virtual input and torque command, saturation, the observer input u = α_0(τ − Γ̂), the
 law's state update, the GPIO sample), so a :class:`ControlLoop` stepped against
@@ -30,7 +30,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import controllers as _ctl
-from . import simulate as _sim
+from .simulate import drivers as _drivers
+from .simulate import external as _external
+from .simulate import prepare as _prepare_mod
+from .simulate.structures import C_PERIOD, C_STATUS, ST_NONFINITE, ST_OK
 from .design import Design
 from .errors import InvalidArgument, InvalidArgumentType
 from .scenarios import Scenario
@@ -96,20 +99,20 @@ class ControlLoop:
     def __init__(self, robot, controller, scenario, *, dt: float | None = None,
                  torque_limit: Any = None, observer=None, tracking_bound: Any = None,
                  chunk: int = 1000) -> None:
-        _sim._check_robot(robot)
+        _prepare_mod._check_robot(robot)
         if isinstance(controller, Design):
             controller = controller.controller()
         scenario = _scenario_of(scenario, robot, dt, torque_limit)
-        opts = _sim._options(1, 1, 0.0, 0.0, math.inf, tracking_bound, "stop", chunk, False, False)
+        opts = _prepare_mod._options(1, 1, 0.0, 0.0, math.inf, tracking_bound, "stop", chunk, False, False)
         dt_run = float(scenario.dt if dt is None else dt)
-        run = _sim._prepare(robot, controller, scenario, observer, dt_run, dt_run,
+        run = _prepare_mod._prepare(robot, controller, scenario, observer, dt_run, dt_run,
                             np.zeros(4 * robot.n), None, 0, opts)
         if run.model.law == _ctl.LAW_PYTHON:
             raise InvalidArgument("controller", "a law written in Python has no compiled step; "
                                   "ControlLoop runs the built-in laws (CSMC, ADRC, SMC, BLSMC)")
         if tracking_bound is None:
             run.model = run.model._replace(tracking_bound=np.full(robot.n, np.inf))
-        run.log = _sim._ring_log(robot.n, run.observer.order)
+        run.log = _external.ring_log(robot.n, run.observer.order)
         self._run = run
         self.n, self.dt = robot.n, run.model.dt
         self._chunk = int(chunk)
@@ -137,7 +140,7 @@ class ControlLoop:
         st.tau_prev[:] = 0.0
         st.variation[:] = 0.0
         st.counters[:] = 0
-        st.counters[_sim.C_PERIOD] = k0
+        st.counters[C_PERIOD] = k0
         st.error_at_stop[:] = 0.0
         run.ws.tau[:] = 0.0
         self.status, self._stopped = "ok", False
@@ -145,8 +148,8 @@ class ControlLoop:
 
     def _sample(self, k0: int) -> None:
         """The reference of the ``chunk`` periods from period ``k0``."""
-        self._grid = _sim._grid(self._run, self._chunk, k0)
-        self._handle = _sim._handle(self._run, self._grid)
+        self._grid = _drivers._grid(self._run, self._chunk, k0)
+        self._handle = _external._handle(self._run, self._grid)
         self._k0, self._i = k0, 0
 
     def _vector(self, y: ArrayLike, name: str) -> FloatArray:
@@ -180,7 +183,7 @@ class ControlLoop:
         self._q[:] = y
         if self._i == self._chunk:
             self._sample(self._k0 + self._chunk)
-        code = _sim._measured_period(self._handle, self._i)  # checks that y is finite
+        code = _external._measured_period(self._handle, self._i)  # checks that y is finite
         if code:
             self._stop(code, y)
         self._i += 1
@@ -188,10 +191,10 @@ class ControlLoop:
 
     def _stop(self, code: int, y) -> None:
         """A step that did not compute a torque: a non-finite y is the caller's, the rest a stop."""
-        if code == _sim.ST_NONFINITE:
+        if code == ST_NONFINITE:
             self._vector(y, "y")  # raises, naming y
         self._i += 1
-        self.status = _sim._status_text(self._run, code)
+        self.status = _drivers._status_text(self._run, code)
         self._stopped = True
         raise ControlLoopStopped(self.status)
 
@@ -200,7 +203,7 @@ class ControlLoop:
     @property
     def k(self) -> int:
         """Index of the next control period (t = k·dt)."""
-        return int(self._run.state.counters[_sim.C_PERIOD])
+        return int(self._run.state.counters[C_PERIOD])
 
     @property
     def t(self) -> float:
@@ -243,7 +246,7 @@ class ControlLoop:
             dst[...] = src
         self.status = snapshot["status"]
         self._stopped = self.status != "ok"
-        self._sample(int(self._run.state.counters[_sim.C_PERIOD]))
+        self._sample(int(self._run.state.counters[C_PERIOD]))
 
     def __repr__(self) -> str:
         r = self._run
@@ -272,14 +275,14 @@ class FlexjointPlant:
 
     def __init__(self, robot, scenario: Scenario, *, dt: float | None = None, substeps: int = 1,
                  state_bound: float = 1e6, chunk: int = 5000) -> None:
-        _sim._check_robot(robot)
-        _sim._check_scenario(scenario, robot)
-        opts = _sim._options(substeps, 1, 0.0, 0.0, state_bound, None, "stop", chunk, False, False)
+        _prepare_mod._check_robot(robot)
+        _prepare_mod._check_scenario(scenario, robot)
+        opts = _prepare_mod._options(substeps, 1, 0.0, 0.0, state_bound, None, "stop", chunk, False, False)
         self.dt = float(scenario.dt if dt is None else dt)
         if not (math.isfinite(self.dt) and self.dt > 0):
             raise InvalidArgument("dt", f"must be a positive number of seconds, got {dt!r}")
         self.n = robot.n
-        self._run = _sim._plant_run(robot, scenario, self.dt, opts.substeps, opts.state_bound)
+        self._run = _external._plant_run(robot, scenario, self.dt, opts.substeps, opts.state_bound)
         self._chunk = opts.chunk
         self._x = self._run.state.x
         self._tau = self._run.ws.tau
@@ -288,7 +291,7 @@ class FlexjointPlant:
 
     @property
     def t(self) -> float:
-        return int(self._run.state.counters[_sim.C_PERIOD]) * self.dt
+        return int(self._run.state.counters[C_PERIOD]) * self.dt
 
     @property
     def state(self) -> FloatArray:
@@ -304,14 +307,14 @@ class FlexjointPlant:
             raise InvalidArgument("t0", f"must be a multiple ≥ 0 of dt = {self.dt} s, got {t0!r}")
         self._x[:] = x
         self._run.state.counters[:] = 0
-        self._run.state.counters[_sim.C_PERIOD] = k0
+        self._run.state.counters[C_PERIOD] = k0
         self.status = "ok"
         self._sample(k0)
         return self._x[:self.n].copy()
 
     def _sample(self, k0: int) -> None:
-        self._grid = _sim._grid(self._run, self._chunk, k0)
-        self._handle = _sim._handle(self._run, self._grid)
+        self._grid = _drivers._grid(self._run, self._chunk, k0)
+        self._handle = _external._handle(self._run, self._grid)
         self._k0, self._i = k0, 0
 
     def step(self, tau: ArrayLike) -> FloatArray:
@@ -319,11 +322,11 @@ class FlexjointPlant:
         self._tau[:] = tau
         if self._i == self._chunk:
             self._sample(self._k0 + self._chunk)
-        code = _sim._plant_period(self._handle, self._i)
+        code = _external._plant_period(self._handle, self._i)
         self._i += 1
-        if code != _sim.ST_OK and self.status == "ok":
-            self.status = _sim._status_text(self._run, code)
-            self._run.state.counters[_sim.C_STATUS] = _sim.ST_OK  # keep stepping: the loop decides
+        if code != ST_OK and self.status == "ok":
+            self.status = _drivers._status_text(self._run, code)
+            self._run.state.counters[C_STATUS] = ST_OK  # keep stepping: the loop decides
         return self._x[:self.n].copy()
 
     def __repr__(self) -> str:
