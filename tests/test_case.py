@@ -205,7 +205,7 @@ def test_the_case_holds_compensation_design_substeps_quantization():
     case = Case(**UR5, duration=0.02, log_every=1, compensation="model", substeps=2, quantization=1e-6,
                 noise_std=1e-6, seed=3, omega_c=15.0)
     setup = build(case)
-    want = design.design(setup.robot, dt=case.dt, scenario=setup.scenario, compensation="model", omega_c=15.0)
+    want = design.design(setup.robot, dt=setup.dt, scenario=setup.scenario, compensation="model", omega_c=15.0)
     assert setup.design is not None and setup.design.omega_o == pytest.approx(want.omega_o, rel=1e-12)
     assert setup.controller.compensation == "model" and setup.settings["omega_c"] == 15.0
     row, res = run_case(case, keep=True, setup=setup, errors="raise")
@@ -329,3 +329,25 @@ def test_paper_gains_of_a_case_are_the_papers():
     ref = paper.scheme("csmc").controller(2)
     np.testing.assert_array_equal(ctl.observer_gains.L, ref.observer_gains.L)
     assert execute(Plan.of([c]), LocalExecutor(1), progress=False)["status"].iloc[0] == "ok"
+
+
+STIFF = dict(robot="two-link", stiffness=4.0e4, motor_inertia=0.05, gains="design")
+
+
+def test_an_unset_dt_is_the_designs_and_a_given_one_is_kept():
+    """Item 5's one rule: the paper's gains resolve dt to 0.1 ms in the case; the design's leave it
+    unset (its own id) and the builder runs at the design's period (design_with_dt)."""
+    assert Case(robot="paper-printed").dt == paper.SECTION4["dt"] and Case(robot="ur5").dt is None
+    assert Case(robot="ur5") != Case(robot="ur5", dt=1e-4)
+    assert Case(robot="ur5").replace(robot="two-link").dt == paper.SECTION4["dt"]  # defaulted: resolved again
+    case = Case(**STIFF, duration=0.01, log_every=1)
+    setup = build(case)
+    want = design.design_with_dt(setup.robot, scenario=setup.scenario)
+    assert setup.dt_from_design and setup.dt == want.dt < design.BASE_DT and setup.design.dt_ok
+    assert setup.observer.dt == setup.dt and setup.scenario.dt == setup.dt
+    assert setup.settings["dt"] == setup.dt and setup.settings["dt_from"] == "design"
+    row, res = run_case(case, keep=True, setup=setup, errors="raise")
+    assert res.meta["dt"] == setup.dt and row["t_end"] == pytest.approx(0.01)
+    np.testing.assert_allclose(np.diff(res.t), setup.dt, rtol=1e-9)
+    kept = build(Case(**STIFF, duration=0.01, dt=1e-4))
+    assert not kept.dt_from_design and kept.dt == 1e-4 and not kept.design.dt_ok

@@ -86,6 +86,48 @@ def test_cli_simulate_writes_both_files(tmp_path, capsys):
     assert "IAE" in capsys.readouterr().out
 
 
+STIFF_TWO_LINK = ["--robot", "two-link", "--stiffness", "40000", "--motor-inertia", "0.05", "--gains", "auto",
+                  "--scenario", "none", "--duration", "0.01", "--log-every", "1"]
+
+
+def test_cli_simulate_runs_at_the_designs_dt_unless_told(tmp_path, capsys):
+    """No --dt: the design's own period, said in one note; the too-coarse warning is for a --dt
+    given (a stiff two-link whose design needs ω_o·dt ≤ 0.2 below 1e-4 s)."""
+    assert _cli(["simulate", *STIFF_TWO_LINK, "--out", str(tmp_path / "own")]) == 0
+    err = capsys.readouterr().err
+    m = json.loads((tmp_path / "own" / "metrics.json").read_text())
+    dt = m["settings"]["dt"]
+    assert dt < 1e-4 and m["settings"]["dt_from"] == "design" and m["dt"] == dt
+    notes = [line for line in err.splitlines() if "dt =" in line]
+    assert notes == [f"flexjoint simulate: note: dt = {dt:g} s, the design's for ω_o = "
+                     f"{m['settings']['omega_o']:.4g} rad/s (ω_o·dt = {m['settings']['omega_o'] * dt:.3g}; "
+                     "--dt sets another)"]
+    assert "too coarse" not in err
+    assert _cli(["simulate", *STIFF_TWO_LINK, "--dt", "1e-4", "--out", str(tmp_path / "given")]) == 0
+    err = capsys.readouterr().err
+    assert "too coarse" in err and f"proposes --dt {dt:g}" in err and "the design's for" not in err
+    assert json.loads((tmp_path / "given" / "metrics.json").read_text())["settings"]["dt"] == 1e-4
+
+
+def test_cli_a_run_that_does_not_track_says_so_and_exits_3(tmp_path, capsys):
+    """Issue #24's example: ur5 at ω_o = 200, ω_c = 15 ran to the end with a last-second error
+    several times the 0.3 rad motion and used to end "ok"; now "not tracking", both files kept."""
+    out = tmp_path / "ur5"
+    code = _cli(["simulate", "--robot", "ur5", "--stiffness", "1000", "--motor-inertia", "1", "--motor-damping", "1",
+                 "--scenario", "none", "--amplitude", "0.3", "--omega-o", "200", "--omega-c", "15", "--duration", "3",
+                 "--no-xi", "--out", str(out)])
+    assert code == 3
+    err = capsys.readouterr().err
+    m = json.loads((out / "metrics.json").read_text())
+    res = SimulationResult.from_npz(out / "result.npz")
+    assert res.t.size == 3000 and m["t_end"] == pytest.approx(3.0)  # the whole run, not a partial one
+    e_last, motion = np.array(m["max_abs_error_last"]), mt.motion(res)
+    j = int(np.argmax(e_last / motion))
+    assert e_last[j] > motion[j] and m["ok"] is False
+    line = f"not tracking: joint {m['joint_names'][j]}, |e| = {e_last[j]:.3g} rad (motion {motion[j]:.3g} rad)"
+    assert m["status"].startswith(line) and f"flexjoint simulate: {line}" in err and "partial" not in err
+
+
 def test_cli_diverging_run_exit_code_and_partial_files(tmp_path, capsys):
     out = tmp_path / "bad"
     code = _cli(["simulate", "--robot", "paper-printed", "--scenario", "none", "--duration", "0.5",

@@ -410,3 +410,18 @@ def test_simulate_keeps_the_papers_gains_and_scenario_on_the_papers_arm(name):
     np.testing.assert_allclose(ctl.observer_gains.L[:, 0], binomial(9, 40.0), rtol=1e-12)
     np.testing.assert_array_equal(sc.torque_limits, [100.0, 100.0])
     assert sc.duration == 50.0
+
+
+def test_design_with_dt_runs_at_the_designs_own_period(stiff_two_link):
+    """dt unset: 1e-4 s where it carries the gains, else the design again at its dt_suggested (same
+    gains, checks at the period the run uses); a dt given is kept as given."""
+    at_base = design.design(stiff_two_link, dt=design.BASE_DT, samples=8)
+    assert not at_base.dt_ok
+    own = design.design_with_dt(stiff_two_link, samples=8)
+    assert own.dt == at_base.dt_suggested < design.BASE_DT and own.dt_ok
+    assert (own.omega_o, own.omega_c, own.lam) == (at_base.omega_o, at_base.omega_c, at_base.lam)
+    assert design.BASE_DT / own.dt == pytest.approx(round(design.BASE_DT / own.dt), rel=1e-12)  # divides 0.1 ms
+    given = design.design_with_dt(stiff_two_link, dt=design.BASE_DT, samples=8)
+    assert given.dt == design.BASE_DT and not given.dt_ok
+    soft = design.design_with_dt(flexjoint.load("two-link"), samples=8)
+    assert soft.dt == design.BASE_DT and soft.dt_ok

@@ -286,3 +286,44 @@ def test_run_metrics_listings_and_an_empty_run():
     row = empty.row()
     assert row["t_end"] == 0.0 and all(math.isnan(v) for k, v in row.items() if k != "t_end")
     assert empty.to_json()["windows"] == [] and empty.to_json()["iae"] is None
+
+
+def _tracking_result(q_r: np.ndarray, q: np.ndarray, dt: float, status: str = "ok") -> SimulationResult:
+    T, n = q.shape
+    ref = np.zeros((T, 5, n))
+    ref[:, 0] = q_r
+    z = np.zeros((T, n))
+    return SimulationResult(
+        t=np.arange(T) * dt, q=q, dq=z, theta=z, dtheta=z, tau_cmd=z, tau=z, ref=ref, estimates=np.zeros((T, n, 9)),
+        S=z, tau_v=z, true_jets=np.zeros((T, 5, n)), xi=z, joint_names=("j1", "j2"), status=status,
+        meta={"dt": dt, "log_every": 1, "steps_done": T})
+
+
+def test_end_status_compares_the_last_second_with_the_motion_asked():
+    """A finished run whose max |e| over the last second exceeds a joint's motion (the reference's
+    peak excursion, floor MOTION_FLOOR for a joint that holds still) is "not tracking"; the joint
+    named is the one with the largest error per motion; a stopped run keeps its status."""
+    dt = 0.01
+    t = np.arange(300) * dt
+    q_r = np.stack([0.3 * np.sin(t), np.zeros_like(t)], axis=1)
+    motion = np.array([np.abs(q_r[:, 0]).max(), mt.MOTION_FLOOR])
+    np.testing.assert_array_equal(mt.motion(_tracking_result(q_r, q_r, dt)), motion)
+    assert mt.end_status(_tracking_result(q_r, q_r.copy(), dt)) == "ok"
+    last = t >= 2.0 - 1e-12
+    for j, e_j in ((0, 1.05 * motion[0]), (1, 1.05 * mt.MOTION_FLOOR)):
+        q = q_r.copy()
+        q[last, j] -= e_j  # an error just above the motion over the last second only
+        status = mt.end_status(_tracking_result(q_r, q, dt))
+        assert status.startswith(f"{mt.NOT_TRACKING}: joint j{j + 1}, |e| = {e_j:.3g} rad (motion {motion[j]:.3g} rad)")
+        q[last, j] += 0.1 * e_j  # 0.95 × the motion: tracking
+        assert mt.end_status(_tracking_result(q_r, q, dt)) == "ok"
+    q = q_r.copy()
+    q[: 150, 0] -= 10 * motion[0]  # a large error that ends before the last second: ok
+    assert mt.end_status(_tracking_result(q_r, q, dt)) == "ok"
+    stopped = "tracking lost at t = 1 s: joint j1"
+    assert mt.end_status(_tracking_result(q_r, q_r - 1.0, dt, status=stopped)) == stopped
+    short = q_r[:100] - 1.0  # a 1 s run: its last second is its start, not judged
+    assert mt.end_status(_tracking_result(q_r[:100], short, dt)) == "ok"
+    assert mt.end_status(_tracking_result(q_r[:101], q_r[:101] - 1.0, dt)).startswith(mt.NOT_TRACKING)
+    rm = mt.RunMetrics.compute(_tracking_result(q_r, q_r, dt))
+    assert rm.ok and rm.to_json()["status"] == "ok"

@@ -102,6 +102,10 @@ R5, sampling: ``ω_o dt ≤ 0.2`` and ``ω_e,max dt ≤ 0.5``.
     design keeps the gains the modes need, sets ``dt_ok = False`` and proposes
     ``dt_suggested`` (a 1-2-5 value that satisfies both). ``pole_spread`` reports the
     conditioning of the discrete GPIO.
+    The design's own dt (:func:`design_with_dt`, what ``flexjoint simulate`` and a case with dt
+    unset run at) is :data:`BASE_DT` = 1e-4 s when it carries the gains, else ``dt_suggested``;
+    every such value divides 1e-4 s, so a duration of whole 1e-4 s periods is a whole number of
+    the design's periods too.
 """
 
 from __future__ import annotations
@@ -115,7 +119,10 @@ from numpy.typing import ArrayLike
 
 __all__ = ["input_gain_margin", "alpha_ratio", "frozen_growth_rate", "elastic_modes", "ElasticModes",
            "residual_stiffness", "compensated_stiffness_interval", "sampled_margin", "design", "Design",
-           "DesignRules"]
+           "DesignRules", "design_with_dt", "BASE_DT"]
+
+#: The sampling period [s] the design is checked at when none is given: the paper's 0.1 ms.
+BASE_DT = 1e-4
 
 
 def _law_rows(H: np.ndarray, N: int) -> tuple[np.ndarray, np.ndarray]:
@@ -808,6 +815,24 @@ def design(robot: Any, *, scheme: str = "csmc", order: int | None = None, dt: fl
                   margin=check["margin"], margin_continuous=check["margin_continuous"], r_range=r_range,
                   margin_ok=margin_ok, torque_ratio=torque_ratio, scenario=str(getattr(sc, "name", "")),
                   notes=tuple(notes))
+
+
+def design_with_dt(robot: Any, *, dt: float | None = None, **kwargs: Any) -> Design:
+    """:func:`design` at ``dt``, or, with ``dt`` None, at the design's own sampling period (rule
+    R5): :data:`BASE_DT` when it carries the gains, else the design again at its
+    ``dt_suggested`` (the gains do not depend on dt; the margin and the checks are then those of
+    the period the run uses). ``kwargs`` go to :func:`design` (``scenario`` too: its dt is not
+    read by the design).
+
+    Returns
+    -------
+    Design
+        ``Design.dt`` [s] is the period to run at.
+    """
+    if dt is not None:
+        return design(robot, dt=dt, **kwargs)
+    d = design(robot, dt=BASE_DT, **kwargs)
+    return d if d.dt_ok else design(robot, dt=d.dt_suggested, **kwargs)
 
 
 def _reference_torque_ratio(robot: Any, scenario: Any, t: np.ndarray) -> float:

@@ -40,6 +40,14 @@ Other quantities
     ``log_every``; results without it fall back to the logged samples
     (:func:`flexjoint.controllers.chattering_index`, a lower bound when decimated).
 
+*End status* (:func:`end_status`): a run the simulator finished ("ok") whose max |e| over
+    the last second exceeds, on some joint, the motion asked of it — the reference's peak
+    excursion ``R_j = max_k |q_r,j(t_k) − q_r,j(t_0)|`` over the logged samples, at least
+    :data:`MOTION_FLOOR` for a reference that holds still — is "not tracking": its error is
+    larger than the whole motion. This sits under the simulator's hard stop at ten times the
+    motion ("tracking lost", floor 0.1 rad: ten times this floor), which ends a run early. A run
+    no longer than one second is not judged (its last second is its start).
+
 One object, two presentations
     :class:`RunMetrics` computes all of the above once per run; :meth:`RunMetrics.to_json` is
     the ``metrics.json`` dict (:func:`metrics`) and :meth:`RunMetrics.row` the metric columns of
@@ -76,7 +84,18 @@ __all__ = [
     "RunMetrics",
     "WindowMetrics",
     "LISTINGS",
+    "end_status",
+    "motion",
+    "MOTION_FLOOR",
+    "NOT_TRACKING",
 ]
+
+#: Smallest motion [rad, or m for a prismatic joint] a joint is asked for in :func:`end_status`:
+#: a reference that holds still still counts an error beyond 0.01 rad as not tracking (a tenth
+#: of the simulator's 0.1 rad floor of its hard tracking bound, as the motion is a tenth of it).
+MOTION_FLOOR = 0.01
+#: The word that starts the status of a finished run that does not track (:func:`end_status`).
+NOT_TRACKING = "not tracking"
 
 #: Accepted quadrature rules.
 RULES = ("rectangle", "trapezoid")
@@ -255,6 +274,43 @@ def max_abs_error(result, last: float = 1.0) -> np.ndarray:
         return np.full(result.q.shape[1], np.nan)
     m = np.asarray(result.t) >= _t_end(result) - float(last) - 1e-12
     return np.max(np.abs(result.error[m]), axis=0)
+
+
+def motion(result) -> np.ndarray:
+    """The motion asked of each joint [rad, or m]: the reference's peak excursion
+    ``max_k |q_r,j(t_k) − q_r,j(t_0)|`` over the logged samples, at least :data:`MOTION_FLOOR`."""
+    q_r = np.asarray(result.ref, float)[:, 0]
+    if q_r.shape[0] == 0:
+        return np.full(q_r.shape[1], MOTION_FLOOR)
+    return np.maximum(np.max(np.abs(q_r - q_r[0]), axis=0), MOTION_FLOOR)
+
+
+def end_status(result, last: float = 1.0) -> str:
+    """The status of a run judged by its end: the simulator's own when it stopped the run
+    (``result.status`` not "ok"); else "not tracking: joint <name>, |e| = … rad (motion … rad)"
+    when the max |e| over the last ``last`` seconds exceeds a joint's :func:`motion` (the joint
+    whose error is the largest multiple of its motion is named); else "ok". A run no longer than
+    ``last`` is not judged (its last second would be its start).
+
+    Parameters
+    ----------
+    result : SimulationResult
+    last : float
+        The final interval [s] (as :func:`max_abs_error`).
+
+    Returns
+    -------
+    str
+    """
+    if result.status != "ok" or np.asarray(result.t).size == 0 or _t_end(result) <= last:
+        return result.status
+    err, asked = max_abs_error(result, last), motion(result)
+    ratio = err / asked
+    j = int(np.argmax(ratio))
+    if not ratio[j] > 1.0:
+        return result.status
+    return (f"{NOT_TRACKING}: joint {result.joint_names[j]}, |e| = {err[j]:.3g} rad (motion {asked[j]:.3g} rad), "
+            f"max over the last {last:g} s")
 
 
 def chattering(result, t0: float | None = None, t1: float | None = None) -> np.ndarray:

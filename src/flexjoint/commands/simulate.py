@@ -8,7 +8,10 @@ from the robot's name): the built-in physical two-link (``flexjoint.load()``), t
 rest, ``log_every = 10``. Any robot other than the paper's arm (two-link, two-link-closed-form,
 paper-printed) gets the gains of :func:`flexjoint.design.design` (``--gains auto``) and the arm
 scenario (:func:`flexjoint.scenarios.arm_scenario`, 10 s, the URDF's effort limits) unless told
-otherwise; ``--gains paper`` forces the paper's gains anywhere. ``--scenario none`` is the
+otherwise; ``--gains paper`` forces the paper's gains anywhere. Without ``--dt`` the design's gains run
+at the design's own period (:func:`flexjoint.design.design_with_dt`: 1e-4 s when it carries
+them, else the smaller one it proposes), said in one note on stderr; the warning that dt is
+too coarse is for a ``--dt`` given. ``--scenario none`` is the
 nominal scenario (a case calls it "nominal"; both words are accepted). Every option and the
 output folder are checked before any work; the two files are written at the end as one set into
 ``--out`` (staged in a hidden folder, then moved into place; files of an earlier run there that
@@ -24,7 +27,9 @@ this one does not write are removed and reported):
     ``case_id``) and ``versions``.
 
 Exit codes: 0 ok; 3 the run diverged or lost tracking (a message naming the time and the signal
-goes to stderr; both files are still written with what was computed); 1 bad input (any option,
+goes to stderr; both files are still written with what was computed), or ran to the end without
+tracking ("not tracking: joint …, |e| = … rad (motion … rad)": the error over the last second
+exceeds the joint's motion, :func:`flexjoint.metrics.end_status`); 1 bad input (any option,
 the robot, ``--out``, a log too large for memory), before anything is written; 130 interrupted
 (SIGINT/SIGTERM; ``--out`` is left as it was).
 """
@@ -41,6 +46,7 @@ import numpy as np
 from .. import _io, paper, rules
 from ..errors import EXIT_OK, EXIT_RUN_FAILED
 from ..gains import DISCRETIZATIONS
+from ..metrics import NOT_TRACKING
 from ..scenarios import SCENARIOS, STARTS
 from ._robot_args import (add_robot_arguments, floats, nonnegative_float, nonnegative_int, positive_float,
                           positive_int, robot_errors)
@@ -106,7 +112,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                         "efforts, gravity; flexjoint.scenarios.arm_scenario); nominal (or none): no disturbance, "
                         "nominal parameters (default: paper for the paper's two-link, arm for any other robot)")
     p.add_argument("--duration", type=positive_float, default=None, metavar="T", help="simulated time [s] (default 50; 10 for --scenario arm)")
-    p.add_argument("--dt", type=positive_float, default=1e-4, help="sampling period [s] (default 1e-4)")
+    p.add_argument("--dt", type=positive_float, default=None,
+                   help="sampling period [s] (default: 1e-4 with the paper's gains; with the design's gains, the "
+                        "design's own: 1e-4 when it carries the gains, else the smaller period it proposes)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="output directory (default: ./simulate-<robot>-<controller>-<scenario>)")
     p.add_argument("--start", choices=STARTS, default="rest",
@@ -232,12 +240,16 @@ def _window_notes(args: argparse.Namespace, report: dict) -> list[str]:
 
 
 def _notes(setup) -> None:
-    """The notes and warnings of a built run, worded for the command line."""
+    """The notes and warnings of a built run, worded for the command line: the design's dt when
+    it chose one; the too-coarse warning only for a --dt the user gave."""
     if setup.variation_note is not None:
         why = setup.variation_note.replace("variation='paper'", "--variation paper")
         print(f"flexjoint simulate: note: {why}; using --variation relative", file=sys.stderr)
     d = setup.design
-    if d is not None and not d.dt_ok:
+    if setup.dt_from_design:
+        print(f"flexjoint simulate: note: dt = {setup.dt:g} s, the design's for ω_o = {d.omega_o:.4g} rad/s "
+              f"(ω_o·dt = {d.omega_o_dt:.3g}; --dt sets another)", file=sys.stderr)
+    elif d is not None and not d.dt_ok:
         print(f"flexjoint simulate: warning: --dt {setup.case.dt:g} s is too coarse for the design's ω_o = "
               f"{d.omega_o:.4g} rad/s (ω_o·dt = {d.omega_o_dt:.3g}); the design proposes --dt {d.dt_suggested:g}",
               file=sys.stderr)
@@ -284,9 +296,10 @@ def run(args: argparse.Namespace) -> int:
     for note in _window_notes(args, report):
         print(f"flexjoint simulate: note: {note}", file=sys.stderr)
     if not res.ok:
+        whole = res.status.startswith(NOT_TRACKING)  # ran to the end, but does not track
         print(f"flexjoint simulate: {res.status}", file=sys.stderr)
-        print(f"flexjoint simulate: wrote {', '.join(str(p) for p in rs.written)} (partial run)",
-              file=sys.stderr)
+        print(f"flexjoint simulate: wrote {', '.join(str(p) for p in rs.written)}"
+              f"{'' if whole else ' (partial run)'}", file=sys.stderr)
         return EXIT_DIVERGED
     _summary(case, setup.robot, res, report, rs.written)
     return EXIT_OK

@@ -93,6 +93,11 @@ def run(args: argparse.Namespace) -> int:
     say = (lambda s: None) if args.quiet else (lambda s: print(s, file=sys.stderr, flush=True))
     executor = make_executor(args.workers, args.scheduler, args.dask_local)
     say(f"flexjoint sweep: {len(plan)} cases on {executor.describe()} → {out}/results/")
+    unset = sum(c.dt is None for c in plan)
+    if unset:
+        print(f"flexjoint sweep: note: {unset} of {len(plan)} cases leave dt to the design: each runs at its "
+              "design's own dt (1e-4 s where that carries the gains, else the smaller one the design proposes; "
+              "settings.dt of each case's metrics.json)", file=sys.stderr)
     try:
         rs = collect(plan, executor, store=out / "results", resume=args.resume, progress=not args.quiet,
                      batch_rows=args.batch, results_dir=out / "cases" if args.keep_results else None)

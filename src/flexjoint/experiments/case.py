@@ -13,12 +13,16 @@ paper's gains; on any other robot the arm scenario and the design's gains
 (:func:`flexjoint.design.design`); then the duration (50 s; 10 s for the arm scenario), the
 torque limit (100 N·m; the URDF's effort limits for the arm scenario), the reference amplitude
 (1 rad; the arm scenario's own, from the joint ranges), the GPIO order (the scheme's) and, with
-the paper's gains, ω_o, ω_c and λ. A case holds the resolved values, so two cases that mean the
+the paper's gains, ω_o, ω_c, λ and dt (the paper's 0.1 ms). A case holds the resolved values, so two cases that mean the
 same run are equal and share a :attr:`Case.case_id` whether a default was written out or not
 (``Case(robot="ur5")`` is ``Case(robot="ur5", scenario="arm", gains="design", duration=10.0,
 torque_limit="urdf")``). What cannot be resolved without loading the robot stays as asked:
-``variation="auto"`` (decided by the robot's K, J and masses in the builder) and the design's
-gains (None: chosen by the design). :meth:`Case.replace` resolves the defaults again for the
+``variation="auto"`` (decided by the robot's K, J and masses in the builder), the design's
+gains (None: chosen by the design) and, with the design's gains, dt (None: the design's own
+period, :func:`flexjoint.design.design_with_dt`: 0.1 ms when it carries the gains, else the
+smaller one the design proposes; chosen by the builder, which says so in
+``Setup.dt_from_design``). The checks that need dt (a whole number of periods, the log's
+rows) use 0.1 ms for an unset dt: every period the design proposes divides it. :meth:`Case.replace` resolves the defaults again for the
 fields that were defaulted, so ``case.replace(robot="ur5")`` gets ur5's scenario and gains.
 
 The :attr:`Case.case_id` is a hash of the canonical JSON of the resolved fields, the same in
@@ -40,6 +44,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
 
 from .. import paper, rules
+from ..design import BASE_DT
 from ..errors import InvalidArgument, InvalidArgumentType
 from ..inertias import INERTIA_MODES
 from ..loading import TWO_LINK_URDF
@@ -75,7 +80,7 @@ DEFAULT_AMPLITUDE = {"paper": 1.0, "nominal": 1.0, "arm": None}
 #: docstring); :meth:`Case.replace` resets defaulted ones to them.
 UNRESOLVED: Mapping[str, Any] = {"scenario": None, "gains": None, "order": None, "omega_o": None,
                                  "omega_c": None, "lam": None, "duration": None, "torque_limit": "auto",
-                                 "amplitude": None}
+                                 "amplitude": None, "dt": None}
 
 Name = Callable[[str], str]
 _NOTHING = object()
@@ -310,7 +315,7 @@ _FIELDS: Mapping[str, tuple[Callable[[Any, str], Any], str]] = {
     "mass_scale": (_positive(), "float"),
     "start": (lambda v, a: _choice(v, a, STARTS), "text"),
     "duration": (_positive("s"), "float"),
-    "dt": (_positive("s"), "float"),
+    "dt": (_optional(_positive("s")), "float"),
     "substeps": (lambda v, a: _integer(v, a, 1), "int"),
     "log_every": (lambda v, a: _integer(v, a, 1), "int"),
     "quantization": (_nonnegative("rad"), "float"),
@@ -362,13 +367,23 @@ def _resolve(d: dict[str, Any], name: Name) -> set[str]:
         for k in ("omega_o", "omega_c", "lam"):
             if d[k] is None:
                 d[k] = float(paper.GAINS[k])
+        if d["dt"] is None:
+            d["dt"] = float(paper.SECTION4["dt"])
     return filled
+
+
+def checked_dt(dt: float | None) -> float:
+    """The period [s] a case's checks use: its dt, or for an unset dt (the design's, chosen when
+    the case is built) :data:`flexjoint.design.BASE_DT`, which every period the design proposes
+    divides."""
+    return BASE_DT if dt is None else dt
 
 
 def _cross_checks(d: dict[str, Any], name: Name) -> None:
     """The rules between fields: the run's length, what only some schemes and scenarios use."""
-    steps = rules.periods(d["duration"], d["dt"], duration_arg=name("duration"), dt_arg=name("dt"))
-    rules.check_log_rows(steps, d["log_every"], duration=d["duration"], dt=d["dt"],
+    dt = checked_dt(d["dt"])
+    steps = rules.periods(d["duration"], dt, duration_arg=name("duration"), dt_arg=name("dt"))
+    rules.check_log_rows(steps, d["log_every"], duration=d["duration"], dt=dt,
                          log_every_arg=name("log_every"), duration_arg=name("duration"), dt_arg=name("dt"))
     if d["compensation"] != "none" and d["scheme"] not in ("csmc", "adrc"):
         raise InvalidArgument(name("compensation"), f"'{d['compensation']}' is built for csmc and adrc, "
@@ -458,9 +473,11 @@ class Case:
         Constant parameter errors, > 0: true K, J, body masses = nominal × scale (a scenario's
         variation, if any, acts on top).
     start : {"rest", "reference"}
-    duration, dt : float
-        Simulated time and sampling period [s]; duration a whole number of dt (default 50 s;
-        10 s for the arm scenario).
+    duration : float
+        Simulated time [s], a whole number of dt (default 50 s; 10 s for the arm scenario).
+    dt : float, optional
+        Sampling period [s]. Default: the paper's 0.1 ms with the paper's gains; with the
+        design's gains None, the design's own period (module docstring), chosen by the builder.
     substeps : int
         RK4 steps per control period (≥ 1).
     log_every : int
@@ -505,7 +522,7 @@ class Case:
     mass_scale: float = 1.0
     start: str = "rest"
     duration: float | None = None
-    dt: float = paper.SECTION4["dt"]
+    dt: float | None = None
     substeps: int = 1
     log_every: int = 10
     quantization: float = 0.0
@@ -565,8 +582,9 @@ class Case:
 
     @property
     def steps(self) -> int:
-        """Control periods of the run (:func:`flexjoint.rules.periods`)."""
-        return rules.periods(self.duration, self.dt)
+        """Control periods of the run (:func:`flexjoint.rules.periods`); for an unset dt those at
+        0.1 ms, the fewest the design's period can give (the builder counts them at its dt)."""
+        return rules.periods(self.duration, checked_dt(self.dt))
 
     @property
     def metric_windows(self) -> tuple[tuple[float, float], ...]:

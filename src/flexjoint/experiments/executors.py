@@ -16,7 +16,7 @@ import uuid
 from typing import Any, Iterator, Sequence
 
 from ..errors import InvalidArgument
-from .case import Case
+from .case import Case, checked_dt
 from .run import run_case
 
 __all__ = ["Executor", "LocalExecutor", "DaskExecutor", "make_executor", "warm_up"]
@@ -25,7 +25,8 @@ __all__ = ["Executor", "LocalExecutor", "DaskExecutor", "make_executor", "warm_u
 def warm_up(case: Case) -> None:
     """Compile (or load from numba's on-disk cache) the loop kernels with a 10-period run of
     ``case``, so that worker processes sharing this source tree only load the cache."""
-    run_case(case.replace(duration=10 * case.dt, log_every=1, windows=((0.0, 10 * case.dt),)))
+    length = 10 * checked_dt(case.dt)  # an unset dt (the design's) divides the checks' period
+    run_case(case.replace(duration=length, log_every=1, windows=((0.0, length),)))
 
 
 def _error_row(case: Case, exc: BaseException) -> dict[str, Any]:

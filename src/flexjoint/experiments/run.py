@@ -24,6 +24,9 @@ How a case becomes a run (the drift fixes of the one builder are marked *):
   URDF's effort limits*); constant parameter errors on top (true = nominal × scale);
 - the gains: the case's (``gains="paper"``), or :func:`flexjoint.design.design` of the robot and
   the scenario with the case's given gains (``gains="design"``*);
+- the sampling period: the case's dt, or for an unset dt (design gains) the design's own
+  (:func:`flexjoint.design.design_with_dt`: 0.1 ms when it carries the gains, else the design's
+  ``dt_suggested``; :attr:`Setup.dt_from_design`);
 - the law from :data:`flexjoint.paper.SCHEMES` with the case's compensation*, its observer at the
   case's dt and discretization; the loop with the case's substeps, quantization*, noise, seed and
   state bound.
@@ -41,13 +44,13 @@ import numpy as np
 
 from .. import _io, paper, rules
 from .. import scenarios as sc
-from ..design import Design, design
+from ..design import Design, design_with_dt
 from ..errors import InvalidArgument, InvalidArgumentType
 from ..loading import load
-from ..metrics import RunMetrics
+from ..metrics import RunMetrics, end_status
 from ..signals import Constant, Scaled
 from ..simulate import SimulationResult, simulate
-from .case import Case, loader_lock
+from .case import Case, checked_dt, loader_lock
 
 __all__ = ["Setup", "build", "run_case", "robot_for", "case_metrics", "result_json", "settings_of"]
 
@@ -88,6 +91,10 @@ class Setup:
     variation_note : str or None
         Why "auto" chose "relative" (the paper's absolute variation would make a true K, J or
         mass non-positive).
+    dt : float
+        The sampling period [s] the run uses.
+    dt_from_design : bool
+        Whether ``dt`` is the design's (the case left it unset) rather than the case's.
     settings : dict
         The run's settings as ``metrics.json`` records them (JSON types).
     """
@@ -100,6 +107,8 @@ class Setup:
     design: Design | None
     variation: str | None
     variation_note: str | None
+    dt: float
+    dt_from_design: bool
     settings: dict[str, Any]
 
 
@@ -122,7 +131,7 @@ def _variation(case: Case, robot) -> tuple[str | None, str | None]:
 def _scenario(case: Case, robot):
     """(scenario, variation, variation_note, torque limit as applied)."""
     limit = sc.torque_limit_of(robot, case.torque_limit)
-    common = dict(torque_limit=limit, duration=case.duration, dt=case.dt, start=case.start)
+    common = dict(torque_limit=limit, duration=case.duration, dt=checked_dt(case.dt), start=case.start)
     variation = note = None
     if case.scenario == "paper":
         variation, note = _variation(case, robot)
@@ -148,10 +157,11 @@ def _scenario(case: Case, robot):
 
 def _gains(case: Case, robot, scenario) -> tuple[dict[str, float], Design | None]:
     """ω_o, ω_c, λ: the case's (paper), or the design's for this robot and scenario with the
-    case's given gains evaluated instead of chosen."""
+    case's given gains evaluated instead of chosen, at the case's dt or (unset) the design's own
+    (``Design.dt``)."""
     if case.gains == "paper":
         return {"omega_o": case.omega_o, "omega_c": case.omega_c, "lam": case.lam}, None
-    d = design(robot, scheme="adrc" if case.scheme == "adrc" else "csmc", order=case.order, dt=case.dt,
+    d = design_with_dt(robot, scheme="adrc" if case.scheme == "adrc" else "csmc", order=case.order, dt=case.dt,
                scenario=scenario, discretization=case.discretization,
                compensation=None if case.compensation == "none" else case.compensation,
                omega_o=case.omega_o, omega_c=case.omega_c, lam=case.lam)
@@ -160,15 +170,19 @@ def _gains(case: Case, robot, scenario) -> tuple[dict[str, float], Design | None
 
 
 def settings_of(case: Case, robot, scenario, gains: Mapping[str, float], design_: Design | None,
-                variation: str | None, limit: Any) -> dict[str, Any]:
-    """The settings ``metrics.json`` records for a run (JSON types): what ran, resolved."""
+                variation: str | None, limit: Any, dt: float | None = None) -> dict[str, Any]:
+    """The settings ``metrics.json`` records for a run (JSON types): what ran, resolved (``dt``:
+    the period used, default the case's; ``dt_from``: "design" when the case left it to the
+    design, else "case")."""
+    dt_used = case.dt if dt is None else dt
     return _io.sanitize({
         "robot": robot.name, "controller": case.scheme, "gains": case.gains, "observer_order": case.order,
         "discretization": case.discretization, "omega_c": gains["omega_c"], "omega_o": gains["omega_o"],
         "lam": gains["lam"], "anti_windup": case.anti_windup, "compensation": case.compensation,
         "eta": case.eta, "phi": case.phi, "torque_limit": limit, "scenario": case.scenario,
         "variation": variation, "amplitude": case.amplitude, "disturbance_scale": case.disturbance_scale,
-        "duration": scenario.duration, "dt": case.dt, "start": case.start, "log_every": case.log_every,
+        "duration": scenario.duration, "dt": dt_used,
+        "dt_from": "design" if case.dt is None else "case", "start": case.start, "log_every": case.log_every,
         "substeps": case.substeps, "noise": case.noise_std, "quantization": case.quantization,
         "seed": case.seed, "state_bound": case.state_bound, "K": robot.K.tolist(), "J": robot.J.tolist(),
         "B": robot.B.tolist(), "design": None if design_ is None else design_.to_dict(),
@@ -197,13 +211,18 @@ def build(case: Case) -> Setup:
     rules.check_log_memory(robot.n, case.order + 4, case.steps, case.log_every)
     scenario, variation, note, limit = _scenario(case, robot)
     gains, d = _gains(case, robot, scenario)
+    dt = case.dt if case.dt is not None else d.dt
+    if case.dt is None:  # the design's period: the run's length and log counted at it
+        scenario = dataclasses.replace(scenario, dt=dt)
+        steps = rules.periods(case.duration, dt, dt_arg="dt (the design's)")
+        rules.check_log_memory(robot.n, case.order + 4, steps, case.log_every)
     controller = paper.scheme(case.scheme).controller(
         robot.n, omega_o=gains["omega_o"], omega_c=gains["omega_c"], order=case.order, lam=gains["lam"],
         anti_windup=case.anti_windup, eta=case.eta, phi=case.phi,
         compensation=None if case.compensation == "none" else case.compensation)
-    observer = controller.make_observer(robot.n, case.dt, case.discretization)
-    return Setup(case, robot, controller, observer, scenario, d, variation, note,
-                 settings_of(case, robot, scenario, gains, d, variation, limit))
+    observer = controller.make_observer(robot.n, dt, case.discretization)
+    return Setup(case, robot, controller, observer, scenario, d, variation, note, dt, case.dt is None,
+                 settings_of(case, robot, scenario, gains, d, variation, limit, dt))
 
 
 def case_metrics(case: Case, result: SimulationResult) -> RunMetrics:
@@ -243,8 +262,10 @@ def run_case(case: Case, keep: bool = False, *, progress: bool | None = False, s
     Returns
     -------
     dict or (dict, SimulationResult or None)
-        The row: ``case_id``, ``status`` (the simulator's "ok" / "diverged at …" / …, or
-        "error" when building or running the case raised), ``error`` (the exception, or ""),
+        The row: ``case_id``, ``status`` (the simulator's "ok" / "diverged at …" /
+        "tracking lost at …", "not tracking: …" for a finished run whose error over the last
+        second exceeds a joint's motion (:func:`flexjoint.metrics.end_status`), or "error" when
+        building or running the case raised), ``error`` (the exception, or ""),
         the metric columns and ``wall_time_s`` (build + simulation + metrics, in this process).
     """
     if errors not in ("row", "raise"):
@@ -256,11 +277,12 @@ def run_case(case: Case, keep: bool = False, *, progress: bool | None = False, s
     result = None
     try:
         s = setup if setup is not None else build(case)
-        result = simulate(s.robot, s.controller, s.scenario, observer=s.observer, dt=case.dt, start=case.start,
+        result = simulate(s.robot, s.controller, s.scenario, observer=s.observer, dt=s.dt, start=case.start,
                           substeps=case.substeps, log_every=case.log_every, noise_std=case.noise_std,
                           quantization=case.quantization, seed=case.seed, state_bound=case.state_bound,
                           on_divergence="stop", progress=progress, compute_xi=case.compute_xi)
         result.meta["settings"] = s.settings
+        result.status = end_status(result)  # "not tracking" is judged on the finished run
         row.update(status=result.status, error="")
         row.update(case_metrics(case, result).row())
     except Exception as exc:  # a failed case is a row, not a crashed sweep
