@@ -54,9 +54,9 @@ from flexjoint.loading import _erd_urdf_path, _looks_like_path, available_robots
 NOMINAL_TARGET = 1e-4
 ARM_TARGET = 1e-2
 NOMINAL_DURATION = 3.0
-#: Largest periods × joints of one run the corpus simulates (≈ 10 min of loop on one shared core
-#: at the ≈ 2 µs per joint-period measured on ur5); beyond it the row says so instead of running.
-WORK_BUDGET = 3e8
+#: Largest periods × joints of one run the corpus simulates (≈ 2 min of loop on one shared core
+#: at the ≈ 7 µs per joint-period measured on alex_nub_hands, load 8); beyond it the row says so.
+WORK_BUDGET = 2e7
 #: What each name is; the floors count the fixed-base arms ("arm").
 CLASSES: dict[str, str] = {
     **{k: "arm" for k in (

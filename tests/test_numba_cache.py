@@ -106,3 +106,42 @@ def test_edit_of_the_csmc_law_changes_the_next_simulate(tmp_path):
     assert after != before  # half the sliding step: a different run
     law.write_text(text)
     assert _run(pkg, code) == before  # the original source again: the original numbers
+
+
+PROBE_VERSIONS = ("import flexjoint; print(flexjoint.__file__); from flexjoint import _numba_cache as c, _probe_caller as p; "
+                  "before = c.cached_versions(p.caller); p.caller(3.0); print(before, c.cached_versions(p.caller))")
+
+
+def test_cached_versions_reads_the_index_numba_would_load(tmp_path):
+    """0 before the first compile, 1 once compiled (in this process and, next time, from disk); 0
+    again after an edit of a module the function calls (its stamp is stale)."""
+    pkg = _copy_package(tmp_path)
+    (pkg / "_probe_caller.py").write_text(PROBE_CALLER)
+    callee = pkg / "_probe_callee.py"
+    callee.write_text(PROBE_CALLEE)
+    assert _run(pkg, PROBE_VERSIONS) == "0 1"  # nothing cached: the call compiled
+    assert _run(pkg, PROBE_VERSIONS) == "1 1"  # from the on-disk index
+    callee.write_text(PROBE_CALLEE.replace("2.0 * x", "5.0 * x"))
+    assert _run(pkg, PROBE_VERSIONS) == "0 1"
+
+
+def _simulate_cli(pkg: Path, out: Path) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=str(pkg.parent))
+    env.pop("NUMBA_CACHE_DIR", None)
+    return subprocess.run([sys.executable, "-m", "flexjoint.cli", "simulate", "--robot", "paper-printed",
+                           "--duration", "0.2", "--out", str(out)], env=env, capture_output=True, text=True,
+                          timeout=1800, cwd=pkg.parent)
+
+
+@pytest.mark.slow  # compiles the closed loop in a fresh copy (≈ 1–4 min on 2 cores)
+def test_the_first_simulate_says_it_compiles_and_later_ones_do_not(tmp_path):
+    from flexjoint.commands._compile import FIRST_COMPILE_S
+
+    pkg = _copy_package(tmp_path)
+    note = f"flexjoint: compiling the simulator (first run only, about {FIRST_COMPILE_S} s)"
+    first = _simulate_cli(pkg, tmp_path / "a")
+    assert first.returncode == 0, first.stderr
+    assert first.stderr.splitlines().count(note) == 1
+    again = _simulate_cli(pkg, tmp_path / "b")
+    assert again.returncode == 0, again.stderr
+    assert "compiling" not in again.stderr

@@ -14,7 +14,9 @@ it (``__pycache__`` beside the sources, or numba's user-wide cache folder when t
 writable).
 
 It must be imported before any module that defines a cached compiled function (the package's
-``__init__`` imports it first).
+``__init__`` imports it first). :func:`cached_versions` reads a function's index the way numba
+does when it looks for a cached version, so a command can tell before a call whether the call
+compiles (``flexjoint: compiling the simulator (first run only, …)``).
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ import hashlib
 import os
 from pathlib import Path
 
-__all__ = ["PACKAGE_DIR", "dependency_closure", "source_stamp", "install"]
+__all__ = ["PACKAGE_DIR", "dependency_closure", "source_stamp", "install", "cached_versions"]
 
 #: The flexjoint package folder (the files this locator serves).
 PACKAGE_DIR = Path(__file__).resolve().parent
@@ -173,3 +175,29 @@ def install() -> bool:
     if not any(getattr(c, "__name__", "") == cls.__name__ for c in locators):
         locators.insert(0, cls)
     return True
+
+
+def cached_versions(dispatcher) -> int:
+    """How many versions of a ``cache=True`` compiled function are ready without compiling: those
+    compiled in this process, else the entries of its on-disk index that numba would load here —
+    the index's source stamp is the current one (:func:`source_stamp` for flexjoint's files) and
+    the entry's CPU target and bytecode hash are this machine's and this source's. 0: its first
+    call compiles.
+
+    Parameters
+    ----------
+    dispatcher : numba.core.registry.CPUDispatcher
+        An ``@njit(cache=True)`` function.
+    """
+    if getattr(dispatcher, "overloads", None):
+        return len(dispatcher.overloads)
+    cache = getattr(dispatcher, "_cache", None)
+    index_file = getattr(cache, "_cache_file", None)
+    if index_file is None:  # not cached (numba's NullCache)
+        return 0
+    try:
+        index = index_file._load_index()  # {} for a missing index, another numba or a stale stamp
+        here = cache._index_key(None, dispatcher.targetctx.codegen())[1:]
+    except Exception:  # an unreadable index is one numba would recompile too
+        return 0
+    return sum(1 for key in index if tuple(key[1:]) == tuple(here))

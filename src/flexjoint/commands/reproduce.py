@@ -7,6 +7,7 @@ import shlex
 import sys
 import time
 
+from ._compile import say_if_compiling
 from ._robot_args import positive_int
 
 
@@ -95,6 +96,7 @@ def run(args: argparse.Namespace) -> int:
                   f"in {row['wall_time_s']:5.1f} s  IAE/window {iae}"
                   + ("" if row["status"] == "ok" else f"  ({row['status']} {row.get('error', '')})"),
                   file=sys.stderr, flush=True)
+    say_if_compiling()
     with make_executor(args.jobs, args.scheduler, args.dask_local) as ex:
         rep = compute(rp, ex, progress=False, on_row=echo, command=command)
     found = findings(rep)

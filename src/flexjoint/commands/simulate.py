@@ -48,6 +48,7 @@ from ..errors import EXIT_OK, EXIT_RUN_FAILED
 from ..gains import DISCRETIZATIONS
 from ..metrics import NOT_TRACKING
 from ..scenarios import SCENARIOS, STARTS
+from ._compile import say_if_compiling
 from ._robot_args import (add_robot_arguments, floats, nonnegative_float, nonnegative_int, positive_float,
                           positive_int, robot_errors)
 
@@ -267,6 +268,7 @@ def prepare(args: argparse.Namespace):
     out = output_folder(args, case, robot)
     rules.check_log_memory(robot.n, case.order + 4, case.steps, case.log_every, duration_arg="--duration",
                            log_every_arg="--log-every")
+    say_if_compiling()  # checks done: the build and the run may compile the kernels
     setup = build(case)
     _notes(setup)
     return case, setup, out

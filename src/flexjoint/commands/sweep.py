@@ -19,6 +19,7 @@ import sys
 import time
 from pathlib import Path
 
+from ._compile import say_if_compiling
 from ._robot_args import positive_int
 
 
@@ -91,6 +92,7 @@ def run(args: argparse.Namespace) -> int:
         raise OutputPathError(f"--out {out}: cannot create ({exc.strerror})") from None
     atomic_write(old, text)
     say = (lambda s: None) if args.quiet else (lambda s: print(s, file=sys.stderr, flush=True))
+    say_if_compiling()  # the warm-up run compiles the kernels the workers then load
     executor = make_executor(args.workers, args.scheduler, args.dask_local)
     say(f"flexjoint sweep: {len(plan)} cases on {executor.describe()} → {out}/results/")
     unset = sum(c.dt is None for c in plan)
