@@ -351,3 +351,19 @@ def test_an_unset_dt_is_the_designs_and_a_given_one_is_kept():
     np.testing.assert_allclose(np.diff(res.t), setup.dt, rtol=1e-9)
     kept = build(Case(**STIFF, duration=0.01, dt=1e-4))
     assert not kept.dt_from_design and kept.dt == 1e-4 and not kept.design.dt_ok
+
+
+def test_a_sweep_of_cases_without_dt_runs_them_at_the_designs_dt(tmp_path, capsys):
+    """sweep: the cases that leave dt to the design run at its period (as simulate without --dt),
+    and the sweep says in one line how many do."""
+    spec = tmp_path / "stiff.toml"
+    spec.write_text(_toml({k: v for k, v in STIFF.items() if k != "robot"} | {"robot": "two-link"})
+                    + 'scenario = "nominal"\nduration = 0.01\nlog_every = 1\n')
+    out = tmp_path / "sweep"
+    assert cli.main(["sweep", str(spec), "--out", str(out), "--workers", "1", "--quiet", "--keep-results"]) == 0
+    err = capsys.readouterr().err
+    assert "flexjoint sweep: note: 1 of 1 cases leave dt to the design" in err
+    (case_dir,) = (out / "cases").iterdir()
+    m = json.loads((case_dir / "metrics.json").read_text())
+    want = build(Case(**STIFF, scenario="nominal", duration=0.01, log_every=1)).dt
+    assert m["settings"]["dt"] == want < 1e-4 and m["settings"]["dt_from"] == "design" and m["dt"] == want
