@@ -285,3 +285,18 @@ def test_sympy_closed_forms_match_the_closed_form_backend(kind, params, rng):
         np.testing.assert_allclose(M, owner.mass_matrix(q, s), rtol=1e-14, atol=1e-13)
         np.testing.assert_allclose(C, owner.coriolis_matrix(q, v, s), rtol=1e-14, atol=1e-13)
         np.testing.assert_allclose(G, owner.gravity(q, s), rtol=1e-14, atol=1e-13)
+
+
+def test_mass_scale_of_a_point_mass_link(rng):
+    """icub_reduced merges fixed links into a body with a mass and no rotational inertia, stored by
+    Pinocchio with eigenvalues −5e-20: scaling it (the arm scenario's ±10 % masses) used to raise
+    Pinocchio's "3d inertia should be positive"; M is linear in a uniform mass scale."""
+    links = load_links("icub_reduced")
+    point = [j for j in range(1, links.model.njoints)
+             if links.model.inertias[j].mass > 0 and np.linalg.eigvalsh(links.model.inertias[j].inertia).min() < 0]
+    assert point, "the fixture lost its point-mass body"
+    q = pin.neutral(links.model) + 0.1 * rng.standard_normal(links.model.nq)
+    M = links.mass_matrix(q)
+    for f in (0.9, 1.1):
+        np.testing.assert_allclose(links.mass_matrix(q, np.full(links.n_bodies, f)), f * M, rtol=0,
+                                   atol=1e-14 * np.abs(M).max())

@@ -345,7 +345,12 @@ class PinocchioLinks(LinkModel):
             for j in range(1, self.model.njoints):
                 nom = self._nominal_inertias[j]
                 f = float(s[j - 1])
-                self._scaled_model.inertias[j] = pin.Inertia(nom.mass * f, nom.lever, nom.inertia * f)
+                try:
+                    scaled = pin.Inertia(nom.mass * f, nom.lever, nom.inertia * f)
+                except RuntimeError:  # a point mass whose rotational inertia rounds to −1e-20: Pinocchio's
+                    # check refuses the product; the dynamic parameters scale linearly and are not checked
+                    scaled = pin.Inertia.FromDynamicParameters(nom.toDynamicParameters() * f)
+                self._scaled_model.inertias[j] = scaled
             self._last_scale = s.copy()
         return self._scaled_model, self._scaled_data
 

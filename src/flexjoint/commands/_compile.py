@@ -14,9 +14,10 @@ import sys
 
 __all__ = ["FIRST_COMPILE_S", "needs_compile", "say_if_compiling"]
 
-#: Wall time [s] of the simulator's first compile: ``flexjoint simulate --robot ur5 …`` in a
-#: fresh copy of the package on the 2-core development machine took 75 s idle to 270 s with the
-#: other cores busy (tests/test_compile_note.py makes such a copy).
+#: The simulator's first compile [s of CPU]: on the 2-core development machine a fresh copy of the
+#: package (tests/test_numba_cache.py makes one) spent 84 s of user CPU on ``flexjoint simulate
+#: --robot paper-printed --duration 0.2``, compile and a second, cached run included; its wall
+#: time grows with the load of the machine (4.5 to 15 min with both cores shared by other work).
 FIRST_COMPILE_S = 90
 
 
