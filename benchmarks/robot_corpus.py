@@ -282,7 +282,8 @@ def markdown(rows: list[dict], data: dict) -> str:
     for r in rows:
         lw = []
         if r.get("locked"):
-            lw.append("locked " + ", ".join(r["locked"]))
+            names = list(r["locked"])
+            lw.append(f"locked {len(names)}: " + ", ".join(names[:3]) + (", …" if len(names) > 3 else ""))
         if r.get("warnings"):
             lw.append(f"{len(r['warnings'])} warning(s)")
         if r.get("continuous"):
@@ -294,7 +295,7 @@ def markdown(rows: list[dict], data: dict) -> str:
             f"{'; '.join(lw) or '—'} | {fmt(modes[0])}–{fmt(modes[1])} | {fmt(d.get('omega_o'), '.4g')} | "
             f"{fmt(d.get('omega_c'), '.3g')} | {fmt(r.get('dt'), 'g')} | {fmt(r.get('reference_torque_ratio'), '.2g')} | "
             f"{_cell(r.get('nominal'))} | {_cell(r.get('arm'))} | {'yes' if r['tracks'] else 'no'} | "
-            f"{fmt(r.get('wall_s'), '.0f')} | {'; '.join(r['why']).replace('|', '/') or '—'} |")
+            f"{fmt(r.get('wall_s'), '.0f')} | {'; '.join(r['why']).replace('|', chr(92) + '|') or '—'} |")
     return pre + "\n".join(lines) + "\n"
 
 
@@ -324,12 +325,14 @@ def main(argv=None) -> int:
     order = available_robots() + [str(u) for u in args.urdfs]
     command = " ".join(["python"] + (sys.argv if argv is None else ["benchmarks/robot_corpus.py", *argv]))
     if args.merge:
-        rows, walls = {}, []
+        rows, walls, commands = {}, [], []
         for part in args.merge:
             data = json.loads(part.read_text())
             rows.update({r["robot"]: r for r in data["rows"]})
             walls.append(data["wall_time_s"])
-        write(rows, order, args.out, command + " (merging parts run in parallel)", max(walls))
+            commands.append(data["command"])
+        write(rows, order, args.out, " & ".join(dict.fromkeys(commands)) + " (in parallel), then " + command,
+              max(walls))
         return 0
     names = args.only.split(",") if args.only else list(order)
     if args.part:
