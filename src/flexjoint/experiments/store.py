@@ -38,7 +38,7 @@ def case_columns(case: Case) -> dict[str, Any]:
     """A case's fields as table scalars, by their kind (:data:`~flexjoint.experiments.case.FIELD_KINDS`):
     text fields as text (tuples comma-joined, "" for None: the source's spring data, an
     unlimited torque, the default windows), None numbers as NaN (``gravity``: the source's;
-    ``omega_o``, ``omega_c``, ``lam``: the design's choice)."""
+    ``omega_o``, ``omega_c``, ``lam``, ``dt``: the design's choice)."""
     out: dict[str, Any] = {}
     for k in CASE_FIELDS:
         v, kind = getattr(case, k), FIELD_KINDS[k]
