@@ -125,12 +125,15 @@ def test_cached_versions_reads_the_index_numba_would_load(tmp_path):
     assert _run(pkg, PROBE_VERSIONS) == "0 1"
 
 
-def _simulate_cli(pkg: Path, out: Path) -> subprocess.CompletedProcess:
+def _cli(pkg: Path, *argv: str) -> subprocess.CompletedProcess:
     env = dict(os.environ, PYTHONPATH=str(pkg.parent))
     env.pop("NUMBA_CACHE_DIR", None)
-    return subprocess.run([sys.executable, "-m", "flexjoint.cli", "simulate", "--robot", "paper-printed",
-                           "--duration", "0.2", "--out", str(out)], env=env, capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "flexjoint.cli", *argv], env=env, capture_output=True, text=True,
                           timeout=1800, cwd=pkg.parent)
+
+
+def _simulate_cli(pkg: Path, out: Path) -> subprocess.CompletedProcess:
+    return _cli(pkg, "simulate", "--robot", "paper-printed", "--duration", "0.2", "--out", str(out))
 
 
 @pytest.mark.slow  # compiles the closed loop in a fresh copy (≈ 1–4 min on 2 cores)
@@ -138,10 +141,25 @@ def test_the_first_simulate_says_it_compiles_and_later_ones_do_not(tmp_path):
     from flexjoint.commands._compile import FIRST_COMPILE_S
 
     pkg = _copy_package(tmp_path)
-    note = f"flexjoint: compiling the simulator (first run only, about {FIRST_COMPILE_S} s)"
+    note = f"flexjoint: compiling the simulator (first run only, about {FIRST_COMPILE_S['simulator']} s)"
     first = _simulate_cli(pkg, tmp_path / "a")
     assert first.returncode == 0, first.stderr
     assert first.stderr.splitlines().count(note) == 1
     again = _simulate_cli(pkg, tmp_path / "b")
+    assert again.returncode == 0, again.stderr
+    assert "compiling" not in again.stderr
+
+
+@pytest.mark.slow  # compiles the flatness map in a fresh copy (≈ 1 min on 2 cores)
+def test_the_first_design_says_it_compiles_the_flatness_map(tmp_path):
+    from flexjoint.commands._compile import FIRST_COMPILE_S
+
+    pkg = _copy_package(tmp_path)
+    argv = ("design", "ur5", "--stiffness", "1000", "--motor-inertia", "0.5", "--motor-damping", "1")
+    note = f"flexjoint: compiling the flatness map (first run only, about {FIRST_COMPILE_S['flatness map']} s)"
+    first = _cli(pkg, *argv)
+    assert first.returncode == 0, first.stderr
+    assert first.stderr.splitlines().count(note) == 1 and "ω_o" in first.stdout
+    again = _cli(pkg, *argv)
     assert again.returncode == 0, again.stderr
     assert "compiling" not in again.stderr

@@ -7,6 +7,7 @@ import argparse
 import sys
 
 from .. import _io
+from ._compile import say_if_compiling
 from ._robot_args import add_robot_arguments, positive_float, positive_int, robot_from_args
 
 
@@ -72,6 +73,7 @@ def run(args: argparse.Namespace) -> int:
     from ..design import design
 
     robot = robot_from_args(args)
+    say_if_compiling("flatness map")  # the reference torque through the compiled flatness map
     d = design(robot, scheme=args.scheme, order=args.order, dt=args.dt, omega_o=args.omega_o,
                omega_c=args.omega_c, lam=args.lam, samples=args.samples,
                compensation=None if args.compensation == "none" else args.compensation).to_dict()
