@@ -19,6 +19,7 @@ import sys
 import time
 from pathlib import Path
 
+from ._compile import say_if_compiling
 from ._robot_args import positive_int
 
 
@@ -91,8 +92,14 @@ def run(args: argparse.Namespace) -> int:
         raise OutputPathError(f"--out {out}: cannot create ({exc.strerror})") from None
     atomic_write(old, text)
     say = (lambda s: None) if args.quiet else (lambda s: print(s, file=sys.stderr, flush=True))
+    say_if_compiling()  # the warm-up run compiles the kernels the workers then load
     executor = make_executor(args.workers, args.scheduler, args.dask_local)
     say(f"flexjoint sweep: {len(plan)} cases on {executor.describe()} → {out}/results/")
+    unset = sum(c.dt is None for c in plan)
+    if unset:
+        print(f"flexjoint sweep: note: {unset} of {len(plan)} cases leave dt to the design: each runs at its "
+              "design's own dt (1e-4 s where that carries the gains, else the smaller one the design proposes; "
+              "settings.dt of each case's metrics.json)", file=sys.stderr)
     try:
         rs = collect(plan, executor, store=out / "results", resume=args.resume, progress=not args.quiet,
                      batch_rows=args.batch, results_dir=out / "cases" if args.keep_results else None)
