@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
 import sys
 from pathlib import Path
 
@@ -94,6 +95,8 @@ def derive(repro: Path, sweeps: list[Path]) -> dict:
     return {
         "description": old["description"],
         "produced_by": {"command": "flexjoint reproduce --no-investigation; python tests/reference/derive_table2.py",
+                        "source_commit": subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                                                        text=True, cwd=HERE).stdout.strip(),
                         "versions": meta.get("versions", old["produced_by"].get("versions")),
                         "platform": (meta.get("machine") or {}).get("platform", old["produced_by"].get("platform"))},
         "paper_table2": old["paper_table2"],
