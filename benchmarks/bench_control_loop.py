@@ -62,7 +62,7 @@ def _best(fn, reps: int = 5) -> float:
 
 def bench_arm(name: str, steps: int) -> dict:
     s = build(Case(robot=name, scenario="nominal", duration=steps * 1e-4, compute_xi=False, **ARMS[name]))
-    loop = ControlLoop(s.robot, s.controller, s.scenario, observer=s.observer, dt=s.case.dt,
+    loop = ControlLoop(s.robot, s.controller, s.scenario, observer=s.observer, dt=s.dt,
                        chunk=steps + 1)
     y = sim.initial_state(s.robot, s.scenario, "rest")[: s.robot.n].copy()
     loop.reset(y)
@@ -76,8 +76,8 @@ def bench_arm(name: str, steps: int) -> dict:
     step = _best(lambda: (loop.reset(y), python_steps())) / steps
 
     def run():
-        sim.simulate(s.robot, s.controller, s.scenario, observer=s.observer, dt=s.case.dt,
-                     duration=steps * s.case.dt, compute_xi=False, progress=False)
+        sim.simulate(s.robot, s.controller, s.scenario, observer=s.observer, dt=s.dt,
+                     duration=steps * s.dt, compute_xi=False, progress=False)
 
     run()
     period = _best(run) / steps

@@ -36,16 +36,16 @@ def _setup(name, scheme="csmc", compensation="none", duration=DURATION):
 
 def _simulate(s, **kw):
     c = s.case
-    return sim.simulate(s.robot, s.controller, s.scenario, observer=s.observer, dt=c.dt,
+    return sim.simulate(s.robot, s.controller, s.scenario, observer=s.observer, dt=s.dt,
                         duration=c.duration, start=c.start, compute_xi=False, progress=False, **kw)
 
 
 def _stepped(s, plant, loop=None):
     """The user's loop: reset both, then step the controller and the plant in turn; the torques."""
-    loop = loop or ControlLoop(s.robot, s.controller, s.scenario, observer=s.observer, dt=s.case.dt)
+    loop = loop or ControlLoop(s.robot, s.controller, s.scenario, observer=s.observer, dt=s.dt)
     y = plant.reset(sim.initial_state(s.robot, s.scenario, s.case.start))
     loop.reset(y)
-    taus = np.empty((round(s.case.duration / s.case.dt), s.robot.n))
+    taus = np.empty((round(s.case.duration / s.dt), s.robot.n))
     for k in range(taus.shape[0]):
         taus[k] = loop.step(y)
         y = plant.step(taus[k])
@@ -59,7 +59,7 @@ def test_stepping_equals_simulate_bit_for_bit(name, scheme, comp):
     s = _setup(name, scheme, comp)
     ref = _simulate(s)
     assert ref.ok
-    taus, loop, plant = _stepped(s, FlexjointPlant(s.robot, s.scenario, dt=s.case.dt))
+    taus, loop, plant = _stepped(s, FlexjointPlant(s.robot, s.scenario, dt=s.dt))
     np.testing.assert_array_equal(taus, ref.tau)
     assert loop.k == taus.shape[0] and loop.t == pytest.approx(s.case.duration)
     np.testing.assert_array_equal(loop.estimates, _final_observer(s, ref))
@@ -67,8 +67,8 @@ def test_stepping_equals_simulate_bit_for_bit(name, scheme, comp):
 
 def _final_observer(s, ref):
     """The GPIO state after the run's last period, from a run one period longer (its last log row)."""
-    one_more = sim.simulate(s.robot, s.controller, s.scenario, observer=s.observer, dt=s.case.dt,
-                            duration=s.case.duration + s.case.dt, start=s.case.start,
+    one_more = sim.simulate(s.robot, s.controller, s.scenario, observer=s.observer, dt=s.dt,
+                            duration=s.case.duration + s.dt, start=s.case.start,
                             compute_xi=False, progress=False)
     return one_more.estimates[-1]
 
@@ -79,7 +79,7 @@ def test_simulate_with_flexjoints_plant_object_is_simulate(name):
     array equals the compiled loop's."""
     s = _setup(name, duration=0.2)
     a = _simulate(s)
-    b = _simulate(s, plant=FlexjointPlant(s.robot, s.scenario, dt=s.case.dt))
+    b = _simulate(s, plant=FlexjointPlant(s.robot, s.scenario, dt=s.dt))
     for f in FIELDS:
         np.testing.assert_array_equal(getattr(b, f), getattr(a, f), err_msg=f)
     assert b.status == a.status == "ok" and b.meta["plant"] == "FlexjointPlant"
@@ -104,7 +104,7 @@ class QOnly:
 def test_a_plant_without_state_gives_the_same_torques_and_nan_velocities():
     s = _setup("physical", duration=0.2)
     a = _simulate(s)
-    b = _simulate(s, plant=QOnly(FlexjointPlant(s.robot, s.scenario, dt=s.case.dt)))
+    b = _simulate(s, plant=QOnly(FlexjointPlant(s.robot, s.scenario, dt=s.dt)))
     np.testing.assert_array_equal(b.tau, a.tau)
     np.testing.assert_array_equal(b.q, a.q)
     assert np.isnan(b.dq).all() and np.isnan(b.theta).all() and b.ok
@@ -112,8 +112,8 @@ def test_a_plant_without_state_gives_the_same_torques_and_nan_velocities():
 
 def test_snapshot_and_restore_replay_the_same_torques():
     s = _setup("physical", duration=0.05)
-    plant = FlexjointPlant(s.robot, s.scenario, dt=s.case.dt)
-    loop = ControlLoop(s.robot, s.controller, s.scenario, dt=s.case.dt, chunk=64)
+    plant = FlexjointPlant(s.robot, s.scenario, dt=s.dt)
+    loop = ControlLoop(s.robot, s.controller, s.scenario, dt=s.dt, chunk=64)
     y = plant.reset(sim.initial_state(s.robot, s.scenario, "rest"))
     loop.reset(y)
     for _ in range(100):
@@ -124,7 +124,7 @@ def test_snapshot_and_restore_replay_the_same_torques():
         first.append(loop.step(y).copy())
         y = plant.step(first[-1])
     loop.restore(snap)
-    plant.reset(x, 100 * s.case.dt)
+    plant.reset(x, 100 * s.dt)
     y = ys
     for k in range(150):
         tau = loop.step(y)
@@ -146,12 +146,12 @@ def test_a_design_and_a_bare_reference():
 
 def test_bad_inputs_name_themselves():
     s = _setup("physical")
-    loop = ControlLoop(s.robot, s.controller, s.scenario, dt=s.case.dt)
+    loop = ControlLoop(s.robot, s.controller, s.scenario, dt=s.dt)
     for bad in ([0.0], [np.nan, 0.0], "ab"):
         with pytest.raises(InvalidArgument, match="^y"):
             loop.step(bad)
     with pytest.raises(InvalidArgument, match="^t0"):
-        loop.reset(np.zeros(2), t0=0.5 * s.case.dt)
+        loop.reset(np.zeros(2), t0=0.5 * s.dt)
     with pytest.raises(InvalidArgument, match="^dt"):
         ControlLoop(s.robot, s.controller, signals.Constant([0.0, 0.0]))
     with pytest.raises(InvalidArgumentType, match="^scenario"):
@@ -172,7 +172,7 @@ class _PythonLaw(controllers.Controller):
 
 def test_a_tracking_bound_stops_the_loop():
     s = _setup("physical")
-    loop = ControlLoop(s.robot, s.controller, s.scenario, dt=s.case.dt, tracking_bound=0.01)
+    loop = ControlLoop(s.robot, s.controller, s.scenario, dt=s.dt, tracking_bound=0.01)
     loop.reset(np.zeros(2))
     with pytest.raises(ControlLoopStopped, match="tracking lost"):
         loop.step(np.array([1.0, 0.0]))  # the reference starts near 0: 1 rad away
@@ -186,9 +186,9 @@ def test_simulate_refuses_a_plant_that_does_not_fit():
     with pytest.raises(InvalidArgumentType, match="^plant"):
         _simulate(s, plant=object())
     with pytest.raises(InvalidArgument, match="^plant"):
-        _simulate(s, plant=FlexjointPlant(s.robot, s.scenario, dt=2 * s.case.dt))
+        _simulate(s, plant=FlexjointPlant(s.robot, s.scenario, dt=2 * s.dt))
     with pytest.raises(InvalidArgument, match="^substeps"):
-        _simulate(s, plant=FlexjointPlant(s.robot, s.scenario, dt=s.case.dt), substeps=2)
+        _simulate(s, plant=FlexjointPlant(s.robot, s.scenario, dt=s.dt), substeps=2)
     assert isinstance(FlexjointPlant(s.robot, s.scenario), Plant)
 
 

@@ -28,10 +28,11 @@ def _kernels(what: str) -> tuple:
     """The compiled entry points a command calls (each compiles the kernels it calls into
     itself): the simulator's loop over a chunk and its reverse flatness map of the true ξ; the
     design's forward flatness map (the reference torque, a batch; one sample)."""
-    from .. import flatness, simulate  # the simulator's modules: only when a command runs
+    from .. import flatness  # the simulator's modules: only when a command runs
+    from ..simulate import loop
 
     if what == "simulator":
-        return simulate._run_chunk, flatness._reverse_batch
+        return loop._run_chunk, flatness._reverse_batch
     return flatness._forward_batch, flatness._forward_nominal0
 
 
