@@ -224,9 +224,14 @@ def test_spec_grid_and_random_plan():
     plan = sp.plan_from_spec(spec)
     assert len(plan) == 2 * 2 * 2 * 3
     # the same draws for every scheme and grid point (common random numbers), inside the range
-    draws = {c.scheme: sorted({c.stiffness_scale for c in plan if c.scheme == c.scheme}) for c in plan}
     ks = sorted({c.stiffness_scale for c in plan})
-    assert len(ks) == 3 and all(0.8 <= k <= 1.2 for k in ks) and draws["csmc"] == draws["adrc"]
+    assert len(ks) == 3 and all(0.8 <= k <= 1.2 for k in ks)
+    cells = {(c.scheme, c.omega_o, c.motor_inertia_scale) for c in plan}
+    assert len(cells) == 2 * 2 * 2
+    for cell in cells:
+        draws = sorted(c.stiffness_scale for c in plan
+                       if (c.scheme, c.omega_o, c.motor_inertia_scale) == cell)
+        assert draws == ks, cell
     rng = np.random.default_rng(7)
     np.testing.assert_array_equal(sorted(rng.uniform(0.8, 1.2, 3)), ks)
     assert {round(c.motor_inertia_scale, 12) for c in plan} == {2.0, 0.5}  # r = α/α0 → J scale 1/r
