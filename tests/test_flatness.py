@@ -13,6 +13,9 @@
 
 from __future__ import annotations
 
+import threading
+
+import numba
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -24,6 +27,7 @@ from flexjoint import flatness
 from flexjoint.errors import InvalidArgument
 from flexjoint.signals import Sinusoids
 
+EPS = np.finfo(float).eps
 ERD_SPRING = dict(stiffness=200.0, motor_inertia=0.5, motor_damping=1.0)
 
 
@@ -200,20 +204,29 @@ def test_reverse_with_time_varying_true_plant_round_trips():
     fw = flatness.forward(robot, jets, params=params)
     x = np.concatenate([jets[:, 0], jets[:, 1], fw.theta, fw.dtheta], axis=1)
     rv = flatness.reverse(robot, x, fw.tau, plant=plant, t=t)
-    assert np.abs(rv.jets - jets).max() < 1e-9
+    # Bounds: rounding ε amplified by κ(M) on the size of what each solve returns. q and q̇ are
+    # read from the state (exact); q⁗ = α(τ − Γ) is recovered from terms of size |α||τ|
+    # (measured 4.1e-12 against ε κ |α||τ| = 8.3e-11, κ ≤ 43); q̈ = M⁻¹(K(θ − q) − Cq̇ − G) from
+    # terms of size |M⁻¹||K(θ − q)| (measured 5e-15 against 8.2e-13); θ̈ = J⁻¹(τ − Bθ̇ − K(θ − q))
+    # from |τ|/J (measured 1.6e-14 against 5.4e-13).
+    kappa = max(np.linalg.cond(robot.mass_matrix(q)) for q in jets[:, 0])
+    Kt, Jt = params.K[:, 0], params.J[:, 0]
+    a_tau = max((np.abs(flatness.alpha(robot, q)) @ np.abs(u)).max() for q, u in zip(jets[:, 0], fw.tau))
+    spring = max((np.abs(np.linalg.inv(robot.mass_matrix(q))) @ np.abs(k * (th - q))).max()
+                 for q, th, k in zip(jets[:, 0], fw.theta, Kt))
+    np.testing.assert_array_equal(rv.jets[:, :2], jets[:, :2])
+    assert np.abs(rv.jets[:, 2:] - jets[:, 2:]).max() <= EPS * kappa * a_tau
     # q̈ from the reverse map equals the plant's own (Pinocchio ABA) acceleration
     for k in range(len(t)):
         xd = plant.state_derivative(t[k], x[k], fw.tau[k])
-        assert np.allclose(xd[n:2 * n], rv.jets[k, 2], atol=1e-10)
-        assert np.allclose(xd[3 * n:], fw.ddtheta[k], atol=1e-10)
+        assert np.abs(xd[n:2 * n] - rv.jets[k, 2]).max() <= EPS * kappa * spring
+        assert np.abs(xd[3 * n:] - fw.ddtheta[k]).max() <= EPS * kappa * np.abs(fw.tau).max() / Jt.min()
 
 
 def test_long_reverse_batches_split_over_threads_give_the_same_numbers(monkeypatch):
     """A batch past ``THREAD_MIN_BATCH`` rows per thread runs in row blocks on several threads;
     every row is independent, so the numbers equal the one-call batch bit for bit (time-varying
     plant: per-row parameter jets are split with the rows, the constant B is shared)."""
-    import numba
-
     robot = flexjoint.load()
     n = robot.n
     Ks, Js, ss = _time_varying_params(robot)
@@ -224,13 +237,28 @@ def test_long_reverse_batches_split_over_threads_give_the_same_numbers(monkeypat
     tau = rng.normal(size=(N, n))
     d1 = rng.normal(size=(N, 3, n))
     t = np.linspace(0.0, 5.0, N)
-    threads = min(numba.get_num_threads(), N // flatness.THREAD_MIN_BATCH)
+    compiled = flatness._reverse_batch
+    calls = []  # (thread id, rows) of every call of the real compiled batch
+
+    def spy(km, km0, xa, *rest):
+        calls.append((threading.get_ident(), xa.shape[0]))
+        return compiled(km, km0, xa, *rest)
+
+    monkeypatch.setattr(flatness, "_reverse_batch", spy)
     split = flatness.reverse(robot, x, tau, d1, plant=plant, t=t)
+    split_calls = list(calls)
     monkeypatch.setattr(flatness, "THREAD_MIN_BATCH", N + 1)  # one call on this thread
+    calls.clear()
     whole = flatness.reverse(robot, x, tau, d1, plant=plant, t=t)
     np.testing.assert_array_equal(split.jets, whole.jets)
     np.testing.assert_array_equal(split.xi, whole.xi)
-    assert threads == 2 or numba.get_num_threads() == 1  # the split did happen on 2+ cores
+    assert calls == [(threading.get_ident(), N)]
+    # the split did happen: min(threads, 2) blocks covering the N rows, each off the main thread
+    expect = min(numba.get_num_threads(), 2)
+    assert len(split_calls) == expect and sum(r for _, r in split_calls) == N
+    if expect > 1:
+        assert len({i for i, _ in split_calls}) == expect
+        assert threading.get_ident() not in {i for i, _ in split_calls}
 
 
 @pytest.mark.parametrize("name", ["two-link", "ur5"])
