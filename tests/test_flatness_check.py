@@ -12,6 +12,8 @@ import pytest
 import flexjoint
 from flexjoint import cli, controllers, flatness, scenarios, signals, simulate, symbolic
 
+EPS = np.finfo(float).eps
+
 
 @pytest.mark.parametrize("name", ["two-link", "paper-printed"])
 def test_cli_json_symbolic_equals_numeric(name, capsys):
@@ -21,8 +23,23 @@ def test_cli_json_symbolic_equals_numeric(name, capsys):
     assert set(out["max_abs"]) == set(out["max_rel"]) == {"theta", "dtheta", "tau", "xi"}
     assert set(out["timings_s"]) >= {"derive", "lambdify", "symbolic_per_sample",
                                      "numeric_per_sample"}
+    # Bound from the computation on the same random states (the CLI's generator, seed 0): the
+    # maps differ by rounding, amplified by M's conditioning κ(M) in the solves; ξ = q⁗ − α0τ
+    # cancels terms of size |α0||τ| + |q⁗|, so its elementwise error (relative to max(|ξ|, 1),
+    # the CLI's measure) is bounded by 64 ε κ(M) (|α0||τ| + |q⁗|) / max(|ξ|, 1), the others by
+    # 64 ε κ(M) (64: a generous count of rounding steps). Measured (30 samples): two-link ξ 5e-14
+    # against a bound 5e-11, θ, θ̇, τ ≤ 1.4e-15 against 6e-13; printed ξ 2e-13 against 8e-13.
+    robot = flexjoint.load(name)
+    jets, d1, d2 = _samples(robot.n, 30, 0)
+    fw = flatness.forward(robot, jets, d1, d2)
+    x = np.concatenate([jets[:, 0], jets[:, 1], fw.theta, fw.dtheta], axis=1)
+    xi = flatness.reverse(robot, x, fw.tau, d1, d2).xi
+    kappa = np.array([np.linalg.cond(robot.mass_matrix(q)) for q in jets[:, 0]])[:, None]
+    cancel = np.array([np.abs(flatness.alpha(robot, q)) @ np.abs(t) for q, t in zip(jets[:, 0], fw.tau)])
+    bound = {k: 64 * EPS * kappa.max() for k in ("theta", "dtheta", "tau")}
+    bound["xi"] = 64 * EPS * (kappa * (cancel + np.abs(jets[:, 4])) / np.maximum(np.abs(xi), 1.0)).max()
     for key, value in out["max_rel"].items():
-        assert value <= 1e-9, (key, value)
+        assert value <= bound[key], (key, value, bound[key])
 
 
 def test_cli_table(capsys):
@@ -34,7 +51,7 @@ def test_cli_table(capsys):
 def test_symbolic_xi_equals_reverse_map_xi_on_a_simulated_trajectory():
     """Paper's K(t), J(t), mass(t), d1 = 2d(t), d2 = 7d(t) all active: the symbolic map with rate
     terms, evaluated on the logged true jets, gives the applied torque and the same ξ as the
-    exact reverse map of the logged state (≤ 1e-8 relative)."""
+    exact reverse map of the logged state (to rounding amplified by κ(M), bounds below)."""
     robot = flexjoint.load()
     base = scenarios.paper_scenario(robot)
     bump = signals.PaperBump()
@@ -49,10 +66,17 @@ def test_symbolic_xi_equals_reverse_map_xi_on_a_simulated_trajectory():
     d1j = np.moveaxis(sc.d1.jets(t, 2), 0, 1)
     sym = symbolic.derive(robot, time_varying=True).numeric()
     out = sym(res.true_jets, d1j, sc.d2(t), params=params)
+    # Bounds from the computation: rounding amplified by κ(M) along the logged trajectory, and for
+    # ξ = q⁗ − α0τ the cancellation of terms of size |α0||τ| (64: a generous count of rounding
+    # steps). Measured: τ 3.7e-15 relative to max |τ| (bound 6.5e-13 with κ ≤ 46), ξ 4.0e-16
+    # relative to max |ξ| (bound ≈ 6.5e-13 · max|α0||τ| / max|ξ|).
+    kappa = max(np.linalg.cond(robot.mass_matrix(q)) for q in res.true_jets[:, 0])
+    cancel = max((np.abs(flatness.alpha(robot, q)) @ np.abs(u)).max()
+                 for q, u in zip(res.true_jets[:, 0], res.tau))
     scale_tau = np.abs(res.tau).max()
-    assert np.abs(out.tau - res.tau).max() <= 1e-9 * scale_tau
+    assert np.abs(out.tau - res.tau).max() <= 64 * EPS * kappa * scale_tau
     rel = np.abs(out.xi - res.xi).max() / np.abs(res.xi).max()
-    assert rel <= 1e-8, rel
+    assert rel <= 64 * EPS * kappa * max(cancel / np.abs(res.xi).max(), 1.0), rel
     # the rate terms matter here: a constant-parameter derivation misses them
     frozen = symbolic.derive(robot).numeric()
     p0 = flatness.FlatParameters(K=params.K[:, :1], J=params.J[:, :1], B=params.B,
@@ -91,7 +115,10 @@ def test_disagreeing_maps_exit_3_and_the_difference_is_the_perturbation(rel, cap
     jets, d1, d2 = _samples(robot.n, 20, 0)
     num = flatness.forward(robot, jets, d1, d2)
     expected = np.abs(num.theta - jets[:, 0]).max() * abs(rel) / (1 + rel)
-    assert out["max_abs"]["theta"] == pytest.approx(expected, rel=1e-9)
+    # the difference of two θ of size max|θ| carries their rounding, 8 ε max|θ| (measured
+    # relative error 2e-14 at rel = 1e-3, where the bound is ≈ 1e-12)
+    slack = 8 * EPS * np.abs(num.theta).max() / expected
+    assert out["max_abs"]["theta"] == pytest.approx(expected, rel=slack)
 
 
 def test_a_different_robot_on_the_symbolic_side_disagrees():
