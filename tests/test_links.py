@@ -11,6 +11,8 @@ import flexjoint
 from flexjoint.links import TABLE1_LINK_PARAMS, ClosedFormLinks, PinocchioLinks
 from flexjoint.loading import TWO_LINK_URDF, load_links
 
+EPS = np.finfo(float).eps
+
 
 def random_states(rng: np.random.Generator, n: int, count: int, vmax: float = 3.0):
     for _ in range(count):
@@ -166,7 +168,12 @@ def test_mass_matrix_id_fd_consistent(robot_fixture, request, rng):
         cols = np.column_stack([robot.inverse_dynamics(q, np.zeros(n), e) - G for e in np.eye(n)])
         np.testing.assert_allclose(cols, M, atol=1e-10 * (1 + np.abs(M).max()))
         tau = robot.inverse_dynamics(q, v, a)
-        np.testing.assert_allclose(robot.forward_dynamics(q, v, tau), a, atol=1e-8)
+        # ABA inverts ID to rounding amplified by κ(M) on the size of a = M⁻¹(τ − Cv − G), whose
+        # terms are |M⁻¹|(|τ| + |Cv + G|), with 2n rounding steps per entry: bound 2n ε κ scale.
+        # Measured: err/(ε κ scale) ≤ 0.65 (two-link), 0.005 (ur5), 0.004 (panda); errors ≤ 5e-14.
+        scale = (np.abs(np.linalg.inv(M)) @ (np.abs(tau) + np.abs(robot.inverse_dynamics(q, v, np.zeros(n))))).max()
+        err = np.abs(robot.forward_dynamics(q, v, tau) - a).max()
+        assert err <= 2 * n * EPS * np.linalg.cond(M) * scale, err
         rebuilt = M @ a + robot.coriolis_matrix(q, v) @ v + G
         np.testing.assert_allclose(tau, rebuilt, atol=1e-10 * (1 + np.abs(tau).max()))
 
@@ -270,18 +277,45 @@ def test_kernel_closed_forms_match_the_closed_form_backend(kind, params, rng):
         np.testing.assert_allclose(K.rnea(km, q, v, a, s), owner.inverse_dynamics(q, v, a, s), **tol)
 
 
+def _retyped(kind, p, q, v, s):
+    """The closed forms re-typed here from the paper (printed) and from the tip-point-mass
+    Lagrangian (physical), independent of ``flexjoint.links.closed_form_*``: M, C, G with mass
+    scales s on m1, m2."""
+    m1, m2, l1, l2, g = p["m1"] * s[0], p["m2"] * s[1], p["l1"], p["l2"], p["g"]
+    q1, q2 = q
+    if kind == "paper-printed":
+        c = np.cos(q1 - q2)
+        M = np.array([[(m1 + m2) * l1**2, m1 * l1 * l2 * c], [m1 * l1 * l2 * c, m2 * l2**2]])
+        w = m2 * l1 * l2 * np.sin(q2 - q1)
+        C = np.array([[0.0, -w * v[1]], [-w * v[0], 0.0]])
+        G = np.array([-(m1 + m2) * l1**2, -m2 * l2 * g * np.sin(q2)])
+        return M, C, G
+    c2, s2 = np.cos(q2), np.sin(q2)
+    M = np.array([[m1 * l1**2 + m2 * (l1**2 + l2**2 + 2 * l1 * l2 * c2), m2 * (l2**2 + l1 * l2 * c2)],
+                  [m2 * (l2**2 + l1 * l2 * c2), m2 * l2**2]])
+    h = -m2 * l1 * l2 * s2
+    C = np.array([[h * v[1], h * (v[0] + v[1])], [-h * v[0], 0.0]])
+    G = np.array([(m1 + m2) * g * l1 * np.cos(q1) + m2 * g * l2 * np.cos(q1 + q2),
+                  m2 * g * l2 * np.cos(q1 + q2)])
+    return M, C, G
+
+
 @pytest.mark.parametrize("kind", ["paper-printed", "two-link-physical"])
 @pytest.mark.parametrize("params", [dict(TABLE1_LINK_PARAMS), OTHER_PARAMS])
-def test_sympy_closed_forms_match_the_closed_form_backend(kind, params, rng):
-    """``flexjoint.symbolic.link_dynamics`` (SymPy, lambdified) against ``ClosedFormLinks``: the
-    same expressions, so equal to rounding (rtol 1e-14, atol 1e-13 on entries of order 1-100)."""
+def test_closed_forms_equal_the_formulas_retyped(kind, params, rng):
+    """``ClosedFormLinks`` and ``flexjoint.symbolic.link_dynamics`` (SymPy, lambdified) against
+    the formulas re-typed in this file (not the package's ``closed_form_*``, which both call):
+    the same few products in another order, so equal to a few ulps of the largest entry
+    (4 ε × the largest |M|, |C|, |G|; entries of order 1–100)."""
     from flexjoint import symbolic
 
     owner = ClosedFormLinks(kind, params)
     f = symbolic.link_dynamics(kind, params=params).numeric()
     for q, v, _ in random_states(rng, 2, 10):
         s = rng.uniform(0.5, 1.5, 2)
-        M, C, G = f(q, v, s)
-        np.testing.assert_allclose(M, owner.mass_matrix(q, s), rtol=1e-14, atol=1e-13)
-        np.testing.assert_allclose(C, owner.coriolis_matrix(q, v, s), rtol=1e-14, atol=1e-13)
-        np.testing.assert_allclose(G, owner.gravity(q, s), rtol=1e-14, atol=1e-13)
+        ref = _retyped(kind, params, q, v, s)
+        got = (owner.mass_matrix(q, s), owner.coriolis_matrix(q, v, s), owner.gravity(q, s))
+        for name, a, b, r in zip("MCG", got, f(q, v, s), ref):
+            tol = 4 * EPS * max(1.0, np.abs(r).max())
+            assert np.abs(np.asarray(a, float) - r).max() <= tol, (name, "backend")
+            assert np.abs(np.asarray(b, float) - r).max() <= tol, (name, "sympy")
