@@ -457,9 +457,18 @@ def test_torque_limit_zero_means_unlimited_per_joint(tmp_path, capsys):
     code, _, err = run(["simulate", *TINY, "--torque-limit", "100,0", "--out", str(out)], capsys)
     assert code == EXIT_OK and err == ""
     res = SimulationResult.from_npz(out / "result.npz")
-    # the physical two-link holds ~78 N·m of gravity at rest: only joint 1 is clipped at 100
-    assert np.all(np.abs(res.tau[:, 0]) <= 100.0)
     assert_consistent_set(out)
+    # The oracle for "0 = unlimited" is a run whose joint-2 limit is never reached (1e12 N·m):
+    # the same law on the same plant, so both runs are equal to the last bit. Joint 1 is clipped
+    # at 100 (its first command is ≈ 617 N·m), joint 2 asks for ≈ 280 N·m at the start and gets it
+    # (a limit that clamps it, e.g. 1e-9, changes joint 2 and, through the coupling, joint 1).
+    ref_out = tmp_path / "ref"
+    assert run(["simulate", *TINY, "--torque-limit", "100,1e12", "--out", str(ref_out)], capsys)[0] == EXIT_OK
+    ref = SimulationResult.from_npz(ref_out / "result.npz")
+    np.testing.assert_array_equal(res.tau, ref.tau)
+    np.testing.assert_array_equal(res.q, ref.q)
+    assert np.abs(res.tau[:, 0]).max() == 100.0
+    assert np.abs(res.tau[:, 1]).max() > 100.0
 
 
 # ----------------------------------------------------------------------------------------------
