@@ -70,6 +70,22 @@ def all_joint_kinds_model() -> pin.Model:
     return model
 
 
+def base_branches_model() -> pin.Model:
+    """A tree with three joints on the base (two arms of a torso, say): 1, 2 and 4 → base,
+    3 → 2, 5 → 4. Every base joint after the first once got the previous body's force as its
+    gravity in the compiled RNEA (found by tests/test_properties.py); serial chains have one."""
+    rng = np.random.default_rng(12)
+    joints = [(0, pin.JointModelRZ()), (0, pin.JointModelRY()),
+              (2, pin.JointModelRevoluteUnaligned(np.array([0.6, 0.0, 0.8]))),
+              (0, pin.JointModelPrismaticUnaligned(np.array([0.0, 0.6, 0.8]))), (4, pin.JointModelRX())]
+    model = pin.Model()
+    for k, (parent, jm) in enumerate(joints):
+        placement = pin.SE3(_rpy(rng), rng.uniform(-0.3, 0.3, 3))
+        jid = model.addJoint(parent, jm, placement, f"j{k + 1}")
+        model.appendBodyToJoint(jid, _inertia(rng), pin.SE3.Identity())
+    return model
+
+
 @pytest.fixture(scope="module")
 def models():
     """name → Pinocchio model."""
@@ -79,10 +95,11 @@ def models():
                                 **ARM_SPRING).links.model,
         "chain16": chains.load_chain(16, "spatial").links.model,
         "all-kinds": all_joint_kinds_model(),
+        "base-branches": base_branches_model(),
     }
 
 
-NAMES = ["ur5", "panda", "chain16", "all-kinds"]
+NAMES = ["ur5", "panda", "chain16", "all-kinds", "base-branches"]
 
 
 def _scaled(model, s):

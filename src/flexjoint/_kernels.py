@@ -1180,7 +1180,9 @@ def rnea_into(km, q, v, a, s, grav, ws, tau):
     """
     X, V, C, IA, F, U, Du, A = ws
     n = km.dof.shape[0]  # 0 for a closed form (see aba_into for why there is no early return)
-    g0, g1, g2 = km.gravity[0], km.gravity[1], km.gravity[2]  # read outside any branch
+    # read outside any branch; named apart from the body-force locals below (sharing g0..g2
+    # gave every base joint after the first the previous body's force as its gravity)
+    gx, gy, gz = km.gravity[0], km.gravity[1], km.gravity[2]
     for i in range(n):
         _placement_into(km, i, q[i], X)
         pa = km.parent[i]
@@ -1192,9 +1194,9 @@ def rnea_into(km, q, v, a, s, grav, ws, tau):
                 V[i, c] = 0.0
                 A[i, c] = 0.0
             if grav:
-                A[i, 0] = -(X[i, 0] * g0 + X[i, 3] * g1 + X[i, 6] * g2)
-                A[i, 1] = -(X[i, 1] * g0 + X[i, 4] * g1 + X[i, 7] * g2)
-                A[i, 2] = -(X[i, 2] * g0 + X[i, 5] * g1 + X[i, 8] * g2)
+                A[i, 0] = -(X[i, 0] * gx + X[i, 3] * gy + X[i, 6] * gz)
+                A[i, 1] = -(X[i, 1] * gx + X[i, 4] * gy + X[i, 7] * gz)
+                A[i, 2] = -(X[i, 2] * gx + X[i, 5] * gy + X[i, 8] * gz)
         _add_joint_motion(km, i, v[i], V, i)
         _bias_into(km, i, v[i], V, C)
         for c in range(6):
