@@ -195,12 +195,26 @@ def test_flatness_matches_finite_differences_of_rnea(spatial, spatial_flat, rng)
         assert np.all(np.abs(out.tau - tau_fd) <= J3 * tol2 + B3 * tol1 + 1e-12 * np.abs(tau_fd).max())
 
 
-def test_gamma_is_tau_without_snap(spatial_flat, rng):
-    jets = rng.normal(size=(5, 3))
+def test_gamma_is_tau_without_snap(spatial_flat, tmp_path, rng):
+    """Γ = τ − J K⁻¹ M q⁗ (free of q⁗) against independent computations: the numeric jet-RNEA
+    map's Γ and τ at the same jets, and Pinocchio's CRBA for M (the symbolic τ is *built* as
+    Γ + J K⁻¹ M q⁗, so comparing it with its own Γ would hold by construction). Bounds: RNEA-type
+    sums, no solve: 64 ε × the largest entry (measured ≤ 2e-15 relative)."""
+    from flexjoint import flatness
+
+    robot = flexjoint.load(spatial_3dof_urdf(tmp_path), stiffness=K3, motor_inertia=J3,
+                           motor_damping=B3)
+    jets = rng.normal(size=(8, 5, 3))
     a = spatial_flat.evaluate(jets)
-    b = spatial_flat.evaluate(np.vstack([jets[:4], np.zeros((1, 3))]))
-    assert np.allclose(a.gamma, b.tau, atol=1e-12)
-    assert np.allclose(a.tau - a.gamma, J3 / K3 * (a.mass_matrix @ jets[4]), atol=1e-10)
+    num = flatness.forward(robot, jets)
+    for key in ("gamma", "tau"):
+        x, y = getattr(a, key), getattr(num, key)
+        assert np.abs(x - y).max() <= 64 * EPS * np.abs(y).max(), key
+    M = np.array([robot.mass_matrix(q) for q in jets[:, 0]])
+    assert np.abs(a.mass_matrix - M).max() <= 64 * EPS * np.abs(M).max()
+    # the snap enters τ only through J K⁻¹ M q⁗: Γ of other snaps is the same
+    b = spatial_flat.evaluate(np.concatenate([jets[:, :4], rng.normal(size=(8, 1, 3))], axis=1))
+    np.testing.assert_array_equal(a.gamma, b.gamma)
     P = spatial_flat.program
     assert not P.depends(sp.Add(*spatial_flat.gammaw), frozenset(spatial_flat.symbols.q4))
     assert P.depends(sp.Add(*spatial_flat.tauw), frozenset(spatial_flat.symbols.q4))
@@ -337,11 +351,20 @@ def test_appendix_constant_parameters(kind, rng):
         size = A_ref[k].size
         assert np.allclose(vals[pos:pos + size].reshape(A_ref[k].shape), A_ref[k], rtol=1e-12, atol=1e-11), k
         pos += size
-    # A4 is exactly J K⁻¹ M, symbolically
-    S = flat.symbols
-    A4 = flat.appendix()[4]
-    ref = sp.diag(*S.J) * sp.diag(*[1 / k for k in S.K]) * flat.links.M
-    assert sp.simplify(A4 - ref) == sp.zeros(2, 2)
+    # A4 = J K⁻¹ M, symbolically, with M re-typed here (not the package's, from which A4 is built)
+    S, L = flat.symbols, flat.links
+    m1, m2, l1, l2 = (sp.Float(PARAMS[k]) for k in ("m1", "m2", "l1", "l2"))
+    s1, s2 = L.s
+    m1, m2 = s1 * m1, s2 * m2
+    q1, q2 = L.q
+    if kind == "paper-printed":
+        m12 = m1 * l1 * l2 * sp.cos(q1 - q2)
+        M = sp.Matrix([[(m1 + m2) * l1**2, m12], [m12, m2 * l2**2]])
+    else:
+        m12 = m2 * (l2**2 + l1 * l2 * sp.cos(q2))
+        M = sp.Matrix([[m1 * l1**2 + m2 * (l1**2 + l2**2 + 2 * l1 * l2 * sp.cos(q2)), m12], [m12, m2 * l2**2]])
+    ref = sp.diag(*S.J) * sp.diag(*[1 / k for k in S.K]) * M
+    assert sp.simplify(flat.appendix()[4] - ref) == sp.zeros(2, 2)
 
 
 def test_appendix_sums_to_tau_spatial(spatial_flat_tv, rng):
@@ -363,17 +386,39 @@ def test_appendix_sums_to_tau_spatial(spatial_flat_tv, rng):
 # α and ξ
 
 
-def test_xi_is_minus_alpha0_gamma_when_true_is_nominal(spatial_flat, rng):
-    jets, d0 = rng.normal(size=(5, 3)), np.zeros((3, 3))
-    out = spatial_flat.evaluate(jets, d0, np.zeros(3))
-    assert np.allclose(out.xi, -out.alpha0 @ out.gamma, rtol=1e-10, atol=1e-9)
-    assert np.allclose(out.alpha, np.linalg.inv(out.mass_matrix) @ np.diag(K3 / J3), rtol=1e-12)
-    assert np.allclose(out.alpha, out.alpha0)
-    # true ≠ nominal: ξ = (α − α0)τ − αΓ (eq. 4)
-    other = spatial_flat.evaluate(jets, rng.normal(size=(3, 3)), rng.normal(size=3), stiffness=K3 * 1.1,
-                                  motor_inertia=J3 * 0.9, mass_scale=[1.2, 0.8, 1.1])
-    ref = (other.alpha - other.alpha0) @ other.tau - other.alpha @ other.gamma
-    assert np.allclose(other.xi, ref, rtol=1e-9, atol=1e-8)
+def test_xi_is_minus_alpha0_gamma_when_true_is_nominal(spatial_flat, tmp_path, rng):
+    """ξ and α of the symbolic map against the numeric ones (α from the kernels' CRBA and a
+    solve, ξ from the exact reverse map of the true state, an ABA route), nominal and true ≠
+    nominal (ξ = (α − α0)τ − αΓ, eq. 4). Bounds: a solve with M, 64 ε κ(M) on the entries'
+    size (ξ: × the cancellation |α0||τ| / |ξ|)."""
+    from flexjoint import flatness
+
+    robot = flexjoint.load(spatial_3dof_urdf(tmp_path), stiffness=K3, motor_inertia=J3,
+                           motor_damping=B3)
+    jets = rng.normal(size=(5, 3))
+    d1, d2 = rng.normal(size=(3, 3)), rng.normal(size=3)
+    kappa = np.linalg.cond(robot.mass_matrix(jets[0]))
+    alpha = flatness.alpha(robot, jets[0])
+    out = spatial_flat.evaluate(jets, np.zeros((3, 3)), np.zeros(3))
+    assert np.abs(out.alpha - alpha).max() <= 64 * EPS * kappa * np.abs(alpha).max()
+    assert np.abs(out.alpha0 - alpha).max() <= 64 * EPS * kappa * np.abs(alpha).max()
+    fw = flatness.forward(robot, jets)
+    x = np.concatenate([jets[0], jets[1], fw.theta, fw.dtheta])
+    xi = flatness.reverse(robot, x, fw.tau).xi
+    cancel = (np.abs(alpha) @ np.abs(fw.tau)).max()
+    assert np.abs(out.xi - xi).max() <= 64 * EPS * kappa * cancel
+    assert np.abs(xi + alpha @ fw.gamma).max() <= 64 * EPS * kappa * cancel  # ξ = −α0Γ
+    # true ≠ nominal
+    true = dict(stiffness=K3 * 1.1, motor_inertia=J3 * 0.9, mass_scale=[1.2, 0.8, 1.1])
+    other = spatial_flat.evaluate(jets, d1, d2, **true)
+    P = flatness.FlatParameters(K=np.stack([K3 * 1.1, np.zeros(3), np.zeros(3)]),
+                                J=np.stack([J3 * 0.9, np.zeros(3), np.zeros(3)]), B=B3,
+                                s=np.stack([np.array(true["mass_scale"]), np.zeros(3), np.zeros(3)]))
+    fw = flatness.forward(robot, jets, d1, d2, params=P)
+    x = np.concatenate([jets[0], jets[1], fw.theta, fw.dtheta])
+    xi = flatness.reverse(robot, x, fw.tau, d1, d2, params=P).xi
+    cancel = (np.abs(alpha) @ np.abs(fw.tau)).max()
+    assert np.abs(other.xi - xi).max() <= 64 * EPS * kappa * cancel
 
 
 def test_symbolic_xi_two_link(rng):
@@ -579,8 +624,8 @@ def test_simplify_two_link_keeps_values(rng):
 
 def test_spatial_arm_symbolic_equals_numeric_flatness(tmp_path, spatial_flat_tv, rng):
     """The 3-joint spatial arm (non-parallel axes, one prismatic joint) loaded as a flexjoint
-    robot: the SymPy map (rate terms included) equals the numeric jet-RNEA map ≤ 1e-9 relative,
-    for θ, θ̇, τ and ξ, with time-varying K, J, mass scales and disturbances."""
+    robot: the SymPy map (rate terms included) equals the numeric jet-RNEA map to rounding
+    (bounds below) for θ, θ̇, τ and ξ, with time-varying K, J, mass scales and disturbances."""
     import flexjoint
     from flexjoint import flatness
 
@@ -602,9 +647,14 @@ def test_spatial_arm_symbolic_equals_numeric_flatness(tmp_path, spatial_flat_tv,
     )
     a = spatial_flat_tv.evaluate(jets, d1, d2, params=P)
     b = flatness.forward(robot, jets, d1, d2, params=P)
+    # Bounds from the computation: θ, θ̇, θ̈, τ, Γ are RNEA-type sums (no solve), 64 ε × the
+    # largest entry (measured ≤ 1.6e-15 relative); ξ needs α0 (a solve with M): 64 ε κ(M) × the
+    # cancellation max|α0||τ| / max|ξ| (measured 2.5e-13 with κ ≤ 480, bound ≈ 7e-12).
     for key in ("theta", "dtheta", "ddtheta", "tau", "gamma"):
         x, y = getattr(a, key), getattr(b, key)
-        assert np.abs(x - y).max() <= 1e-9 * np.abs(y).max(), key
+        assert np.abs(x - y).max() <= 64 * EPS * np.abs(y).max(), key
     x = np.concatenate([jets[:, 0], jets[:, 1], b.theta, b.dtheta], axis=1)
     xi = flatness.reverse(robot, x, b.tau, d1, d2, params=P).xi
-    assert np.abs(a.xi - xi).max() <= 1e-9 * np.abs(xi).max()
+    kappa = max(np.linalg.cond(robot.mass_matrix(q)) for q in jets[:, 0])
+    cancel = max((np.abs(flatness.alpha(robot, q)) @ np.abs(u)).max() for q, u in zip(jets[:, 0], b.tau))
+    assert np.abs(a.xi - xi).max() <= 64 * EPS * kappa * max(cancel, np.abs(xi).max())
