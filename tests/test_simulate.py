@@ -307,6 +307,33 @@ def test_a_destabilized_loop_blows_up_and_stops(printed):
     assert lost.t.size < res.t.size
 
 
+@pytest.mark.parametrize("e0", [0.0, 0.05])
+def test_tracking_bound_floor_and_initial_error(printed, e0):
+    """A reference that holds still (peak excursion 0): the bound is the 0.1 rad floor, or
+    10 × the initial error where that is larger (e0 = 0.05 on joint 1 → 0.5 rad); the printed
+    G1 = −5 N·m pulls joint 1 away under the destabilizing law, and the run stops as tracking
+    lost just past the bound it names."""
+    import dataclasses
+
+    sc = scenarios.nominal_scenario(printed, duration=5.0, torque_limit=5.0, dt=1e-3)
+    q_r = np.array([0.3, -0.2])
+    sc = dataclasses.replace(sc, reference=Constant(q_r))
+    x0 = np.concatenate([q_r + [e0, 0.0], np.zeros(2), q_r + [e0, 0.0], np.zeros(2)])
+    x0[4:6] += printed.gravity(x0[:2]) / printed.K  # the springs hold the link at rest
+    res = simulate(printed, PositiveFeedback(2), sc, compute_xi=False, x0=x0)
+    expect = [max(0.1, 10 * e0), 0.1]
+    np.testing.assert_allclose(res.meta["tracking_bound"], expect, rtol=0, atol=1e-15)
+    m = re.search(r"joint (joint[12]), \|e\| = ([0-9.e+-]+) rad \(bound ([0-9.e+-]+) rad\)", res.status)
+    assert res.status.startswith("tracking lost") and m, res.status
+    j = int(m[1][-1]) - 1
+    # the status prints 3 significant digits
+    assert float(m[3]) == pytest.approx(expect[j], rel=1e-3) and float(m[2]) >= expect[j] * (1 - 5e-3)
+    # every kept sample is within the bound, and the last one is near it (the loop stopped at
+    # the first sample past it: |e| grows by at most |ė| dt per sample)
+    err = np.abs(res.error)
+    assert np.all(err <= np.array(expect)) and err[-1, j] > 0.9 * expect[j]
+
+
 def test_tracking_lost_under_saturation_with_a_finite_state(printed):
     """τ saturated at 5 N·m keeps the state finite while the error grows: "tracking lost", the
     joint, |e| and the bound named; the samples before are kept."""
