@@ -471,6 +471,31 @@ def test_torque_limit_zero_means_unlimited_per_joint(tmp_path, capsys):
     assert np.abs(res.tau[:, 1]).max() > 100.0
 
 
+def test_a_bug_exits_70_with_one_line_and_the_folder_as_it_was(prior, capsys, monkeypatch):
+    """An unexpected exception (a bug: here a ZeroDivisionError raised where the run's metrics
+    are computed, after the closed loop ran and before anything is written) is exit 70, one
+    line naming it as a bug and pointing at --debug, no traceback, the earlier set untouched;
+    --debug raises it. (Fault injection: no input of flexjoint's reaches a real bug.)"""
+    import flexjoint.experiments as experiments
+    from flexjoint.errors import EXIT_INTERNAL_ERROR
+
+    def broken(case, result):
+        raise ZeroDivisionError("float division by zero")
+
+    monkeypatch.setattr(experiments, "case_metrics", broken)
+    before = snapshot(prior)
+    code, out, err = run(["simulate", *TINY, "--out", str(prior)], capsys)
+    assert code == EXIT_INTERNAL_ERROR == 70
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert lines[0].startswith("flexjoint simulate: internal error: ZeroDivisionError: float division by zero")
+    assert "a bug in flexjoint" in lines[0] and "--debug" in lines[0]
+    assert snapshot(prior) == before and leftovers(prior.parent) == []
+    with pytest.raises(ZeroDivisionError):
+        cli.main(["--debug", "simulate", *TINY, "--out", str(prior)])
+    assert snapshot(prior) == before and leftovers(prior.parent) == []
+
+
 # ----------------------------------------------------------------------------------------------
 # the console script as a real subprocess
 
@@ -505,6 +530,27 @@ def test_console_script(argv, command, argument, tmp_path):
     assert p.returncode == EXIT_BAD_INPUT, p.stderr
     assert_one_line_error(p.stderr, command, argument)
     assert snapshot(tmp_path) == before
+
+
+def test_console_script_sweep_with_a_failing_case_exits_3(tmp_path):
+    """A sweep whose case raises (true J = 0.1 + 0.2 sin 0.2t turns negative) as a real
+    subprocess: exit 3, every case a row (the failing one with status "error" and the reason,
+    the other "ok"), the summary written, the count of errors on stderr, no traceback."""
+    import pandas as pd
+
+    spec = tmp_path / "spec.toml"
+    spec.write_text('robot = "paper-printed"\nscheme = "csmc"\nduration = 0.2\nvariation = "paper"\n'
+                    "[grid]\nmotor_inertia = [0.1, 1.0]\n")
+    out = tmp_path / "sweep"
+    p = subprocess.run(console() + ["sweep", str(spec), "--out", str(out), "--workers", "1"], env=env(),
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == EXIT_RUN_FAILED, p.stderr
+    assert "Traceback" not in p.stderr
+    table = pd.read_csv(out / "summary.csv").sort_values("motor_inertia")
+    assert list(table["status"]) == ["error", "ok"]
+    assert "non-positive" in table["error"].iloc[0]
+    assert "(1 ok, 1 error)" in p.stderr or "(1 error, 1 ok)" in p.stderr, p.stderr
+    assert len(pd.read_parquet(out / "results")) == 2
 
 
 def test_console_script_no_command_and_debug(tmp_path):
