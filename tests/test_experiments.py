@@ -348,3 +348,74 @@ def test_robustness_upper_boundary_matches_the_linear_margin():
         assert flags[0] and not flags[-1]  # the edge is inside the tested range
         edge = 0.5 * (stable_r.max() + np.sort(r)[~flags].min())
         assert abs(edge - input_gain_margin(m, 40.0, 9.0)[1]) <= 0.05, (m, edge)
+
+
+# ---------------------------------------------------------------------------------------------
+# the Monte-Carlo and tuning renderers on real tables
+
+
+def _markdown_rows(text: str) -> list[list[str]]:
+    return [[c.strip() for c in line.strip("|").split("|")] for line in text.splitlines()
+            if line.startswith("| ") and not line.startswith("| scheme")]
+
+
+def test_montecarlo_renderer_on_a_real_sweep():
+    """The shipped study's spec, shortened (3 draws, 0.1 s, two windows): the rendered quantile
+    table is np.quantile of the table's own IAE columns (printed to 4 digits), one box plot per
+    window and joint with one box per scheme holding that scheme's runs."""
+    spec, _ = sp.load_spec(studies.study_path("montecarlo"))
+    spec = sp.parse_spec({**spec, "duration": 0.1, "windows": [[0.0, 0.05], [0.05, 0.1]],
+                          "random": {**spec["random"], "n": 3}})
+    plan = sp.plan_from_spec(spec)
+    table = execute(plan, LocalExecutor(1))
+    assert len(table) == 6 and set(table["status"]) == {"ok"}
+    text, figs, summary = studies.render(table, spec["study"])
+    rows = _markdown_rows(text.split("## Monte-Carlo")[1])
+    qs = spec["study"]["quantiles"]
+    assert len(rows) == 2 * 2 * 2  # schemes × windows × joints
+    for scheme, window, joint, runs, failed, *cells in rows:
+        col = f"iae_{window.replace('–', '_')}_{joint}"
+        v = table[table["scheme"] == scheme][col].to_numpy(float)
+        assert int(runs) == 3 and int(failed) == 0
+        assert [float(c) for c in cells] == [float(f"{np.quantile(v, p):.4g}") for p in qs]
+    fig = figs["montecarlo_iae.png"]
+    axes = fig.get_axes()
+    assert len(axes) == 4 and {ax.get_title() for ax in axes} == {
+        f"IAE q{j}, {w} s" for j in (1, 2) for w in ("0–0.05", "0.05–0.1")}
+    assert all(len(ax.get_xticklabels()) == 2 for ax in axes)  # csmc, adrc
+    assert set(summary["scheme"]) == {"csmc", "adrc"}
+
+
+@pytest.mark.slow  # 8 runs and a design() of the arm: ≈ 13 s warm
+def test_tuning_renderer_on_a_real_sweep():
+    """A 2 × 2 ω_o × ω_c grid on the physical two-link, nominal and arm scenario, 0.2 s: each
+    heat map holds log10 of the table's worst-joint max |e| (last 1 s) at its grid cell, the
+    design's choice is marked where design() puts it, and the text names each map's minimum."""
+    import flexjoint
+    from flexjoint.design import design
+
+    spec, _ = sp.load_spec(studies.study_path("tuning"))
+    base = {k: v for k, v in spec.items() if k not in ("robot", "stiffness", "motor_inertia", "motor_damping")}
+    spec = sp.parse_spec({**base, "robot": "two-link", "duration": 0.2,
+                          "grid": {**spec["grid"], "omega_o": [100.0, 300.0], "omega_c": [5.0, 10.0]}})
+    table = execute(sp.plan_from_spec(spec), LocalExecutor(1))
+    assert len(table) == 8 and set(table["status"]) == {"ok"}
+    text, figs, _ = studies.render(table, spec["study"])
+    d = design(flexjoint.load("two-link"))
+    fig = figs["tuning.png"]
+    maps = [ax for ax in fig.get_axes() if ax.images]
+    assert [ax.get_title().split(" ")[0] for ax in maps] == ["nominal", "arm"]
+    cols = [c for c in table.columns if c.startswith("max_abs_error_last_1s_q")]
+    for ax in maps:
+        scen = ax.get_title().split(" ")[0]
+        sub = table[table["scenario"] == scen]
+        img = np.asarray(ax.images[0].get_array())
+        for _, r in sub.iterrows():
+            i, j = [5.0, 10.0].index(r["omega_c"]), [100.0, 300.0].index(r["omega_o"])
+            assert img[i, j] == np.log10(np.nanmax(r[cols].to_numpy(float)))
+        (x,), (y,) = ax.lines[0].get_xdata(), ax.lines[0].get_ydata()
+        assert x == np.interp(d.omega_o, [100.0, 300.0], [0, 1]) and y == np.interp(d.omega_c, [5.0, 10.0], [0, 1])
+        best = sub.loc[sub[cols].max(axis=1).idxmin()]
+        assert (f"- {scen}: smallest max |e| {best[cols].max():.3g} rad at ω_o = {best['omega_o']:g}, "
+                f"ω_c = {best['omega_c']:g}.") in text
+    assert f"- design(): ω_o = {d.omega_o:g}, ω_c = {d.omega_c:g}" in text

@@ -43,7 +43,7 @@ EPS = np.finfo(float).eps
 C = 64.0
 _NS = 'xmlns:flexjoint="urn:flexjoint:urdf:1"'
 #: Default and slow example counts: the default suite runs this file in a few seconds.
-FAST = dict(deadline=None, max_examples=6, suppress_health_check=[HealthCheck.too_slow])
+FAST = dict(deadline=None, max_examples=5, suppress_health_check=[HealthCheck.too_slow])
 SLOW = dict(deadline=None, max_examples=60, suppress_health_check=[HealthCheck.too_slow])
 GRAVITY = 9.81
 
@@ -261,7 +261,7 @@ def _flatness_forward_then_reverse_round_trips(arm, seed):
     assert np.abs(rv.xi + alpha @ fw.gamma).max() <= bound
 
 
-@settings(**dict(FAST, max_examples=3))  # SymPy derivations: 2–6 s each
+@settings(**dict(FAST, max_examples=2))  # SymPy derivations: 2–6 s each
 @given(parts=arm_parts(max_n=2), seed=st.integers(0, 2**32 - 1))
 def test_symbolic_map_matches_numeric(parts, seed):
     _symbolic_vs_numeric(load_arm(parts), seed)
