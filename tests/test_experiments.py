@@ -350,6 +350,39 @@ def test_robustness_upper_boundary_matches_the_linear_margin():
         assert abs(edge - input_gain_margin(m, 40.0, 9.0)[1]) <= 0.05, (m, edge)
 
 
+#: The README's robustness table (grid step 0.05): per GPIO order, r values on each side of
+#: the simulated edges it reports — the last stable and the first unstable grid value (None:
+#: the grid's end, r = 0.5, is still stable).
+README_EDGES = {1: ((None, 0.5), (1.45, 1.5)), 2: ((0.5, 0.55), (1.35, 1.4)), 5: ((0.75, 0.8), (1.2, 1.25))}
+
+
+@pytest.mark.slow
+def test_robustness_lower_edges_and_the_low_orders_match_the_readme():
+    """The shipped study's setting at the grid points around the edges the README reports for
+    m = 1, 2 (both edges) and m = 5 (the lower edge, which sits ≈ 0.1 below the chain model's
+    margin; the upper one is the test above): stable on the inner side, unstable on the outer,
+    so each reported edge is the midpoint it names (m = 1 still stable at r = 0.5: "< 0.5")."""
+    from flexjoint.design import input_gain_margin
+
+    spec, _ = sp.load_spec(studies.study_path("robustness"))
+    base = {k: v for k, v in spec.items() if k not in ("grid", "study")}
+    cases = []
+    for m, ((lo_out, lo_in), (hi_in, hi_out)) in README_EDGES.items():
+        for r in (lo_out, lo_in, hi_in, hi_out):
+            if r is not None:
+                cases += sp.plan_from_spec(sp.parse_spec({**base, "scheme": spec["scheme"][0], "order": m,
+                                                          "input_gain_scale": r})).cases
+    t = execute(Plan.of(cases), LocalExecutor(2), progress=False)
+    ok = studies.stable(t, spec["study"]["stable_error"])
+    got = {(int(m), round(1.0 / s, 10)): bool(f) for m, s, f in zip(t["order"], t["motor_inertia_scale"], ok)}
+    for m, ((lo_out, lo_in), (hi_in, hi_out)) in README_EDGES.items():
+        assert got[(m, lo_in)] and got[(m, hi_in)], m
+        assert not got[(m, hi_out)], m
+        assert lo_out is None or not got[(m, lo_out)], m
+    # m = 5: the simulated lower edge (0.775) is ≈ 0.1 below the chain model's (0.869)
+    assert 0.05 < input_gain_margin(5, 40.0, 9.0)[0] - 0.775 < 0.15
+
+
 # ---------------------------------------------------------------------------------------------
 # the Monte-Carlo and tuning renderers on real tables
 
