@@ -116,7 +116,8 @@ def test_disagreeing_maps_exit_3_and_the_difference_is_the_perturbation(rel, cap
     num = flatness.forward(robot, jets, d1, d2)
     expected = np.abs(num.theta - jets[:, 0]).max() * abs(rel) / (1 + rel)
     # the difference of two θ of size max|θ| carries their rounding, 8 ε max|θ| (measured
-    # relative error 2e-14 at rel = 1e-3, where the bound is ≈ 1e-12)
+    # relative error 1.9e-13 at rel = 1e-3 against a bound of 7.3e-12; 1e-15 against 2.9e-14
+    # at rel = −0.2)
     slack = 8 * EPS * np.abs(num.theta).max() / expected
     assert out["max_abs"]["theta"] == pytest.approx(expected, rel=slack)
 

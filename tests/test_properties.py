@@ -231,8 +231,10 @@ def reverse_bound(robot, jets, x, tau, gamma):
     The reverse map reads q̈ from the spring, M q̈ = K(θ − q) − Cq̇ − G + d1, and q⁗ from its
     second derivative with θ̈ = J⁻¹(τ − Bθ̇ − K(θ − q) + d2): the rounding ε|θ| of θ − q is
     amplified by ω² = ‖M⁻¹‖ max K at each of the two steps, and the solves add κ(M). Bound:
-    c · n · ε · κ(M) · max(ω⁴ max|x|, |α|(|τ| + |Γ|), |jets|) (measured: 2.9e-9 on a 1-joint arm
-    with ω² = 1e4, where the bound is 8.5e-7; 1e-13…1e-11 on most draws).
+    c · n · ε · κ(M) · max(ω⁴ max|x|, |α|(|τ| + |Γ|), |jets|). Measured: 2.9e-9 against a
+    bound of 6.1e-7 on a 1-joint arm with ω² = 1e4; on six drawn 3-joint arms 1.4e-12…6.9e-10
+    against 8e-9…5e-4 (loose by 10²–10⁶ where stiff springs meet light links, still far below
+    the error of a wrong term, of the order of |q⁗| ≈ 1).
     """
     worst = 0.0
     for k in range(jets.shape[0]):

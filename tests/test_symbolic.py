@@ -199,7 +199,8 @@ def test_gamma_is_tau_without_snap(spatial_flat, tmp_path, rng):
     """Γ = τ − J K⁻¹ M q⁗ (free of q⁗) against independent computations: the numeric jet-RNEA
     map's Γ and τ at the same jets, and Pinocchio's CRBA for M (the symbolic τ is *built* as
     Γ + J K⁻¹ M q⁗, so comparing it with its own Γ would hold by construction). Bounds: RNEA-type
-    sums, no solve: 64 ε × the largest entry (measured ≤ 2e-15 relative)."""
+    sums, no solve: 64 ε × the largest entry (measured 1.7e-15 relative for Γ and τ, 9e-16
+    for M)."""
     from flexjoint import flatness
 
     robot = flexjoint.load(spatial_3dof_urdf(tmp_path), stiffness=K3, motor_inertia=J3,
