@@ -18,8 +18,8 @@ Tolerances are computed per example: rounding ``c · n · ε`` on the size of th
 κ(M) where a solve is involved (c = 64, as in tests/test_kernels.py), and for integrations the
 integrator's own error, estimated by a second run at a 100× tighter tolerance. hypothesis prints
 the falsifying example and the seed (``--hypothesis-seed``) on failure. The default profile
-keeps the file to a few seconds after the first compile; ``pytest -m slow`` runs the larger
-profile (:data:`SLOW`).
+keeps the file to ≈ 20 s after the first compile (most of it the SymPy derivations);
+``pytest -m slow`` runs the larger profile (:data:`SLOW`, ≈ 2.5 min).
 """
 
 from __future__ import annotations
@@ -263,7 +263,7 @@ def _flatness_forward_then_reverse_round_trips(arm, seed):
     assert np.abs(rv.xi + alpha @ fw.gamma).max() <= bound
 
 
-@settings(**dict(FAST, max_examples=2))  # SymPy derivations: 2–6 s each
+@settings(**dict(FAST, max_examples=2))  # SymPy derivations: 3–7 s each here
 @given(parts=arm_parts(max_n=2), seed=st.integers(0, 2**32 - 1))
 def test_symbolic_map_matches_numeric(parts, seed):
     _symbolic_vs_numeric(load_arm(parts), seed)
