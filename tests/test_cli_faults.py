@@ -457,9 +457,43 @@ def test_torque_limit_zero_means_unlimited_per_joint(tmp_path, capsys):
     code, _, err = run(["simulate", *TINY, "--torque-limit", "100,0", "--out", str(out)], capsys)
     assert code == EXIT_OK and err == ""
     res = SimulationResult.from_npz(out / "result.npz")
-    # the physical two-link holds ~78 N·m of gravity at rest: only joint 1 is clipped at 100
-    assert np.all(np.abs(res.tau[:, 0]) <= 100.0)
     assert_consistent_set(out)
+    # The oracle for "0 = unlimited" is a run whose joint-2 limit is never reached (1e12 N·m):
+    # the same law on the same plant, so both runs are equal to the last bit. Joint 1 is clipped
+    # at 100 (its first command is ≈ 617 N·m), joint 2 asks for ≈ 280 N·m at the start and gets it
+    # (a limit that clamps it, e.g. 1e-9, changes joint 2 and, through the coupling, joint 1).
+    ref_out = tmp_path / "ref"
+    assert run(["simulate", *TINY, "--torque-limit", "100,1e12", "--out", str(ref_out)], capsys)[0] == EXIT_OK
+    ref = SimulationResult.from_npz(ref_out / "result.npz")
+    np.testing.assert_array_equal(res.tau, ref.tau)
+    np.testing.assert_array_equal(res.q, ref.q)
+    assert np.abs(res.tau[:, 0]).max() == 100.0
+    assert np.abs(res.tau[:, 1]).max() > 100.0
+
+
+def test_a_bug_exits_70_with_one_line_and_the_folder_as_it_was(prior, capsys, monkeypatch):
+    """An unexpected exception (a bug: here a ZeroDivisionError raised where the run's metrics
+    are computed, after the closed loop ran and before anything is written) is exit 70, one
+    line naming it as a bug and pointing at --debug, no traceback, the earlier set untouched;
+    --debug raises it. (Fault injection: no input of flexjoint's reaches a real bug.)"""
+    import flexjoint.experiments as experiments
+    from flexjoint.errors import EXIT_INTERNAL_ERROR
+
+    def broken(case, result):
+        raise ZeroDivisionError("float division by zero")
+
+    monkeypatch.setattr(experiments, "case_metrics", broken)
+    before = snapshot(prior)
+    code, out, err = run(["simulate", *TINY, "--out", str(prior)], capsys)
+    assert code == EXIT_INTERNAL_ERROR == 70
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert lines[0].startswith("flexjoint simulate: internal error: ZeroDivisionError: float division by zero")
+    assert "a bug in flexjoint" in lines[0] and "--debug" in lines[0]
+    assert snapshot(prior) == before and leftovers(prior.parent) == []
+    with pytest.raises(ZeroDivisionError):
+        cli.main(["--debug", "simulate", *TINY, "--out", str(prior)])
+    assert snapshot(prior) == before and leftovers(prior.parent) == []
 
 
 # ----------------------------------------------------------------------------------------------
@@ -496,6 +530,27 @@ def test_console_script(argv, command, argument, tmp_path):
     assert p.returncode == EXIT_BAD_INPUT, p.stderr
     assert_one_line_error(p.stderr, command, argument)
     assert snapshot(tmp_path) == before
+
+
+def test_console_script_sweep_with_a_failing_case_exits_3(tmp_path):
+    """A sweep whose case raises (true J = 0.1 + 0.2 sin 0.2t turns negative) as a real
+    subprocess: exit 3, every case a row (the failing one with status "error" and the reason,
+    the other "ok"), the summary written, the count of errors on stderr, no traceback."""
+    import pandas as pd
+
+    spec = tmp_path / "spec.toml"
+    spec.write_text('robot = "paper-printed"\nscheme = "csmc"\nduration = 0.2\nvariation = "paper"\n'
+                    "[grid]\nmotor_inertia = [0.1, 1.0]\n")
+    out = tmp_path / "sweep"
+    p = subprocess.run(console() + ["sweep", str(spec), "--out", str(out), "--workers", "1"], env=env(),
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == EXIT_RUN_FAILED, p.stderr
+    assert "Traceback" not in p.stderr
+    table = pd.read_csv(out / "summary.csv").sort_values("motor_inertia")
+    assert list(table["status"]) == ["error", "ok"]
+    assert "non-positive" in table["error"].iloc[0]
+    assert "(1 ok, 1 error)" in p.stderr or "(1 error, 1 ok)" in p.stderr, p.stderr
+    assert len(pd.read_parquet(out / "results")) == 2
 
 
 def test_console_script_no_command_and_debug(tmp_path):
