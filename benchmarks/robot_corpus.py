@@ -10,7 +10,8 @@ J = 0.5 kg·m², B = 1 N·m·s/rad on every joint; nothing else given, nothing t
 - *design*: the case ``flexjoint simulate --robot NAME`` runs (:class:`flexjoint.experiments.Case`
   with only the spring data: the design's gains on the arm scenario, at the design's own dt,
   :func:`flexjoint.design.design_with_dt`; the paper's built-in arms, whose command-line default
-  is the paper's run, get the same design and arm scenario here, ``--gains auto --scenario arm``): the elastic modes, ω_o, ω_c, dt, the reference torque
+  is the paper's run, get the same design and arm scenario here, ``--gains auto --scenario arm``): the
+  elastic modes, ω_o, ω_c, dt, the reference torque
   against the URDF's effort limits and the sampled margin against the scenario's α/α0 range;
 - *nominal 3 s*: the arm scenario's reference without disturbances and with exact parameters
   (``arm_scenario(variation=0, d1_fraction=0, d2_fraction=0)``, as ``benchmarks/design_table.py``),

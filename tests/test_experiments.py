@@ -210,7 +210,7 @@ def _spec(**kw):
     (_spec(study={"name": "nonsense"}), "study.name"),
     (_spec(grid={"input_gain_scale": [0.0]}), "grid.input_gain_scale"),
     (_spec(grid={"scenario": ["nominal"]}, variation="paper"), "variation"),
-    (_spec(plant="mujoco"), "plant"),
+    (_spec(plant="bullet"), "plant"),
 ])
 def test_spec_errors_name_the_key(spec, key):
     with pytest.raises((InvalidArgument, InvalidArgumentType)) as exc:

@@ -349,7 +349,7 @@ def test_fast_path_result_behaves_as_the_dataclass_it_is():
     back = pickle.loads(pickle.dumps(flatness.forward(robot, jets)))  # before any field access
     np.testing.assert_array_equal(back.gamma, slow.gamma)
     with pytest.raises(AttributeError, match="no attribute 'torque'"):
-        fast.torque
+        fast.torque  # noqa: B018 (the attribute access is what raises)
     with pytest.raises(dataclasses.FrozenInstanceError):
         fast.tau = np.zeros(2)
 

@@ -213,7 +213,6 @@ def test_id_jets_order_2_matches_finite_differences(name, models):
     model = models[name]
     km = K.pack_pinocchio(model)
     n = model.nv
-    data = model.createData()
     rng = np.random.default_rng(5)
     qj = rng.normal(0, 0.5, (5, n))
     s_jets = rng.normal(0, 0.1, (3, n))
@@ -378,7 +377,7 @@ def test_interruptible_turns_a_signal_raised_during_a_nogil_call_back_into_the_i
                         raise SystemError("returned a result with an exception set") from exc
                     except SystemError as wrapped:
                         exc = wrapped
-                raise exc
+                raise exc from None
         return call
 
     for depth in (1, 2):

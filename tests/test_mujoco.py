@@ -18,7 +18,6 @@ from flexjoint.cli import main as cli_main  # noqa: E402
 from flexjoint.errors import InvalidArgument, InvalidArgumentType, InvalidModel  # noqa: E402
 from flexjoint.mujoco import MuJoCoPlant, StateMap, mjcf, mjcf_names, to_mjcf, write_mjcf  # noqa: E402
 from flexjoint.plant import Plant  # noqa: E402
-from flexjoint.robot import TruePlant  # noqa: E402
 from urdf_fixtures import TREE_3DOF_URDF, spatial_3dof_urdf  # noqa: E402
 
 DT = 1e-4

@@ -60,7 +60,7 @@ def test_state_derivative_is_eq1(two_link, rng):
             two_link.state_derivative(1.5, x, tau), two_link.state_derivative(1.5, x, tau, np.zeros(2), np.zeros(2))
         )
         np.testing.assert_array_equal(
-            two_link.state_derivative(1.5, x, tau, lambda t: t * d1, d2),
+            two_link.state_derivative(1.5, x, tau, lambda t, d1=d1: t * d1, d2),
             two_link.state_derivative(1.5, x, tau, 1.5 * d1, d2),
         )
 

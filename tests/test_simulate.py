@@ -194,7 +194,7 @@ def _ivp_reference(plant, res, d1, d2, dt):
     out = [x]
     for k in range(res.t.size - 1):
         tk = res.t[k]
-        sol = solve_ivp(lambda t, xx: plant.state_derivative(t, xx, res.tau[k], d1=d1, d2=d2),
+        sol = solve_ivp(lambda t, xx, k=k: plant.state_derivative(t, xx, res.tau[k], d1=d1, d2=d2),
                         (tk, tk + dt), x, method="DOP853", rtol=1e-10, atol=1e-12)
         x = sol.y[:, -1]
         out.append(x)

@@ -4,7 +4,7 @@ rounding-level perturbations.
 Inputs (run them first, from the repository's root):
 
 1. ``flexjoint reproduce --out R --no-investigation`` — the reference values (``R/table2.json``)
-   and the saturation shares and statuses of the runs (``R/runs.csv``);
+   (the saturated shares and statuses come from the sweeps below);
 2. ``flexjoint sweep tests/reference/rounding_printed.toml --out P`` and
    ``… rounding_physical.toml --out Q`` — the main runs again with the true stiffness scaled by
    1 − 2ε, 1 − ε, 1, 1 + ε, 1 + 2ε (one and two units in the last place of 1.0; ``log_every = 10``
@@ -51,7 +51,6 @@ def _window(w) -> str:
 
 def derive(repro: Path, sweeps: list[Path]) -> dict:
     rows = json.loads((repro / "table2.json").read_text())
-    runs = pd.read_csv(repro / "runs.csv")
     table = pd.concat([pd.read_parquet(s / "results") for s in sweeps], ignore_index=True)
     cells, identical = {}, True
     for r in rows:
@@ -61,7 +60,6 @@ def derive(repro: Path, sweeps: list[Path]) -> dict:
         sub = table[(table.robot == robot) & (table.scheme == law)]
         base = sub[sub.stiffness_scale == 1.0]
         pert = sub[sub.stiffness_scale != 1.0]
-        run = runs[(runs.robot == robot) & (runs.scheme == law)].iloc[0]
         w = _window(r["window"])
         for metric in ("iae", "itae"):
             for j in range(2):
