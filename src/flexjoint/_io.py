@@ -17,6 +17,14 @@ Writing
         kind that the new one does not contain are removed (and reported), while files the user
         put there, or another command's set, are never touched.
 
+One writer per folder
+    :class:`OutputLock` takes an advisory ``fcntl`` lock on :data:`LOCK_NAME` inside an output
+    folder for a whole command (taken after the argument checks, before any work); a second
+    process on the same folder is refused at once with :class:`~flexjoint.errors.OutputBusy`,
+    naming the folder and the holder's pid. The kernel drops the lock when its holder dies (even
+    by SIGKILL), so a stale lock file never blocks; the file is removed at release, and a folder
+    the lock had to create is removed again if the run left nothing in it.
+
 Checking, before any work
     :func:`check_output_dir`, :func:`check_output_file`, :func:`check_distinct` raise
     :class:`~flexjoint.errors.OutputPathError` naming the argument: a file where a folder is
@@ -27,7 +35,10 @@ Checking, before any work
 Signals
     :func:`signals_as_exceptions` turns SIGTERM (and SIGINT) into an exception in the main thread
     (:class:`Terminated`, a ``KeyboardInterrupt``), so ``finally`` blocks remove temporary files
-    and staging folders. :func:`atomic_open` and :class:`ResultSet` install it for their duration
+    and staging folders. Every such signal is counted (:func:`interrupt_count`), so code that
+    turns exceptions into results (a sweep's error rows) can tell an interrupt that reached it
+    in disguise; an interrupt that Python had to drop (raised inside a garbage-collector callback
+    or a ``__del__``: "Exception ignored in …") is delivered again to the main thread. :func:`atomic_open` and :class:`ResultSet` install it for their duration
     when the process still has the default handlers; the command line installs it for the whole
     command.
 
@@ -39,6 +50,8 @@ Metadata
 from __future__ import annotations
 
 import contextlib
+import errno
+import fcntl
 import hashlib
 import json
 import math
@@ -47,6 +60,7 @@ import platform
 import re
 import shutil
 import signal
+import sys
 import tempfile
 import threading
 from collections.abc import Iterable, Iterator, Mapping
@@ -59,7 +73,9 @@ import numpy as np
 from .errors import OutputPathError
 
 __all__ = [
+    "LOCK_NAME",
     "MANIFEST",
+    "OutputLock",
     "STAGING_PREFIX",
     "Terminated",
     "atomic_open",
@@ -68,6 +84,7 @@ __all__ = [
     "check_distinct",
     "check_output_dir",
     "check_output_file",
+    "interrupt_count",
     "machine",
     "read_manifest",
     "ResultSet",
@@ -81,6 +98,8 @@ __all__ = [
 
 #: Name of the manifest a :class:`ResultSet` keeps in its folder.
 MANIFEST = ".flexjoint-manifest.json"
+#: Name of the lock file an :class:`OutputLock` holds in its folder.
+LOCK_NAME = ".flexjoint-lock"
 #: Prefix of the hidden staging folders of a :class:`ResultSet` (removed on every exit path).
 STAGING_PREFIX = ".flexjoint-staging-"
 #: Environment variable of the test hook: seconds a :class:`ResultSet` waits with its files staged
@@ -108,8 +127,36 @@ class Terminated(KeyboardInterrupt):
         super().__init__(f"interrupted by {signal.Signals(signum).name}")
 
 
+_INTERRUPTS = [0]
+
+
+def interrupt_count() -> int:
+    """How many SIGINT/SIGTERM :func:`signals_as_exceptions` has turned into :class:`Terminated`
+    in this process so far: a change across a block of code means it was interrupted, whatever
+    the exception that came out of it."""
+    return _INTERRUPTS[0]
+
+
 def _raise_terminated(signum: int, frame: Any) -> None:
+    _INTERRUPTS[0] += 1
     raise Terminated(signum)
+
+
+_previous_unraisable = sys.unraisablehook
+
+
+def _redeliver_dropped(unraisable: Any) -> None:
+    """``sys.unraisablehook``: an interrupt raised where Python cannot propagate it (a gc
+    callback, a ``__del__``) is sent again to the main thread shortly after, so it is never
+    swallowed; everything else goes to the previous hook."""
+    exc = getattr(unraisable, "exc_value", None)
+    if isinstance(exc, Terminated) and signal.getsignal(exc.signum) is _raise_terminated:
+        main = threading.main_thread().ident
+        timer = threading.Timer(0.05, signal.pthread_kill, args=(main, exc.signum))
+        timer.daemon = True
+        timer.start()
+        return
+    _previous_unraisable(unraisable)
 
 
 _HANDLED = (signal.SIGINT, signal.SIGTERM)
@@ -130,6 +177,8 @@ def signals_as_exceptions(force: bool = False) -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
+    if sys.unraisablehook is not _redeliver_dropped:
+        sys.unraisablehook = _redeliver_dropped
     saved = {}
     for sig in _HANDLED:
         current = signal.getsignal(sig)
@@ -243,6 +292,22 @@ def _nearest_existing(path: Path) -> Path:
     return p
 
 
+def _check_links(path: Path, argument: str, shown: Path) -> None:
+    """No component of ``path`` is a symlink that leads nowhere (dangling, or a loop)."""
+    p = path
+    while p != p.parent:
+        if os.path.islink(p) and not p.exists():
+            try:
+                os.stat(p)
+                why = "leads nowhere"
+            except OSError as exc:
+                why = ("is a symlink loop" if exc.errno == errno.ELOOP
+                       else f"is a symlink to {os.readlink(p)}, which does not exist")
+            raise OutputPathError(f"{argument} {shown}: {p} {why}; remove the link or point it at a "
+                                  "folder, or choose another path")
+        p = p.parent
+
+
 def _probe_writable(folder: Path, argument: str, shown: Path) -> None:
     """Create and remove a probe file in ``folder`` (os.access is wrong for root and read-only
     mounts)."""
@@ -280,17 +345,22 @@ def check_output_dir(path: str | os.PathLike, argument: str,
     """
     shown = Path(path)
     p = Path(os.path.abspath(shown))
+    _check_links(p, argument, shown)
     if p.exists() and not p.is_dir():
         raise OutputPathError(
             f"{argument} {shown}: is a file, not a folder; give a folder name (it is created if "
             "missing) or remove the file")
     if p.is_dir():
         _probe_writable(p, argument, shown)
-        for name in names:
-            if (p / name).is_dir():
+        for name in (*names, MANIFEST):
+            target = p / name
+            if target.is_dir():
                 raise OutputPathError(f"{argument} {shown}: {name} is a folder there, but this "
                                       "run writes a file of that name; remove it or choose "
                                       "another folder")
+            if os.path.islink(target) and not target.exists():
+                raise OutputPathError(f"{argument} {shown}: {name} there is a symlink that leads "
+                                      "nowhere, where this run writes a file; remove it")
     else:
         _check_ancestors(p, argument, shown)
     return p
@@ -316,6 +386,7 @@ def check_output_file(path: str | os.PathLike, argument: str,
     """
     shown = Path(path)
     p = Path(os.path.abspath(shown))
+    _check_links(p.parent, argument, shown)
     if suffixes is not None:
         ok = tuple(s.lower() for s in suffixes)
         if not p.name.lower().endswith(ok):
@@ -345,6 +416,131 @@ def check_distinct(paths: Mapping[str, str | os.PathLike]) -> None:
         if key in seen:
             raise OutputPathError(f"{seen[key]} and {name} both write {path}; give them different paths")
         seen[key] = name
+
+
+# ----------------------------------------------------------------------------------------------
+# one writer per folder
+
+
+def _holder(fd: int) -> int | None:
+    """The pid written in an open lock file, or None."""
+    try:
+        text = os.pread(fd, 64, 0).decode("ascii", "replace").strip()
+    except OSError:
+        return None
+    return int(text) if text.isdigit() else None
+
+
+class OutputLock:
+    """An advisory lock (``fcntl.flock``) on :data:`LOCK_NAME` in ``folder``, held from
+    :meth:`acquire` (or ``with``) to :meth:`release`: one writer per output folder.
+
+    Parameters
+    ----------
+    folder : path-like
+        The output folder; it is created if missing (and removed again at release if the run
+        left it empty).
+    argument : str
+        The option that named it (``"--out"``), for the message.
+
+    Raises
+    ------
+    OutputBusy
+        From :meth:`acquire` when another process holds the lock: names the folder and the
+        holder's pid.
+    OutputPathError
+        The folder cannot be created or the lock file not written.
+
+    Notes
+    -----
+    The lock dies with its holder (the kernel drops it on any exit, SIGKILL included), so a lock
+    file left by a killed run does not block the next one. The file is unlinked while the lock
+    is still held and a taker checks that the file it locked is still the one at the path, so two
+    processes never both believe they hold it.
+    """
+
+    def __init__(self, folder: str | os.PathLike, argument: str = "folder") -> None:
+        self.shown = Path(folder)
+        self.folder = Path(os.path.abspath(folder))
+        self.argument = argument
+        self.path = self.folder / LOCK_NAME
+        self._fd: int | None = None
+        self._created: list[Path] = []
+
+    def _make_folder(self) -> None:
+        missing = []
+        p = self.folder
+        while not os.path.lexists(p) and p != p.parent:
+            missing.append(p)
+            p = p.parent
+        try:
+            for d in reversed(missing):
+                os.mkdir(d)
+                self._created.append(d)
+        except FileExistsError:  # made by a concurrent run: it is a folder now, or the open fails
+            pass
+        except OSError as exc:
+            raise OutputPathError(f"{self.argument} {self.shown}: cannot create ({exc.strerror})") from None
+
+    def acquire(self) -> "OutputLock":
+        """Take the lock (at once, or raise :class:`OutputBusy`); returns self."""
+        from .errors import OutputBusy
+
+        if self._fd is not None:
+            return self
+        self._make_folder()
+        while True:
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
+            except OSError as exc:
+                raise OutputPathError(f"{self.argument} {self.shown}: cannot write its lock file "
+                                      f"{LOCK_NAME} ({exc.strerror})") from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                pid = _holder(fd)
+                os.close(fd)
+                self._remove_created()
+                who = f"process {pid}" if pid is not None else "another process"
+                raise OutputBusy(f"{self.argument} {self.shown}: {who} is writing this folder (it holds "
+                                 f"{self.path}); wait for it to end or choose another folder",
+                                 folder=str(self.shown), pid=pid) from None
+            try:
+                same = os.fstat(fd).st_ino == os.stat(self.path, follow_symlinks=False).st_ino
+            except FileNotFoundError:  # released (and unlinked) by its holder meanwhile
+                same = False
+            if same:
+                break
+            os.close(fd)
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode("ascii"), 0)
+        self._fd = fd
+        return self
+
+    def release(self) -> None:
+        """Drop the lock and remove its file (idempotent); a folder it created and the run left
+        empty is removed too."""
+        fd, self._fd = self._fd, None
+        if fd is None:
+            return
+        with contextlib.suppress(OSError):
+            os.unlink(self.path)  # while still locked: a waiting taker sees another inode
+        os.close(fd)
+        self._remove_created()
+
+    def _remove_created(self) -> None:
+        for d in reversed(self._created):  # deepest first
+            try:
+                os.rmdir(d)
+            except OSError:
+                break
+        self._created = []
+
+    def __enter__(self) -> "OutputLock":
+        return self.acquire()
+
+    def __exit__(self, *exc: Any) -> None:
+        self.release()
 
 
 # ----------------------------------------------------------------------------------------------
@@ -403,6 +599,17 @@ _NAME = re.compile(r"^[^/\\]+(/[^/\\]+)*$")
 def _safe_name(name: object) -> bool:
     """A relative ``/``-separated path that stays inside its folder."""
     return isinstance(name, str) and bool(_NAME.match(name)) and not {"..", "."} & set(name.split("/"))
+
+
+def _own_regular_file(folder: Path, name: str) -> bool:
+    """``folder/name`` is a regular file reached without following a symlink (no component of
+    ``name`` is a link), so removing it removes nothing outside ``folder``."""
+    p = folder
+    for part in name.split("/"):
+        p = p / part
+        if os.path.islink(p):
+            return False
+    return p.is_file()
 
 
 class ResultSet:
@@ -566,7 +773,8 @@ kept and listed in :attr:`kept`), and the manifest is rewritten.
         self.written = [self.folder / n for n in self._names]
 
     def _replace_into(self, stage: Path, digests: dict[str, str], previous: dict) -> None:
-        for name in self._names:  # all checks first: a refusal must not leave a mixed folder
+        names = [*self._names, *([MANIFEST] if self.manifest else [])]
+        for name in names:  # all checks first: a refusal must not leave a mixed folder
             target = self.folder / name
             blocked = target if target.is_dir() else next(
                 (a for a in target.parents if a != self.folder and a.is_relative_to(self.folder)
@@ -583,7 +791,7 @@ kept and listed in :attr:`kept`), and the manifest is rewritten.
                 if name in digests or not _safe_name(name):
                     continue
                 stale = self.folder / name
-                if not stale.is_file():
+                if not _own_regular_file(self.folder, name):
                     continue
                 if _sha256(stale) == digest:  # still the earlier set's file
                     stale.unlink()

@@ -10,8 +10,10 @@ Exit codes (:mod:`flexjoint.errors`)
     written, a size that does not fit in memory, a symbolic budget that is too small, and
     ``flexjoint`` without a command; ``3`` the result failed: a run that diverged or lost
     tracking, or ``flatness-check`` finding the two maps disagreeing (the command returns it);
+    ``2`` the output folder is busy: another flexjoint process holds its lock
+    (:class:`flexjoint._io.OutputLock`; argparse's own code 2 is not used, its errors are 1);
     ``130`` interrupted by SIGINT (Ctrl-C) or SIGTERM; ``70`` an internal error (a bug in
-    flexjoint, not in the input). Exit code 2 is not used. A reader that closes stdout early
+    flexjoint, not in the input). A reader that closes stdout early
     (``| head``) ends the command quietly with 0.
 
 Every error is one line on stderr, ``flexjoint <command>: error: <message>`` (``internal
@@ -28,8 +30,8 @@ import sys
 from collections.abc import Sequence
 
 from . import _io
-from .errors import (EXIT_BAD_INPUT, EXIT_INTERNAL_ERROR, EXIT_INTERRUPTED, EXIT_OK,
-                     FlexjointError)
+from .errors import (EXIT_BAD_INPUT, EXIT_BUSY, EXIT_INTERNAL_ERROR, EXIT_INTERRUPTED, EXIT_OK,
+                     FlexjointError, OutputBusy)
 
 #: Sub-command modules, in the order ``flexjoint --help`` lists them. Every public module of
 #: :mod:`flexjoint.commands` must be listed (a test checks it) and every listed one must import.
@@ -75,6 +77,7 @@ def build_parser(commands: Sequence[str] = COMMANDS) -> argparse.ArgumentParser:
         description="Flexible-joint robot arms: flatness map, GPIO + CSMC control, simulation, "
                     "benchmarks.",
         epilog="exit codes: 0 ok, 1 bad input (options, robot, files, output paths, memory), "
+               "2 the output folder is busy (another flexjoint run writes it), "
                "3 the result failed (a run diverged or lost tracking, flatness-check found the "
                "maps disagreeing), 130 interrupted (SIGINT/SIGTERM), 70 internal error (a bug); "
                "--debug shows tracebacks",
@@ -170,6 +173,11 @@ def main(argv: list[str] | None = None) -> int:
             what = exc.args[0] if isinstance(exc, _io.Terminated) else "interrupted (SIGINT)"
             print(f"{prog}: {what}; partial outputs were removed", file=sys.stderr)
             return EXIT_INTERRUPTED
+        except OutputBusy as exc:
+            if debug:
+                raise
+            print(f"{prog}: error: {exc}", file=sys.stderr)
+            return EXIT_BUSY
         except UsageError as exc:
             if debug:
                 raise

@@ -2,7 +2,8 @@
 
 Every message names the argument (or the file, link, joint), what was wrong and what would be
 valid. The command line turns each of them into one line on stderr and an exit code
-(:data:`EXIT_BAD_INPUT` for the input errors below, :data:`EXIT_RUN_FAILED` for a run that
+(:data:`EXIT_BAD_INPUT` for the input errors below, :data:`EXIT_BUSY` for an output folder that
+another run holds, :data:`EXIT_RUN_FAILED` for a run that
 diverged or lost tracking, :data:`EXIT_INTERRUPTED` for Ctrl-C / SIGTERM, and
 :data:`EXIT_INTERNAL_ERROR` for an unexpected exception, i.e. a bug).
 
@@ -18,6 +19,8 @@ type                           also a                  raised for
 :class:`OutputPathError`       ``OSError``             an output path that cannot be written
                                                        (a file where a folder is needed, no
                                                        permission, two outputs on one path)
+:class:`OutputBusy`            ``OSError``             an output folder another flexjoint
+                                                       process is writing (its lock is held)
 :class:`ResultFileError`       ``ValueError``          a result file that is truncated, empty,
                                                        foreign or inconsistent
 =============================  ======================  =============================================
@@ -36,9 +39,11 @@ __all__ = [
     "InvalidModel",
     "OutputPathError",
     "ResultFileError",
+    "OutputBusy",
     "ModelWarning",
     "EXIT_OK",
     "EXIT_BAD_INPUT",
+    "EXIT_BUSY",
     "EXIT_RUN_FAILED",
     "EXIT_INTERRUPTED",
     "EXIT_INTERNAL_ERROR",
@@ -47,6 +52,8 @@ __all__ = [
 #: Exit codes of the ``flexjoint`` command line.
 EXIT_OK = 0
 EXIT_BAD_INPUT = 1
+#: Another flexjoint process is writing the same output folder (:class:`OutputBusy`).
+EXIT_BUSY = 2
 EXIT_RUN_FAILED = 3
 EXIT_INTERRUPTED = 130
 #: An unexpected exception: a bug in flexjoint, not a problem of the input (sysexits' EX_SOFTWARE).
@@ -88,6 +95,24 @@ class InvalidModel(FlexjointError, ValueError):
 
 class OutputPathError(FlexjointError, OSError):
     """An output path that cannot be written; the message names the path and why."""
+
+
+class OutputBusy(OutputPathError):
+    """An output folder that another flexjoint process is writing: its lock
+    (:class:`flexjoint._io.OutputLock`) is held; the message names the folder and the holder's
+    process id.
+
+    Attributes
+    ----------
+    folder : str
+    pid : int or None
+        The holder's process id (None when it could not be read).
+    """
+
+    def __init__(self, message: str, folder: str = "", pid: int | None = None) -> None:
+        self.folder = folder
+        self.pid = pid
+        super().__init__(message)
 
 
 class ResultFileError(FlexjointError, ValueError):

@@ -6,6 +6,7 @@ import argparse
 import shlex
 import sys
 import time
+from pathlib import Path
 
 from ._robot_args import positive_int
 
@@ -67,16 +68,33 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 def run(args: argparse.Namespace) -> int:
     """Plan, compute (every run, then the analysis), find, render, write; returns the exit code
     (0, or 3 if a main run stopped early or raised)."""
+    from .._io import OutputLock, check_output_dir
+
+    plants = ("printed", "physical") if args.plant == "both" else (args.plant,)
+    check_output_dir(args.out, "--out", names=_in_the_way(args.out))  # before any run: a file in the way, no permission
+    with OutputLock(args.out, "--out"):  # one writer per folder, from here to the end
+        return _run(args, plants)
+
+
+def _in_the_way(out: str) -> list[str]:
+    """The fixed file names of a reproduce set, and every ``*.png`` that is a folder in ``out``
+    (the figures' names depend on the plants; none of them may be a folder)."""
+    fixed = ["report.md", "table2.csv", "table2.json", "runs.csv", "metadata.json", "investigation.json",
+             "ablations.json", "ablations.csv"]
+    where = Path(out)
+    pngs = [p.name for p in where.glob("*.png") if p.is_dir()] if where.is_dir() else []
+    return fixed + pngs
+
+
+def _run(args: argparse.Namespace, plants: tuple[str, ...]) -> int:
+    """Plan, compute, find, render, write, with the folder's lock held."""
     # lazy: the simulator, pandas and matplotlib load only when the command runs (CLI start-up)
     from .. import report
-    from .._io import check_output_dir
     from ..errors import EXIT_OK, EXIT_RUN_FAILED
     from ..experiments import make_executor
     from ..experiments.findings import findings
     from ..experiments.reproduce import compute, reproduce_plan
 
-    plants = ("printed", "physical") if args.plant == "both" else (args.plant,)
-    check_output_dir(args.out, "--out")  # before any run: a file in the way, no permission
     t0 = time.perf_counter()
     rp = reproduce_plan(plants, start=args.start, discretization=args.discretization, variation=args.variation,
                         ablations=args.ablations, investigate=args.investigate, duration=args.duration,

@@ -25,8 +25,10 @@ this one does not write are removed and reported):
 
 Exit codes: 0 ok; 3 the run diverged or lost tracking (a message naming the time and the signal
 goes to stderr; both files are still written with what was computed); 1 bad input (any option,
-the robot, ``--out``, a log too large for memory), before anything is written; 130 interrupted
-(SIGINT/SIGTERM; ``--out`` is left as it was).
+the robot, ``--out``, a log too large for memory), before anything is written; 2 another
+flexjoint process is writing ``--out`` (its lock, :class:`flexjoint._io.OutputLock`, is held from
+the end of the checks to the end of the command); 130 interrupted (SIGINT/SIGTERM; ``--out`` is
+left as it was).
 """
 
 from __future__ import annotations
@@ -269,12 +271,13 @@ def run(args: argparse.Namespace) -> int:
 
     t_start = time.perf_counter()
     case, setup, out = prepare(args)
-    _, res = run_case(case, keep=True, progress=args.progress, setup=setup, errors="raise")
-    report = result_json(res, case_metrics(case, res), wall_time_total_s=time.perf_counter() - t_start,
-                         argv=list(sys.argv))  # the process's command line (the console script's, if run from it)
-    with _io.ResultSet(out, argument="--out", kind="simulate") as rs:
-        res.to_npz(rs.path("result.npz"))
-        rs.write_json("metrics.json", report)
+    with _io.OutputLock(out, "--out"):  # one writer per folder, from here to the end
+        _, res = run_case(case, keep=True, progress=args.progress, setup=setup, errors="raise")
+        report = result_json(res, case_metrics(case, res), wall_time_total_s=time.perf_counter() - t_start,
+                             argv=list(sys.argv))  # the process's command line (the console script's, if run from it)
+        with _io.ResultSet(out, argument="--out", kind="simulate") as rs:
+            res.to_npz(rs.path("result.npz"))
+            rs.write_json("metrics.json", report)
     for stale in rs.removed:
         print(f"flexjoint simulate: removed {stale} (a file of an earlier run in --out that this "
               "run does not write)", file=sys.stderr)
