@@ -8,13 +8,25 @@ Writes to ``--out DIR``: ``results/`` (Parquet parts, one per batch; ``pandas.re
 pair written as one set as it finishes, before its row). Ctrl-C keeps every finished case;
 ``--resume`` then runs only the missing ones.
 
-Exit codes: 0 every case ran (a diverged run is a result, not a failure); 3 some case raised
-(its row has status "error"); 1 bad input; 130 interrupted.
+Before any work every input is checked (the spec, its size, every robot, --out and the files the
+sweep writes there: no folder or dead symlink where a file goes, nothing foreign in
+``results/``); then the folder's lock is taken (:class:`flexjoint._io.OutputLock`: a second
+sweep, simulate or reproduce on the same folder is refused at once, exit 2), the folder's spec
+and results are checked against this one, the executor is made (a scheduler that cannot be
+reached is refused), and only then ``spec.toml`` is written. The summary files and figures are
+written at the end as one set (:class:`flexjoint._io.ResultSet`). A case whose worker process
+died is run again (:mod:`flexjoint.experiments.executors`), then stored as an error row "worker
+lost: …", which ``--resume`` runs again.
+
+Exit codes: 0 every case ran (a diverged run is a result, not a failure); 3 some case raised or
+lost its worker (its row has status "error"; one line on stderr says so, also with --quiet);
+1 bad input; 2 --out is busy (another run holds its lock); 130 interrupted.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -62,59 +74,121 @@ def _spec(args):
     if (args.spec is None) == (args.study is None):
         raise InvalidArgument("SPEC", "give a spec file or --study NAME (exactly one)")
     path = args.spec if args.spec is not None else studies.study_path(args.study)
-    spec, text = sp.load_spec(path)
+    spec, text, plan = sp.load_plan(path)
     studies.check_study(spec)
-    plan = sp.plan_from_spec(spec)
-    plan_columns(plan)  # loads every robot once: an unloadable robot is reported before anything is written
-    return spec, text, plan
+    cols = plan_columns(plan)  # loads every robot once: an unloadable robot is reported before anything is written
+    return spec, text, plan, cols
+
+
+#: The files a sweep writes at the top of --out (besides results/ and cases/).
+OUTPUTS = ("spec.toml", "summary.csv", "summary.md", "iae.png")
+
+
+def _outputs(spec: dict) -> list[str]:
+    """Every file name the sweep of ``spec`` writes in --out (the study's table and figure too)."""
+    from ..experiments import studies
+
+    name = spec.get("study", {}).get("name")
+    extra = [] if name is None else [f"{name}.csv", *studies.FIGURES.get(name, ())]
+    return [*OUTPUTS, *extra]
+
+
+def _check_out(args, spec: dict) -> Path:
+    """--out before any work: a folder that can be written, no folder or dead link where a file
+    goes, ``results``/``cases`` folders if they exist."""
+    from .._io import check_output_dir
+    from ..errors import OutputPathError
+
+    out = check_output_dir(args.out, "--out", names=_outputs(spec))
+    for sub in ("results", "cases"):
+        p = out / sub
+        if os.path.lexists(p) and not p.is_dir():
+            raise OutputPathError(f"--out {args.out}: {sub} there is not a folder, but the sweep keeps its "
+                                  f"{'results' if sub == 'results' else '--keep-results files'} in it; remove it "
+                                  "or choose another folder")
+    return Path(args.out)
+
+
+def _check_resume(args, out: Path, text: str) -> None:
+    """With --resume, the spec must be the one the folder's results came from."""
+    from ..errors import InvalidArgument, ResultFileError
+
+    old = out / "spec.toml"
+    if not (args.resume and old.is_file()):
+        return
+    try:
+        same = old.read_bytes() == text.encode("utf-8")
+    except OSError as exc:
+        raise ResultFileError(f"{old}: cannot read ({exc.strerror})") from None
+    if not same:
+        raise InvalidArgument("--resume", f"{old} differs from this spec: resume with the same spec, or use "
+                                          "another --out")
 
 
 def run(args: argparse.Namespace) -> int:
-    """Validate, run, render, write; returns the exit code."""
-    from .._io import atomic_write
-    from ..errors import EXIT_INTERRUPTED, EXIT_OK, EXIT_RUN_FAILED, InvalidArgument, OutputPathError
-    from ..experiments import collect, make_executor
-    from ..experiments import studies
-    from ..plots import save_figure
+    """Validate, lock, run, render, write; returns the exit code."""
+    from .._io import OutputLock
 
     t0 = time.perf_counter()
-    spec, text, plan = _spec(args)
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise OutputPathError(f"--out {out}: exists and is not a folder")
-    old = out / "spec.toml"
-    if args.resume and old.exists() and old.read_text(encoding="utf-8") != text:
-        raise InvalidArgument("--resume", f"{old} differs from this spec: resume with the same spec, or use another --out")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputPathError(f"--out {out}: cannot create ({exc.strerror})") from None
-    atomic_write(old, text)
+    spec, text, plan, cols = _spec(args)
+    out = _check_out(args, spec)
+    with OutputLock(out, "--out"):  # one writer per folder, from here to the end
+        return _locked(args, spec, text, plan, cols, out, t0)
+
+
+def _locked(args, spec, text, plan, cols, out: Path, t0: float) -> int:
+    """The checks that need the lock (the folder's spec and results, the scheduler), then
+    spec.toml, the run and the summary."""
+    from .._io import atomic_write
+    from ..errors import EXIT_INTERRUPTED
+    from ..experiments import collect, make_executor, open_store, read_results
+
+    _check_resume(args, out, text)
+    open_store(out / "results", cols, resume=args.resume)  # its columns, nothing foreign, empty unless --resume
     say = (lambda s: None) if args.quiet else (lambda s: print(s, file=sys.stderr, flush=True))
     executor = make_executor(args.workers, args.scheduler, args.dask_local)
-    say(f"flexjoint sweep: {len(plan)} cases on {executor.describe()} → {out}/results/")
     try:
+        say(f"flexjoint sweep: {len(plan)} cases on {executor.describe()} → {out}/results/")
+        old = out / "spec.toml"
+        if not (old.is_file() and old.read_bytes() == text.encode("utf-8")):
+            atomic_write(old, text)
         rs = collect(plan, executor, store=out / "results", resume=args.resume, progress=not args.quiet,
                      batch_rows=args.batch, results_dir=out / "cases" if args.keep_results else None)
     except KeyboardInterrupt:
-        from ..experiments import read_results
-
         t = read_results(out / "results")
         print(f"flexjoint sweep: interrupted; {0 if t is None else len(t)} of {len(plan)} cases are stored in "
               f"{out}/results/; rerun with --resume to run the rest", file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
         executor.close()
+    return _summarise(args, spec, plan, rs, out, t0, say)
+
+
+def _summarise(args, spec, plan, rs, out: Path, t0: float, say) -> int:
+    """Render the table and write summary.csv, summary.md, the study's files and figures as one
+    set; the exit code (3 when a case failed: said even with --quiet)."""
+    from .._io import ResultSet
+    from ..errors import EXIT_OK, EXIT_RUN_FAILED
+    from ..experiments import studies
+    from ..experiments.store import is_lost
+
     table = rs.table
     md, figs, extra = studies.render(table, spec.get("study", {}))
-    atomic_write(out / "summary.csv", table.to_csv(index=False))
-    atomic_write(out / "summary.md", f"# flexjoint sweep: {plan.name}\n\n{len(table)} cases on {rs.executor}.\n\n{md}")
-    if extra is not None:
-        atomic_write(out / f"{spec['study']['name']}.csv", extra.to_csv(index=False))
-    for name, fig in figs.items():
-        save_figure(fig, out / name)
+    with ResultSet(out, argument="--out", kind="sweep") as result:
+        result.write_text("summary.csv", table.to_csv(index=False))
+        result.write_text("summary.md", f"# flexjoint sweep: {plan.name}\n\n{len(table)} cases on {rs.executor}.\n\n{md}")
+        if extra is not None:
+            result.write_text(f"{spec['study']['name']}.csv", extra.to_csv(index=False))
+        for name, fig in figs.items():
+            result.save_figure(name, fig, format="png", dpi=110)
     counts = table["status"].map(lambda s: s.split(" ")[0]).value_counts().to_dict()
     say(f"flexjoint sweep: {len(table)} cases ({', '.join(f'{v} {k}' for k, v in counts.items())}) in "
         f"{time.perf_counter() - t0:.1f} s; wrote {out}/summary.csv, summary.md, spec.toml, "
         + ", ".join(figs))
-    return EXIT_RUN_FAILED if (table["status"] == "error").any() else EXIT_OK
+    failed = table[table["status"] == "error"]
+    if failed.empty:
+        return EXIT_OK
+    lost = sum(is_lost(s, e) for s, e in zip(failed["status"], failed["error"]))
+    print(f"flexjoint sweep: error: {len(failed)} of {len(table)} cases failed ({lost} of them because their "
+          f"worker was lost: --resume runs those again); first: {failed['error'].iloc[0]}", file=sys.stderr)
+    return EXIT_RUN_FAILED

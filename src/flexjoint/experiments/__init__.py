@@ -15,13 +15,13 @@
 
 from ..columns import column
 from .case import CASE_FIELDS, Case, Plan
-from .engine import RunSet, collect, execute, plan_columns, write_case_result
+from .engine import RunSet, collect, execute, open_store, plan_columns, write_case_result
 from .executors import DaskExecutor, Executor, LocalExecutor, make_executor
 from .run import Setup, build, case_metrics, result_json, robot_for, run_case
 from .store import ResultStore, read_results
 
 __all__ = [
-    "Case", "Plan", "CASE_FIELDS", "RunSet", "collect", "execute", "plan_columns", "Executor",
+    "Case", "Plan", "CASE_FIELDS", "RunSet", "collect", "execute", "open_store", "plan_columns", "Executor",
     "LocalExecutor", "DaskExecutor", "make_executor", "run_case", "build", "Setup", "case_metrics",
     "result_json", "robot_for", "write_case_result", "column", "ResultStore", "read_results",
 ]

@@ -27,7 +27,7 @@ from .executors import Executor, LocalExecutor
 from .run import case_metrics, result_json, robot_for
 from .store import ResultStore, table_columns, table_row
 
-__all__ = ["RunSet", "execute", "collect", "plan_columns", "write_case_result"]
+__all__ = ["RunSet", "execute", "collect", "plan_columns", "write_case_result", "open_store"]
 
 
 @dataclass(frozen=True)
@@ -86,6 +86,27 @@ def write_case_result(folder: str | os.PathLike, case: Case, result) -> Path:
     return where
 
 
+def open_store(store: str | os.PathLike, cols: list[str], *, resume: bool = False,
+               batch_rows: int = 16) -> ResultStore:
+    """The :class:`ResultStore` of a ``results/`` folder, checked before any work (creates
+    nothing): its parts have these columns, nothing foreign is in it, and it is empty unless
+    ``resume``.
+
+    Raises
+    ------
+    InvalidArgument
+        Results there and no ``resume`` (naming ``--out``).
+    ResultFileError, OutputPathError
+        Parts of another spec, a foreign file, a file where the folder goes.
+    """
+    st = ResultStore(store, cols, batch_rows=batch_rows)
+    done = st.case_ids()
+    if done and not resume:
+        raise InvalidArgument("--out", f"{store} already holds {len(done)} results; pass --resume to "
+                                       "run only the missing cases, or choose another folder")
+    return st
+
+
 def _check_call(plan: Any, executor: Any) -> None:
     """The documented argument types of :func:`collect` / :func:`execute`."""
     if not isinstance(plan, Plan):
@@ -110,8 +131,9 @@ def collect(plan: Plan, executor: Executor | None = None, *, store: str | None =
         A ``results/`` folder: rows are appended there as Parquet parts as cases finish, and the
         returned table is read back from it (so it includes earlier runs with ``resume``).
     resume : bool
-        Skip the cases whose ``case_id`` is already in ``store``; without it a non-empty store is
-        an error (nothing is overwritten).
+        Skip the cases whose ``case_id`` is already in ``store`` (the error rows of cases whose
+        worker was lost are dropped first and those cases run again); without it a non-empty
+        store is an error (nothing is overwritten).
     keep : bool
         Keep the full SimulationResult of every case run here (memory: ~25 MB per 50 s run of the
         two-link at 1 ms logging).
@@ -135,14 +157,12 @@ def collect(plan: Plan, executor: Executor | None = None, *, store: str | None =
 
     _check_call(plan, executor)
     cols = plan_columns(plan)
-    st = ResultStore(store, cols, batch_rows=batch_rows) if store is not None else None
+    st = open_store(store, cols, resume=resume, batch_rows=batch_rows) if store is not None else None
     todo = plan
     if st is not None:
-        done = st.case_ids()
-        if done and not resume:
-            raise InvalidArgument("--out", f"{store} already holds {len(done)} results; pass --resume to "
-                                           "run only the missing cases, or choose another folder")
-        todo = plan.without(done)
+        if resume:
+            st.drop_lost()  # cases whose worker was lost have no result: they run again
+        todo = plan.without(st.case_ids())
     ex = executor if executor is not None else LocalExecutor()
     rows: dict[str, dict] = {}
     results: dict[str, Any] = {}

@@ -4,6 +4,18 @@ of worker processes on loopback). Both run the same case function
 (:func:`flexjoint.experiments.run.run_case`) and stream ``(row, result)`` pairs back as cases
 finish, in completion order.
 
+Lost workers are not results. A case whose worker process died (the pool's
+``BrokenProcessPool``: killed, out of memory, a crash in compiled code) is run again in a new
+pool, alone, up to :data:`MAX_ATTEMPTS` times in all; Dask reschedules a case whose worker was
+lost itself (``distributed.scheduler.allowed-failures``). A case that still has no result then is
+an error row whose message begins with :data:`~flexjoint.experiments.store.WORKER_LOST`, which
+``--resume`` runs again. A case whose own run raised is an error row of
+:func:`~flexjoint.experiments.run.run_case` and stays one.
+
+Worker processes ignore SIGINT (the main process handles Ctrl-C and stops them) and end when the
+main process is gone, however it ended (SIGKILL included): a watchdog thread in each compares
+``os.getppid()`` with the main process's pid (:func:`watch_parent`).
+
 Batching hook: an executor receives the whole list of cases; a future version can group cases
 that share a robot and a scheme into one ensemble call of the simulator inside a worker, and
 still yield one row per case.
@@ -11,15 +23,64 @@ still yield one row per case.
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import os
+import re
+import signal
+import threading
+import time
 import uuid
 from typing import Any, Iterator, Sequence
 
 from ..errors import InvalidArgument
 from .case import Case
 from .run import run_case
+from .store import WORKER_LOST
 
-__all__ = ["Executor", "LocalExecutor", "DaskExecutor", "make_executor", "warm_up"]
+__all__ = ["Executor", "LocalExecutor", "DaskExecutor", "make_executor", "warm_up", "watch_parent",
+           "check_address", "MAX_ATTEMPTS"]
+
+#: Runs of a case whose worker process died, in all, before it is an error row ("worker lost").
+MAX_ATTEMPTS = 3
+#: Seconds between two looks of a worker's watchdog at its parent.
+WATCH_PERIOD = 0.5
+
+
+def watch_parent(parent: int, ignore_sigint: bool = True) -> None:
+    """In a worker process: end it (``os._exit``) as soon as its parent ``parent`` is gone (a
+    daemon thread polls ``os.getppid()``; a process whose parent died is re-parented), and
+    ignore SIGINT (the parent handles Ctrl-C). Idempotent; a pool initializer and a Dask worker
+    plugin call it."""
+    if ignore_sigint and threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if getattr(watch_parent, "_started", False):
+        return
+    watch_parent._started = True  # type: ignore[attr-defined]
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(WATCH_PERIOD)
+        os._exit(1)  # the parent is gone: nobody wants this work any more
+
+    threading.Thread(target=watch, name="flexjoint-parent-watchdog", daemon=True).start()
+
+
+#: Exceptions of a Dask future whose case has no result because a worker (or the scheduler) was lost.
+_DASK_LOST = ("KilledWorker", "FutureCancelledError", "CancelledError", "CommClosedError")
+
+
+def _allowed_failures() -> int:
+    import dask
+
+    return int(dask.config.get("distributed.scheduler.allowed-failures", 3))
+
+
+def _lost_row(case: Case, exc: BaseException, attempts: int) -> dict[str, Any]:
+    return {"case_id": case.case_id, "status": "error",
+            "error": f"{WORKER_LOST}: the worker process running this case died {attempts} time"
+                     f"{'s' if attempts > 1 else ''} ({type(exc).__name__}: {exc}); --resume runs it again",
+            "wall_time_s": float("nan")}
 
 
 def warm_up(case: Case) -> None:
@@ -81,27 +142,73 @@ class LocalExecutor(Executor):
                 row, res = run_case(c, keep=True)
                 yield c, row, res if keep else None
             return
+        warm_up(cases[0])
+        finished = False
+        try:
+            yield from self._pooled(cases, keep)
+            finished = True
+        finally:
+            self.close(terminate=not finished)
+
+    def _new_pool(self, n: int):
         import concurrent.futures as cf
         import multiprocessing as mp
 
-        warm_up(cases[0])
-        self._pool = cf.ProcessPoolExecutor(max_workers=min(self.workers, len(cases)),
-                                            mp_context=mp.get_context("spawn"))
-        finished = False
-        try:
-            futs = {self._pool.submit(run_case, c, keep): c for c in cases}
-            for fut in cf.as_completed(futs):
-                c = futs.pop(fut)
+        self.close(terminate=True)
+        self._pool = cf.ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"),
+                                            initializer=watch_parent, initargs=(os.getpid(),))
+        return self._pool
+
+    def _pooled(self, cases: list[Case], keep: bool):
+        """At most ``workers`` cases in flight (so a dead worker is charged to the cases that were
+        running); a case charged once is retried alone in a new pool."""
+        import concurrent.futures as cf
+        from concurrent.futures.process import BrokenProcessPool
+
+        queue, retry = list(cases), []
+        attempts = {c.case_id: 0 for c in cases}
+        size = min(self.workers, len(cases))
+        pool, running = self._new_pool(size), {}
+        while queue or retry or running:
+            try:
+                while queue and not retry and len(running) < self.workers \
+                        and not any(attempts[c.case_id] for c in running.values()):
+                    fut = pool.submit(run_case, queue[0], keep)
+                    running[fut] = queue.pop(0)
+                if retry and not running:
+                    fut = pool.submit(run_case, retry[0], keep)
+                    running[fut] = retry.pop(0)
+            except BrokenProcessPool:  # a worker died while idle: nothing was lost, start again
+                lost, running = list(running.values()), {}
+                retry[:0] = [c for c in lost if attempts[c.case_id]]
+                queue[:0] = [c for c in lost if not attempts[c.case_id]]
+                pool = self._new_pool(size)
+                continue
+            done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+            died: list[tuple[Case, BaseException]] = []
+            for fut in done:
+                c = running.pop(fut)
                 try:
                     out = fut.result()
-                except Exception as exc:  # a worker that died: the case is an error row
+                except BrokenProcessPool as exc:
+                    died.append((c, exc))
+                    continue
+                except Exception as exc:  # the result could not come back: an error row
                     yield c, _error_row(c, exc), None
                     continue
                 row, res = out if keep else (out, None)
                 yield c, row, res
-            finished = True
-        finally:
-            self.close(terminate=not finished)
+            if not died:
+                continue
+            died += [(c, died[0][1]) for c in running.values()]  # in flight: they died with the pool
+            running = {}
+            for c, exc in died:
+                attempts[c.case_id] += 1
+                if attempts[c.case_id] >= MAX_ATTEMPTS:
+                    yield c, _lost_row(c, exc, attempts[c.case_id]), None
+                else:
+                    retry.append(c)
+            pool = self._new_pool(size)
 
     def close(self, terminate: bool = False) -> None:
         """Shut the pool down; with ``terminate`` (an interrupted run) stop the running cases too
@@ -114,12 +221,101 @@ class LocalExecutor(Executor):
             self._pool = None
 
 
+#: Scheduler addresses :class:`DaskExecutor` accepts: ``[tcp://|tls://]HOST:PORT``.
+_ADDRESS = re.compile(r"^(?:(?P<scheme>[A-Za-z][A-Za-z0-9+.-]*)://)?(?P<host>\[[0-9A-Fa-f:.]+\]|[^\s:/\[\]]+)"
+                      r"(?::(?P<port>[^\s:/]*))?$")
+
+
+def check_address(address: Any, argument: str = "--scheduler") -> str:
+    """A Dask scheduler address, ``tcp://HOST:PORT`` (``tls://`` too; ``HOST:PORT`` means tcp).
+
+    Raises
+    ------
+    InvalidArgument, InvalidArgumentType
+        Naming ``argument``: not a text, another scheme (``http://`` is a dashboard, not a
+        scheduler), no host, no port or a port outside 1…65535.
+    """
+    from ..errors import InvalidArgumentType
+
+    if not isinstance(address, str):
+        raise InvalidArgumentType(argument, f"expected a scheduler address tcp://HOST:PORT, got {address!r}")
+    m = _ADDRESS.match(address.strip())
+    want = "expected tcp://HOST:PORT (e.g. tcp://127.0.0.1:8786)"
+    if m is None:
+        raise InvalidArgument(argument, f"{want}, got {address!r}")
+    scheme, port = (m["scheme"] or "tcp").lower(), m["port"]
+    if scheme not in ("tcp", "tls"):
+        raise InvalidArgument(argument, f"unknown address scheme {scheme!r} in {address!r}: {want} (a Dask "
+                                        "scheduler speaks tcp or tls; http:// is its dashboard)")
+    if port is None or port == "":
+        raise InvalidArgument(argument, f"no port in {address!r}: {want}")
+    if not port.isdigit() or not 1 <= int(port) <= 65535:
+        raise InvalidArgument(argument, f"port {port!r} in {address!r} is not an integer in 1…65535: {want}")
+    return f"{scheme}://{m['host']}:{int(port)}"
+
+
+def _connect(address: str, timeout: float):
+    """A ``distributed.Client`` on ``address``, or InvalidArgument naming ``--scheduler`` within
+    ``timeout`` (+ a few seconds) whatever listens there: the client is made on a helper thread,
+    so a server that accepts and never answers (an HTTP server) cannot hold the command."""
+    from distributed import Client
+
+    box: dict[str, Any] = {}
+
+    def connect() -> None:
+        try:
+            box["client"] = Client(address, timeout=timeout)
+        except BaseException as exc:  # noqa: BLE001 - handed to the caller
+            box["error"] = exc
+
+    t = threading.Thread(target=connect, name="flexjoint-dask-connect", daemon=True)
+    t.start()
+    t.join(timeout + 2.0)
+    if "client" in box:
+        return box["client"]
+    exc = box.get("error")
+    why = f"{type(exc).__name__}: {exc}" if exc is not None else f"no answer within {timeout:g} s"
+    raise InvalidArgument("--scheduler", f"cannot reach a Dask scheduler at {address} ({why}); is a scheduler "
+                                         "listening there (not its dashboard or another server)?")
+
+
+def _parent_watch(parent: int):
+    """A Dask worker plugin that runs :func:`watch_parent` in every worker of a LocalCluster,
+    also in the ones its nannies restart (made here: ``distributed`` is optional)."""
+    from distributed import WorkerPlugin
+
+    class ParentWatch(WorkerPlugin):
+        name = "flexjoint-parent-watch"
+
+        def setup(self, worker: Any) -> None:
+            watch_parent(parent, ignore_sigint=False)
+
+    return ParentWatch()
+
+
+@contextlib.contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """SIGINT ignored while processes are started, so they inherit "ignore" (Ctrl-C goes to the
+    whole process group; the main process alone handles it)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
 class DaskExecutor(Executor):
     """Dask ``distributed``: join the scheduler at ``address`` (``tcp://HOST:PORT``), or start a
     ``LocalCluster(n_workers, processes=True, threads_per_worker=1)`` on 127.0.0.1 (no dashboard).
 
     Tasks that were on a worker that died are rescheduled by the scheduler (up to
-    ``distributed.scheduler.allowed-failures`` times); each case yields exactly one row.
+    ``distributed.scheduler.allowed-failures`` times); each case yields exactly one row, an
+    error row "worker lost: …" (:data:`~flexjoint.experiments.store.WORKER_LOST`) when the
+    scheduler gave up on it. A LocalCluster's processes ignore SIGINT and end with the main
+    process (:func:`watch_parent`).
     """
 
     name = "dask"
@@ -132,19 +328,17 @@ class DaskExecutor(Executor):
             raise InvalidArgument("executor", "give exactly one of a scheduler address or a LocalCluster size")
         self._cluster = None
         if address is not None:
-            if not isinstance(address, str) or "://" not in address and ":" not in address:
-                raise InvalidArgument("--scheduler", f"expected tcp://HOST:PORT, got {address!r}")
-            try:
-                self.client = Client(address, timeout=timeout)
-            except (OSError, TimeoutError) as exc:
-                raise InvalidArgument("--scheduler", f"cannot reach a Dask scheduler at {address}: {exc}") from None
+            address = check_address(address)
+            self.client = _connect(address, timeout)
             self.address = address
         else:
             if isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1:
                 raise InvalidArgument("--dask-local", f"must be an integer ≥ 1, got {n_workers!r}")
-            self._cluster = LocalCluster(n_workers=n_workers, processes=True, threads_per_worker=1,
-                                         dashboard_address=None, host="127.0.0.1")
-            self.client = Client(self._cluster)
+            with _sigint_ignored():
+                self._cluster = LocalCluster(n_workers=n_workers, processes=True, threads_per_worker=1,
+                                             dashboard_address=None, host="127.0.0.1", silence_logs=logging.ERROR)
+                self.client = Client(self._cluster)
+                self.client.register_plugin(_parent_watch(os.getpid()))
             self.address = self._cluster.scheduler_address
         self.n_workers = n_workers
 
@@ -173,8 +367,9 @@ class DaskExecutor(Executor):
                 c = by_key[fut.key]
                 try:
                     out = fut.result()
-                except Exception as exc:  # e.g. KilledWorker after too many worker deaths
-                    yield c, _error_row(c, exc), None
+                except Exception as exc:  # KilledWorker: the scheduler gave up after worker deaths
+                    lost = type(exc).__name__ in _DASK_LOST
+                    yield c, (_lost_row(c, exc, 1 + _allowed_failures()) if lost else _error_row(c, exc)), None
                     continue
                 finally:
                     fut.release()

@@ -7,7 +7,9 @@ everything its run needs (a :class:`Setup`), and :func:`run_case` runs it — th
 It is pure: the row depends only on the case (``wall_time_s`` aside), so every executor, in any
 process, gives the same numbers. Robots are loaded once per process (a cache keyed by the case's
 robot fields). A case that raises becomes a row with ``status = "error"`` and the message in
-``error``; it never takes a sweep down.
+``error``; it never takes a sweep down. An interrupt is never a row: a SIGINT/SIGTERM received
+while a case runs ends it with ``KeyboardInterrupt`` whatever exception it came out as
+(:func:`flexjoint._io.interrupt_count`).
 
 The row: ``case_id``, ``status``, ``error``, the metric columns of
 :meth:`flexjoint.metrics.RunMetrics.row` (named by :mod:`flexjoint.columns`: ``iae_<w>_q<j>``,
@@ -222,6 +224,18 @@ def result_json(result: SimulationResult, metrics: RunMetrics, **extra: Any) -> 
             "versions": _io.versions(), "files": {"result": "result.npz"}}
 
 
+def _interrupted(exc: BaseException) -> bool:
+    """Whether a KeyboardInterrupt is in the cause/context chain of ``exc``."""
+    seen: set[int] = set()
+    e: BaseException | None = exc
+    while e is not None and id(e) not in seen:
+        if isinstance(e, KeyboardInterrupt):
+            return True
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    return False
+
+
 def run_case(case: Case, keep: bool = False, *, progress: bool | None = False, setup: Setup | None = None,
              errors: str = "row") -> dict[str, Any] | tuple[dict[str, Any], Any]:
     """Simulate one case; returns its row (and the SimulationResult when ``keep``).
@@ -254,6 +268,7 @@ def run_case(case: Case, keep: bool = False, *, progress: bool | None = False, s
     t0 = time.perf_counter()
     row: dict[str, Any] = {"case_id": case.case_id if isinstance(case, Case) else ""}
     result = None
+    interrupts = _io.interrupt_count()
     try:
         s = setup if setup is not None else build(case)
         result = simulate(s.robot, s.controller, s.scenario, observer=s.observer, dt=case.dt, start=case.start,
@@ -266,6 +281,10 @@ def run_case(case: Case, keep: bool = False, *, progress: bool | None = False, s
     except Exception as exc:  # a failed case is a row, not a crashed sweep
         if errors == "raise":
             raise
+        if _io.interrupt_count() != interrupts or _interrupted(exc):
+            # SIGINT/SIGTERM during the case, come out as another exception (a SystemError of a
+            # compiled call, an error a library wrapped it in): an interrupt, never a row
+            raise KeyboardInterrupt(f"interrupted during case {row['case_id']}") from exc
         tb = traceback.extract_tb(exc.__traceback__)
         where = f" ({tb[-1].filename.rsplit('/', 1)[-1]}:{tb[-1].lineno})" if tb else ""
         row.update(status="error", error=f"{type(exc).__name__}: {exc}{where}")

@@ -30,7 +30,10 @@ an unknown study is one :class:`~flexjoint.errors.InvalidArgument` (or
     name = "montecarlo"           # robustness, montecarlo or tuning
 
 The plan is schemes × grid points × random draws; every scheme and grid point sees the same draws
-(common random numbers), so schemes are compared on the same plants.
+(common random numbers), so schemes are compared on the same plants. Its size is counted from the
+spec before any case is made (:func:`plan_size`) and refused above :data:`MAX_CASES` (split such a
+study into several specs, each a slice of one [grid] list or of the draws, with its own --out);
+the grid points are generated one at a time.
 """
 
 from __future__ import annotations
@@ -39,7 +42,7 @@ import itertools
 import math
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import numpy as np
 
@@ -52,7 +55,13 @@ try:  # Python ≥ 3.11
 except ModuleNotFoundError:  # pragma: no cover - Python 3.10
     import tomli as _toml
 
-__all__ = ["load_spec", "parse_spec", "plan_from_spec", "GRID_KEYS", "RANDOM_KEYS", "TOP_KEYS"]
+__all__ = ["load_spec", "load_plan", "parse_spec", "plan_from_spec", "plan_size", "GRID_KEYS", "RANDOM_KEYS",
+           "TOP_KEYS", "MAX_CASES"]
+
+#: The largest plan a spec may describe (cases): above it the spec is refused before any case is
+#: made. At ~0.1 ms to make and check a case and ≥ 0.1 s to run one, 10⁵ cases are hours of
+#: compute; split a larger study into several specs (one slice of a [grid] list each).
+MAX_CASES = 100_000
 
 #: The spec's own key for the input-gain ratio r = α/α0, set through the motor inertia (J0/r).
 INPUT_GAIN = "input_gain_scale"
@@ -151,9 +160,38 @@ def _check_random(rnd: dict[str, Any], grid: dict[str, Any], top: dict[str, Any]
                                                  "either constant, swept or drawn")
 
 
-def parse_spec(spec: dict[str, Any], *, source: str = "spec") -> dict[str, Any]:
+def plan_size(spec: dict[str, Any]) -> int:
+    """The number of cases a checked spec describes (schemes × grid points × draws), counted
+    without making any."""
+    schemes = spec.get("scheme", "csmc")
+    n = len(schemes) if isinstance(schemes, list) else 1
+    for vals in spec.get("grid", {}).values():
+        n *= len(vals)
+    return n * int(spec.get("random", {}).get("n", 1) or 1)
+
+
+def _check_size(spec: dict[str, Any]) -> None:
+    n = plan_size(spec)
+    if n <= MAX_CASES:
+        return
+    grid = spec.get("grid", {})
+    sizes = {f"grid.{k}": len(v) for k, v in grid.items()}
+    if spec.get("random"):
+        sizes["random.n"] = int(spec["random"]["n"])
+    if isinstance(spec.get("scheme"), list):
+        sizes["scheme"] = len(spec["scheme"])
+    key = max(sizes, key=sizes.get) if sizes else "grid"
+    raise InvalidArgument(key, f"the spec describes {n:,} cases (schemes × grid × draws), more than one sweep "
+                               f"takes ({MAX_CASES:,}); split it into several specs, each with a slice of {key} "
+                               "and its own --out")
+
+
+def parse_spec(spec: dict[str, Any], *, source: str = "spec", cases: bool = True) -> dict[str, Any]:
     """Validate a spec mapping; returns it normalised (``scheme`` a list, ``grid``/``random``
-    dicts, ``study`` a dict). Raises InvalidArgument / InvalidArgumentType naming the key."""
+    dicts, ``study`` a dict). Raises InvalidArgument / InvalidArgumentType naming the key.
+
+    ``cases=False`` skips making every case (:func:`plan_from_spec` makes and checks them; for a
+    caller that builds the plan next anyway, :func:`load_plan`)."""
     if not isinstance(spec, dict):
         raise InvalidArgumentType(source, "a spec is a TOML table of keys")
     _unknown("", spec, TOP_KEYS)
@@ -167,12 +205,20 @@ def parse_spec(spec: dict[str, Any], *, source: str = "spec") -> dict[str, Any]:
     out = dict(spec)
     out["scheme"] = spec["scheme"] if isinstance(spec.get("scheme"), list) else [spec.get("scheme", "csmc")]
     out["grid"], out["random"], out["study"] = grid, rnd, study
-    plan_from_spec(out)  # every case constructs (the rules between fields, defaults resolved)
+    _check_size(out)
+    if cases:
+        for _ in _cases(out):  # every case constructs (the rules between fields, defaults resolved)
+            pass
     return out
 
 
-def load_spec(path: str | os.PathLike) -> tuple[dict[str, Any], str]:
-    """Read and validate a spec file; returns ``(spec, text)``."""
+def load_spec(path: str | os.PathLike, *, cases: bool = True) -> tuple[dict[str, Any], str]:
+    """Read and validate a spec file; returns ``(spec, text)`` (``cases``: as :func:`parse_spec`).
+
+    Raises
+    ------
+    InvalidArgument, InvalidArgumentType
+        Naming ``SPEC`` and the file (missing, unreadable, not UTF-8, not TOML), or the key."""
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
@@ -180,13 +226,19 @@ def load_spec(path: str | os.PathLike) -> tuple[dict[str, Any], str]:
         raise InvalidArgument("SPEC", f"{p}: no such file") from None
     except UnicodeDecodeError as exc:
         raise InvalidArgument("SPEC", f"{p}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-    except OSError as exc:
+    except OSError as exc:  # a folder, no permission
         raise InvalidArgument("SPEC", f"{p}: cannot read ({exc.strerror})") from None
     try:
         data = _toml.loads(text)
     except _toml.TOMLDecodeError as exc:
         raise InvalidArgument("SPEC", f"{p}: not valid TOML ({exc})") from None
-    return parse_spec(data, source=str(p)), text
+    return parse_spec(data, source=str(p), cases=cases), text
+
+
+def load_plan(path: str | os.PathLike) -> tuple[dict[str, Any], str, Plan]:
+    """Read and validate a spec file and make its plan, each case once: ``(spec, text, plan)``."""
+    spec, text = load_spec(path, cases=False)
+    return spec, text, plan_from_spec(spec)
 
 
 def _draws(rnd: dict[str, Any]) -> list[dict[str, float]]:
@@ -205,9 +257,8 @@ def _field(key: str, value: Any) -> tuple[str, Any]:
     return key, value
 
 
-def plan_from_spec(spec: dict[str, Any]) -> Plan:
-    """The plan of a validated spec: schemes × grid × random draws; each case's errors name the
-    spec key that set the field."""
+def _cases(spec: dict[str, Any]) -> Iterator[Case]:
+    """The cases of a validated spec, generated lazily in plan order."""
     base: dict[str, Any] = {}
     names: dict[str, str] = {}
     for k, v in spec.items():
@@ -219,11 +270,22 @@ def plan_from_spec(spec: dict[str, Any]) -> Plan:
     names.update({_field(k, 1.0)[0]: f"random.{k}" for k in spec.get("random", {}) if k not in ("n", "seed")})
     schemes = spec["scheme"] if isinstance(spec.get("scheme"), list) else [spec.get("scheme", "csmc")]
     gkeys = list(grid)
-    cases = []
     for scheme in schemes:
-        for point in itertools.product(*(grid[k] for k in gkeys)):
+        for point in itertools.product(*(grid[k] for k in gkeys)):  # one grid point at a time
             for draw in draws:
                 kw = dict(base, scheme=scheme)
                 kw.update(_field(k, v) for k, v in [*zip(gkeys, point), *draw.items()])
-                cases.append(Case.named(kw, names))
-    return Plan.of(cases, name=str(spec.get("name") or spec.get("study", {}).get("name") or "sweep"))
+                yield Case.named(kw, names)
+
+
+def plan_from_spec(spec: dict[str, Any]) -> Plan:
+    """The plan of a validated spec: schemes × grid × random draws; each case's errors name the
+    spec key that set the field.
+
+    Raises
+    ------
+    InvalidArgument
+        The plan would hold more than :data:`MAX_CASES` cases (counted first), or a case the
+        rules between fields refuse (naming the key)."""
+    _check_size(spec)
+    return Plan.of(_cases(spec), name=str(spec.get("name") or spec.get("study", {}).get("name") or "sweep"))

@@ -28,11 +28,14 @@ from ..errors import InvalidArgument
 from .case import Case
 from .run import robot_for
 
-__all__ = ["STUDIES", "STUDY_KEYS", "study_path", "check_study", "render", "total_iae",
+__all__ = ["STUDIES", "FIGURES", "STUDY_KEYS", "study_path", "check_study", "render", "total_iae",
            "robustness_boundary", "stable"]
 
 #: Shipped study names → spec file in ``flexjoint/studies/``.
 STUDIES = {"robustness": "robustness.toml", "montecarlo": "montecarlo.toml", "tuning": "tuning.toml"}
+#: The figures each study's renderer draws besides the generic ``iae.png`` (checked in --out
+#: before a sweep runs: none of them may be a folder there).
+FIGURES = {"robustness": ("robustness.png",), "montecarlo": ("montecarlo_iae.png",), "tuning": ("tuning.png",)}
 #: Keys of a spec's [study] table.
 STUDY_KEYS = ("name", "stable_error", "quantiles")
 
