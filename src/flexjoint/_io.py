@@ -52,6 +52,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import fcntl
+import functools
 import hashlib
 import json
 import math
@@ -142,13 +143,10 @@ def _raise_terminated(signum: int, frame: Any) -> None:
     raise Terminated(signum)
 
 
-_previous_unraisable = sys.unraisablehook
-
-
-def _redeliver_dropped(unraisable: Any) -> None:
-    """``sys.unraisablehook``: an interrupt raised where Python cannot propagate it (a gc
-    callback, a ``__del__``) is sent again to the main thread shortly after, so it is never
-    swallowed; everything else goes to the previous hook."""
+def _redeliver_dropped(previous: Any, unraisable: Any) -> None:
+    """``sys.unraisablehook`` while :func:`signals_as_exceptions` is active: an interrupt raised
+    where Python cannot propagate it (a gc callback, a ``__del__``) is sent again to the main
+    thread shortly after, so it is never swallowed; everything else goes to ``previous``."""
     exc = getattr(unraisable, "exc_value", None)
     if isinstance(exc, Terminated) and signal.getsignal(exc.signum) is _raise_terminated:
         main = threading.main_thread().ident
@@ -156,7 +154,7 @@ def _redeliver_dropped(unraisable: Any) -> None:
         timer.daemon = True
         timer.start()
         return
-    _previous_unraisable(unraisable)
+    previous(unraisable)
 
 
 _HANDLED = (signal.SIGINT, signal.SIGTERM)
@@ -177,8 +175,8 @@ def signals_as_exceptions(force: bool = False) -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    if sys.unraisablehook is not _redeliver_dropped:
-        sys.unraisablehook = _redeliver_dropped
+    hook = sys.unraisablehook
+    sys.unraisablehook = functools.partial(_redeliver_dropped, hook)
     saved = {}
     for sig in _HANDLED:
         current = signal.getsignal(sig)
@@ -191,6 +189,7 @@ def signals_as_exceptions(force: bool = False) -> Iterator[None]:
     finally:
         for sig, handler in saved.items():
             signal.signal(sig, handler)
+        sys.unraisablehook = hook
 
 
 @contextlib.contextmanager

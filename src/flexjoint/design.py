@@ -374,6 +374,14 @@ def _modes_at(robot: Any, q: np.ndarray) -> np.ndarray:
     return np.sqrt(np.clip(w2[n:], 0.0, None))
 
 
+#: The largest GPIO order :func:`design` sizes (a :class:`~flexjoint.experiments.Case` takes the
+#: same 1…8): the poles of (s + ω_o)^(m+3) overflow double precision long before m = 100.
+MAX_ORDER = 8
+#: The most configurations :func:`elastic_modes` samples (each is one eigenproblem of M⁻¹K;
+#: 10⁵ take about a minute on the two-link).
+MAX_SAMPLES = 100_000
+
+
 def elastic_modes(robot: Any, q: ArrayLike | None = None, *, samples: int = 64, seed: int = 0) -> ElasticModes:
     r"""Natural frequencies of the arm linearized at ``q``, and their range over the workspace.
 
@@ -403,8 +411,8 @@ def elastic_modes(robot: Any, q: ArrayLike | None = None, *, samples: int = 64, 
     from .scenarios import joint_limits, nominal_configuration
 
     n = int(robot.n)
-    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 0:
-        raise InvalidArgument("samples", f"must be an integer ≥ 0 (configurations), got {samples!r}")
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or not 0 <= samples <= MAX_SAMPLES:
+        raise InvalidArgument("samples", f"must be an integer in 0…{MAX_SAMPLES} (configurations), got {samples!r}")
     if q is None:
         q = nominal_configuration(robot)
     q = np.asarray(q, dtype=float)
@@ -763,16 +771,27 @@ def design(robot: Any, *, scheme: str = "csmc", order: int | None = None, dt: fl
     Returns
     -------
     Design
+
+    Raises
+    ------
+    InvalidArgumentType
+        ``robot`` is not a :class:`~flexjoint.robot.FlexibleJointRobot` (a name: load it first).
+    InvalidArgument
+        A scheme, order, compensation, dt or gain out of range.
     """
-    from .errors import InvalidArgument
+    from .errors import InvalidArgument, InvalidArgumentType
+    from .robot import FlexibleJointRobot
     from .scenarios import arm_scenario
 
+    if not isinstance(robot, FlexibleJointRobot):
+        hint = f" (load it first: flexjoint.load({robot!r}, ...))" if isinstance(robot, str) else ""
+        raise InvalidArgumentType("robot", f"expected a FlexibleJointRobot, got {type(robot).__name__}{hint}")
     rules = rules or DesignRules()
     if scheme not in SCHEMES:
         raise InvalidArgument("scheme", f"must be one of {SCHEMES}, got {scheme!r}")
     m = (5 if scheme == "csmc" else 1) if order is None else order
-    if isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 1:
-        raise InvalidArgument("order", f"must be an integer ≥ 1 (GPIO order m), got {order!r}")
+    if isinstance(m, bool) or not isinstance(m, (int, np.integer)) or not 1 <= m <= MAX_ORDER:
+        raise InvalidArgument("order", f"must be an integer in 1…{MAX_ORDER} (GPIO order m), got {order!r}")
     if compensation not in (None, "model"):
         raise InvalidArgument("compensation", f"must be None or 'model', got {compensation!r}")
     for name, v in (("dt", dt), ("omega_o", omega_o), ("omega_c", omega_c), ("lam", lam)):

@@ -34,6 +34,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from .errors import InvalidArgument
 from .inertias import InertiaNote, inertia_problem
 from .joints import SUPPORTED_JOINT_TYPES, check_supported_joints, revolute_for_continuous
 from .joints import joint_kinds as kinds_of_joints
@@ -128,15 +129,17 @@ def per_joint_array(
 
     Raises
     ------
+    InvalidArgument
+        Not numbers (``"abc"``): the message names the argument.
     ValueError
-        Not numbers, a wrong length, NaN or inf, or a value out of range; the message names the
-        argument, every offending entry and what is valid.
+        A wrong length, NaN or inf, or a value out of range; the message names the argument,
+        every offending entry and what is valid.
     """
     n = len(names)
     try:
         arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{label} must be a number or an array of {n} numbers; got {value!r}") from exc
+    except (TypeError, ValueError):
+        raise InvalidArgument(label, f"must be a number or an array of {n} numbers; got {value!r}") from None
     if arr.ndim == 0:
         arr = np.full(n, float(arr))
     elif arr.shape != (n,):

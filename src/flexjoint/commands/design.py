@@ -27,7 +27,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--scheme", choices=("csmc", "adrc"), default="csmc",
                    help="csmc (GPIO + CSMC, eqs. 12-13) or adrc (ESO + eq. 22) (default: csmc)")
     p.add_argument("--order", type=positive_int, default=None, metavar="M",
-                   help="GPIO order m (default 5 for csmc, 1 for adrc)")
+                   help="GPIO order m in 1…8 (default 5 for csmc, 1 for adrc)")
     p.add_argument("--omega-o", type=positive_float, default=None, metavar="W", help="observer bandwidth [rad/s] to evaluate")
     p.add_argument("--omega-c", type=positive_float, default=None, metavar="W", help="tracking bandwidth [rad/s] to evaluate")
     p.add_argument("--lam", type=positive_float, default=None, metavar="L", help="CSMC gain λ [rad/s⁵] to evaluate")
@@ -35,7 +35,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--compensation", choices=("none", "model"), default="none",
                    help="design for model compensation (R1m instead of R1; default none)")
     p.add_argument("--samples", type=positive_int, default=64, metavar="N",
-                   help="configurations sampled for the mode range (default 64)")
+                   help="configurations sampled for the mode range, 1…100000 (default 64)")
     p.add_argument("--json", action="store_true", help="print the design as JSON")
     p.set_defaults(func=run)
     return p

@@ -71,6 +71,10 @@ def run(args: argparse.Namespace) -> int:
     from .._io import OutputLock, check_output_dir
 
     plants = ("printed", "physical") if args.plant == "both" else (args.plant,)
+    if args.scheduler is not None:
+        from ..experiments.executors import check_address
+
+        check_address(args.scheduler)
     check_output_dir(args.out, "--out", names=_in_the_way(args.out))  # before any run: a file in the way, no permission
     with OutputLock(args.out, "--out"):  # one writer per folder, from here to the end
         return _run(args, plants)

@@ -130,6 +130,10 @@ def run(args: argparse.Namespace) -> int:
     from .._io import OutputLock
 
     t0 = time.perf_counter()
+    if args.scheduler is not None:
+        from ..experiments.executors import check_address
+
+        check_address(args.scheduler)  # its form before anything else; reachable: after the lock
     spec, text, plan, cols = _spec(args)
     out = _check_out(args, spec)
     with OutputLock(out, "--out"):  # one writer per folder, from here to the end
