@@ -280,23 +280,27 @@ def _connect(address: str, timeout: float):
 
 
 def _parent_watch(parent: int):
-    """A Dask worker plugin that runs :func:`watch_parent` in every worker of a LocalCluster,
-    also in the ones its nannies restart (made here: ``distributed`` is optional)."""
+    """A Dask worker plugin that runs :func:`watch_parent` (parent watchdog, SIGINT ignored) in
+    every worker of a LocalCluster, also in the ones its nannies restart (made here:
+    ``distributed`` is optional)."""
     from distributed import WorkerPlugin
 
     class ParentWatch(WorkerPlugin):
         name = "flexjoint-parent-watch"
 
-        def setup(self, worker: Any) -> None:
-            watch_parent(parent, ignore_sigint=False)
+        def setup(self, worker: Any) -> None:  # in the worker process's main thread (its event loop)
+            watch_parent(parent)
 
     return ParentWatch()
 
 
 @contextlib.contextmanager
 def _sigint_ignored() -> Iterator[None]:
-    """SIGINT ignored while processes are started, so they inherit "ignore" (Ctrl-C goes to the
-    whole process group; the main process alone handles it)."""
+    """SIGINT ignored while a LocalCluster starts, so its worker processes start ignoring it (an
+    ignored signal stays ignored across exec, and Python keeps it so): a terminal's Ctrl-C goes
+    to the whole process group and the main process alone must handle it. (A blocked mask is not
+    enough: the workers' start-up unblocks it.) The known cost: a Ctrl-C in these few seconds is
+    lost; workers the nannies restart later are set to ignore it by :func:`_parent_watch`."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -334,11 +338,16 @@ class DaskExecutor(Executor):
         else:
             if isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1:
                 raise InvalidArgument("--dask-local", f"must be an integer ≥ 1, got {n_workers!r}")
-            with _sigint_ignored():
-                self._cluster = LocalCluster(n_workers=n_workers, processes=True, threads_per_worker=1,
-                                             dashboard_address=None, host="127.0.0.1", silence_logs=logging.ERROR)
-                self.client = Client(self._cluster)
-                self.client.register_plugin(_parent_watch(os.getpid()))
+            try:
+                with _sigint_ignored():
+                    self._cluster = LocalCluster(n_workers=n_workers, processes=True, threads_per_worker=1,
+                                                 dashboard_address=None, host="127.0.0.1",
+                                                 silence_logs=logging.ERROR)
+                    self.client = Client(self._cluster)
+                    self.client.register_plugin(_parent_watch(os.getpid()))
+            except BaseException:  # Ctrl-C while it started: no cluster left behind
+                self.close()
+                raise
             self.address = self._cluster.scheduler_address
         self.n_workers = n_workers
 
