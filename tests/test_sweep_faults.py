@@ -234,6 +234,37 @@ def test_cases_whose_worker_always_dies_are_lost_rows_then_resume_runs_them(tmp_
     assert sorted(stored_ids(tmp_path)) == sorted(plan.case_ids)  # the lost rows were replaced
 
 
+@pytest.mark.slow
+def test_a_dask_case_whose_worker_is_lost_is_a_lost_row_then_resume_runs_it(tmp_path):
+    """Dask gives up on a task at once (allowed-failures = 0) when its worker dies: KilledWorker is
+    a "worker lost" row, and --resume's collect runs it again."""
+    dask = pytest.importorskip("dask")
+    pytest.importorskip("distributed")  # its defaults in dask.config before the override below
+    from flexjoint.experiments import DaskExecutor
+
+    plan = _plan(4, duration=20.0)
+    store = str(tmp_path / "results")
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        ex = DaskExecutor(n_workers=1)
+    try:
+        pid = next(iter(ex.worker_pids().values()))
+        killed: list[int] = []
+
+        def kill(case, row):
+            if not killed:
+                os.kill(pid, signal.SIGKILL)
+                killed.append(pid)
+
+        t = collect(plan, ex, store=store, on_row=kill, progress=False).table
+    finally:
+        ex.close()
+    lost = [e for s, e in zip(t["status"], t["error"]) if is_lost(s, e)]
+    assert killed and lost and all("KilledWorker" in e and "died 1 time " in e for e in lost), t["error"]
+    assert sorted(stored_ids(tmp_path)) == sorted(plan.case_ids)
+    t2 = collect(plan, LocalExecutor(1), store=store, resume=True, progress=False).table
+    assert set(t2["status"]) == {"ok"} and sorted(stored_ids(tmp_path)) == sorted(plan.case_ids)
+
+
 def test_a_cases_own_exception_stays_an_error_row_on_resume(tmp_path):
     bad = Case(robot="paper-printed", motor_inertia=(0.1,), variation="paper", duration=0.2)  # true J < 0
     good = _plan(2).cases[0]

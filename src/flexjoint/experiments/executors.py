@@ -350,6 +350,7 @@ class DaskExecutor(Executor):
                 raise
             self.address = self._cluster.scheduler_address
         self.n_workers = n_workers
+        self.allowed_failures = _allowed_failures()  # as the scheduler read it (for the messages)
 
     def describe(self) -> str:
         what = f"LocalCluster of {self.n_workers}" if self._cluster is not None else "cluster"
@@ -378,7 +379,7 @@ class DaskExecutor(Executor):
                     out = fut.result()
                 except Exception as exc:  # KilledWorker: the scheduler gave up after worker deaths
                     lost = type(exc).__name__ in _DASK_LOST
-                    yield c, (_lost_row(c, exc, 1 + _allowed_failures()) if lost else _error_row(c, exc)), None
+                    yield c, (_lost_row(c, exc, 1 + self.allowed_failures) if lost else _error_row(c, exc)), None
                     continue
                 finally:
                     fut.release()
