@@ -377,7 +377,7 @@ def test_interruptible_turns_a_signal_raised_during_a_nogil_call_back_into_the_i
                         raise SystemError("returned a result with an exception set") from exc
                     except SystemError as wrapped:
                         exc = wrapped
-                raise exc from None
+                raise exc  # noqa: B904 (the chain built above is what is tested)
         return call
 
     for depth in (1, 2):
