@@ -38,7 +38,8 @@ Signals
     and staging folders. Every such signal is counted (:func:`interrupt_count`), so code that
     turns exceptions into results (a sweep's error rows) can tell an interrupt that reached it
     in disguise; an interrupt that Python had to drop (raised inside a garbage-collector callback
-    or a ``__del__``: "Exception ignored in …") is delivered again to the main thread. :func:`atomic_open` and :class:`ResultSet` install it for their duration
+    or a ``__del__``: "Exception ignored in …") is delivered again to the main thread.
+    :func:`atomic_open` and :class:`ResultSet` install it for their duration
     when the process still has the default handlers; the command line installs it for the whole
     command.
 

@@ -6,7 +6,8 @@ prismatic joint], on a fixed scale over the run so that a growing deflection is 
 
 The arm is drawn as segments between joint origins (Pinocchio's forward kinematics of the link
 side; the closed-form two-links from their lengths ``l1, l2``), each leaf body ending at the farthest of
-its centre of mass and the frames it carries (a tool frame, the link's end). The view is the plane in which the arm moves most: the two principal
+its centre of mass and the frames it carries (a tool frame, the link's end). The view is the plane
+in which the arm moves most: the two principal
 directions of every drawn point over the run, turned so that the world's ``+z`` points up when it
 lies in that plane. Frames are sampled evenly in time (a time-lapse for long runs); the title gives
 the simulated time.

@@ -20,7 +20,8 @@ arms):
     ``null``) where nothing was derived within the budget.
 ``step_us``
     Wall time per control period of :func:`flexjoint.simulate.simulate` with CSMC (m = 5, the
-    gains of :func:`flexjoint.design.design` for the robot) at dt = 1e-4 s, RK4, from the slope between a short and a long run (the fixed
+    gains of :func:`flexjoint.design.design` for the robot) at dt = 1e-4 s, RK4, from the slope
+    between a short and a long run (the fixed
     per-run set-up cancels; the numba compile is excluded by a warm-up run). Measured on a *hold*
     run: the same robot with gravity 0, reference ``q_r ≡ 0``, starting at rest, so the state
     stays at the equilibrium and the run never diverges; the compiled loop's work per step (CRBA,
@@ -533,7 +534,8 @@ def bench_symbolic(robot: Any, cfg: BenchConfig, *, budget_s: float | None = Non
     the child is killed at ``2 × budget + 30 s`` whatever it is doing. ``symbolic_status``:
     ``"ok"``, ``"over_budget"`` (derived, but ``derive`` + ``lambdify`` took longer than the
     budget; the numbers are kept), ``"budget"`` (not derived within the budget: fields ``None``),
-    ``"killed"`` (past the hard limit; whatever stages finished are kept), ``"error"``. ``symbolic_max_rel_err`` checks τ and θ against the numeric map.
+    ``"killed"`` (past the hard limit; whatever stages finished are kept), ``"error"``.
+    ``symbolic_max_rel_err`` checks τ and θ against the numeric map.
     """
     from . import flatness
 

@@ -115,7 +115,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help="paper: the paper's Section 4 test; arm: the same shapes sized to the arm (URDF limits, "
                         "efforts, gravity; flexjoint.scenarios.arm_scenario); nominal (or none): no disturbance, "
                         "nominal parameters (default: paper for the paper's two-link, arm for any other robot)")
-    p.add_argument("--duration", type=positive_float, default=None, metavar="T", help="simulated time [s] (default 50; 10 for --scenario arm)")
+    p.add_argument("--duration", type=positive_float, default=None, metavar="T",
+                   help="simulated time [s] (default 50; 10 for --scenario arm)")
     p.add_argument("--dt", type=positive_float, default=None,
                    help="sampling period [s] (default: 1e-4 with the paper's gains; with the design's gains, the "
                         "design's own: 1e-4 when it carries the gains, else the smaller period it proposes)")
@@ -162,7 +163,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help="paper scenario's parameter variation; auto: 'paper' when it keeps K, J, masses "
                         "positive, else 'relative' (default auto; the other scenarios take only auto)")
     s.add_argument("--noise", type=nonnegative_float, default=0.0, metavar="STD", help="measurement noise std [rad] (default 0)")
-    s.add_argument("--quantization", type=nonnegative_float, default=0.0, metavar="Q", help="measurement quantization [rad] (default 0)")
+    s.add_argument("--quantization", type=nonnegative_float, default=0.0, metavar="Q",
+                   help="measurement quantization [rad] (default 0)")
     s.add_argument("--seed", type=nonnegative_int, default=0, help="noise seed (default 0)")
     s.add_argument("--state-bound", type=positive_float, default=1e6, help="stop when any |state| exceeds this (default 1e6)")
     s.add_argument("--windows", type=_windows, default=None, metavar="T0:T1,...",

@@ -47,7 +47,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         ),
     )
     p.add_argument("spec", nargs="?", default=None, metavar="SPEC.toml", help="the sweep spec (TOML)")
-    p.add_argument("--study", default=None, metavar="NAME", help="a shipped study instead of SPEC: robustness, montecarlo, tuning")
+    p.add_argument("--study", default=None, metavar="NAME",
+                   help="a shipped study instead of SPEC: robustness, montecarlo, tuning")
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
     ex = p.add_mutually_exclusive_group()
     ex.add_argument("--workers", type=positive_int, default=None, metavar="N",

@@ -22,7 +22,8 @@ gains (None: chosen by the design) and, with the design's gains, dt (None: the d
 period, :func:`flexjoint.design.design_with_dt`: 0.1 ms when it carries the gains, else the
 smaller one the design proposes; chosen by the builder, which says so in
 ``Setup.dt_from_design``). The checks that need dt (a whole number of periods, the log's
-rows) use 0.1 ms for an unset dt: every period the design proposes divides it. :meth:`Case.replace` resolves the defaults again for the
+rows) use 0.1 ms for an unset dt: every period the design proposes divides it. :meth:`Case.replace`
+resolves the defaults again for the
 fields that were defaulted, so ``case.replace(robot="ur5")`` gets ur5's scenario and gains.
 
 The :attr:`Case.case_id` is a hash of the canonical JSON of the resolved fields, the same in

@@ -182,7 +182,8 @@ def settings_of(case: Case, robot, scenario, gains: Mapping[str, float], design_
     design, else "case")."""
     dt_used = case.dt if dt is None else dt
     return _io.sanitize({
-        "robot": robot.name, "source": case.robot, "lock": list(case.lock), "controller": case.scheme, "gains": case.gains, "observer_order": case.order,
+        "robot": robot.name, "source": case.robot, "lock": list(case.lock), "controller": case.scheme,
+        "gains": case.gains, "observer_order": case.order,
         "discretization": case.discretization, "omega_c": gains["omega_c"], "omega_o": gains["omega_o"],
         "lam": gains["lam"], "anti_windup": case.anti_windup, "compensation": case.compensation,
         "eta": case.eta, "phi": case.phi, "torque_limit": limit, "scenario": case.scenario,

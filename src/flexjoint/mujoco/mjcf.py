@@ -202,7 +202,8 @@ def _add_link_body(parent: ET.Element, model: pin.Model, data: pin.Data, j: int,
                    children: dict[int, list[int]], ctx: dict) -> ET.Element:
     """The MJCF body of Pinocchio joint ``j`` (and, recursively, its subtree) under ``parent``."""
     pl = model.jointPlacements[j]
-    body = ET.SubElement(parent, "body", name=ctx["names"].link_bodies[j - 1], pos=_vec(pl.translation), quat=_vec(_quat(pl.rotation)))
+    body = ET.SubElement(parent, "body", name=ctx["names"].link_bodies[j - 1], pos=_vec(pl.translation),
+                         quat=_vec(_quat(pl.rotation)))
     kind, axis = _motion_axis(model, data, j)
     attrs = {"name": str(model.names[j]), "type": kind, "axis": _vec(axis), "pos": "0 0 0", "limited": "false"}
     lo, hi = float(model.lowerPositionLimit[j - 1]), float(model.upperPositionLimit[j - 1])

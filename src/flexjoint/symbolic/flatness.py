@@ -376,7 +376,8 @@ class SymbolicFlatness:
         if "M0w" not in self._cache:
             S, P = self.symbols, self.program
             rep = dict(zip(S.s, S.s0))
-            self._cache["M0w"] = self.links.Mw.applyfunc(lambda w: P.let(P.defs[w].xreplace(rep)) if w in P.defs else w.xreplace(rep))
+            self._cache["M0w"] = self.links.Mw.applyfunc(
+                lambda w: P.let(P.defs[w].xreplace(rep)) if w in P.defs else w.xreplace(rep))
         return self._cache["M0w"]
 
     def compile(self, exprs: Sequence[Any]) -> Callable[..., list]:
