@@ -183,6 +183,7 @@ def test_a_case_that_cannot_be_built_is_an_error_row_or_raises():
 # the one builder: the drift fixes
 
 
+@pytest.mark.slow  # 15 s cold: two ur5 arm-scenario builds with the design
 def test_arm_scenario_takes_the_urdf_efforts_and_the_cases_amplitude():
     robot = robot_for(Case(**UR5))
     s = build(Case(**UR5, duration=1.0)).scenario

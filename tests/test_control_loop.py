@@ -52,9 +52,15 @@ def _stepped(s, plant, loop=None):
     return taus, loop, plant
 
 
-@pytest.mark.parametrize("comp", ["none", "model"])
-@pytest.mark.parametrize("scheme", ["csmc", "adrc"])
-@pytest.mark.parametrize("name", list(CASES))
+#: The default suite steps four of the sixteen combinations (each arm, each law, each
+#: compensation at least once); the slow suite steps them all.
+_QUICK = {("printed", "csmc", "none"), ("physical", "adrc", "model"), ("ur5", "csmc", "model"),
+          ("panda", "adrc", "none")}
+_MATRIX = [pytest.param(n, s, c, marks=() if (n, s, c) in _QUICK else pytest.mark.slow)
+           for n in CASES for s in ("csmc", "adrc") for c in ("none", "model")]
+
+
+@pytest.mark.parametrize("name, scheme, comp", _MATRIX)
 def test_stepping_equals_simulate_bit_for_bit(name, scheme, comp):
     s = _setup(name, scheme, comp)
     ref = _simulate(s)

@@ -122,6 +122,7 @@ def test_continuous_joint_in_a_raw_pinocchio_model_for_the_links_and_the_symboli
     np.testing.assert_allclose(G, links.gravity(q), rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.slow  # 7 s: a SymPy derivation
 def test_symbolic_flatness_map_of_a_continuous_arm_equals_the_numeric_one(tmp_path, rng):
     from flexjoint import symbolic
 

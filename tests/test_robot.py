@@ -108,6 +108,7 @@ def _energy_drift(robot, x0, seconds=10.0, dt=1e-4):
     return drift / e_ref, e0
 
 
+@pytest.mark.slow  # 7 s: a long adaptive integration
 def test_energy_is_conserved_two_link():
     """B = 0, τ = 0, d = 0, constant parameters: the two-link's total energy drifts < 1e-8 (relative)
     over 10 s of RK4 at 0.1 ms (RK4 loses (ωh)⁶/72 per step; here ω ≈ 20 rad/s, so ≈ 1e-16 per step)."""

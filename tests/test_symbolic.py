@@ -441,6 +441,7 @@ def test_symbolic_xi_two_link(rng):
 # time-varying parameters: the rate terms
 
 
+@pytest.mark.slow  # 4.5 s: the time-varying SymPy map
 def test_time_varying_rates_by_finite_differences(spatial, spatial_flat_tv, rng):
     """Paper's variations: K + 5cos(0.5t), J + 0.2 sin(0.2t), mass + 0.2 sin(0.5t) (per body)."""
     n = 3
