@@ -79,7 +79,7 @@ def _final_observer(s, ref):
     return one_more.estimates[-1]
 
 
-@pytest.mark.parametrize("name", ["physical", "ur5"])
+@pytest.mark.parametrize("name", ["physical", pytest.param("ur5", marks=pytest.mark.slow)])
 def test_simulate_with_flexjoints_plant_object_is_simulate(name):
     """simulate(plant=FlexjointPlant) drives the plant from Python, period by period; every log
     array equals the compiled loop's."""

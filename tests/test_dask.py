@@ -74,6 +74,7 @@ def test_dask_error_case_is_a_row(dask_ex):
     assert (t["status"] == "ok").sum() == 1
 
 
+@pytest.mark.slow  # 5 s: a reproduction on a LocalCluster (the sweep equivalence stays in the default suite)
 def test_reproduce_on_dask_scheduler_matches_local(tmp_path, dask_ex):
     args = ["reproduce", "--plant", "printed", "--duration", "0.5", "--no-investigation", "--quiet"]
     assert cli.main(args + ["--out", str(tmp_path / "local"), "--jobs", "1"]) == 0

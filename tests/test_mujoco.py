@@ -342,7 +342,7 @@ def test_scenario_values_are_held_per_step_exactly(two_link):
     assert _scenario_runs(two_link, sc, 19.8, 0.4, ["held"])["held"] <= 1e-12
 
 
-@pytest.mark.parametrize("t0", [20.5, 40.5], ids=["d1-bump", "d2-bump"])
+@pytest.mark.parametrize("t0", [20.5, pytest.param(40.5, marks=pytest.mark.slow)], ids=["d1-bump", "d2-bump"])
 def test_scenario_difference_is_the_half_step_hold(two_link, t0):
     """Against flexjoint's stage-time evaluation the held values differ by O(h), and the
     difference is what the analysis says.

@@ -190,8 +190,8 @@ def test_two_sweeps_started_together_store_every_case_once(spec_file, tmp_path):
 def _kill_every_worker(ex: LocalExecutor, stop: threading.Event, killed: list[int]) -> None:
     """Kill each pool worker process as soon as it appears (until ``stop``)."""
     while not stop.is_set():
-        pool = ex._pool
-        for p in list(getattr(pool, "_processes", {}).values()) if pool is not None else []:
+        pool = ex._pool  # a pool being torn down has _processes = None
+        for p in list((getattr(pool, "_processes", None) or {}).values()):
             if p.pid not in killed and p.is_alive():
                 os.kill(p.pid, signal.SIGKILL)
                 killed.append(p.pid)

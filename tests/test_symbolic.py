@@ -169,6 +169,7 @@ def test_links_expanded_equal_compact(spatial, rng):
 # θ, θ̇, θ̈, τ against finite differences of Pinocchio's rnea in time
 
 
+@pytest.mark.slow  # 4.5 s
 def test_flatness_matches_finite_differences_of_rnea(spatial, spatial_flat, rng):
     n = 3
     traj = Sinusoids(rng, n, amplitude=[0.8, 0.8, 0.06])
@@ -368,6 +369,7 @@ def test_appendix_constant_parameters(kind, rng):
     assert sp.simplify(flat.appendix()[4] - ref) == sp.zeros(2, 2)
 
 
+@pytest.mark.slow  # 5 s
 def test_appendix_sums_to_tau_spatial(spatial_flat_tv, rng):
     """Σ A_k q⁽ᵏ⁾ + A0 = τ, with the rate terms, on the 3-joint spatial arm."""
     flat = spatial_flat_tv

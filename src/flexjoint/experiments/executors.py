@@ -155,7 +155,7 @@ class LocalExecutor(Executor):
         import concurrent.futures as cf
         import multiprocessing as mp
 
-        self.close(terminate=True)
+        self.close(terminate=True, wait=True)
         self._pool = cf.ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"),
                                             initializer=watch_parent, initargs=(os.getpid(),))
         return self._pool
@@ -170,6 +170,7 @@ class LocalExecutor(Executor):
         attempts = {c.case_id: 0 for c in cases}
         size = min(self.workers, len(cases))
         pool, running = self._new_pool(size), {}
+        respawns = 0  # pools in a row that could not even start a worker
         while queue or retry or running:
             try:
                 while queue and not retry and len(running) < self.workers \
@@ -179,12 +180,19 @@ class LocalExecutor(Executor):
                 if retry and not running:
                     fut = pool.submit(run_case, retry[0], keep)
                     running[fut] = retry.pop(0)
-            except BrokenProcessPool:  # a worker died while idle: nothing was lost, start again
+            except (BrokenProcessPool, OSError, ValueError) as exc:
+                # a worker died while idle (BrokenProcessPool), or the pool could not spawn one
+                # (multiprocessing's "bad value(s) in fds_to_keep" when a killed pool's pipes are
+                # still being torn down): nothing was lost, start again, a bounded number of times
+                respawns += not isinstance(exc, BrokenProcessPool)
+                if respawns > MAX_ATTEMPTS:
+                    raise
                 lost, running = list(running.values()), {}
                 retry[:0] = [c for c in lost if attempts[c.case_id]]
                 queue[:0] = [c for c in lost if not attempts[c.case_id]]
                 pool = self._new_pool(size)
                 continue
+            respawns = 0
             done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
             died: list[tuple[Case, BaseException]] = []
             for fut in done:
@@ -211,14 +219,20 @@ class LocalExecutor(Executor):
                     retry.append(c)
             pool = self._new_pool(size)
 
-    def close(self, terminate: bool = False) -> None:
+    def close(self, terminate: bool = False, wait: bool = False) -> None:
         """Shut the pool down; with ``terminate`` (an interrupted run) stop the running cases too
-        instead of waiting for them."""
+        instead of waiting for them; with ``wait`` return only once the pool's processes and its
+        management thread are gone (before a new pool: a pool torn down while the next one
+        spawns can close the new one's pipes)."""
         if self._pool is not None:
             procs = list(getattr(self._pool, "_processes", {}).values()) if terminate else []
             self._pool.shutdown(wait=False, cancel_futures=True)
             for p in procs:  # the executor has no public way to stop running work
                 p.terminate()
+            if wait:
+                for p in procs:
+                    p.join(timeout=10)
+                self._pool.shutdown(wait=True)
             self._pool = None
 
 
