@@ -10,6 +10,7 @@ import pytest
 
 import flexjoint
 from flexjoint import chains, flatness
+from flexjoint.scenarios import effort_limits, joint_limits
 
 CASES = [("planar", 5, None), ("spatial", 6, None), ("spatial", 7, 3), ("planar", 4, 2)]
 
@@ -100,6 +101,20 @@ def test_spring_motor_extension_roundtrip(tmp_path):
     robot2 = chains.load_chain(4, "spatial", stiffness=K, motor_inertia=0.2, motor_damping=[0, 1, 2, 3],
                                gravity=3.5)
     assert np.allclose(robot2.mass_matrix(np.ones(4)), robot.mass_matrix(np.ones(4)))
+
+
+def test_joint_limits_and_efforts_reach_the_model():
+    """joint_limit and effort land in Pinocchio's limits (revolute ±joint_limit, prismatic ±L/2) and
+    in the arm scenario's torque limits (the URDF's efforts)."""
+    lim, eff = [0.5, 1.0, 1.5, 2.0], [10.0, 20.0, 30.0, 40.0]
+    model = _model(4, "spatial", prismatic_every=4, link_length=0.2, joint_limit=lim, effort=eff)
+    assert np.allclose(model.upperPositionLimit[:3], lim[:3]) and np.allclose(model.lowerPositionLimit[:3], [-0.5, -1, -1.5])
+    assert np.allclose(model.upperPositionLimit[3], 0.1)  # prismatic: half its link
+    assert np.allclose(model.effortLimit, eff)
+    robot = chains.load_chain(4, "planar", joint_limit=0.25, effort=eff)
+    assert np.allclose(effort_limits(robot), eff) and np.allclose(joint_limits(robot)[1], 0.25)
+    with pytest.raises(ValueError, match="positive"):
+        chains.generate_urdf(3, "planar", effort=0.0)
 
 
 def test_seed_and_determinism():

@@ -46,6 +46,9 @@ Signals
 Metadata
     :func:`versions` (Python and the packages the numbers depend on) and :func:`machine` (CPU,
     cores, memory, OS, load, numba threads) are the only sources of run metadata.
+
+About 870 lines, over the house's ~600: every way of writing a file is here on purpose, so that no
+writer can bypass the atomic rename, the strict JSON or the output lock.
 """
 
 from __future__ import annotations
@@ -73,6 +76,7 @@ from typing import IO, Any
 import numpy as np
 
 from .errors import OutputPathError
+from .errors import OutputBusy
 
 __all__ = [
     "LOCK_NAME",
@@ -484,7 +488,6 @@ class OutputLock:
 
     def acquire(self) -> "OutputLock":
         """Take the lock (at once, or raise :class:`OutputBusy`); returns self."""
-        from .errors import OutputBusy
 
         if self._fd is not None:
             return self

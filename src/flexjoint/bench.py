@@ -42,6 +42,10 @@ and maximum (``timing`` in each row). Growth exponents are least-squares slopes 
 
 Entry points: :func:`run_benchmark` (→ a JSON-ready dict), :func:`write_json` (atomic),
 :func:`plot_scaling` (log-log PNG), :func:`markdown_table`; the CLI is ``flexjoint bench``.
+
+About 1000 lines, over the house's ~600: one benchmark run is measured, assembled and drawn here
+because its three parts share :class:`BenchConfig`, the row format and the statistics; split by
+part, each would re-read the others' keys.
 """
 
 from __future__ import annotations
@@ -64,6 +68,13 @@ import numpy as np
 
 from ._io import atomic_open, versions, write_json
 from ._io import machine as machine_info
+from . import chains, flatness
+from .chains import KINDS
+from .controllers import CSMC
+from .design import design
+from .loading import load
+from .scenarios import nominal_scenario
+from .simulate import simulate
 
 __all__ = [
     "BenchConfig",
@@ -191,7 +202,6 @@ class BenchConfig:
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the bad field."""
-        from .chains import KINDS
 
         if not self.chain_ns and not self.arms:
             raise ValueError("nothing to measure: chain_ns and arms are both empty")
@@ -235,7 +245,6 @@ def chain_recipe(n: int, kind: str, omega_max: float = CHAIN_OMEGA_MAX) -> dict:
     fastest elastic mode is ``omega_max`` [rad/s] (:func:`flexjoint.chains.spring_mode_stiffness`),
     motor damping ``B_i = 0.1 √(K_i J_i)``.
     """
-    from . import chains
 
     probe = chains.load_chain(n, kind)
     d = np.diag(probe.mass_matrix(np.zeros(n))).copy()
@@ -247,7 +256,6 @@ def chain_recipe(n: int, kind: str, omega_max: float = CHAIN_OMEGA_MAX) -> dict:
 
 def chain_target(n: int, kind: str = "spatial") -> Target:
     """A generated chain (:func:`chain_recipe`) as a :class:`Target`."""
-    from . import chains
 
     recipe = chain_recipe(n, kind)
 
@@ -263,7 +271,6 @@ def chain_target(n: int, kind: str = "spatial") -> Target:
 
 def arm_target(name: str, lock: Sequence[str] = ()) -> Target:
     """An example-robot-data arm with :data:`ARM_SPRING` (raises if it does not load)."""
-    from .loading import load
 
     def make(gravity: float | None) -> Any:
         return load(name, lock=tuple(lock), gravity=gravity, **ARM_SPRING)
@@ -406,7 +413,6 @@ def _jets(n: int, batch: int | None = None, seed: int = 0, scale: float = 0.5) -
 
 def bench_numeric(robot: Any, cfg: BenchConfig) -> dict:
     """Numeric flatness map: µs per sample, single call and batched (and the batch's memory)."""
-    from . import flatness
 
     n = robot.n
     single = _jets(n)
@@ -439,7 +445,6 @@ def _kernel_timing(robot: Any, batch: np.ndarray, cfg: BenchConfig) -> dict | No
     Uses ``flatness._forward_serial`` on the validated batch; ``None`` if that private kernel is
     not available (the public-API numbers are the ones that count).
     """
-    from . import flatness
 
     try:
         n = robot.n
@@ -465,7 +470,7 @@ def _symbolic_child(conn: Any, robot: Any, budget_s: float, repeats: int, min_ti
     each stage (so a kill keeps what was measured) and ``("done", dict)`` at the end."""
     out: dict[str, Any] = {}
     try:
-        from . import symbolic
+        from . import symbolic  # lazy: SymPy (≈0.4 s) only in the forked child that derives
 
         rss0 = _reset_peak()
         t0 = time.perf_counter()
@@ -537,7 +542,6 @@ def bench_symbolic(robot: Any, cfg: BenchConfig, *, budget_s: float | None = Non
     ``"killed"`` (past the hard limit; whatever stages finished are kept), ``"error"``.
     ``symbolic_max_rel_err`` checks τ and θ against the numeric map.
     """
-    from . import flatness
 
     budget = float(cfg.symbolic_budget_s if budget_s is None else budget_s)
     ctx = mp.get_context("fork")
@@ -605,10 +609,6 @@ def bench_step(target: Target, robot: Any, cfg: BenchConfig) -> dict:
     the gains, the tracking run's outcome does (the paper's ω_o = 40 is slower than most arms'
     elastic modes).
     """
-    from .controllers import CSMC
-    from .design import design
-    from .scenarios import nominal_scenario
-    from .simulate import simulate
 
     n = robot.n
     d = design(robot, dt=cfg.dt, scenario=nominal_scenario(robot, amplitude=cfg.track_amplitude,

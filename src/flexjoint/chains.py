@@ -47,6 +47,7 @@ from numpy.typing import ArrayLike
 from ._io import atomic_write
 from .links import inertia_problem, per_joint_array
 from .loading import FLEXJOINT_URDF_NS
+from .loading import load
 
 __all__ = [
     "KINDS",
@@ -131,6 +132,8 @@ def generate_urdf(
     motor_inertia: PerJoint = 0.1,
     motor_damping: PerJoint = 0.5,
     gravity: float = 9.81,
+    joint_limit: PerJoint = 2 * np.pi,
+    effort: PerJoint = 1000.0,
     prismatic_every: int | None = None,
     rpy_jitter: float = 0.3,
     seed: int | None = 0,
@@ -158,6 +161,12 @@ def generate_urdf(
         Motor damping ``B`` [N·m·s/rad] (N·s/m): scalar or per joint, ≥ 0.
     gravity
         Gravity magnitude ``g`` [m/s²] along ``−z``, written as ``<flexjoint:gravity>``.
+    joint_limit
+        Revolute joints: the position limits ``±joint_limit`` [rad], scalar or per joint, > 0
+        (prismatic joints: ``±L/2`` of their link).
+    effort
+        The ``<limit effort=...>`` of each joint [N·m or N], scalar or per joint, > 0: the torque
+        limit the arm scenario (:func:`flexjoint.scenarios.arm_scenario`) saturates at.
     prismatic_every
         ``k``: every ``k``-th joint (``k, 2k, …``, 1-based) is prismatic, sliding along its link
         (limits ``±L/2``); ``None``: all revolute.
@@ -182,6 +191,8 @@ def generate_urdf(
     K = _per_joint("stiffness", stiffness, n)
     J = _per_joint("motor_inertia", motor_inertia, n)
     B = _per_joint("motor_damping", motor_damping, n, positive=False)
+    limit = _per_joint("joint_limit", joint_limit, n)
+    eff = _per_joint("effort", effort, n)
     rng = np.random.default_rng(seed)
     name = name or f"{kind}_chain_{n}"
 
@@ -198,7 +209,7 @@ def generate_urdf(
     for i in range(n):
         frames = _link_frames(i, kind, rpy_jitter, rng)
         prismatic = prismatic_every is not None and (i + 1) % prismatic_every == 0
-        lines += _joint_and_link_xml(i, frames, prismatic, parent_tip, L[i], r[i], m[i])
+        lines += _joint_and_link_xml(i, frames, prismatic, parent_tip, L[i], r[i], m[i], limit[i], eff[i])
         parent_tip = L[i] * _E[frames.link_axis]
     for i in range(n):
         lines.append(
@@ -250,18 +261,22 @@ def _link_frames(i: int, kind: str, rpy_jitter: float, rng: np.random.Generator)
 
 
 def _joint_and_link_xml(i: int, frames: _LinkFrames, prismatic: bool, parent_tip: np.ndarray,
-                        length: float, radius: float, mass: float) -> list[str]:
+                        length: float, radius: float, mass: float, joint_limit: float,
+                        effort: float) -> list[str]:
     """The ``<joint>`` that carries link ``i + 1`` (at the parent link's tip) and the ``<link>``,
-    a uniform rod along ``frames.link_axis``."""
+    a uniform rod along ``frames.link_axis``; revolute limits ``±joint_limit`` [rad], effort
+    limit ``effort`` [N·m or N]."""
     parent = "base_link" if i == 0 else f"link{i}"
     jname, lname = f"joint{i + 1}", f"link{i + 1}"
     d = _E[frames.link_axis]
     if prismatic:
         jtype, axis = "prismatic", d
-        limit = f'<limit lower="{_f(-0.5 * length)}" upper="{_f(0.5 * length)}" effort="1000" velocity="10"/>'
+        limit = (f'<limit lower="{_f(-0.5 * length)}" upper="{_f(0.5 * length)}" effort="{_f(effort)}" '
+                 'velocity="10"/>')
     else:
         jtype, axis = "revolute", _E[frames.joint_axis]
-        limit = f'<limit lower="{_f(-2 * np.pi)}" upper="{_f(2 * np.pi)}" effort="1000" velocity="100"/>'
+        limit = (f'<limit lower="{_f(-joint_limit)}" upper="{_f(joint_limit)}" effort="{_f(effort)}" '
+                 'velocity="100"/>')
     inertia = rod_inertia(mass, length, radius, frames.link_axis)
     return [
         f'  <joint name="{jname}" type="{jtype}">',
@@ -306,7 +321,6 @@ def load_chain(n: int, kind: str = "spatial", *, directory: str | os.PathLike[st
         Where to write ``{name}.urdf`` (kept); ``None``: a temporary directory removed after loading
         (the robot keeps no reference to the file's contents beyond its path).
     """
-    from .loading import load
 
     if directory is not None:
         return load(write_urdf(Path(directory), n, kind, **kwargs))

@@ -122,7 +122,7 @@ def _message(exc: BaseException) -> str:
 
 def _derivation_timeout() -> tuple[type[BaseException], ...]:
     try:
-        from .symbolic import DerivationTimeout
+        from .symbolic import DerivationTimeout  # lazy: SymPy (≈0.4 s) only when an error is classified
     except ImportError:  # pragma: no cover - symbolic is part of the package
         return ()
     return (DerivationTimeout,)

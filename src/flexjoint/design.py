@@ -106,6 +106,10 @@ R5, sampling: ``ω_o dt ≤ 0.2`` and ``ω_e,max dt ≤ 0.5``.
     unset run at) is :data:`BASE_DT` = 1e-4 s when it carries the gains, else ``dt_suggested``;
     every such value divides 1e-4 s, so a duration of whole 1e-4 s periods is a whole number of
     the design's periods too.
+
+About 930 lines, over the house's ~600, of which ≈110 are the rules above: the margins and
+growth rates of the first half are what the design of the second half evaluates, through the same
+closed-loop matrices; the rules' reasons stay beside the code that applies them.
 """
 
 from __future__ import annotations
@@ -116,6 +120,13 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
+from . import controllers as ctl, flatness
+from .errors import InvalidArgument, InvalidArgumentType
+from .gains import ControllerGains, ObserverGains
+from .observers import continuous_matrices, discretize
+from .robot import FlexibleJointRobot
+from .scenarios import arm_scenario, joint_limits, nominal_configuration
+from .signals import Sinusoids
 
 __all__ = ["input_gain_margin", "alpha_ratio", "frozen_growth_rate", "elastic_modes", "ElasticModes",
            "residual_stiffness", "compensated_stiffness_interval", "sampled_margin", "design", "Design",
@@ -140,8 +151,6 @@ def _law_rows(H: np.ndarray, N: int) -> tuple[np.ndarray, np.ndarray]:
 def _chain_closed_loop(m: int, omega_o: float, omega_c: float, g: float) -> np.ndarray:
     """Continuous closed loop of one joint on the chain Λ⁗ = g·α0 τ (ξ = (g − 1)α0τ), GPIO of
     order m and eq. (13)'s linear part (τ_v = 0, regulation): state (Λ0…Λ3, z)."""
-    from .gains import ControllerGains, ObserverGains
-    from .observers import continuous_matrices
 
     L = ObserverGains.from_bandwidth(m, omega_o, 1).L[:, 0]
     H = ControllerGains.from_bandwidth(omega_c, 1).H[:, 0]
@@ -267,8 +276,6 @@ def frozen_growth_rate(robot, scenario, t: np.ndarray, m: int = 5, omega_o: floa
     frozen at t: the full flexible plant of eq. (1) (true M, K, J, B, gravity stiffness ∂G/∂q,
     Coriolis dropped), per-joint GPIO(m) and eq. (13)'s linear part with τ_v = 0 and no
     saturation. Positive: the frozen loop is unstable. Shape (T,)."""
-    from .gains import ControllerGains, ObserverGains
-    from .observers import continuous_matrices
 
     n = robot.n
     plant = scenario.true_plant(robot)
@@ -414,8 +421,6 @@ def elastic_modes(robot: Any, q: ArrayLike | None = None, *, samples: int = 64, 
     -------
     ElasticModes
     """
-    from .errors import InvalidArgument
-    from .scenarios import joint_limits, nominal_configuration
 
     n = int(robot.n)
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or not 0 <= samples <= MAX_SAMPLES:
@@ -516,8 +521,6 @@ def sampled_margin(m: int, omega_o: float, omega_c: float, dt: float,
     every eigenvalue of the discrete closed loop inside the unit circle. For ``ω_o dt → 0`` it tends
     to the continuous :func:`input_gain_margin`. Same search as there (0.005 grid, bisection).
     """
-    from .gains import ControllerGains, ObserverGains
-    from .observers import discretize
 
     L = ObserverGains.from_bandwidth(m, omega_o, 1).L[:, 0]
     H = ControllerGains.from_bandwidth(omega_c, 1).H[:, 0]
@@ -535,8 +538,6 @@ def _pole_spread(m: int, omega_o: float, dt: float, discretization: str) -> floa
     ``1 − e^{−ω_o dt}``. Eigenvalue computation is backward stable, so this is how far one
     rounding of the matrix moves the m+4 clustered poles; near 1 the sampled observer's poles
     are at the mercy of rounding."""
-    from .gains import ObserverGains
-    from .observers import discretize
 
     L = ObserverGains.from_bandwidth(m, omega_o, 1).L[:, 0]
     Ad, _ = discretize(L, m, dt, discretization)
@@ -669,7 +670,6 @@ class Design:
 
     def controller(self):
         """The law: ``CSMC.from_bandwidth`` or ``ADRC.from_bandwidth`` with these gains."""
-        from . import controllers as ctl
 
         extra = {} if self.compensation is None else {"compensation": self.compensation}
         if self.scheme == "csmc":
@@ -701,7 +701,6 @@ def reference_bandwidth(reference: Any, duration: float) -> float:
     """The fastest component ω_r [rad/s] of a reference signal: the largest frequency with a
     non-zero amplitude for :class:`~flexjoint.signals.Sinusoids`; otherwise
     ``max_j √(max|q⁗_j| / max|q̈_j|)`` on 2001 samples over ``[0, duration]`` (exact for one sinusoid)."""
-    from .signals import Sinusoids
 
     if isinstance(reference, Sinusoids):
         active = np.abs(reference.amplitudes) > 0
@@ -786,9 +785,6 @@ def design(robot: Any, *, scheme: str = "csmc", order: int | None = None, dt: fl
     InvalidArgument
         A scheme, order, compensation, dt or gain out of range.
     """
-    from .errors import InvalidArgument, InvalidArgumentType
-    from .robot import FlexibleJointRobot
-    from .scenarios import arm_scenario
 
     if not isinstance(robot, FlexibleJointRobot):
         hint = f" (load it first: flexjoint.load({robot!r}, ...))" if isinstance(robot, str) else ""
@@ -857,7 +853,6 @@ def design_with_dt(robot: Any, *, dt: float | None = None, **kwargs: Any) -> Des
 def _reference_torque_ratio(robot: Any, scenario: Any, t: np.ndarray) -> float:
     """``max_j max_t |τ_r,j| / τ_max,j`` of the reference through the exact flatness map (eq. 3)
     with the nominal parameters and no disturbance; NaN when the scenario has no torque limit."""
-    from . import flatness
 
     lim = scenario.torque_limits
     if not np.any(np.isfinite(lim)):

@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike
 from . import rules
 from .errors import InvalidArgument
 from .signals import Constant, PaperBump, Piecewise, Scaled, Signal, Sinusoids
+from .robot import TruePlant
 
 __all__ = ["Scenario", "ScenarioSamples", "paper_scenario", "nominal_scenario", "sinusoid_reference", "STARTS",
            "SCENARIOS", "paper_variation_problem", "torque_limit_of"]
@@ -150,7 +151,6 @@ class Scenario:
 
     def true_plant(self, robot: Any) -> Any:
         """``flexjoint.TruePlant(robot, mass_scale=…, stiffness=…, motor_inertia=…)`` of this scenario."""
-        from .robot import TruePlant
 
         return TruePlant(robot, mass_scale=self.mass_scale, stiffness=self.stiffness, motor_inertia=self.motor_inertia)
 

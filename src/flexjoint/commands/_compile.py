@@ -12,6 +12,7 @@ this machine; not a guess from timing) and says so on stderr when they are not.
 from __future__ import annotations
 
 import sys
+from .. import _numba_cache, flatness
 
 __all__ = ["FIRST_COMPILE_S", "needs_compile", "say_if_compiling"]
 
@@ -28,8 +29,7 @@ def _kernels(what: str) -> tuple:
     """The compiled entry points a command calls (each compiles the kernels it calls into
     itself): the simulator's loop over a chunk and its reverse flatness map of the true ξ; the
     design's forward flatness map (the reference torque, a batch; one sample)."""
-    from .. import flatness  # the simulator's modules: only when a command runs
-    from ..simulate import loop
+    from ..simulate import loop  # lazy: CLI start-up
 
     if what == "simulator":
         return loop._run_chunk, flatness._reverse_batch
@@ -39,7 +39,6 @@ def _kernels(what: str) -> tuple:
 def needs_compile(what: str = "simulator") -> bool:
     """Whether the next call of ``what`` (:data:`FIRST_COMPILE_S`) in this process compiles (an
     entry point without a cached version for these sources and this machine)."""
-    from .. import _numba_cache
 
     return any(_numba_cache.cached_versions(f) == 0 for f in _kernels(what))
 

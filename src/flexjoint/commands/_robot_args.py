@@ -16,6 +16,7 @@ from collections.abc import Iterator
 
 from ..errors import InvalidArgument, InvalidModel, ModelWarning
 from ..inertias import INERTIA_MODES
+from ..loading import MissingParameterError, load, load_links
 
 _NUMBERS = "a number or comma-separated numbers"
 
@@ -193,7 +194,6 @@ def robot_errors(robot: str | None, *, keep_missing: bool = False, prog: str = "
     ``--stiffness (K)`` / ``--inertia …``; its notes (joints it locked, inertias it used as given
     or repaired) are printed as ``<prog>: note: …`` on stderr.
     """
-    from ..loading import MissingParameterError  # the loader (Pinocchio): not at start-up
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ModelWarning)
@@ -228,7 +228,6 @@ def _prog(args: argparse.Namespace) -> str:
 def links_from_args(args: argparse.Namespace):
     """``flexjoint.loading.load_links`` with the parsed robot arguments (its notes on stderr, its
     errors worded for the command line)."""
-    from ..loading import load_links  # the loader (Pinocchio): not at start-up
 
     with robot_errors(args.robot, prog=_prog(args)):
         return load_links(args.robot, lock=lock_arg(args), gravity=args.gravity,
@@ -238,7 +237,6 @@ def links_from_args(args: argparse.Namespace):
 def robot_from_args(args: argparse.Namespace, *, keep_missing: bool = False):
     """``flexjoint.load`` with the parsed robot arguments, its errors and notes worded for the
     command line (:func:`robot_errors`)."""
-    from ..loading import load  # the loader (Pinocchio): not at start-up
 
     with robot_errors(args.robot, keep_missing=keep_missing, prog=_prog(args)):
         return load(args.robot, stiffness=args.stiffness, motor_inertia=args.motor_inertia,

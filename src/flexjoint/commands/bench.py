@@ -17,6 +17,7 @@ from pathlib import Path
 from .. import _io
 from ..errors import EXIT_OK, InvalidArgument
 from ._robot_args import positive_float, positive_int
+from ..chains import KINDS
 
 
 def _ints(text: str) -> tuple[int, ...]:
@@ -51,8 +52,7 @@ def check_names(args: argparse.Namespace) -> None:
     InvalidArgument
         Naming the option, the unknown names and the valid ones.
     """
-    from .. import bench
-    from ..chains import KINDS
+    from .. import bench  # lazy: CLI start-up
 
     if args.arms is not None and args.arms != ("none",):
         bad = [a for a in args.arms if a not in bench.DEFAULT_ARMS]
@@ -140,7 +140,7 @@ def command_line(args: argparse.Namespace, prog: str = "flexjoint bench") -> str
 def run(args: argparse.Namespace) -> int:
     """Check the options and the output paths, run the benchmark, then write the JSON and the
     plot together; returns the exit code."""
-    from .. import bench
+    from .. import bench  # lazy: CLI start-up
 
     check_names(args)
     json_path, png = output_paths(args)

@@ -70,7 +70,7 @@ def render(d: dict) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Print the design; returns the exit code (0; 1 for bad input through the dispatcher)."""
-    from ..design import design
+    from ..design import design  # lazy: CLI start-up
 
     robot = robot_from_args(args)
     say_if_compiling("flatness map")  # the reference torque through the compiled flatness map

@@ -20,6 +20,7 @@ from .. import _io
 from ..errors import EXIT_OK, EXIT_RUN_FAILED, InvalidArgument
 from ._robot_args import (add_robot_arguments, finite_float, nonnegative_int, positive_float,
                           positive_int, robot_from_args)
+from ..robot import FlexibleJointRobot
 
 QUANTITIES = ("theta", "dtheta", "tau", "xi")
 
@@ -42,7 +43,7 @@ def compare(robot, samples: int = 100, seed: int = 0, budget_s: float | None = 1
         ``robot, n, samples, max_abs, max_rel`` (per quantity) and ``timings_s`` (``derive``,
         ``lambdify``, ``symbolic_per_sample``, ``numeric_per_sample``, ``numeric_single``).
     """
-    from .. import flatness, symbolic
+    from .. import flatness, symbolic  # lazy: CLI start-up
 
     n = robot.n
     rng = np.random.default_rng(seed)
@@ -105,7 +106,6 @@ TOLERANCE = 1e-8
 def perturbed(robot, rel: float):
     """The same robot with its stiffness K scaled by ``1 + rel``: the ``--perturb-symbolic`` self-test
     (a symbolic side that is deliberately wrong, so the check must fail)."""
-    from ..robot import FlexibleJointRobot
 
     return FlexibleJointRobot(robot.links, np.asarray(robot.K) * (1.0 + rel), robot.J, robot.B,
                               name=robot.name)
@@ -130,7 +130,7 @@ def _run(args: argparse.Namespace) -> int:
     robot = robot_from_args(args)
     check_samples(args.samples, robot.n)
     sym_robot = perturbed(robot, args.perturb_symbolic) if args.perturb_symbolic else None
-    from ..symbolic import DerivationTimeout
+    from ..symbolic import DerivationTimeout  # lazy: CLI start-up
 
     try:
         out = compare(robot, samples=args.samples, seed=args.seed, budget_s=args.budget,

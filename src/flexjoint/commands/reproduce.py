@@ -10,6 +10,8 @@ from pathlib import Path
 
 from ._compile import say_if_compiling
 from ._robot_args import positive_int
+from .._io import OutputLock, check_output_dir
+from ..errors import EXIT_OK, EXIT_RUN_FAILED
 
 
 def _positive(text: str) -> float:
@@ -69,11 +71,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 def run(args: argparse.Namespace) -> int:
     """Plan, compute (every run, then the analysis), find, render, write; returns the exit code
     (0, or 3 if a main run stopped early or raised)."""
-    from .._io import OutputLock, check_output_dir
 
     plants = ("printed", "physical") if args.plant == "both" else (args.plant,)
     if args.scheduler is not None:
-        from ..experiments.executors import check_address
+        from ..experiments.executors import check_address  # lazy: CLI start-up
 
         check_address(args.scheduler)
     check_output_dir(args.out, "--out", names=_in_the_way(args.out))  # before any run: a file in the way, no permission
@@ -94,11 +95,10 @@ def _in_the_way(out: str) -> list[str]:
 def _run(args: argparse.Namespace, plants: tuple[str, ...]) -> int:
     """Plan, compute, find, render, write, with the folder's lock held."""
     # lazy: the simulator, pandas and matplotlib load only when the command runs (CLI start-up)
-    from .. import report
-    from ..errors import EXIT_OK, EXIT_RUN_FAILED
-    from ..experiments import make_executor
-    from ..experiments.findings import findings
-    from ..experiments.reproduce import compute, reproduce_plan
+    from .. import report  # lazy: CLI start-up
+    from ..experiments import make_executor  # lazy: CLI start-up
+    from ..experiments.findings import findings  # lazy: CLI start-up
+    from ..experiments.reproduce import compute, reproduce_plan  # lazy: CLI start-up
 
     t0 = time.perf_counter()
     rp = reproduce_plan(plants, start=args.start, discretization=args.discretization, variation=args.variation,

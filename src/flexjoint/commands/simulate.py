@@ -186,7 +186,7 @@ def case_from_args(args: argparse.Namespace):
     InvalidArgument, InvalidArgumentType
         Any value the case refuses, naming the option (:data:`OPTIONS`).
     """
-    from ..experiments import Case  # the experiments package pulls in the simulator: not at start-up
+    from ..experiments import Case  # lazy: the experiments package pulls in the simulator: not at start-up
 
     kw = dict(
         robot=args.robot or "two-link", stiffness=args.stiffness, motor_inertia=args.motor_inertia,
@@ -268,7 +268,7 @@ def _notes(setup) -> None:
 def prepare(args: argparse.Namespace):
     """Every check before any work, in order: the options (as a case), the robot, the per-joint
     options, ``--out``, the log's memory; then the build. Returns ``(case, setup, out)``."""
-    from ..experiments import build, robot_for  # the simulator's modules: not at start-up
+    from ..experiments import build, robot_for  # lazy: the simulator's modules: not at start-up
 
     case = case_from_args(args)
     with robot_errors(case.robot, prog="flexjoint simulate"):
@@ -293,7 +293,7 @@ def run(args: argparse.Namespace) -> int:
     (:func:`flexjoint.experiments.run_case`), compute its metrics, then write ``result.npz`` and
     ``metrics.json`` as one set; returns the exit code (0, or 3 when the run diverged or lost
     tracking; the set is still written)."""
-    from ..experiments import case_metrics, result_json, run_case
+    from ..experiments import case_metrics, result_json, run_case  # lazy: CLI start-up
 
     t_start = time.perf_counter()
     case, setup, out = prepare(args)

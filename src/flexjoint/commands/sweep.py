@@ -33,6 +33,8 @@ from pathlib import Path
 
 from ._compile import say_if_compiling
 from ._robot_args import positive_int
+from .._io import OutputLock, ResultSet, atomic_write, check_output_dir
+from ..errors import EXIT_INTERRUPTED, EXIT_OK, EXIT_RUN_FAILED, InvalidArgument, OutputPathError, ResultFileError
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -68,10 +70,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 
 def _spec(args):
-    from ..errors import InvalidArgument
-    from ..experiments import plan_columns
-    from ..experiments import spec as sp
-    from ..experiments import studies
+    from ..experiments import plan_columns  # lazy: CLI start-up
+    from ..experiments import spec as sp  # lazy: CLI start-up
+    from ..experiments import studies  # lazy: CLI start-up
 
     if (args.spec is None) == (args.study is None):
         raise InvalidArgument("SPEC", "give a spec file or --study NAME (exactly one)")
@@ -88,7 +89,7 @@ OUTPUTS = ("spec.toml", "summary.csv", "summary.md", "iae.png")
 
 def _outputs(spec: dict) -> list[str]:
     """Every file name the sweep of ``spec`` writes in --out (the study's table and figure too)."""
-    from ..experiments import studies
+    from ..experiments import studies  # lazy: CLI start-up
 
     name = spec.get("study", {}).get("name")
     extra = [] if name is None else [f"{name}.csv", *studies.FIGURES.get(name, ())]
@@ -98,8 +99,6 @@ def _outputs(spec: dict) -> list[str]:
 def _check_out(args, spec: dict) -> Path:
     """--out before any work: a folder that can be written, no folder or dead link where a file
     goes, ``results``/``cases`` folders if they exist."""
-    from .._io import check_output_dir
-    from ..errors import OutputPathError
 
     out = check_output_dir(args.out, "--out", names=_outputs(spec))
     for sub in ("results", "cases"):
@@ -113,7 +112,6 @@ def _check_out(args, spec: dict) -> Path:
 
 def _check_resume(args, out: Path, text: str) -> None:
     """With --resume, the spec must be the one the folder's results came from."""
-    from ..errors import InvalidArgument, ResultFileError
 
     old = out / "spec.toml"
     if not (args.resume and old.is_file()):
@@ -129,11 +127,10 @@ def _check_resume(args, out: Path, text: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Validate, lock, run, render, write; returns the exit code."""
-    from .._io import OutputLock
 
     t0 = time.perf_counter()
     if args.scheduler is not None:
-        from ..experiments.executors import check_address
+        from ..experiments.executors import check_address  # lazy: CLI start-up
 
         check_address(args.scheduler)  # its form before anything else; reachable: after the lock
     spec, text, plan, cols = _spec(args)
@@ -145,9 +142,7 @@ def run(args: argparse.Namespace) -> int:
 def _locked(args, spec, text, plan, cols, out: Path, t0: float) -> int:
     """The checks that need the lock (the folder's spec and results, the scheduler), then
     spec.toml, the run and the summary."""
-    from .._io import atomic_write
-    from ..errors import EXIT_INTERRUPTED
-    from ..experiments import collect, make_executor, open_store, read_results
+    from ..experiments import collect, make_executor, open_store, read_results  # lazy: CLI start-up
 
     _check_resume(args, out, text)
     open_store(out / "results", cols, resume=args.resume)  # its columns, nothing foreign, empty unless --resume
@@ -179,10 +174,8 @@ def _locked(args, spec, text, plan, cols, out: Path, t0: float) -> int:
 def _summarise(args, spec, plan, rs, out: Path, t0: float, say) -> int:
     """Render the table and write summary.csv, summary.md, the study's files and figures as one
     set; the exit code (3 when a case failed: said even with --quiet)."""
-    from .._io import ResultSet
-    from ..errors import EXIT_OK, EXIT_RUN_FAILED
-    from ..experiments import studies
-    from ..experiments.store import is_lost
+    from ..experiments import studies  # lazy: CLI start-up
+    from ..experiments.store import is_lost  # lazy: CLI start-up
 
     table = rs.table
     md, figs, extra = studies.render(table, spec.get("study", {}))

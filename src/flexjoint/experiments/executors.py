@@ -37,6 +37,7 @@ from ..errors import InvalidArgument
 from .case import Case, checked_dt
 from .run import run_case
 from .store import WORKER_LOST
+from ..errors import InvalidArgumentType
 
 __all__ = ["Executor", "LocalExecutor", "DaskExecutor", "make_executor", "warm_up", "watch_parent",
            "check_address", "MAX_ATTEMPTS"]
@@ -250,7 +251,6 @@ def check_address(address: Any, argument: str = "--scheduler") -> str:
         Naming ``argument``: not a text, another scheme (``http://`` is a dashboard, not a
         scheduler), no host, no port or a port outside 1…65535.
     """
-    from ..errors import InvalidArgumentType
 
     if not isinstance(address, str):
         raise InvalidArgumentType(argument, f"expected a scheduler address tcp://HOST:PORT, got {address!r}")

@@ -238,7 +238,7 @@ def _plant_of(case: Case, robot, scenario, dt: float):
     refused before any work), or None for flexjoint's own."""
     if case.plant == "flexjoint":
         return None
-    from ..mujoco import MuJoCoPlant  # the optional mujoco extra: only for a case that runs it
+    from ..mujoco import MuJoCoPlant  # lazy: the optional mujoco extra, only for a case that runs it
 
     try:
         return MuJoCoPlant(robot, scenario, dt=dt, substeps=case.substeps)
