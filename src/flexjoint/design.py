@@ -740,7 +740,8 @@ def _nice_dt_below(x: float) -> float:
     return 10.0 ** (k - 1) * 5.0
 
 
-SCHEMES = ("csmc", "adrc")
+#: The laws :func:`design` tunes (``paper.SCHEMES`` maps every law name to its factory).
+DESIGNED_SCHEMES = ("csmc", "adrc")
 
 
 def design(robot: Any, *, scheme: str = "csmc", order: int | None = None, dt: float = 1e-4,
@@ -790,8 +791,8 @@ def design(robot: Any, *, scheme: str = "csmc", order: int | None = None, dt: fl
         hint = f" (load it first: flexjoint.load({robot!r}, ...))" if isinstance(robot, str) else ""
         raise InvalidArgumentType("robot", f"expected a FlexibleJointRobot, got {type(robot).__name__}{hint}")
     rules = rules or DesignRules()
-    if scheme not in SCHEMES:
-        raise InvalidArgument("scheme", f"must be one of {SCHEMES}, got {scheme!r}")
+    if scheme not in DESIGNED_SCHEMES:
+        raise InvalidArgument("scheme", f"must be one of {DESIGNED_SCHEMES}, got {scheme!r}")
     m = (5 if scheme == "csmc" else 1) if order is None else order
     if isinstance(m, bool) or not isinstance(m, (int, np.integer)) or not 1 <= m <= MAX_ORDER:
         raise InvalidArgument("order", f"must be an integer in 1…{MAX_ORDER} (GPIO order m), got {order!r}")
