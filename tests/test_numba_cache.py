@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 import flexjoint
-from flexjoint import _numba_cache
+from flexjoint import _kernels, _numba_cache
 
 SRC = Path(flexjoint.__file__).resolve().parent
 
@@ -163,3 +163,25 @@ def test_the_first_design_says_it_compiles_the_flatness_map(tmp_path):
     again = _cli(pkg, *argv)
     assert again.returncode == 0, again.stderr
     assert "compiling" not in again.stderr
+
+
+TYPED_LIST_RUN = (
+    "import flexjoint, numpy as np; print(flexjoint.__file__); from flexjoint import _kernels as k; "
+    "a = k.typed_list([(np.zeros(3), np.int64(1)), (np.ones(3), np.int64(2))]); "
+    "from flexjoint._kernels import runtime as r; "
+    "print(len(a), float(a[1][0].sum()), int(a[1][1]), "
+    "sum(len(f.stats.cache_hits) for f in (r._list_of, r._append)), "
+    "sum(len(f.stats.cache_misses) for f in (r._list_of, r._append)))")
+
+
+def test_typed_lists_come_from_the_cache_in_a_new_process(tmp_path):
+    """A typed list filled from Python compiles its methods in every process (numba does not cache
+    them: ≈1 s per element type); :func:`flexjoint._kernels.typed_list` builds it with cached
+    compiled functions, so the second interpreter compiles nothing: its calls are cache hits."""
+    pkg = _copy_package(tmp_path)
+    first = _run(pkg, TYPED_LIST_RUN).split()
+    second = _run(pkg, TYPED_LIST_RUN).split()
+    assert first[:3] == second[:3] == ["2", "3.0", "2"]
+    assert int(first[4]) == 2 and int(second[3]) == 2 and int(second[4]) == 0  # misses, then hits
+    with pytest.raises(ValueError, match="at least one"):
+        _kernels.typed_list([])

@@ -16,8 +16,9 @@ fresh data. By concept:
 - :mod:`.closed_forms` — the closed-form two-links' M, C, G (written once in
   :mod:`flexjoint.closed_forms`, for the kernels, the NumPy backend and SymPy) compiled;
 - :mod:`.linalg` — the in-place Cholesky pair and α0 = M0⁻¹ K0 J0⁻¹ (eq. 4) from it;
-- :mod:`.runtime` — :func:`plain` (one numba type for a constant flag) and
-  :func:`interruptible` (Ctrl-C through a ``nogil`` call).
+- :mod:`.runtime` — :func:`plain` (one numba type for a constant flag),
+  :func:`interruptible` (Ctrl-C through a ``nogil`` call) and :func:`typed_list` (a typed list
+  built by cached code).
 
 The names below are what the rest of flexjoint uses (``from . import _kernels as _k;
 _k.aba_into``).
@@ -32,11 +33,11 @@ from .linalg import (CHOLESKY_REASSOC_MIN, alpha0_factor_into, alpha0_inv_mul_in
                      alpha0_matrix_into, alpha0_mul_into, cho_solve_into, cholesky_into)
 from .model import (CHAIN, CLOSED_FORM_CODES, PHYSICAL, PRINTED, PRISMATIC, REVOLUTE, KernelModel,
                     closed_form_model, flatten, pack_pinocchio, unflatten)
-from .runtime import interruptible, plain
+from .runtime import interruptible, plain, typed_list
 
 __all__ = ["CHAIN", "PRINTED", "PHYSICAL", "REVOLUTE", "PRISMATIC", "CLOSED_FORM_CODES",
            "KernelModel", "pack_pinocchio", "closed_form_model", "flatten", "unflatten",
            "aba_workspace", "aba", "aba_into", "crba", "crba_into", "rnea", "rnea_into", "id_jets",
            "closed_form_terms", "CHOLESKY_REASSOC_MIN", "cholesky_into",
            "cho_solve_into", "alpha0_factor_into", "alpha0_mul_into", "alpha0_inv_mul_into",
-           "alpha0_matrix_into", "interruptible", "plain"]
+           "alpha0_matrix_into", "interruptible", "plain", "typed_list"]

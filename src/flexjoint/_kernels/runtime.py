@@ -1,11 +1,16 @@
-"""Small runtime helpers of the compiled code: one numba type for a constant flag (:func:`plain`)
-and Ctrl-C through a GIL-releasing call (:func:`interruptible`)."""
+"""Small runtime helpers of the compiled code: one numba type for a constant flag (:func:`plain`),
+Ctrl-C through a GIL-releasing call (:func:`interruptible`) and typed lists built without an
+in-process compile (:func:`typed_list`)."""
 
 from __future__ import annotations
 
-from numba import njit
+from collections.abc import Sequence
+from typing import Any
 
-__all__ = ["interruptible", "plain"]
+from numba import njit
+from numba.typed import List
+
+__all__ = ["interruptible", "plain", "typed_list"]
 
 
 def interruptible(fn, *args):
@@ -40,3 +45,31 @@ def plain(flag):
     comparison is typed ``bool``; returning ``flag`` itself would keep the literal type.
     """
     return flag != 0
+
+
+def typed_list(items: Sequence[Any]) -> List:
+    """A ``numba.typed.List`` of ``items`` (all of one numba type, at least one).
+
+    ``numba.typed.List(items)`` or ``.append`` from Python compiles the list's methods for the
+    element type in every new process (numba does not cache them): ≈1 s per element type, 5 s
+    for an ensemble's five lists of the loop's structures, paid again by every sweep worker.
+    Built here by two cached compiled functions instead, so a warm process loads them from disk.
+    """
+    if not items:
+        raise ValueError("typed_list needs at least one item (the element type comes from it)")
+    out = _list_of(items[0])
+    for item in items[1:]:
+        _append(out, item)
+    return out
+
+
+@njit(cache=True)
+def _list_of(first):
+    out = List()
+    out.append(first)
+    return out
+
+
+@njit(cache=True)
+def _append(out, item):
+    out.append(item)

@@ -11,7 +11,6 @@ from concurrent.futures import ThreadPoolExecutor
 from typing import Any, Callable
 
 import numpy as np
-from numba.typed import List as _TypedList
 
 from .. import _kernels as _k
 from .. import controllers as _ctl
@@ -363,13 +362,13 @@ def simulate_many(robot, members, *, substeps: int = 1, log_every: int = 1,
     runs = _member_runs(robot, members, opts)
     bar = _progress_bar(progress, max(r.steps * r.model.dt for r in runs), sum(r.steps for r in runs),
                         f"simulate_many {robot.name} ×{len(runs)}")
-    models, states, logs, workspaces = (_TypedList([getattr(r, a) for r in runs])
+    models, states, logs, workspaces = (_k.typed_list([getattr(r, a) for r in runs])
                                         for a in ("model", "state", "log", "ws"))
     statuses = np.zeros(len(runs), np.int64)
 
     def advance(grids: dict[int, SignalGrid]) -> dict[int, int]:
         """One chunk of every member in one compiled call (members over the cores)."""
-        chunk_grids = _TypedList([grids[b] if b in grids else _empty_grid(r)
+        chunk_grids = _k.typed_list([grids[b] if b in grids else _empty_grid(r)
                                   for b, r in enumerate(runs)])
         _k.interruptible(_run_chunks_parallel, models, states, logs, chunk_grids, workspaces,
                          statuses)

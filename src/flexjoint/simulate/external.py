@@ -14,6 +14,7 @@ import numpy as np
 from numba import njit
 from numba.typed import List as _TypedList
 
+from .. import _kernels as _k
 from .. import controllers as _ctl
 from ..errors import InvalidArgument, InvalidArgumentType
 from ..plant import Plant
@@ -26,10 +27,9 @@ __all__ = ["ring_log"]
 
 
 def _handle(run: _Run, grid: SignalGrid) -> _TypedList:
-    """The structures of ``run`` with the chunk's ``grid`` as one compiled-side object."""
-    handle = _TypedList()
-    handle.append((run.model, run.state, run.log, grid, run.ws))
-    return handle
+    """The structures of ``run`` with the chunk's ``grid`` as one compiled-side object (built by
+    cached compiled code: :func:`flexjoint._kernels.typed_list`)."""
+    return _k.typed_list([(run.model, run.state, run.log, grid, run.ws)])
 
 
 @njit(cache=True, error_model="numpy")
