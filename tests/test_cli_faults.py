@@ -512,16 +512,19 @@ def env(**extra: str) -> dict[str, str]:
     return e
 
 
+#: Each is a real subprocess of the console script (≈ 2 s each); the default suite runs two of them
+#: (every command's one-line errors are checked in-process in this file as well), the slow suite all.
 SUBPROCESS = [
     (["simulate", *TINY, "--out", "{tmp}/FILE"], "simulate", "--out"),
-    (["flatness-check", "--samples", "0"], "flatness-check", "--samples"),
-    (["bench", "--arms", "bogus"], "bench", "--arms"),
-    (["info", "ur55"], "info", "ur55"),
+    pytest.param(["flatness-check", "--samples", "0"], "flatness-check", "--samples", marks=pytest.mark.slow),
+    pytest.param(["bench", "--arms", "bogus"], "bench", "--arms", marks=pytest.mark.slow),
+    pytest.param(["info", "ur55"], "info", "ur55", marks=pytest.mark.slow),
     (["reproduce", "--plant", "moon"], "reproduce", "--plant"),
 ]
 
 
-@pytest.mark.parametrize("argv, command, argument", SUBPROCESS, ids=[c for _, c, _ in SUBPROCESS])
+@pytest.mark.parametrize("argv, command, argument", SUBPROCESS,
+                         ids=["simulate", "flatness-check", "bench", "info", "reproduce"])
 def test_console_script(argv, command, argument, tmp_path):
     (tmp_path / "FILE").write_text("x")
     before = snapshot(tmp_path)

@@ -262,7 +262,10 @@ def _mujoco_run(plant, x0, t0, taus):
 
 
 #: The floor's arms over 2 s; the unaligned-axes fixture and the simple-body tree over 0.5 s.
-ARMS = [("two_link", 2.0), ("ur5", 2.0), ("panda", 2.0), ("prismatic_chain", 2.0), ("spatial3", 0.5),
+#: ur5 and panda (≈ 2.5 s each) in the slow suite; the default one keeps a revolute, a prismatic
+#: and a spatial chain.
+ARMS = [("two_link", 2.0), pytest.param("ur5", 2.0, marks=pytest.mark.slow),
+        pytest.param("panda", 2.0, marks=pytest.mark.slow), ("prismatic_chain", 2.0), ("spatial3", 0.5),
         ("slider", 0.5)]
 
 
@@ -272,7 +275,8 @@ def prismatic_chain():
     return chains.load_chain(4, "spatial", prismatic_every=2, seed=3)
 
 
-@pytest.mark.parametrize("name, duration", ARMS, ids=[a for a, _ in ARMS])
+@pytest.mark.parametrize("name, duration", ARMS,
+                         ids=["two_link", "ur5", "panda", "prismatic_chain", "spatial3", "slider"])
 def test_open_loop_equals_flexjoints_plant(name, duration, request):
     """2 s at dt = 1e-4 (RK4) under a held, time-varying torque with gravity: MuJoCo and the
     NumPy RK4 of robot.state_derivative agree to ≤ 1e-10 rad (measured 1e-15 … 4e-14 rad: the

@@ -263,7 +263,7 @@ def _flatness_forward_then_reverse_round_trips(arm, seed):
     assert np.abs(rv.xi + alpha @ fw.gamma).max() <= bound
 
 
-@settings(**dict(FAST, max_examples=2))  # SymPy derivations: 3–7 s each here
+@settings(**dict(FAST, max_examples=1))  # SymPy derivations: 3–7 s each here (slow: n ≤ 3, more)
 @given(parts=arm_parts(max_n=2), seed=st.integers(0, 2**32 - 1))
 def test_symbolic_map_matches_numeric(parts, seed):
     _symbolic_vs_numeric(load_arm(parts), seed)
