@@ -75,8 +75,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from .errors import OutputPathError
-from .errors import OutputBusy
+from .errors import OutputBusy, OutputPathError
 
 __all__ = [
     "LOCK_NAME",
@@ -488,7 +487,6 @@ class OutputLock:
 
     def acquire(self) -> "OutputLock":
         """Take the lock (at once, or raise :class:`OutputBusy`); returns self."""
-
         if self._fd is not None:
             return self
         self._make_folder()

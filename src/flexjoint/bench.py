@@ -202,7 +202,6 @@ class BenchConfig:
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the bad field."""
-
         if not self.chain_ns and not self.arms:
             raise ValueError("nothing to measure: chain_ns and arms are both empty")
         if any(int(n) != n or n < 1 for n in self.chain_ns):
@@ -245,7 +244,6 @@ def chain_recipe(n: int, kind: str, omega_max: float = CHAIN_OMEGA_MAX) -> dict:
     fastest elastic mode is ``omega_max`` [rad/s] (:func:`flexjoint.chains.spring_mode_stiffness`),
     motor damping ``B_i = 0.1 √(K_i J_i)``.
     """
-
     probe = chains.load_chain(n, kind)
     d = np.diag(probe.mass_matrix(np.zeros(n))).copy()
     sized = chains.load_chain(n, kind, stiffness=d, motor_inertia=d)
@@ -256,7 +254,6 @@ def chain_recipe(n: int, kind: str, omega_max: float = CHAIN_OMEGA_MAX) -> dict:
 
 def chain_target(n: int, kind: str = "spatial") -> Target:
     """A generated chain (:func:`chain_recipe`) as a :class:`Target`."""
-
     recipe = chain_recipe(n, kind)
 
     def make(gravity: float | None) -> Any:
@@ -271,7 +268,6 @@ def chain_target(n: int, kind: str = "spatial") -> Target:
 
 def arm_target(name: str, lock: Sequence[str] = ()) -> Target:
     """An example-robot-data arm with :data:`ARM_SPRING` (raises if it does not load)."""
-
     def make(gravity: float | None) -> Any:
         return load(name, lock=tuple(lock), gravity=gravity, **ARM_SPRING)
 
@@ -413,7 +409,6 @@ def _jets(n: int, batch: int | None = None, seed: int = 0, scale: float = 0.5) -
 
 def bench_numeric(robot: Any, cfg: BenchConfig) -> dict:
     """Numeric flatness map: µs per sample, single call and batched (and the batch's memory)."""
-
     n = robot.n
     single = _jets(n)
     batch = _jets(n, cfg.batch, seed=1)
@@ -445,7 +440,6 @@ def _kernel_timing(robot: Any, batch: np.ndarray, cfg: BenchConfig) -> dict | No
     Uses ``flatness._forward_serial`` on the validated batch; ``None`` if that private kernel is
     not available (the public-API numbers are the ones that count).
     """
-
     try:
         n = robot.n
         _, N, qj, d1j, d2a, Kj, Jj, B, sj = flatness._prepare(robot, "jets", batch, (5, n), None, None, None)
@@ -542,7 +536,6 @@ def bench_symbolic(robot: Any, cfg: BenchConfig, *, budget_s: float | None = Non
     ``"killed"`` (past the hard limit; whatever stages finished are kept), ``"error"``.
     ``symbolic_max_rel_err`` checks τ and θ against the numeric map.
     """
-
     budget = float(cfg.symbolic_budget_s if budget_s is None else budget_s)
     ctx = mp.get_context("fork")
     parent, child = ctx.Pipe(duplex=False)
@@ -609,7 +602,6 @@ def bench_step(target: Target, robot: Any, cfg: BenchConfig) -> dict:
     the gains, the tracking run's outcome does (the paper's ω_o = 40 is slower than most arms'
     elastic modes).
     """
-
     n = robot.n
     d = design(robot, dt=cfg.dt, scenario=nominal_scenario(robot, amplitude=cfg.track_amplitude,
                                                            torque_limit=None, duration=cfg.track_duration,

@@ -46,8 +46,7 @@ from numpy.typing import ArrayLike
 
 from ._io import atomic_write
 from .links import inertia_problem, per_joint_array
-from .loading import FLEXJOINT_URDF_NS
-from .loading import load
+from .loading import FLEXJOINT_URDF_NS, load
 
 __all__ = [
     "KINDS",
@@ -321,7 +320,6 @@ def load_chain(n: int, kind: str = "spatial", *, directory: str | os.PathLike[st
         Where to write ``{name}.urdf`` (kept); ``None``: a temporary directory removed after loading
         (the robot keeps no reference to the file's contents beyond its path).
     """
-
     if directory is not None:
         return load(write_urdf(Path(directory), n, kind, **kwargs))
     with tempfile.TemporaryDirectory(prefix="flexjoint_chain_") as tmp:

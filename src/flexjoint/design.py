@@ -151,7 +151,6 @@ def _law_rows(H: np.ndarray, N: int) -> tuple[np.ndarray, np.ndarray]:
 def _chain_closed_loop(m: int, omega_o: float, omega_c: float, g: float) -> np.ndarray:
     """Continuous closed loop of one joint on the chain Λ⁗ = g·α0 τ (ξ = (g − 1)α0τ), GPIO of
     order m and eq. (13)'s linear part (τ_v = 0, regulation): state (Λ0…Λ3, z)."""
-
     L = ObserverGains.from_bandwidth(m, omega_o, 1).L[:, 0]
     H = ControllerGains.from_bandwidth(omega_c, 1).H[:, 0]
     F, G = continuous_matrices(L, m)
@@ -276,7 +275,6 @@ def frozen_growth_rate(robot, scenario, t: np.ndarray, m: int = 5, omega_o: floa
     frozen at t: the full flexible plant of eq. (1) (true M, K, J, B, gravity stiffness ∂G/∂q,
     Coriolis dropped), per-joint GPIO(m) and eq. (13)'s linear part with τ_v = 0 and no
     saturation. Positive: the frozen loop is unstable. Shape (T,)."""
-
     n = robot.n
     plant = scenario.true_plant(robot)
     qr = scenario.reference(t)
@@ -421,7 +419,6 @@ def elastic_modes(robot: Any, q: ArrayLike | None = None, *, samples: int = 64, 
     -------
     ElasticModes
     """
-
     n = int(robot.n)
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or not 0 <= samples <= MAX_SAMPLES:
         raise InvalidArgument("samples", f"must be an integer in 0…{MAX_SAMPLES} (configurations), got {samples!r}")
@@ -521,7 +518,6 @@ def sampled_margin(m: int, omega_o: float, omega_c: float, dt: float,
     every eigenvalue of the discrete closed loop inside the unit circle. For ``ω_o dt → 0`` it tends
     to the continuous :func:`input_gain_margin`. Same search as there (0.005 grid, bisection).
     """
-
     L = ObserverGains.from_bandwidth(m, omega_o, 1).L[:, 0]
     H = ControllerGains.from_bandwidth(omega_c, 1).H[:, 0]
     Ad, Bd = discretize(L, m, dt, discretization)
@@ -538,7 +534,6 @@ def _pole_spread(m: int, omega_o: float, dt: float, discretization: str) -> floa
     ``1 − e^{−ω_o dt}``. Eigenvalue computation is backward stable, so this is how far one
     rounding of the matrix moves the m+4 clustered poles; near 1 the sampled observer's poles
     are at the mercy of rounding."""
-
     L = ObserverGains.from_bandwidth(m, omega_o, 1).L[:, 0]
     Ad, _ = discretize(L, m, dt, discretization)
     d = omega_o ** -np.arange(float(m + 4))
@@ -670,7 +665,6 @@ class Design:
 
     def controller(self):
         """The law: ``CSMC.from_bandwidth`` or ``ADRC.from_bandwidth`` with these gains."""
-
         extra = {} if self.compensation is None else {"compensation": self.compensation}
         if self.scheme == "csmc":
             return ctl.CSMC.from_bandwidth(self.n, omega_c=self.omega_c, omega_o=self.omega_o, m=self.order,
@@ -701,7 +695,6 @@ def reference_bandwidth(reference: Any, duration: float) -> float:
     """The fastest component ω_r [rad/s] of a reference signal: the largest frequency with a
     non-zero amplitude for :class:`~flexjoint.signals.Sinusoids`; otherwise
     ``max_j √(max|q⁗_j| / max|q̈_j|)`` on 2001 samples over ``[0, duration]`` (exact for one sinusoid)."""
-
     if isinstance(reference, Sinusoids):
         active = np.abs(reference.amplitudes) > 0
         return float(np.max(reference.frequencies[active])) if active.any() else 0.0
@@ -786,7 +779,6 @@ def design(robot: Any, *, scheme: str = "csmc", order: int | None = None, dt: fl
     InvalidArgument
         A scheme, order, compensation, dt or gain out of range.
     """
-
     if not isinstance(robot, FlexibleJointRobot):
         hint = f" (load it first: flexjoint.load({robot!r}, ...))" if isinstance(robot, str) else ""
         raise InvalidArgumentType("robot", f"expected a FlexibleJointRobot, got {type(robot).__name__}{hint}")
@@ -854,7 +846,6 @@ def design_with_dt(robot: Any, *, dt: float | None = None, **kwargs: Any) -> Des
 def _reference_torque_ratio(robot: Any, scenario: Any, t: np.ndarray) -> float:
     """``max_j max_t |τ_r,j| / τ_max,j`` of the reference through the exact flatness map (eq. 3)
     with the nominal parameters and no disturbance; NaN when the scenario has no torque limit."""
-
     lim = scenario.torque_limits
     if not np.any(np.isfinite(lim)):
         return math.nan

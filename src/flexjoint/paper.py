@@ -113,7 +113,6 @@ class Scheme:
         """The law for ``n`` joints (gains from bandwidths; ``lam``/``anti_windup`` are CSMC's,
         ``eta`` SMC/BLSMC's, ``phi`` BLSMC's, ``compensation`` (``None`` or ``"model"``, beyond
         the paper) CSMC's and ADRC's; the others ignore them)."""
-
         m = int(self.order if order is None else order)
         kw = {"omega_c": float(omega_c), "omega_o": float(omega_o), "m": m}
         if self.name == "csmc":

@@ -151,7 +151,6 @@ class Scenario:
 
     def true_plant(self, robot: Any) -> Any:
         """``flexjoint.TruePlant(robot, mass_scale=…, stiffness=…, motor_inertia=…)`` of this scenario."""
-
         return TruePlant(robot, mass_scale=self.mass_scale, stiffness=self.stiffness, motor_inertia=self.motor_inertia)
 
     def time_grid(self) -> np.ndarray:

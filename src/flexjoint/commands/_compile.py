@@ -39,7 +39,6 @@ def _kernels(what: str) -> tuple:
 def needs_compile(what: str = "simulator") -> bool:
     """Whether the next call of ``what`` (:data:`FIRST_COMPILE_S`) in this process compiles (an
     entry point without a cached version for these sources and this machine)."""
-
     return any(_numba_cache.cached_versions(f) == 0 for f in _kernels(what))
 
 

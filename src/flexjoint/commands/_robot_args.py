@@ -194,7 +194,6 @@ def robot_errors(robot: str | None, *, keep_missing: bool = False, prog: str = "
     ``--stiffness (K)`` / ``--inertia …``; its notes (joints it locked, inertias it used as given
     or repaired) are printed as ``<prog>: note: …`` on stderr.
     """
-
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ModelWarning)
         try:
@@ -228,7 +227,6 @@ def _prog(args: argparse.Namespace) -> str:
 def links_from_args(args: argparse.Namespace):
     """``flexjoint.loading.load_links`` with the parsed robot arguments (its notes on stderr, its
     errors worded for the command line)."""
-
     with robot_errors(args.robot, prog=_prog(args)):
         return load_links(args.robot, lock=lock_arg(args), gravity=args.gravity,
                           inertia=getattr(args, "inertia", "warn"))
@@ -237,7 +235,6 @@ def links_from_args(args: argparse.Namespace):
 def robot_from_args(args: argparse.Namespace, *, keep_missing: bool = False):
     """``flexjoint.load`` with the parsed robot arguments, its errors and notes worded for the
     command line (:func:`robot_errors`)."""
-
     with robot_errors(args.robot, keep_missing=keep_missing, prog=_prog(args)):
         return load(args.robot, stiffness=args.stiffness, motor_inertia=args.motor_inertia,
                     motor_damping=args.motor_damping, lock=lock_arg(args), gravity=args.gravity,

@@ -106,7 +106,6 @@ TOLERANCE = 1e-8
 def perturbed(robot, rel: float):
     """The same robot with its stiffness K scaled by ``1 + rel``: the ``--perturb-symbolic`` self-test
     (a symbolic side that is deliberately wrong, so the check must fail)."""
-
     return FlexibleJointRobot(robot.links, np.asarray(robot.K) * (1.0 + rel), robot.J, robot.B,
                               name=robot.name)
 

@@ -99,7 +99,6 @@ def _outputs(spec: dict) -> list[str]:
 def _check_out(args, spec: dict) -> Path:
     """--out before any work: a folder that can be written, no folder or dead link where a file
     goes, ``results``/``cases`` folders if they exist."""
-
     out = check_output_dir(args.out, "--out", names=_outputs(spec))
     for sub in ("results", "cases"):
         p = out / sub
@@ -112,7 +111,6 @@ def _check_out(args, spec: dict) -> Path:
 
 def _check_resume(args, out: Path, text: str) -> None:
     """With --resume, the spec must be the one the folder's results came from."""
-
     old = out / "spec.toml"
     if not (args.resume and old.is_file()):
         return
@@ -127,7 +125,6 @@ def _check_resume(args, out: Path, text: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Validate, lock, run, render, write; returns the exit code."""
-
     t0 = time.perf_counter()
     if args.scheduler is not None:
         from ..experiments.executors import check_address  # lazy: CLI start-up

@@ -33,11 +33,10 @@ import time
 import uuid
 from typing import Any, Iterator, Sequence
 
-from ..errors import InvalidArgument
+from ..errors import InvalidArgument, InvalidArgumentType
 from .case import Case, checked_dt
 from .run import run_case
 from .store import WORKER_LOST
-from ..errors import InvalidArgumentType
 
 __all__ = ["Executor", "LocalExecutor", "DaskExecutor", "make_executor", "warm_up", "watch_parent",
            "check_address", "MAX_ATTEMPTS"]
@@ -251,7 +250,6 @@ def check_address(address: Any, argument: str = "--scheduler") -> str:
         Naming ``argument``: not a text, another scheme (``http://`` is a dashboard, not a
         scheduler), no host, no port or a port outside 1…65535.
     """
-
     if not isinstance(address, str):
         raise InvalidArgumentType(argument, f"expected a scheduler address tcp://HOST:PORT, got {address!r}")
     m = _ADDRESS.match(address.strip())
