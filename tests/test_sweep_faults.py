@@ -442,6 +442,42 @@ def test_signal_mid_sweep_then_resume(sig, group, opt, long_spec, tmp_path):
     assert sorted(stored_ids(out)) == sorted(plan_ids(long_spec))
 
 
+#: Seconds after the sweep's first child process appears (the pool or the LocalCluster starting)
+#: at which a terminal's Ctrl-C arrives: from its first instant to a started cluster.
+START_DELAYS = (0.0, 0.05, 0.1, 0.2, 0.3, 0.5, 0.8, 1.2, 1.6, 2.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("opt", [["--dask-local", "1"], ["--workers", "2"]], ids=["dask", "pool"])
+def test_ctrl_c_while_the_workers_start_is_never_lost(opt, long_spec, tmp_path):
+    """A terminal's Ctrl-C (SIGINT to the process group) at ten moments of the workers' start:
+    exit 130, one line, no traceback, no case stored twice, no process left; never all 16 cases
+    run as if nothing had happened (before the workers started in sessions of their own, a Ctrl-C
+    in the LocalCluster's start was lost: SIGINT was ignored in the whole process then)."""
+    pytest.importorskip("distributed")
+    for k, delay in enumerate(START_DELAYS):
+        out = tmp_path / f"out{k}"
+        proc = subprocess.Popen(sweep_cmd(long_spec, out, "--batch", "1", *opt), env=ENV,
+                                stderr=subprocess.PIPE, text=True, start_new_session=True)
+        deadline = time.monotonic() + 120
+        while not _children(proc.pid):
+            assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
+            time.sleep(0.005)
+        time.sleep(delay)
+        kids = _children(proc.pid)
+        os.killpg(proc.pid, signal.SIGINT)
+        err = proc.communicate(timeout=60)[1]
+        assert proc.returncode == EXIT_INTERRUPTED, (delay, err)
+        lines = [line for line in err.splitlines() if line.strip()]
+        assert len(lines) == 1 and "interrupted" in lines[0] and "Traceback" not in err, (delay, err)
+        ids = stored_ids(out) if (out / "results").is_dir() else []
+        assert len(set(ids)) == len(ids) < 16, (delay, ids)
+        end = time.monotonic() + 10
+        while any(map(_alive, kids)) and time.monotonic() < end:
+            time.sleep(0.1)
+        assert not any(map(_alive, kids)), (delay, [_cmdline(k) for k in kids if _alive(k)])
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("opt", [["--workers", "2"], ["--dask-local", "2"]], ids=["pool", "dask"])
 def test_workers_die_with_a_killed_main_process(opt, long_spec, tmp_path):

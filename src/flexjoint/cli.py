@@ -121,11 +121,12 @@ def _message(exc: BaseException) -> str:
 
 
 def _derivation_timeout() -> tuple[type[BaseException], ...]:
-    try:
-        from .symbolic import DerivationTimeout  # lazy: SymPy (≈0.4 s) only when an error is classified
-    except ImportError:  # pragma: no cover - symbolic is part of the package
-        return ()
-    return (DerivationTimeout,)
+    """``(DerivationTimeout,)`` if the symbolic layer is loaded, else ``()``: an error cannot be one
+    unless the layer that raises it was imported, and importing SymPy (≈0.4 s) while an error is
+    classified would leave a window in which a Ctrl-C escapes as a traceback."""
+    symbolic = sys.modules.get(f"{__package__}.symbolic")
+    timeout = getattr(symbolic, "DerivationTimeout", None)
+    return (timeout,) if timeout is not None else ()
 
 
 def _silence_stdout() -> None:

@@ -12,9 +12,13 @@ an error row whose message begins with :data:`~flexjoint.experiments.store.WORKE
 ``--resume`` runs again. A case whose own run raised is an error row of
 :func:`~flexjoint.experiments.run.run_case` and stays one.
 
-Worker processes ignore SIGINT (the main process handles Ctrl-C and stops them) and end when the
-main process is gone, however it ended (SIGKILL included): a watchdog thread in each compares
-``os.getppid()`` with the main process's pid (:func:`watch_parent`).
+Worker processes never see a terminal's Ctrl-C: while an executor is open, the processes
+``multiprocessing`` spawns (pool workers, Dask's worker processes) start in a session of their own
+(:func:`own_sessions`), so SIGINT sent to the terminal's process group reaches the main process
+alone, from the first instant of their start; the main process handles it and stops them. They
+also ignore SIGINT, and end when the main process is gone, however it ended (SIGKILL included): a
+watchdog thread in each compares ``os.getppid()`` with the main process's pid
+(:func:`watch_parent`).
 
 Batching hook: an executor receives the whole list of cases; a future version can group cases
 that share a robot and a scheme into one ensemble call of the simulator inside a worker, and
@@ -28,6 +32,7 @@ import logging
 import os
 import re
 import signal
+import subprocess
 import threading
 import time
 import uuid
@@ -39,7 +44,7 @@ from .run import run_case
 from .store import WORKER_LOST
 
 __all__ = ["Executor", "LocalExecutor", "DaskExecutor", "make_executor", "warm_up", "watch_parent",
-           "check_address", "MAX_ATTEMPTS"]
+           "check_address", "own_sessions", "MAX_ATTEMPTS"]
 
 #: Runs of a case whose worker process died, in all, before it is an error row ("worker lost").
 MAX_ATTEMPTS = 3
@@ -64,6 +69,55 @@ def watch_parent(parent: int, ignore_sigint: bool = True) -> None:
         os._exit(1)  # the parent is gone: nobody wants this work any more
 
     threading.Thread(target=watch, name="flexjoint-parent-watchdog", daemon=True).start()
+
+
+def _spawnv_passfds_new_session(path: str, args: list[str], passfds: Sequence[int]) -> int:
+    """:func:`multiprocessing.util.spawnv_passfds` (how the ``spawn`` start method starts a child:
+    ``path`` executed with ``args``, only ``passfds`` kept open), the child in a new session."""
+    proc = subprocess.Popen(args, executable=path, pass_fds=tuple(sorted(map(int, passfds))), close_fds=True,
+                            restore_signals=False, start_new_session=True)
+    # multiprocessing waits for this pid itself (os.waitpid); the Popen object must never reap it
+    # (its finalizer would, through subprocess's list of unwaited children), so it is marked done
+    proc.returncode = 0
+    if not any("resource_tracker" in os.fsdecode(a) for a in args):  # the process-wide helper is nobody's worker
+        for record in list(_spawned_records):
+            record.append(proc.pid)
+    return proc.pid
+
+
+#: Lists that :func:`_spawnv_passfds_new_session` appends each child's pid to (see DaskExecutor).
+_spawned_records: list[list[int]] = []
+_sessions_lock = threading.Lock()
+_sessions_users = 0
+_sessions_saved: Any = None
+
+
+@contextlib.contextmanager
+def own_sessions() -> Iterator[None]:
+    """While open, every process the ``spawn`` (and ``forkserver``) start method of
+    :mod:`multiprocessing` starts in this process begins in a session of its own (``setsid``).
+
+    A terminal's Ctrl-C is SIGINT to its foreground process group; children in another session are
+    not in it, so the main process alone receives it, also in the first second of a child's start
+    (before the child could set SIGINT aside itself) and while Dask's LocalCluster starts. Nested
+    and thread-safe (a count); on exit the standard function is back.
+    """
+    import multiprocessing.util as mp_util
+
+    global _sessions_users, _sessions_saved
+    with _sessions_lock:
+        if _sessions_users == 0:
+            _sessions_saved = mp_util.spawnv_passfds
+            mp_util.spawnv_passfds = _spawnv_passfds_new_session
+        _sessions_users += 1
+    try:
+        yield
+    finally:
+        with _sessions_lock:
+            _sessions_users -= 1
+            if _sessions_users == 0:
+                mp_util.spawnv_passfds = _sessions_saved
+                _sessions_saved = None
 
 
 #: Exceptions of a Dask future whose case has no result because a worker (or the scheduler) was lost.
@@ -146,8 +200,9 @@ class LocalExecutor(Executor):
         warm_up(cases[0])
         finished = False
         try:
-            yield from self._pooled(cases, keep)
-            finished = True
+            with own_sessions():
+                yield from self._pooled(cases, keep)
+                finished = True
         finally:
             self.close(terminate=not finished)
 
@@ -308,20 +363,33 @@ def _parent_watch(parent: int):
 
 
 @contextlib.contextmanager
-def _sigint_ignored() -> Iterator[None]:
-    """SIGINT ignored while a LocalCluster starts, so its worker processes start ignoring it (an
-    ignored signal stays ignored across exec, and Python keeps it so): a terminal's Ctrl-C goes
-    to the whole process group and the main process alone must handle it. (A blocked mask is not
-    enough: the workers' start-up unblocks it.) The known cost: a Ctrl-C in these few seconds is
-    lost; workers the nannies restart later are set to ignore it by :func:`_parent_watch`."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+def _quiet_logger(name: str) -> Iterator[None]:
+    """The logger ``name`` (and its children) silent for the block."""
+    logger = logging.getLogger(name)
+    old, logger.disabled = logger.disabled, True
+    saved = {n: lg.disabled for n, lg in logging.Logger.manager.loggerDict.items()
+             if isinstance(lg, logging.Logger) and n.startswith(name + ".")}
+    for n in saved:
+        logging.getLogger(n).disabled = True
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, old)
+        logger.disabled = old
+        for n, was in saved.items():
+            logging.getLogger(n).disabled = was
+
+
+def _discard(cluster: Any) -> None:
+    """Close a LocalCluster whose start was interrupted (its constructor never returned), as far
+    as it lets itself be closed within a few seconds, and take it off ``distributed``'s list of
+    clusters to close at exit (which would otherwise print a traceback about workers still
+    starting). Its worker processes end with this process in any case: each watches a pipe from
+    it."""
+    from distributed.deploy.spec import SpecCluster
+
+    with contextlib.suppress(Exception):
+        cluster.close(timeout=5)
+    SpecCluster._instances.discard(cluster)
 
 
 class DaskExecutor(Executor):
@@ -331,8 +399,9 @@ class DaskExecutor(Executor):
     Tasks that were on a worker that died are rescheduled by the scheduler (up to
     ``distributed.scheduler.allowed-failures`` times); each case yields exactly one row, an
     error row "worker lost: …" (:data:`~flexjoint.experiments.store.WORKER_LOST`) when the
-    scheduler gave up on it. A LocalCluster's processes ignore SIGINT and end with the main
-    process (:func:`watch_parent`).
+    scheduler gave up on it. A LocalCluster's worker processes start in sessions of their own
+    (:func:`own_sessions`, from the start until :meth:`close`), ignore SIGINT and end with the
+    main process (:func:`watch_parent`).
     """
 
     name = "dask"
@@ -343,7 +412,7 @@ class DaskExecutor(Executor):
 
         if (address is None) == (n_workers is None):
             raise InvalidArgument("executor", "give exactly one of a scheduler address or a LocalCluster size")
-        self._cluster = None
+        self._cluster = self._sessions = None
         if address is not None:
             address = check_address(address)
             self.client = _connect(address, timeout)
@@ -351,16 +420,29 @@ class DaskExecutor(Executor):
         else:
             if isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1:
                 raise InvalidArgument("--dask-local", f"must be an integer ≥ 1, got {n_workers!r}")
+            from distributed.deploy.spec import SpecCluster
+
+            self._sessions = own_sessions()  # its workers (also the ones restarted later) out of Ctrl-C's way
+            self._sessions.__enter__()
+            before, spawned = set(SpecCluster._instances), []
+            _spawned_records.append(spawned)
             try:
-                with _sigint_ignored():
-                    self._cluster = LocalCluster(n_workers=n_workers, processes=True, threads_per_worker=1,
-                                                 dashboard_address=None, host="127.0.0.1",
-                                                 silence_logs=logging.ERROR)
-                    self.client = Client(self._cluster)
-                    self.client.register_plugin(_parent_watch(os.getpid()))
+                self._cluster = LocalCluster(n_workers=n_workers, processes=True, threads_per_worker=1,
+                                             dashboard_address=None, host="127.0.0.1",
+                                             silence_logs=logging.ERROR)
+                self.client = Client(self._cluster)
+                self.client.register_plugin(_parent_watch(os.getpid()))
             except BaseException:  # Ctrl-C while it started: no cluster left behind
-                self.close()
+                with _quiet_logger("distributed"):  # the teardown's complaints are this abandonment's
+                    for pid in spawned:  # its processes, killed before they can notice (and print) anything
+                        with contextlib.suppress(OSError):
+                            os.kill(pid, signal.SIGKILL)
+                    self.close()
+                    for half_built in set(SpecCluster._instances) - before:
+                        _discard(half_built)
                 raise
+            finally:
+                _spawned_records.remove(spawned)
             self.address = self._cluster.scheduler_address
         self.n_workers = n_workers
         self.allowed_failures = _allowed_failures()  # as the scheduler read it (for the messages)
@@ -409,6 +491,9 @@ class DaskExecutor(Executor):
         if self._cluster is not None:
             self._cluster.close()
             self._cluster = None
+        sessions, self._sessions = getattr(self, "_sessions", None), None
+        if sessions is not None:
+            sessions.__exit__(None, None, None)
 
 
 def make_executor(workers: int | None = None, scheduler: str | None = None,
