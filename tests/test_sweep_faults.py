@@ -448,12 +448,16 @@ START_DELAYS = (0.0, 0.05, 0.1, 0.2, 0.3, 0.5, 0.8, 1.2, 1.6, 2.0)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("opt", [["--dask-local", "1"], ["--workers", "2"]], ids=["dask", "pool"])
-def test_ctrl_c_while_the_workers_start_is_never_lost(opt, long_spec, tmp_path):
-    """A terminal's Ctrl-C (SIGINT to the process group) at ten moments of the workers' start:
-    exit 130, one line, no traceback, no case stored twice, no process left; never all 16 cases
-    run as if nothing had happened (before the workers started in sessions of their own, a Ctrl-C
-    in the LocalCluster's start was lost: SIGINT was ignored in the whole process then)."""
+@pytest.mark.parametrize("sig, group, opt", [
+    (signal.SIGINT, True, ["--dask-local", "1"]), (signal.SIGINT, True, ["--workers", "2"]),
+    (signal.SIGTERM, False, ["--dask-local", "1"]),
+], ids=["SIGINT-group-dask", "SIGINT-group-pool", "SIGTERM-dask"])
+def test_a_signal_while_the_workers_start_is_never_lost(sig, group, opt, long_spec, tmp_path):
+    """A terminal's Ctrl-C (SIGINT to the process group), or SIGTERM to the main process, at ten
+    moments of the workers' start: exit 130, one line, no traceback, no case stored twice, no
+    process left; never all 16 cases run as if nothing had happened (before the workers started
+    in sessions of their own, a Ctrl-C in the LocalCluster's start was lost: SIGINT was ignored
+    in the whole process then)."""
     pytest.importorskip("distributed")
     for k, delay in enumerate(START_DELAYS):
         out = tmp_path / f"out{k}"
@@ -465,7 +469,7 @@ def test_ctrl_c_while_the_workers_start_is_never_lost(opt, long_spec, tmp_path):
             time.sleep(0.005)
         time.sleep(delay)
         kids = _children(proc.pid)
-        os.killpg(proc.pid, signal.SIGINT)
+        (os.killpg if group else os.kill)(proc.pid, sig)
         err = proc.communicate(timeout=60)[1]
         assert proc.returncode == EXIT_INTERRUPTED, (delay, err)
         lines = [line for line in err.splitlines() if line.strip()]

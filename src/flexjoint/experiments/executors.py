@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 import os
 import re
 import signal
@@ -380,7 +381,7 @@ def _quiet_logger(name: str) -> Iterator[None]:
 
 
 def _discard(cluster: Any) -> None:
-    """Close a LocalCluster whose start was interrupted (its constructor never returned), as far
+    """Close a LocalCluster whose start did not finish (its constructor never returned), as far
     as it lets itself be closed within a few seconds, and take it off ``distributed``'s list of
     clusters to close at exit (which would otherwise print a traceback about workers still
     starting). Its worker processes end with this process in any case: each watches a pipe from
@@ -390,6 +391,64 @@ def _discard(cluster: Any) -> None:
     with contextlib.suppress(Exception):
         cluster.close(timeout=5)
     SpecCluster._instances.discard(cluster)
+
+
+#: Seconds an interrupted LocalCluster start is given to finish, so that it can be closed cleanly.
+START_GRACE = 30.0
+
+
+def _start_local_cluster(n_workers: int):
+    """``LocalCluster(n_workers)`` on 127.0.0.1, started on a helper thread.
+
+    A SIGINT or SIGTERM in the main thread meanwhile does not tear the start apart halfway (which
+    leaves worker processes spawning after this process has gone on to exit: each then prints
+    multiprocessing's "EOFError: Ran out of input"; and a half-built cluster whose close at exit
+    asserts): the start is allowed to finish (at most :data:`START_GRACE` s), the cluster is
+    closed, and the interrupt is raised. A start that does not finish in that time is abandoned:
+    the processes it spawned are killed (before they can print anything) and it is discarded.
+    """
+    from distributed import LocalCluster
+    from distributed.deploy.spec import SpecCluster
+
+    box: dict[str, Any] = {}
+    before, spawned = set(SpecCluster._instances), []
+
+    def start() -> None:
+        try:
+            box["cluster"] = LocalCluster(n_workers=n_workers, processes=True, threads_per_worker=1,
+                                          dashboard_address=None, host="127.0.0.1", silence_logs=logging.ERROR)
+        except BaseException as exc:  # noqa: BLE001 - handed to the caller
+            box["error"] = exc
+
+    _spawned_records.append(spawned)
+    try:
+        t = threading.Thread(target=start, name="flexjoint-local-cluster", daemon=True)
+        t.start()
+        interrupt: BaseException | None = None
+        deadline = math.inf
+        while t.is_alive() and time.monotonic() < deadline:
+            try:
+                t.join(0.05)
+            except KeyboardInterrupt as exc:  # SIGINT, or SIGTERM as _io.Terminated: let the start finish
+                interrupt = interrupt or exc
+                deadline = min(deadline, time.monotonic() + START_GRACE)
+        if interrupt is None and "error" in box:
+            raise box["error"]
+        if interrupt is None:
+            return box["cluster"]
+        with _quiet_logger("distributed"):  # the teardown's complaints are this interruption's
+            if "cluster" in box:
+                with contextlib.suppress(Exception):
+                    box["cluster"].close(timeout=10)
+            else:
+                for pid in spawned:
+                    with contextlib.suppress(OSError):
+                        os.kill(pid, signal.SIGKILL)
+                for half_built in set(SpecCluster._instances) - before:
+                    _discard(half_built)
+        raise interrupt
+    finally:
+        _spawned_records.remove(spawned)
 
 
 class DaskExecutor(Executor):
@@ -408,7 +467,7 @@ class DaskExecutor(Executor):
 
     def __init__(self, address: str | None = None, n_workers: int | None = None, *,
                  timeout: float = 30.0) -> None:
-        from distributed import Client, LocalCluster
+        from distributed import Client
 
         if (address is None) == (n_workers is None):
             raise InvalidArgument("executor", "give exactly one of a scheduler address or a LocalCluster size")
@@ -420,29 +479,16 @@ class DaskExecutor(Executor):
         else:
             if isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1:
                 raise InvalidArgument("--dask-local", f"must be an integer ≥ 1, got {n_workers!r}")
-            from distributed.deploy.spec import SpecCluster
-
             self._sessions = own_sessions()  # its workers (also the ones restarted later) out of Ctrl-C's way
             self._sessions.__enter__()
-            before, spawned = set(SpecCluster._instances), []
-            _spawned_records.append(spawned)
             try:
-                self._cluster = LocalCluster(n_workers=n_workers, processes=True, threads_per_worker=1,
-                                             dashboard_address=None, host="127.0.0.1",
-                                             silence_logs=logging.ERROR)
+                self._cluster = _start_local_cluster(n_workers)
                 self.client = Client(self._cluster)
                 self.client.register_plugin(_parent_watch(os.getpid()))
             except BaseException:  # Ctrl-C while it started: no cluster left behind
-                with _quiet_logger("distributed"):  # the teardown's complaints are this abandonment's
-                    for pid in spawned:  # its processes, killed before they can notice (and print) anything
-                        with contextlib.suppress(OSError):
-                            os.kill(pid, signal.SIGKILL)
+                with _quiet_logger("distributed"):
                     self.close()
-                    for half_built in set(SpecCluster._instances) - before:
-                        _discard(half_built)
                 raise
-            finally:
-                _spawned_records.remove(spawned)
             self.address = self._cluster.scheduler_address
         self.n_workers = n_workers
         self.allowed_failures = _allowed_failures()  # as the scheduler read it (for the messages)
