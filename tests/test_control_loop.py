@@ -202,31 +202,70 @@ def test_simulate_refuses_a_plant_that_does_not_fit():
 # against MuJoCo: an independent engine of the same equations (rotor bodies, spring tendons)
 
 
+def same_to_two_digits(a: np.ndarray, b: np.ndarray) -> bool:
+    """Each |a_j − b_j| below half a unit of a_j's second significant digit (7.03e-6 and
+    6.93e-6 are not the same to two digits; 7.03e-6 and 6.99e-6 are)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    unit = 10.0 ** (np.floor(np.log10(np.abs(a))) - 1)
+    return bool(np.all(np.abs(a - b) < 0.5 * unit))
+
+
+def _mujoco_pair(robot: str, scheme: str, duration: float):
+    kw = dict(robot=robot, scenario="nominal", duration=duration, scheme=scheme)
+    if robot != "two-link":
+        kw.update(SPRING)
+    a = Case(**kw)
+    _, fj = run_case(a, keep=True, errors="raise")
+    _, mj = run_case(a.replace(plant="mujoco"), keep=True, errors="raise")
+    assert fj.ok and mj.ok and mj.meta["plant"] == "MuJoCoPlant"
+    return fj, mj
+
+
+def _last_second_max(res) -> np.ndarray:
+    last = res.t >= res.t[-1] - 1.0 + 1e-12
+    return np.abs(res.ref[:, 0] - res.q)[last].max(axis=0)
+
+
+def test_same_to_two_digits_can_fail():
+    assert same_to_two_digits([7.03e-6, 1.532e-3], [6.99e-6, 1.533e-3])
+    assert not same_to_two_digits([7.03e-6], [6.93e-6])
+    assert not same_to_two_digits([1.0e-3], [1.06e-3])
+
+
 @pytest.mark.parametrize("robot", ["two-link", "ur5"])
 def test_closed_loop_on_mujoco(robot):
     """1 s of the nominal scenario (MuJoCo applies no time-varying parameters between periods,
     so the nominal scenario is where the two plants are the same equations), through the same
     Case with plant="mujoco". ADRC is a smooth law: the two runs differ only by the engines'
     rounding, grown by the loop (measured 2e-13 rad on the two-link, 1.3e-10 on ur5; bound 1e-9).
-    CSMC switches on sign(S) where τ_v sits near 0, so last-bit differences flip some signs and
-    its error at the chattering floor differs: the last second's max |e| per joint agrees to
-    5 % (measured ≤ 3.3 %, ur5 joint 5)."""
+    CSMC: the last second's max |e| per joint is the same to two significant digits (measured
+    to better than 1e-4 relative): over the first second the error is the transient's, where
+    |S| is far from 0 and both engines take the same sign(S) every period. At the chattering
+    floor after it, last-bit differences flip some signs: see the slow test below."""
     pytest.importorskip("mujoco")
-    kw = dict(robot=robot, scenario="nominal", duration=1.0)
-    if robot == "ur5":
-        kw.update(SPRING)
-    for scheme in ("adrc", "csmc"):
-        a = Case(**kw, scheme=scheme)
-        _, fj = run_case(a, keep=True, errors="raise")
-        _, mj = run_case(a.replace(plant="mujoco"), keep=True, errors="raise")
-        assert fj.ok and mj.ok and mj.meta["plant"] == "MuJoCoPlant"
-        if scheme == "adrc":
-            assert np.abs(mj.q - fj.q).max() <= 1e-9
-        else:
-            last = fj.t >= fj.t[-1] - 1.0 + 1e-12
-            ea = np.abs(fj.ref[:, 0] - fj.q)[last].max(axis=0)
-            eb = np.abs(mj.ref[:, 0] - mj.q)[last].max(axis=0)
-            np.testing.assert_allclose(eb, ea, rtol=0.05)
+    fj, mj = _mujoco_pair(robot, "adrc", 1.0)
+    assert np.abs(mj.q - fj.q).max() <= 1e-9
+    fj, mj = _mujoco_pair(robot, "csmc", 1.0)
+    ea, eb = _last_second_max(fj), _last_second_max(mj)
+    assert same_to_two_digits(ea, eb), (ea, eb)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot, two_digits", [("two-link", True), ("ur5", False), ("panda", False)])
+def test_csmc_on_mujoco_at_the_chattering_floor(robot, two_digits):
+    """3 s of CSMC, the last second at its chattering floor. The two-link's stays the same to two
+    digits (measured 1e-4 relative). On ur5 and panda τ_v sits at 0 on some joints, where sign(S)
+    is decided by the last bits of the state; the engines round differently, so some switches
+    flip and the floor's max |e| differs by a few per cent (measured ≤ 7.1 % ur5, ≤ 2.1 % panda,
+    the positions by ≤ 1.7e-6 rad): the bound is 10 %, and each run still tracks."""
+    pytest.importorskip("mujoco")
+    fj, mj = _mujoco_pair(robot, "csmc", 3.0)
+    ea, eb = _last_second_max(fj), _last_second_max(mj)
+    if two_digits:
+        assert same_to_two_digits(ea, eb), (ea, eb)
+    else:
+        np.testing.assert_allclose(eb, ea, rtol=0.10)
+        assert np.abs(mj.q - fj.q).max() <= 1e-5
 
 
 def test_cli_simulate_plant_mujoco(tmp_path, capsys):
