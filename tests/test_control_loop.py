@@ -10,7 +10,7 @@ import json
 import numpy as np
 import pytest
 
-from flexjoint import controllers, signals
+from flexjoint import _kernels, chains, controllers, signals
 from flexjoint import simulate as sim
 from flexjoint.control_loop import ControlLoop, ControlLoopStopped, FlexjointPlant
 from flexjoint.design import design
@@ -283,3 +283,61 @@ def test_cli_simulate_plant_mujoco(tmp_path, capsys):
                  "--out", str(tmp_path / "pp")]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--plant" in err[0] and not (tmp_path / "pp").exists()
+
+
+# ---------------------------------------------------------------------------------------------
+# the α_0 products by O(n) recursions (long chains)
+
+
+@pytest.mark.parametrize("n, kind, every", [(12, "spatial", None), (16, "planar", 4)],
+                         ids=["spatial-12", "planar-16-prismatic"])
+def test_recursive_alpha0_equals_the_dense_products(n, kind, every, tmp_path, monkeypatch, rng):
+    """From ``RECURSIVE_ALPHA0_MIN`` joints the control period takes α_0⁻¹ v = (J_0/K_0)∘(M_0 v)
+    by an RNEA and α_0 x = M_0⁻¹ (K_0/J_0 ∘ x) by an ABA, O(n), instead of on the Cholesky factor
+    of M_0(y). Fed the same measured positions for 50 periods (the loop open: nothing feeds
+    back through a plant), ADRC's torque commands and GPIO states from both paths agree to the
+    rounding of the products, whose bound for a backward-stable solve is n ε κ(M_0) relative,
+    κ(M_0) the condition number of M_0 at the measured positions (Pinocchio's CRBA): measured
+    7e-16 and 5e-16 against bounds of 6e-12 and 4.5e-10 (κ = 2.2e3 and 1.3e5)."""
+
+    path = chains.write_urdf(tmp_path / "c.urdf", n, kind, prismatic_every=every)
+    s = build(Case(robot=str(path), scheme="adrc", scenario="nominal", duration=0.1, compute_xi=False))
+    ys = sim.initial_state(s.robot, s.scenario, "rest")[:n] + 0.05 * np.cumsum(rng.standard_normal((50, n)), 0) / 7
+    runs = {}
+    for mode, threshold in (("recursive", _kernels.RECURSIVE_ALPHA0_MIN), ("dense", 10**9)):
+        monkeypatch.setattr(_kernels, "RECURSIVE_ALPHA0_MIN", threshold)
+        loop = ControlLoop(s.robot, s.controller, s.scenario, observer=s.observer, dt=s.dt)
+        assert loop._run.model.recursive_alpha0 == (mode == "recursive")
+        loop.reset(ys[0])
+        cmds = []
+        for y in ys:
+            loop.step(y)
+            cmds.append(loop.tau_cmd)
+        runs[mode] = np.array(cmds), loop.estimates
+    kappa = max(np.linalg.cond(s.robot.mass_matrix(y)) for y in ys)  # Pinocchio's CRBA
+    tol = n * np.finfo(float).eps * kappa
+    (ca, za), (cb, zb) = runs["recursive"], runs["dense"]
+    assert np.abs(ca - cb).max() <= tol * np.abs(cb).max(), (np.abs(ca - cb).max() / np.abs(cb).max(), tol)
+    assert np.abs(za - zb).max() <= tol * np.abs(zb).max(), (np.abs(za - zb).max() / np.abs(zb).max(), tol)
+    assert not np.array_equal(ca, cb)  # two different computations, not the same one twice
+
+
+@pytest.mark.parametrize("n, recursive", [(12, True), (12, False)], ids=["recursions", "dense"])
+def test_a_singular_nominal_mass_matrix_stops_either_path(n, recursive, tmp_path, monkeypatch):
+    """The last body of the controller's model made massless (mass, first moment and inertia 0):
+    M_0(y) is singular (its last row and column vanish). The dense path's Cholesky meets a zero
+    pivot, the recursions' ABA a pivot D_n = 0; both stop with the same status."""
+    path = chains.write_urdf(tmp_path / "c.urdf", n, "spatial")
+    s = build(Case(robot=str(path), scheme="adrc", scenario="nominal", duration=0.1, compute_xi=False))
+    monkeypatch.setattr(_kernels, "RECURSIVE_ALPHA0_MIN", 2 if recursive else 10**9)
+    loop = ControlLoop(s.robot, s.controller, s.scenario, observer=s.observer, dt=s.dt)
+    assert loop._run.model.recursive_alpha0 == recursive
+    km = loop._run.model.nominal
+    y = sim.initial_state(s.robot, s.scenario, "rest")[:n]
+    loop.reset(y)
+    loop.step(y)
+    for field in (km.mass, km.lever, km.inertia, km.hcom, km.inertia_o):
+        field[-1] = 0.0
+    with pytest.raises(ControlLoopStopped, match="nominal mass matrix M0"):
+        loop.step(y)
+    assert "not positive definite" in loop.status

@@ -149,6 +149,25 @@ def kernels(data: dict) -> str:
     return head + "\n\n" + "\n".join(lines) + "\n"
 
 
+def alpha0(data: dict) -> str:
+    """The control period with the α0 products dense and by recursions (``alpha0.json``)."""
+    m = data["machine"]
+    fits = data["exponents"]
+    lo, hi = data["fit_range"]
+    head = (f"From `benchmarks/results/alpha0.json` (`{data['command']}`; {m.get('cpu_model', '?')}, "
+            f"{m.get('cpu_count', '?')} cores, load average {_load(data['load_average'][0])} at the start; "
+            f"{_versions(data['versions'])}). Spatial chains, CSMC + GPIO m = 5 + RK4 at dt = "
+            f"{data['dt']:g} s, µs per control period; the library takes the recursions from "
+            f"{data['threshold']} joints. Growth over n = {lo}…{hi}: dense n^{fits['dense']['exponent']:.2f}, "
+            f"recursions n^{fits['recursive']['exponent']:.2f}.")
+    lines = ["| n | dense (CRBA + Cholesky) | recursions (RNEA + ABA) | recursions / dense | the library runs |",
+             "|---|---|---|---|---|"]
+    for r in data["rows"]:
+        lines.append(f"| {r['n']} | {_fmt(r['dense_us'])} | {_fmt(r['recursive_us'])} | {r['ratio']:.2f} | "
+                     f"{r['library_path']} |")
+    return head + "\n\n" + "\n".join(lines) + "\n"
+
+
 def _ratio_cell(ours: float, paper: float) -> str:
     return f"{ours:.4g} / {paper:.4g} ({ours / paper:.2f}×)"
 
@@ -181,6 +200,7 @@ TABLES: dict[str, tuple[str, Callable[[dict], str]]] = {
     "design_table": ("benchmarks/results/design_table.json", design_table),
     "simulate_speed": ("benchmarks/results/simulate.json", simulate_speed),
     "kernels": ("benchmarks/results/kernels.json", kernels),
+    "alpha0": ("benchmarks/results/alpha0.json", alpha0),
     "table2": ("tests/reference/table2.json", table2),
 }
 

@@ -8,6 +8,10 @@ needs no solve (:func:`alpha0_inv_mul_into`), and the full α0 matrix is n solve
 (:func:`alpha0_matrix_into`); each costs O(n²) on the factor. These are the loop's own routines
 (:mod:`flexjoint.simulate.loop` calls them every period), so their operation order is the
 loop's: ``J0_i / K0_i`` and ``K0_i / J0_i`` are formed per entry, as the loop always has.
+
+The factor itself is O(n³) (and the CRBA O(n²)); from :data:`RECURSIVE_ALPHA0_MIN` joints the
+loop takes the two products by O(n) recursions instead (an RNEA at zero velocity without
+gravity for ``M0 x``, an ABA for ``M0⁻¹ x``) and this module is not used for them.
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ from numba import njit
 
 from .dynamics import crba_into
 
-__all__ = ["CHOLESKY_REASSOC_MIN", "cholesky_into", "cho_solve_into", "alpha0_factor_into",
+__all__ = ["CHOLESKY_REASSOC_MIN", "RECURSIVE_ALPHA0_MIN", "cholesky_into", "cho_solve_into", "alpha0_factor_into",
            "alpha0_mul_into", "alpha0_inv_mul_into", "alpha0_matrix_into"]
 
 
@@ -25,6 +29,13 @@ __all__ = ["CHOLESKY_REASSOC_MIN", "cholesky_into", "cho_solve_into", "alpha0_fa
 #: 2× faster at n = 64, rounding-level different; below it the factor is bit-identical to the
 #: sequential sums (the two-link's Table 2 depends on that).
 CHOLESKY_REASSOC_MIN = 32
+
+#: From this many joints the control period's α0 products run as O(n) recursions (an ABA for
+#: M0⁻¹·, an RNEA for M0·) instead of on the Cholesky factor of M0(y) (CRBA O(n²), factor
+#: O(n³)); the same products to rounding. Below it the dense path is kept: it is faster there
+#: and keeps every smaller arm's runs bit-identical to what they were (the measured crossover is
+#: in docs/ARCHITECTURE.md).
+RECURSIVE_ALPHA0_MIN = 12
 
 
 @njit(cache=True, error_model="numpy", inline="always")

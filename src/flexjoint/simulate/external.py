@@ -148,7 +148,7 @@ def _plant_run(robot, scenario, dt: float, substeps: int, state_bound: float) ->
                       np.array(robot.B, dtype=float), np.zeros((n, 4, 4)), np.zeros((n, 4, 2)), 0,
                       np.zeros((_ctl.N_PARAMS, n)), False, z3, z3.copy(), np.zeros((3, nb)),
                       np.full(n, np.inf), float(dt), int(substeps), float(state_bound),
-                      np.full(n, np.inf), 0.0, 1)
+                      np.full(n, np.inf), 0.0, 1, False)
     state = LoopState(np.zeros(4 * n), np.zeros((n, 4)), np.zeros((1, n)), np.zeros(n),
                       np.zeros(n), np.zeros(4, np.int64), np.zeros(1))
     return _Run(robot, None, scenario, None, model, state, ring_log(n, 4), workspace(n, nb, 4), 0,

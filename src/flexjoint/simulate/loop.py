@@ -224,6 +224,8 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
     n, nz = y.shape[0], z.shape[1]
     h = dt / substeps  # RK4 step
     with_gravity = _k.plain(True)
+    recursive, zero_v = model.recursive_alpha0, ws.zero_d2
+    Du = aba_ws[6]  # (1/D_i, ·) of the ABA: the pivots of M_0(y)
     status = ST_OK
     for i in range(i0, i1):
         if phases & PH_BEGIN:  # 1–2: measure, tracking check, M_0(y) = L Lᵀ, Γ̂
@@ -231,7 +233,7 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
                               counters, error_at_stop)
             if status != ST_OK:
                 break
-            if not _k.alpha0_factor_into(nominal, y, ones, aba_ws, chol):
+            if not recursive and not _k.alpha0_factor_into(nominal, y, ones, aba_ws, chol):
                 counters[C_STATUS] = ST_NOMINAL_MASS
                 status = ST_NOMINAL_MASS
                 break
@@ -243,7 +245,12 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
                     gamma[j] = 0.0
         if phases & PH_COMMAND:  # 3: the law's v; τ_cmd = α_0⁻¹ v + Γ̂
             _ctl.law_virtual_input(law, params, y, ref_now, z, ctrl, v)
-            _k.alpha0_inv_mul_into(chol, K0, J0, v, tmp)
+            if recursive:  # α_0⁻¹ v = (J_0/K_0) ∘ (M_0 v): an RNEA at zero velocity, no gravity
+                _k.rnea_into(nominal, y, zero_v, v, ones, not with_gravity, aba_ws, tmp)
+                for j in range(n):
+                    tmp[j] = J0[j] / K0[j] * tmp[j]
+            else:
+                _k.alpha0_inv_mul_into(chol, K0, J0, v, tmp)
             for j in range(n):
                 tau_cmd[j] = tmp[j] + gamma[j]
         if phases & PH_APPLY:  # 3–4: saturation, variation, u = α_0(τ − Γ̂), log
@@ -261,7 +268,19 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
                     variation[j] += abs(t - tau_prev[j])
                 tau_prev[j] = t
                 tmp[j] = t - gamma[j]
-            _k.alpha0_mul_into(chol, K0, J0, tmp, u)
+            if recursive:  # α_0 x = M_0⁻¹ (K_0/J_0 ∘ x): an ABA at zero velocity, no gravity
+                for j in range(n):
+                    tmp[j] = K0[j] / J0[j] * tmp[j]
+                _k.aba_into(nominal, y, zero_v, tmp, ones, not with_gravity, aba_ws, u)
+                definite = True
+                for j in range(n):  # M_0(y) positive definite ⇔ every ABA pivot D_j > 0
+                    definite = definite and 0.0 < Du[j, 0] < np.inf
+                if not definite:
+                    counters[C_STATUS] = ST_NOMINAL_MASS
+                    status = ST_NOMINAL_MASS
+                    break
+            else:
+                _k.alpha0_mul_into(chol, K0, J0, tmp, u)
             if logged:  # not t0 + i dt: the same times whatever the chunking
                 _log_period(log, row, k * dt, law, params, y, ref_now, x, z, ctrl, tau_cmd, tau,
                             u)

@@ -14,6 +14,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from .. import _kernels as _k
 from .. import controllers as _ctl
 from .. import flatness as _flat
 from .. import observers as _obs
@@ -304,6 +305,13 @@ def _prepare(robot, controller, scenario, observer, dt, duration, x0, start, see
                 np.random.default_rng(int(seed)), int(seed), opts)
 
 
+def uses_recursive_alpha0(n: int, law: int) -> bool:
+    """Whether a run's control period takes its α_0 products by O(n) recursions: from
+    :data:`flexjoint._kernels.RECURSIVE_ALPHA0_MIN` joints, for the compiled laws (a law written in
+    Python is handed the α_0 matrix, which needs the factor of M_0(y) anyway)."""
+    return n >= _k.RECURSIVE_ALPHA0_MIN and law != _ctl.LAW_PYTHON
+
+
 def _loop_model(robot, controller, scenario, obs, dt, opts, tracking_bound) -> LoopModel:
     """The run's :class:`LoopModel`: copies of everything the loop reads and never changes."""
     n, nb = robot.n, robot.links.n_bodies
@@ -326,4 +334,5 @@ def _loop_model(robot, controller, scenario, obs, dt, opts, tracking_bound) -> L
         np.array(controller.params, dtype=float), bool(compensate), flat_K, flat_J, flat_s,
         np.array(scenario.torque_limits, dtype=float), float(dt), int(opts.substeps),
         float(opts.state_bound), np.ascontiguousarray(tracking_bound, dtype=float),
-        float(opts.quantization), int(opts.log_every))
+        float(opts.quantization), int(opts.log_every),
+        uses_recursive_alpha0(n, int(getattr(controller, "law_code", _ctl.LAW_PYTHON))))

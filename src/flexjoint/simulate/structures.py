@@ -62,6 +62,9 @@ class LoopModel(NamedTuple):
         Measurement quantization step [rad] (0: none).
     log_every : int
         Log every k-th period.
+    recursive_alpha0 : bool
+        α_0 products by O(n) recursions (an ABA for M_0⁻¹·, an RNEA for M_0·) instead of the
+        Cholesky factor of M_0(y) (:func:`flexjoint.simulate.loop.uses_recursive_alpha0`).
     """
 
     plant: Any
@@ -84,6 +87,7 @@ class LoopModel(NamedTuple):
     tracking_bound: np.ndarray
     quantization: float
     log_every: int
+    recursive_alpha0: bool
 
 
 class LoopState(NamedTuple):
