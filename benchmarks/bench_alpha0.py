@@ -10,8 +10,8 @@ path; the compiled code is the same). Cost per period = the slope between a shor
 depend on the values and the run cannot diverge), median of 5 repetitions. The growth exponent
 is the least-squares slope of log(cost) against log(n) over n = 16…64
 (:func:`flexjoint.bench.fit_exponent`). The library switches to the recursions from
-``RECURSIVE_ALPHA0_MIN`` joints (12): below it both paths cost the same to within the noise,
-and the dense one keeps the smaller arms' runs bit-identical to what they were.
+``RECURSIVE_ALPHA0_MIN`` joints (20), where the two cross: below it the dense path is faster
+and keeps the smaller arms' runs bit-identical to what they were.
 
 Writes ``benchmarks/results/alpha0.json`` with the machine and its load.
 

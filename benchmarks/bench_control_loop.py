@@ -10,8 +10,9 @@ Rows (per arm):
 - ``compiled_period_us``: the whole control period inside ``simulate`` (the same controller steps
   plus the RK4 plant and the log), wall time of a ``--steps``-period run divided by its periods,
   best of 5 (after one run that loads the compiled code).
-- ``compiled_control_us``: the controller steps alone inside compiled code (``_measured_period``
-  called from a compiled loop), best of 5: the floor of what a per-period call can cost.
+- ``compiled_control_us``: the controller steps alone inside compiled code (the step's own
+  compiled function, ``flexjoint.simulate._flat_period.measured_period``, called from a compiled
+  loop), best of 5: the floor of what a per-period call can cost.
 - ``ratio``: ``step_us / compiled_period_us`` (target ≤ 2), ``overhead_us``: ``step_us −
   compiled_control_us`` (what calling from Python adds).
 
@@ -34,7 +35,7 @@ from numba import njit
 
 from flexjoint import _io
 from flexjoint import simulate as sim
-from flexjoint.simulate.external import _measured_period
+from flexjoint.simulate._flat_period import measured_period
 from flexjoint.control_loop import ControlLoop
 from flexjoint.experiments import Case, build
 
@@ -43,11 +44,11 @@ ARMS = {"two-link": {}, "ur5": {"stiffness": (1000.0,), "motor_inertia": (1.0,),
 
 
 @njit(cache=True)
-def _control_only(handle, steps):
+def _control_only(fbuf, ibuf, steps):
     """``steps`` controller periods inside compiled code (the reference's first row each time)."""
     status = 0
     for _ in range(steps):
-        status = _measured_period(handle, 0)
+        status = measured_period(fbuf, ibuf, 0)
     return status
 
 
@@ -81,8 +82,8 @@ def bench_arm(name: str, steps: int) -> dict:
 
     run()
     period = _best(run) / steps
-    _control_only(loop._handle, 3)
-    control = _best(lambda: _control_only(loop._handle, steps)) / steps
+    _control_only(loop._fbuf, loop._ibuf, 3)
+    control = _best(lambda: _control_only(loop._fbuf, loop._ibuf, steps)) / steps
     return {"robot": name, "n": s.robot.n, "steps": steps, "step_us": step * 1e6,
             "compiled_period_us": period * 1e6, "compiled_control_us": control * 1e6,
             "ratio": step / period, "overhead_us": (step - control) * 1e6}

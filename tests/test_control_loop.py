@@ -292,7 +292,7 @@ def test_cli_simulate_plant_mujoco(tmp_path, capsys):
 @pytest.mark.parametrize("n, kind, every", [(12, "spatial", None), (16, "planar", 4)],
                          ids=["spatial-12", "planar-16-prismatic"])
 def test_recursive_alpha0_equals_the_dense_products(n, kind, every, tmp_path, monkeypatch, rng):
-    """From ``RECURSIVE_ALPHA0_MIN`` joints the control period takes α_0⁻¹ v = (J_0/K_0)∘(M_0 v)
+    """From ``RECURSIVE_ALPHA0_MIN`` joints (here lowered to 2) the control period takes α_0⁻¹ v = (J_0/K_0)∘(M_0 v)
     by an RNEA and α_0 x = M_0⁻¹ (K_0/J_0 ∘ x) by an ABA, O(n), instead of on the Cholesky factor
     of M_0(y). Fed the same measured positions for 50 periods (the loop open: nothing feeds
     back through a plant), ADRC's torque commands and GPIO states from both paths agree to the
@@ -304,7 +304,7 @@ def test_recursive_alpha0_equals_the_dense_products(n, kind, every, tmp_path, mo
     s = build(Case(robot=str(path), scheme="adrc", scenario="nominal", duration=0.1, compute_xi=False))
     ys = sim.initial_state(s.robot, s.scenario, "rest")[:n] + 0.05 * np.cumsum(rng.standard_normal((50, n)), 0) / 7
     runs = {}
-    for mode, threshold in (("recursive", _kernels.RECURSIVE_ALPHA0_MIN), ("dense", 10**9)):
+    for mode, threshold in (("recursive", 2), ("dense", 10**9)):
         monkeypatch.setattr(_kernels, "RECURSIVE_ALPHA0_MIN", threshold)
         loop = ControlLoop(s.robot, s.controller, s.scenario, observer=s.observer, dt=s.dt)
         assert loop._run.model.recursive_alpha0 == (mode == "recursive")
@@ -341,3 +341,54 @@ def test_a_singular_nominal_mass_matrix_stops_either_path(n, recursive, tmp_path
     with pytest.raises(ControlLoopStopped, match="nominal mass matrix M0"):
         loop.step(y)
     assert "not positive definite" in loop.status
+
+
+# ---------------------------------------------------------------------------------------------
+# the flat buffers the step's compiled call reads
+
+
+@pytest.mark.parametrize("robot", ["two-link", "ur5"])
+def test_the_generated_period_module_is_what_the_structures_give_today(robot):
+    """The compiled step rebuilds the structures from two buffers by generated code; it must be
+    regenerated (``python -m flexjoint.simulate.flat``) when a structure's fields change, and it
+    is the same for every arm (the fields' types do not depend on the robot)."""
+    from flexjoint.simulate import flat
+
+    kw = SPRING if robot != "two-link" else {}
+    s = build(Case(robot=robot, scenario="nominal", duration=0.01, compute_xi=False, **kw))
+    loop = ControlLoop(s.robot, s.controller, s.scenario, observer=s.observer, dt=s.dt, chunk=2)
+    run = loop._run
+    assert flat.source((run.model, run.state, run.log, loop._grid, run.ws)) == flat.GENERATED.read_text(), \
+        "regenerate with: python -m flexjoint.simulate.flat"
+
+
+def test_flatten_keeps_every_array_and_shares_its_memory():
+    """The views the Python side keeps are the buffers' memory: a write through a view is in
+    the buffer, and every array and scalar came through unchanged."""
+    from flexjoint.simulate import flat
+
+    s = build(Case(robot="two-link", scenario="nominal", duration=0.01, compute_xi=False))
+    loop = ControlLoop(s.robot, s.controller, s.scenario, observer=s.observer, dt=s.dt, chunk=2)
+    structures = (loop._run.model, loop._run.state, loop._run.log, loop._grid, loop._run.ws)
+    f = flat.flatten(structures)
+    leaves_a, leaves_b = [], []
+    flat._walk(structures, lambda k, v: leaves_a.append(v) or v)
+    flat._walk(f.structures, lambda k, v: leaves_b.append(v) or v)
+    assert len(leaves_a) == len(leaves_b) > 90
+    for a, b in zip(leaves_a, leaves_b):
+        if isinstance(a, np.ndarray):
+            assert b.dtype == a.dtype and b.shape == a.shape and np.array_equal(a, b, equal_nan=True)
+            assert b.base is f.fbuf or b.base is f.ibuf or np.shares_memory(b, f.fbuf) or np.shares_memory(b, f.ibuf)
+        else:
+            assert type(b) is type(a) and b == a
+    f.structures[1].x[0] = 12.5
+    assert 12.5 in f.fbuf
+
+
+def test_the_recursions_are_for_long_chains_and_compiled_laws():
+    from flexjoint.simulate.prepare import uses_recursive_alpha0
+
+    m = _kernels.RECURSIVE_ALPHA0_MIN
+    assert not uses_recursive_alpha0(7, controllers.LAW_CSMC) and not uses_recursive_alpha0(m - 1, controllers.LAW_CSMC)
+    assert uses_recursive_alpha0(m, controllers.LAW_CSMC) and uses_recursive_alpha0(64, controllers.LAW_ADRC)
+    assert not uses_recursive_alpha0(64, controllers.LAW_PYTHON)  # a Python law is handed the α_0 matrix

@@ -2,16 +2,18 @@
 
 :class:`ControlLoop` is the GPIO-based law of :func:`flexjoint.simulate` as a object a user's
 loop calls once per control period: the measured link positions in, the applied motor torque
-out. It runs the simulator's own compiled controller steps (:func:`flexjoint.simulate.external._measured_period`:
-measurement, M_0(y) and its Cholesky factor, model compensation Γ̂ where the law has it, the
-law's virtual input and torque command, saturation, the observer input u = α_0(τ − Γ̂), the
-law's state update, the GPIO sample), so a :class:`ControlLoop` stepped against
+out. It runs the simulator's own compiled controller steps (``measured_period`` of
+:mod:`flexjoint.simulate._flat_period`: measurement, M_0(y) and its Cholesky factor, model
+compensation Γ̂ where the law has it, the law's virtual input and torque command, saturation,
+the observer input u = α_0(τ − Γ̂), the law's state update, the GPIO sample), so a :class:`ControlLoop` stepped against
 :class:`FlexjointPlant` (the simulator's own compiled RK4 plant period, as an object) reproduces
 :func:`~flexjoint.simulate.simulate` bit for bit.
 
-A period from Python costs one compiled call: the loop's structures sit behind a one-element
-typed list, unboxed by numba as a single pointer. The step allocates nothing; the torque it
-returns is a read-only view that the next step overwrites (copy it to keep it).
+A period from Python costs one compiled call with two arrays: the loop's structures live in two
+flat buffers (:mod:`flexjoint.simulate.flat`), which the compiled side reads as views without
+reference counts, so the call's own cost is a small part of the period. The step allocates
+nothing; the torque it returns is a read-only view that the next step overwrites (copy it to keep
+it).
 
 Example
 -------
@@ -26,12 +28,15 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import controllers as _ctl
 from .simulate import drivers as _drivers
 from .simulate import external as _external
+from .simulate import _flat_period
+from .simulate import flat as _flat
 from .simulate import prepare as _prepare_mod
 from .simulate.structures import C_PERIOD, C_STATUS, ST_NONFINITE, ST_OK
 from .design import Design
@@ -62,6 +67,18 @@ def _scenario_of(scenario: Any, robot, dt: float | None, torque_limit: Any) -> S
                         dt=float(dt), duration=float(dt), name="reference")
     raise InvalidArgumentType("scenario", f"must be a flexjoint.scenarios.Scenario or a reference "
                               f"signal (flexjoint.signals), got {type(scenario).__name__}")
+
+
+def _compiled_period(fbuf: np.ndarray, ibuf: np.ndarray):
+    """The compiled ``measured_period`` for these buffers' types, called without the dispatcher's
+    type resolution (``Dispatcher.get_overload``: ≈ 0.2 µs a call less). Safe because the step
+    only ever passes these two buffers and a Python int; compiled (or loaded from numba's cache)
+    here when this process has not yet."""
+    mp = _flat_period.measured_period
+    sig = (numba.typeof(fbuf), numba.typeof(ibuf), numba.types.int64)
+    if tuple(sig) not in mp.overloads:
+        mp.compile(sig)
+    return mp.get_overload(sig)
 
 
 class ControlLoop:
@@ -116,6 +133,11 @@ class ControlLoop:
         self._run = run
         self.n, self.dt = robot.n, run.model.dt
         self._chunk = int(chunk)
+        # every structure into two buffers; from here on the run's structures are views of them
+        flat = _flat.flatten((run.model, run.state, run.log, _drivers._grid(run, self._chunk, 0), run.ws))
+        self._fbuf, self._ibuf = flat.fbuf, flat.ibuf
+        self._period = _compiled_period(self._fbuf, self._ibuf)
+        run.model, run.state, run.log, self._grid, run.ws = flat.structures
         self._q = run.state.x[:robot.n]
         self._shape = (robot.n,)
         self._tau = run.ws.tau.view()
@@ -147,9 +169,10 @@ class ControlLoop:
         self._sample(k0)
 
     def _sample(self, k0: int) -> None:
-        """The reference of the ``chunk`` periods from period ``k0``."""
-        self._grid = _drivers._grid(self._run, self._chunk, k0)
-        self._handle = _external._handle(self._run, self._grid)
+        """The reference and the noise of the ``chunk`` periods from period ``k0``, into the grid's
+        views (the plant's signals of the grid are not the controller's: not sampled)."""
+        _drivers._reference(self._run, self._chunk, k0, out=self._grid.reference)
+        self._grid.noise[...] = _drivers._noise(self._run, self._chunk, self.n)
         self._k0, self._i = k0, 0
 
     def _vector(self, y: ArrayLike, name: str) -> FloatArray:
@@ -176,24 +199,37 @@ class ControlLoop:
         ControlLoopStopped
             The controller cannot compute a torque (:attr:`status`).
         """
-        if self._stopped:
-            raise ControlLoopStopped(self.status)
-        if type(y) is not np.ndarray or y.shape != self._shape:  # the slow path: convert, check
-            y = self._vector(y, "y")
-        self._q[:] = y
-        if self._i == self._chunk:
-            self._sample(self._k0 + self._chunk)
-        code = _external._measured_period(self._handle, self._i)  # checks that y is finite
+        i = self._i
+        if type(y) is not np.ndarray or y.shape != self._shape or i == self._chunk or self._stopped:
+            return self._step_slow(y)
+        self._q[...] = y
+        code = self._period(self._fbuf, self._ibuf, i)  # checks that y is finite
+        self._i = i + 1
         if code:
             self._stop(code, y)
+        return self._tau
+
+    def _step_slow(self, y: ArrayLike) -> FloatArray:
+        """:meth:`step` when the loop has stopped, ``y`` needs converting, or the next chunk of
+        the reference is due."""
+        if self._stopped:
+            raise ControlLoopStopped(self.status)
+        if type(y) is not np.ndarray or y.shape != self._shape:
+            y = self._vector(y, "y")
+        if self._i == self._chunk:
+            self._sample(self._k0 + self._chunk)
+        self._q[...] = y
+        code = self._period(self._fbuf, self._ibuf, self._i)
         self._i += 1
+        if code:
+            self._stop(code, y)
         return self._tau
 
     def _stop(self, code: int, y) -> None:
         """A step that did not compute a torque: a non-finite y is the caller's, the rest a stop."""
         if code == ST_NONFINITE:
+            self._i -= 1  # nothing was done
             self._vector(y, "y")  # raises, naming y
-        self._i += 1
         self.status = _drivers._status_text(self._run, code)
         self._stopped = True
         raise ControlLoopStopped(self.status)

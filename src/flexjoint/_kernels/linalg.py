@@ -19,10 +19,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .dynamics import crba_into
+from .dynamics import aba_into, crba_into, rnea_into
 
 __all__ = ["CHOLESKY_REASSOC_MIN", "RECURSIVE_ALPHA0_MIN", "cholesky_into", "cho_solve_into", "alpha0_factor_into",
-           "alpha0_mul_into", "alpha0_inv_mul_into", "alpha0_matrix_into"]
+           "alpha0_mul_into", "alpha0_inv_mul_into", "alpha0_matrix_into", "alpha0_mul_recursive",
+           "alpha0_inv_mul_recursive"]
 
 
 #: From this many joints the Cholesky factor's dot products may be reassociated (vectorized):
@@ -33,9 +34,10 @@ CHOLESKY_REASSOC_MIN = 32
 #: From this many joints the control period's α0 products run as O(n) recursions (an ABA for
 #: M0⁻¹·, an RNEA for M0·) instead of on the Cholesky factor of M0(y) (CRBA O(n²), factor
 #: O(n³)); the same products to rounding. Below it the dense path is kept: it is faster there
-#: and keeps every smaller arm's runs bit-identical to what they were (the measured crossover is
-#: in docs/ARCHITECTURE.md).
-RECURSIVE_ALPHA0_MIN = 12
+#: (measured on spatial chains: the recursions cost 1.16× the dense path at n = 4, 1.00× at 16,
+#: 0.97× at 24, 0.69× at 64; ``benchmarks/bench_alpha0.py``) and keeps every smaller arm's runs
+#: bit-identical to what they were.
+RECURSIVE_ALPHA0_MIN = 20
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -174,3 +176,28 @@ def alpha0_matrix_into(L, K0, J0, A):
             for k in range(i + 1, n):
                 acc -= L[k, i] * A[k, j]
             A[i, j] = acc / L[i, i]
+
+
+@njit(cache=True, error_model="numpy")
+def alpha0_inv_mul_recursive(km0, y, zero, s, grav, ws, K0, J0, x, out):
+    """``out = α0⁻¹ x = (J0/K0) ∘ (M0(y) x)`` (n,) by an RNEA at zero velocity (``zero``) and
+    without gravity (``grav`` False, passed in so that the RNEA keeps one specialization), O(n).
+    ``s`` the nominal mass scale (ones), ``ws`` from :func:`~flexjoint._kernels.dynamics.aba_workspace`."""
+    rnea_into(km0, y, zero, x, s, grav, ws, out)
+    for i in range(x.shape[0]):
+        out[i] = J0[i] / K0[i] * out[i]
+
+
+@njit(cache=True, error_model="numpy")
+def alpha0_mul_recursive(km0, y, zero, s, grav, ws, K0, J0, x, out):
+    """``out = α0 x = M0(y)⁻¹ (K0/J0 ∘ x)`` (n,) by an ABA at zero velocity without gravity, O(n)
+    (``x`` is overwritten with ``K0/J0 ∘ x``). Returns ``False`` when an ABA pivot D_i is not
+    positive: M0(y) is positive definite exactly when every pivot is."""
+    for i in range(x.shape[0]):
+        x[i] = K0[i] / J0[i] * x[i]
+    aba_into(km0, y, zero, x, s, grav, ws, out)
+    Du = ws[6]  # (1/D_i, ·)
+    definite = True
+    for i in range(x.shape[0]):
+        definite = definite and 0.0 < Du[i, 0] < np.inf
+    return definite

@@ -50,15 +50,25 @@ def _grid(run: _Run, length: int, k0: int | None = None,
         return like._replace(noise=_noise(run, length, n))
     sub = run.model.substeps
     dt = run.model.dt
-    tk = dt * np.arange(k0, k0 + length)  # exact multiples, independent of the chunk size
     th = (dt / (2 * sub)) * np.arange(2 * sub * k0, 2 * sub * (k0 + length) + 1)
-    ref = run.scenario.sample(tk, run.robot, reference=True, plant=False).reference_jets
+    ref = _reference(run, length, k0)
     s = run.scenario.sample(th, run.robot, reference=False, plant=True, d1_order=0)
     c = np.ascontiguousarray
-    return SignalGrid(c(np.moveaxis(ref, 0, 1), dtype=float), c(s.stiffness, dtype=float),
-                      c(s.motor_inertia, dtype=float), c(s.mass_scale, dtype=float),
-                      c(s.d1_jets[0], dtype=float), c(s.d2, dtype=float),
+    return SignalGrid(ref, c(s.stiffness, dtype=float), c(s.motor_inertia, dtype=float),
+                      c(s.mass_scale, dtype=float), c(s.d1_jets[0], dtype=float), c(s.d2, dtype=float),
                       _noise(run, length, n))
+
+
+def _reference(run: _Run, length: int, k0: int, out: np.ndarray | None = None) -> np.ndarray:
+    """The reference jets q_r … q_r⁗ (length, 5, n) of the ``length`` periods from period ``k0``
+    (what the controller reads of a grid; :class:`flexjoint.control_loop.ControlLoop` samples
+    only this and the noise), into ``out`` when given (one copy instead of two)."""
+    tk = run.model.dt * np.arange(k0, k0 + length)  # exact multiples, independent of the chunk size
+    ref = np.moveaxis(run.scenario.sample(tk, run.robot, reference=True, plant=False).reference_jets, 0, 1)
+    if out is None:
+        return np.ascontiguousarray(ref, dtype=float)
+    np.copyto(out, ref)
+    return out
 
 
 def _noise(run: _Run, length: int, n: int) -> np.ndarray:

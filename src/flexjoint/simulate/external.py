@@ -1,8 +1,10 @@
 """A plant outside the compiled loop: ``simulate(plant=…)`` and :mod:`flexjoint.control_loop`.
 
 The loop's structures go behind a one-element typed list (a "handle"), so that one period costs
-one cheap dispatch from Python (unboxing the structures themselves, ~70 arrays, costs tens of µs a
-call). The controller's steps of a period are the loop's own phases (``PH_CONTROL`` of
+one dispatch from Python (unboxing the structures themselves, about a hundred arrays, costs tens
+of µs a call; :class:`flexjoint.control_loop.ControlLoop` goes further, with the structures in
+two flat buffers: :mod:`flexjoint.simulate.flat`). The controller's steps of a period are the
+loop's own phases (``PH_CONTROL`` of
 :func:`flexjoint.simulate.loop._run_periods`), then the plant outside steps under the applied
 torque and the loop checks the state it reports; flexjoint's own plant alone is the loop's
 ``PH_PLANT | PH_END`` on structures whose controller fields are zeros (:func:`_plant_run`).
@@ -20,7 +22,7 @@ from ..errors import InvalidArgument, InvalidArgumentType
 from ..plant import Plant
 from .loop import PH_CONTROL, PH_END, PH_PLANT, _run_periods, _state_status
 from .prepare import _Options, _Run
-from .structures import (C_PERIOD, C_ROW, ST_NONFINITE, ST_OK, LoopLog, LoopModel, LoopState,
+from .structures import (C_PERIOD, C_ROW, ST_OK, LoopLog, LoopModel, LoopState,
                          SignalGrid, workspace)
 
 __all__ = ["ring_log"]
@@ -41,23 +43,6 @@ def _control_period(handle, i, ring):
     structures taken out of the handle."""
     model, state, log, grid, ws = handle[0]
     state.counters[C_ROW] = state.counters[C_ROW] * (1 - ring)
-    status = _run_periods(model, state, log, grid, ws, i, i + 1, np.int64(PH_CONTROL))
-    state.counters[C_PERIOD] += status == ST_OK
-    return status
-
-
-@njit(cache=True, error_model="numpy")
-def _measured_period(handle, i):
-    """:func:`_control_period` of a loop without a log (``ring``) whose measured ``q`` was just
-    written into the state: ``ST_NONFINITE`` (and nothing done) when it is not finite."""
-    model, state, log, grid, ws = handle[0]
-    x = state.x
-    finite = True
-    for j in range(ws.y.shape[0]):
-        finite = finite and np.isfinite(x[j])
-    if not finite:
-        return ST_NONFINITE
-    state.counters[C_ROW] = 0
     status = _run_periods(model, state, log, grid, ws, i, i + 1, np.int64(PH_CONTROL))
     state.counters[C_PERIOD] += status == ST_OK
     return status

@@ -224,8 +224,9 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
     n, nz = y.shape[0], z.shape[1]
     h = dt / substeps  # RK4 step
     with_gravity = _k.plain(True)
+    # the O(n) α_0 products (long chains) are two calls (_kernels.linalg), not code written in
+    # this loop body: the body the dense path runs stays as small as it was
     recursive, zero_v = model.recursive_alpha0, ws.zero_d2
-    Du = aba_ws[6]  # (1/D_i, ·) of the ABA: the pivots of M_0(y)
     status = ST_OK
     for i in range(i0, i1):
         if phases & PH_BEGIN:  # 1–2: measure, tracking check, M_0(y) = L Lᵀ, Γ̂
@@ -246,9 +247,8 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
         if phases & PH_COMMAND:  # 3: the law's v; τ_cmd = α_0⁻¹ v + Γ̂
             _ctl.law_virtual_input(law, params, y, ref_now, z, ctrl, v)
             if recursive:  # α_0⁻¹ v = (J_0/K_0) ∘ (M_0 v): an RNEA at zero velocity, no gravity
-                _k.rnea_into(nominal, y, zero_v, v, ones, not with_gravity, aba_ws, tmp)
-                for j in range(n):
-                    tmp[j] = J0[j] / K0[j] * tmp[j]
+                _k.alpha0_inv_mul_recursive(nominal, y, zero_v, ones, not with_gravity, aba_ws, K0, J0, v,
+                                            tmp)
             else:
                 _k.alpha0_inv_mul_into(chol, K0, J0, v, tmp)
             for j in range(n):
@@ -269,13 +269,8 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
                 tau_prev[j] = t
                 tmp[j] = t - gamma[j]
             if recursive:  # α_0 x = M_0⁻¹ (K_0/J_0 ∘ x): an ABA at zero velocity, no gravity
-                for j in range(n):
-                    tmp[j] = K0[j] / J0[j] * tmp[j]
-                _k.aba_into(nominal, y, zero_v, tmp, ones, not with_gravity, aba_ws, u)
-                definite = True
-                for j in range(n):  # M_0(y) positive definite ⇔ every ABA pivot D_j > 0
-                    definite = definite and 0.0 < Du[j, 0] < np.inf
-                if not definite:
+                if not _k.alpha0_mul_recursive(nominal, y, zero_v, ones, not with_gravity, aba_ws, K0, J0,
+                                               tmp, u):
                     counters[C_STATUS] = ST_NOMINAL_MASS
                     status = ST_NOMINAL_MASS
                     break
