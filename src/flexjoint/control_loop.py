@@ -201,7 +201,8 @@ class ControlLoop:
         """
         i = self._i
         if type(y) is not np.ndarray or y.shape != self._shape or i == self._chunk or self._stopped:
-            return self._step_slow(y)
+            y = self._before_step(y)
+            i = self._i
         self._q[...] = y
         code = self._period(self._fbuf, self._ibuf, i)  # checks that y is finite
         self._i = i + 1
@@ -209,21 +210,16 @@ class ControlLoop:
             self._stop(code, y)
         return self._tau
 
-    def _step_slow(self, y: ArrayLike) -> FloatArray:
-        """:meth:`step` when the loop has stopped, ``y`` needs converting, or the next chunk of
-        the reference is due."""
+    def _before_step(self, y: ArrayLike) -> FloatArray:
+        """What :meth:`step` does off its fast path: refuse once stopped, convert and check
+        ``y``, sample the next chunk of the reference when it is due."""
         if self._stopped:
             raise ControlLoopStopped(self.status)
         if type(y) is not np.ndarray or y.shape != self._shape:
             y = self._vector(y, "y")
         if self._i == self._chunk:
             self._sample(self._k0 + self._chunk)
-        self._q[...] = y
-        code = self._period(self._fbuf, self._ibuf, self._i)
-        self._i += 1
-        if code:
-            self._stop(code, y)
-        return self._tau
+        return y
 
     def _stop(self, code: int, y) -> None:
         """A step that did not compute a torque: a non-finite y is the caller's, the rest a stop."""
