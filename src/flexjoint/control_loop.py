@@ -5,9 +5,9 @@ loop calls once per control period: the measured link positions in, the applied 
 out. It runs the simulator's own compiled controller steps (``measured_period`` of
 :mod:`flexjoint.simulate._flat_period`: measurement, M_0(y) and its Cholesky factor, model
 compensation Γ̂ where the law has it, the law's virtual input and torque command, saturation,
-the observer input u = α_0(τ − Γ̂), the law's state update, the GPIO sample), so a :class:`ControlLoop` stepped against
-:class:`FlexjointPlant` (the simulator's own compiled RK4 plant period, as an object) reproduces
-:func:`~flexjoint.simulate.simulate` bit for bit.
+the observer input u = α_0(τ − Γ̂), the law's state update, the GPIO sample), so a
+:class:`ControlLoop` stepped against :class:`FlexjointPlant` (the simulator's own compiled RK4
+plant period, as an object) reproduces :func:`~flexjoint.simulate.simulate` bit for bit.
 
 A period from Python costs one compiled call with two arrays: the loop's structures live in two
 flat buffers (:mod:`flexjoint.simulate.flat`), which the compiled side reads as views without

@@ -226,7 +226,7 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
     with_gravity = _k.plain(True)
     # the O(n) α_0 products (long chains) are two calls (_kernels.linalg), not code written in
     # this loop body: the body the dense path runs stays as small as it was
-    recursive, zero_v = model.recursive_alpha0, ws.zero_d2
+    recursive, zero_v = model.recursive_alpha0, ws.zero_d2  # zero_d2: zeros nothing writes
     status = ST_OK
     for i in range(i0, i1):
         if phases & PH_BEGIN:  # 1–2: measure, tracking check, M_0(y) = L Lᵀ, Γ̂
