@@ -300,6 +300,28 @@ def markdown(rows: list[dict], data: dict) -> str:
     return pre + "\n".join(lines) + "\n"
 
 
+def arms_markdown(rows: list[dict], data: dict) -> str:
+    """The fixed-base arms only, in the README's compact form (``<out>_arms.md``)."""
+    m, s = data.get("machine", {}), data["summary"]
+    pre = (f"{s['arms_tracking']} of {s['arms']} fixed-base arms track both targets (nominal 3 s ≤ "
+           f"{NOMINAL_TARGET:g} rad, arm scenario 10 s ≤ {ARM_TARGET:g} rad, max |e| over the last second); "
+           f"{s['loaded']} of {s['names']} names load. Spring rule: K = {bench.ARM_SPRING['stiffness']:g} N·m/rad, "
+           f"J = {bench.ARM_SPRING['motor_inertia']:g} kg·m², B = {bench.ARM_SPRING['motor_damping']:g} N·m·s/rad on "
+           f"every joint. Command: `{data.get('command')}`; machine: {m.get('cpu_model', m.get('machine', '?'))}, "
+           f"{m.get('cpu_count', '?')} cores.\n\n")
+    lines = ["| arm | n | elastic modes [rad/s] | ω_o, ω_c [rad/s] | dt [s] | nominal 3 s [rad] | arm 10 s [rad] | tracks |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        if r["class"] != "arm":
+            continue
+        d = r.get("design") or {}
+        modes = d.get("elastic_modes_rad_s") or [None, None]
+        lines.append(f"| {r['robot']} | {r.get('n', '—')} | {fmt(modes[0])}–{fmt(modes[1])} | "
+                     f"{fmt(d.get('omega_o'), '.4g')}, {fmt(d.get('omega_c'), '.3g')} | {fmt(r.get('dt'), 'g')} | "
+                     f"{_cell(r.get('nominal'))} | {_cell(r.get('arm'))} | {'yes' if r['tracks'] else 'no'} |")
+    return pre + "\n".join(lines) + "\n"
+
+
 def write(rows: dict[str, dict], order: list[str], out: Path, command: str, wall: float) -> None:
     ordered = [rows[k] for k in order if k in rows] + [v for k, v in rows.items() if k not in order]
     data = {"command": command, "machine": _io.machine(), "versions": _io.versions(),
@@ -308,6 +330,7 @@ def write(rows: dict[str, dict], order: list[str], out: Path, command: str, wall
     out.parent.mkdir(parents=True, exist_ok=True)
     _io.atomic_write(out.with_suffix(".json"), json.dumps(_io.sanitize(data), indent=1))
     _io.atomic_write(out.with_suffix(".md"), markdown(ordered, data))
+    _io.atomic_write(out.with_name(out.name + "_arms.md"), arms_markdown(ordered, data))
 
 
 def main(argv=None) -> int:

@@ -13,7 +13,7 @@ import scipy.linalg
 import scipy.optimize
 
 import flexjoint
-from flexjoint import cli, design, scenarios
+from flexjoint import chains, cli, design, flatness, scenarios
 
 ONE_JOINT = """<?xml version="1.0"?>
 <robot name="{name}">
@@ -350,14 +350,72 @@ def test_arm_scenario_jets_are_exact_and_limits_come_from_the_urdf(tmp_path):
     np.testing.assert_allclose(s.stiffness, robot.K * (1 + 0.1 * np.cos(0.5 * t))[:, None], rtol=1e-14)
     np.testing.assert_allclose(s.motor_inertia, robot.J * (1 + 0.1 * np.sin(0.2 * t))[:, None], rtol=1e-14)
     np.testing.assert_allclose(s.mass_scale, (1 + 0.1 * np.sin(0.5 * t))[:, None] * np.ones(2), rtol=1e-14)
-    # d1/d2 scaled to gravity along the reference
-    g = scenarios.gravity_scale(robot, sc.reference(np.linspace(0, 4 * np.pi, 64)))
+    # d1/d2 scaled to each joint's load along the reference
+    g = scenarios.load_scale(robot, sc.reference, np.linspace(0, 4 * np.pi, 64))
     mid = sc.sample([2.5, 6.5], robot)
     np.testing.assert_allclose(mid.d1_jets[0, 0], 0.025 * g)
     np.testing.assert_allclose(mid.d2[1], 0.09 * g)
     # a URDF without effort limits → unlimited; given effort → that
     r1 = one_joint(tmp_path, effort=0.0, stiffness=100.0, motor_inertia=1.0, motor_damping=0.1)
     assert scenarios.arm_scenario(r1).torque_limit is None
+
+
+def test_load_scale_is_the_spring_torque_of_the_flatness_map():
+    """The load along the reference (RNEA: M q̈ + C q̇ + G) against K(θ_r − q_r) from the flatness
+    map's θ_r (eq. 3), a second computation of the same torque."""
+    robot = flexjoint.load("ur5", stiffness=1000.0, motor_inertia=0.5, motor_damping=1.0)
+    sc = scenarios.arm_scenario(robot)
+    t = np.linspace(0.0, 4 * np.pi, 64)
+    jets = np.ascontiguousarray(np.moveaxis(sc.reference.jets(t, 4), 0, 1))
+    spring = np.abs(robot.K * (flatness.forward(robot, jets).theta - jets[:, 0])).max(axis=0)
+    got = scenarios.load_scale(robot, sc.reference, t)
+    # both are sums of O(|τ|) terms in float64: agreement to a few ulps of the largest load
+    np.testing.assert_allclose(got, spring, rtol=0, atol=64 * np.finfo(float).eps * spring.max())
+    assert np.all(got > 0)
+
+
+def _planar_pair(tmp_path, effort):
+    """Two 0.3 m, 1 kg rods in a vertical plane: q = 0 (the middle of ±π/2) is the stretched,
+    horizontal arm, where gravity is largest (≈ 5.9 N·m on joint 1)."""
+    path = chains.write_urdf(tmp_path / f"pair_{effort:g}.urdf", 2, "planar", joint_limit=np.pi / 2,
+                             effort=effort, stiffness=1000.0, motor_inertia=0.5, motor_damping=1.0)
+    return flexjoint.load(path)
+
+
+def _gravity_share(robot, sc):
+    q = sc.reference(np.linspace(0.0, 4 * np.pi, 257))
+    G = np.abs(np.array([robot.gravity(qk) for qk in q]))
+    return float((G / sc.torque_limits).max())
+
+
+def test_arm_configuration_stays_in_the_middle_when_the_motors_carry_it(tmp_path):
+    robot = _planar_pair(tmp_path, effort=100.0)
+    sc = scenarios.arm_scenario(robot)
+    np.testing.assert_array_equal(sc.reference(0.0), scenarios.nominal_configuration(robot))
+    assert _gravity_share(robot, sc) <= scenarios.GRAVITY_EFFORT_TRIGGER
+
+
+def test_arm_configuration_moves_off_a_middle_the_motors_cannot_hold(tmp_path):
+    robot = _planar_pair(tmp_path, effort=6.5)  # the horizontal arm needs ≈ 5.9 N·m: 91 % of 6.5
+    mid = scenarios.nominal_configuration(robot)
+    at_mid = scenarios.arm_scenario(robot)
+    a = np.minimum(0.1 * np.pi, 0.5)
+    # the reference at the middle, as the scenario would have drawn it, asks too much
+    G_mid = np.abs(np.array([robot.gravity(mid + a * np.array([np.sin(t), 0.5 * np.sin(t) + 0.5 * np.sin(1.5 * t)]))
+                             for t in np.linspace(0, 4 * np.pi, 257)]))
+    assert (G_mid / 6.5).max() > scenarios.GRAVITY_EFFORT_TRIGGER
+    q0 = at_mid.reference(0.0)
+    assert not np.allclose(q0, mid)
+    # what it promises: gravity within the share along the whole reference, the reference inside the limits
+    assert _gravity_share(robot, at_mid) <= scenarios.GRAVITY_EFFORT_SHARE * 1.01  # the 32-sample check, resampled
+    lo, hi = scenarios.joint_limits(robot)
+    q = at_mid.reference(np.linspace(0.0, 10.0, 2001))
+    assert np.all(q >= lo - 1e-12) and np.all(q <= hi + 1e-12)
+    # the smallest move: a tenth of the way back toward the middle breaks the share
+    back = mid + 0.9 * (q0 - mid)
+    G_back = np.abs(np.array([robot.gravity(back + a * np.array([np.sin(t), 0.5 * np.sin(t) + 0.5 * np.sin(1.5 * t)]))
+                              for t in np.linspace(0, 4 * np.pi, 32)]))
+    assert (G_back / 6.5).max() > scenarios.GRAVITY_EFFORT_SHARE
 
 
 def _two_link_urdf():

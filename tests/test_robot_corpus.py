@@ -18,7 +18,7 @@ from flexjoint.errors import InvalidModel, ModelWarning
 from flexjoint.experiments import Case, run_case
 
 SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "robot_corpus.py"
-NAMES = ("ur5", "panda", "double_pendulum_continuous", "hector")
+NAMES = ("ur5", "panda", "double_pendulum_continuous", "bravo7_no_ee", "hector")
 
 
 def _script():
@@ -34,14 +34,15 @@ def corpus(tmp_path_factory):
     mod = _script()
     assert mod.main(["--only", ",".join(NAMES), "--out", str(out)]) == 0
     data = json.loads(out.with_suffix(".json").read_text())
-    return mod, data, {r["robot"]: r for r in data["rows"]}, out.with_suffix(".md").read_text()
+    return (mod, data, {r["robot"]: r for r in data["rows"]}, out.with_suffix(".md").read_text(),
+            out.with_name(out.name + "_arms.md").read_text())
 
 
 @pytest.mark.slow  # a few rows of the corpus: designs and 3 s + 10 s runs (≈ 1 min on 2 cores)
 def test_corpus_rows_equal_a_direct_computation(corpus):
-    mod, data, rows, md = corpus
+    mod, data, rows, md, arms_md = corpus
     assert set(rows) == set(NAMES) and data["spring"] == bench.ARM_SPRING
-    for name in NAMES[:3]:
+    for name in NAMES[:4]:
         r = rows[name]
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", ModelWarning)
@@ -68,11 +69,20 @@ def test_corpus_rows_equal_a_direct_computation(corpus):
         assert r["tracks"] == tracks and (r["why"] == []) == tracks
         assert f"| {name} |" in md
     assert rows["panda"]["locked"] and rows["double_pendulum_continuous"]["continuous"] == 2
+    # bravo7's range middle needs more gravity torque than its 9 N·m motors have; the arm
+    # scenario moves off it (scenarios.arm_configuration) and the arm tracks
+    bravo = rows["bravo7_no_ee"]
+    assert bravo["reference_torque_ratio"] < 1.0 and bravo["tracks"]
+    for name in ("ur5", "panda", "bravo7_no_ee"):
+        assert f"| {name} |" in arms_md
+    assert "| hector |" not in arms_md and "| double_pendulum_continuous |" not in arms_md
     hector = rows["hector"]
     with pytest.raises(InvalidModel, match="no movable joints"):
         flexjoint.load("hector", **bench.ARM_SPRING)
     assert not hector["loads"] and hector["refusal_class"] == "no movable joints" and not hector["tracks"]
     assert hector["why"][0].startswith("refused (no movable joints)") and hector["movable_1dof_joints"] == 0
     s = data["summary"]
-    assert s["names"] == 4 and s["loaded"] == 3 and s["refusals_by_class"] == {"no movable joints": 1}
-    assert s["arms"] == 2 and s["arms_tracking"] == sum(rows[k]["tracks"] for k in ("ur5", "panda"))
+    assert s["names"] == 5 and s["loaded"] == 4 and s["refusals_by_class"] == {"no movable joints": 1}
+    arms = ("ur5", "panda", "bravo7_no_ee")
+    assert s["arms"] == 3 and s["arms_tracking"] == sum(rows[k]["tracks"] for k in arms)
+    assert arms_md.startswith(f"{s['arms_tracking']} of 3 fixed-base arms track")

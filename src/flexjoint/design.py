@@ -74,14 +74,19 @@ R1m, observer bandwidth with model compensation: ``ω_o ≥ 2 √(μ_max / b_m)`
     input), the same input-gain loop as without compensation. Linearized ur5 loop (m = 5,
     ω_c = 23.5): at R1m's 428 rad/s alone it grows at +8.7 1/s for r = 0.8 and the largest
     μ; at R3's 1194 rad/s it is stable for r ∈ [0.8, 1.1] and μ up to 1.22 μ_max.
-R2, tracking bandwidth: ``ω_c = max(6 ω_r, ω_e,min / 2)``.
+R2, tracking bandwidth: ``ω_c = max(6 ω_r, 0.7 ω_e,min)``.
     ω_r is the reference's fastest component (:func:`reference_bandwidth`); six times it keeps
     the reference well inside the loop's bandwidth (the paper's 9 rad/s for its 1.5 rad/s
     component). With exact cancellation the error obeys ``H(s) e = ξ̃`` (the estimation
     residual), so raising ω_c reduces the error as ω_c⁻⁴: where the modes are fast ω_c rises
-    to half the lowest mode, which keeps the tracking bandwidth below every elastic mode (the
+    to 0.7 of the lowest mode, which keeps the tracking bandwidth below every elastic mode (the
     springs still transmit the link motion quasi-statically, the motor motion stays close to
-    the link motion and the torque demand small). When the lowest mode is slower than
+    the link motion and the torque demand small). The residual that decides the error on stiff
+    arms is the sampling's, proportional to dt (ur10, K = 1000, J = 0.5, B = 1, nominal 3 s at
+    its design dt = 2e-5 s: the wrist's max |e| over the last second 1.02e-4 rad, 5.1e-5 at
+    dt = 1e-5, unchanged by ω_o; 1.8e-5 at ω_c = 35 rad/s, the ω_c⁻⁴ of the error loop). At
+    0.5 ω_e,min (the fraction before) ur10 and xarm7 missed the corpus's 1e-4 rad by 2 % and
+    54 %; at 0.7 every fixed-base arm of the corpus meets it, the nearest (xarm7) at 3.9e-5. When the lowest mode is slower than
     6 ω_r (long chains) ω_c stays at 6 ω_r: simulation of the generated chains shows tracking
     above the lowest mode works as long as R1 and R3 hold, while ω_c below it loses the
     reference.
@@ -580,7 +585,7 @@ class DesignRules:
     observer_mode_ratio: float = 3.0
     compensation_edge_factor: float = 2.0
     reference_ratio: float = 6.0
-    lowest_mode_fraction: float = 0.5
+    lowest_mode_fraction: float = 0.7
     min_ratio: float = 5.0
     max_ratio: float = 200.0
     margin_slack: float = 1.05

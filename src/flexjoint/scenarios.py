@@ -398,13 +398,105 @@ def nominal_configuration(robot: Any) -> np.ndarray:
 def gravity_scale(robot: Any, q: np.ndarray) -> np.ndarray:
     """Per-joint gravity torque scale [N·m or N], float64 (n,): ``max_k |G_j(q_k)|`` over the
     configurations ``q`` (K, n), floored at 5 % of the largest joint's value so that a joint that
-    gravity does not load (a vertical axis) still gets a disturbance of the arm's size."""
+    gravity does not load (a vertical axis) still gets a number of the arm's size."""
     G = np.abs(np.array([robot.gravity(qk) for qk in np.atleast_2d(q)]))
     g = G.max(axis=0)
     top = float(g.max())
-    if top <= 0.0:  # no gravity at all: 1 N·m per joint keeps the test non-trivial
+    if top <= 0.0:  # no gravity at all
         return np.ones(int(robot.n))
     return np.maximum(g, 0.05 * top)
+
+
+def load_scale(robot: Any, reference: Signal, t: ArrayLike) -> np.ndarray:
+    r"""Per-joint load along a reference [N·m or N], float64 (n,): ``max_t |τ_s,j(t)|``, the torque
+    the joint's spring carries when the link side follows ``q_r`` exactly,
+
+    .. math:: τ_s = K(θ_r − q_r) = M(q_r)\,\ddot q_r + C(q_r, \dot q_r)\,\dot q_r + G(q_r)
+
+    (eq. 1's link row, nominal parameters), over the times ``t`` [s]. Gravity and the motion's
+    inertia both count, so a joint whose axis is vertical still has the load of what it moves,
+    and a light wrist has the small load it really carries. The arm scenario sizes its
+    disturbances on it (:func:`arm_scenario`). A joint with no load at all (it neither moves nor
+    holds anything) gets the smallest positive load of the others, or 1 N·m when no joint has one.
+    """
+    jets = reference.jets(np.asarray(t, dtype=float), 2)  # (3, T, n)
+    load = np.abs(np.array([robot.inverse_dynamics(q, v, a) for q, v, a in zip(jets[0], jets[1], jets[2])]))
+    s = load.max(axis=0)
+    positive = s[s > 0]
+    return np.where(s > 0, s, positive.min() if positive.size else 1.0)
+
+
+#: The share of its effort limit that gravity may take on any joint along the arm scenario's
+#: reference around the range middle before :func:`arm_configuration` moves the reference
+#: (the physical two-link, stretched horizontally at its middle, takes 0.78 and stays).
+GRAVITY_EFFORT_TRIGGER = 0.8
+#: The share a moved reference keeps to: half of every effort limit is left to the motion, the
+#: disturbances and the parameter variation.
+GRAVITY_EFFORT_SHARE = 0.5
+
+
+def arm_configuration(robot: Any, amplitude: ArrayLike, shape: np.ndarray | None = None) -> np.ndarray:
+    r"""The configuration ``q_0`` [rad or m], float64 (n,), the arm scenario moves around.
+
+    The middle of each joint's range (:func:`nominal_configuration`) when gravity along the
+    reference ``q_0 + a_j p_j(t)`` takes at most :data:`GRAVITY_EFFORT_TRIGGER` of every joint's
+    effort limit (:func:`effort_limits`; joints without one do not count). Otherwise the middle
+    asks too much of the motors (a stretched arm whose actuators are sized for a bent one, or an
+    underwater arm modelled without its buoyancy), and ``q_0`` moves from the middle toward
+    ``q_*``, the configuration of least gravity load inside ``[lower + a, upper − a]`` (the
+    reference stays within the limits): it minimizes ``Σ_j (G_j(q)/τ_max,j)²`` (L-BFGS-B from the
+    middle and from eight seeded points of that box, the best end kept). Then
+    ``q_0 = q_mid + s (q_* − q_mid)`` with the smallest ``s`` in ``[0, 1]`` (bisection, 1 % of the
+    segment) whose gravity share is at most :data:`GRAVITY_EFFORT_SHARE`; ``q_*`` itself when
+    none is. The gravity share is checked on 32 samples of the reference's 4π s period.
+
+    Parameters
+    ----------
+    robot : FlexibleJointRobot
+    amplitude : array_like (n,)
+        The reference amplitude ``a_j`` per joint [rad or m].
+    shape : (n, 2) array, optional
+        The reference's two sinusoid weights per joint (:func:`arm_scenario`'s); default the
+        paper's shapes.
+    """
+    n = int(robot.n)
+    lo, hi = joint_limits(robot)
+    mid = 0.5 * (lo + hi)
+    eff = effort_limits(robot)
+    limited = np.isfinite(eff)
+    if not limited.any():
+        return mid
+    a = np.broadcast_to(np.abs(np.asarray(amplitude, dtype=float)), (n,))
+    shape = np.array([[1.0, 0.0], [0.5, 0.5]])[np.arange(n) % 2] if shape is None else shape
+    t = np.linspace(0.0, 4.0 * np.pi, 32)
+    swing = (a[:, None] * (shape[:, :1] * np.sin(t) + shape[:, 1:] * np.sin(1.5 * t))).T  # (T, n)
+
+    def share(q0: np.ndarray) -> float:
+        G = np.abs(np.array([robot.gravity(q0 + dq) for dq in swing]))[:, limited]
+        return float((G / eff[limited]).max())
+
+    if share(mid) <= GRAVITY_EFFORT_TRIGGER:
+        return mid
+    from scipy.optimize import minimize  # lazy: only an arm whose range middle asks too much needs it
+
+    lower, upper = np.minimum(lo + a, mid), np.maximum(hi - a, mid)
+    w = np.where(limited, 1.0 / np.where(limited, eff, 1.0), 0.0)
+
+    def cost(q: np.ndarray) -> float:
+        return float(np.sum((w * robot.gravity(q)) ** 2))
+
+    # the middle can be a stationary point of the cost (a stretched arm is its maximum), so the
+    # search also starts from seeded points of the box and keeps the best end
+    starts = [mid] + list(np.random.default_rng(0).uniform(lower, upper, (8, n)))
+    ends = [minimize(cost, x0, method="L-BFGS-B", bounds=list(zip(lower, upper))).x for x0 in starts]
+    q_star = np.clip(min(ends, key=cost), lower, upper)
+    if share(q_star) > GRAVITY_EFFORT_SHARE:
+        return q_star
+    s_lo, s_hi = 0.0, 1.0
+    while s_hi - s_lo > 0.01:
+        s = 0.5 * (s_lo + s_hi)
+        s_lo, s_hi = (s_lo, s) if share(mid + s * (q_star - mid)) <= GRAVITY_EFFORT_SHARE else (s, s_hi)
+    return mid + s_hi * (q_star - mid)
 
 
 def arm_scenario(
@@ -424,8 +516,10 @@ def arm_scenario(
     """The paper's Section 4 test sized to any arm (n joints, from its URDF).
 
     - **Reference**: ``q_r = q_0 + a_j p_j(t)`` with ``q_0`` the middle of each joint's range
-      (:func:`nominal_configuration`), ``p_j`` the paper's shapes (``sin t`` on even joints,
-      ``0.5 sin t + 0.5 sin 1.5t`` on odd ones, :func:`sinusoid_reference`) and
+      (:func:`nominal_configuration`), or, where gravity there takes more than
+      :data:`GRAVITY_EFFORT_TRIGGER` of an effort limit, the nearest configuration toward the
+      least-gravity one that leaves half of every limit (:func:`arm_configuration`); ``p_j`` the
+      paper's shapes (``sin t`` on even joints, ``0.5 sin t + 0.5 sin 1.5t`` on odd ones, :func:`sinusoid_reference`) and
       ``a_j = min(range_fraction · (upper_j − lower_j), max_amplitude)``, or ``amplitude`` when
       given; exact jets to any order (:class:`~flexjoint.signals.Sinusoids`).
     - **Torque limits**: the URDF's effort limits where present (``inf`` elsewhere,
@@ -433,9 +527,14 @@ def arm_scenario(
     - **Disturbances**: the paper's patterns (constant then ``d(t) = exp(−sin²10t) cos²5t``, first
       on the link side, then on the motor side) on the paper's windows scaled to ``duration``
       (d1 on [0.2T, 0.4T) and [0.4T, 0.6T), d2 on [0.6T, 0.8T) and [0.8T, T)), with amplitudes
-      ``d1_fraction`` and ``d2_fraction`` of the joint's gravity torque along the reference
-      (:func:`gravity_scale`); the defaults are the paper's ratios on its physical two-link
-      (2 and 7 N·m against ≈ 78 N·m of gravity on joint 1).
+      ``d1_fraction`` and ``d2_fraction`` of the joint's load along the reference (the torque
+      its spring carries, gravity and inertia, :func:`load_scale`); the defaults are the paper's
+      ratios on its physical two-link (2 and 7 N·m against ≈ 78 N·m of gravity on joint 1). A
+      light wrist gets the small disturbance of what it carries: sized instead on a share of the
+      arm's largest gravity torque (as this scenario did before), a link-side step of a few
+      tenths of a N·m on a wrist of ≈ 10⁻³ kg·m² is an acceleration step the observer's
+      bandwidth turns into a torque peak far past the wrist's effort limit
+      (≈ J ω_o² d1 / K), and ur10, xarm7 and so101 lost tracking from it.
     - **Parameter variation**: the paper's time shapes as relative changes of ±``variation``:
       ``K (1 + v cos 0.5t)``, ``J (1 + v sin 0.2t)``, every body mass ``× (1 + v sin 0.5t)``.
 
@@ -447,7 +546,7 @@ def arm_scenario(
     max_amplitude : float
         Cap on the amplitude [rad or m] (> 0).
     d1_fraction, d2_fraction : float
-        Disturbance amplitudes as fractions of the gravity scale (≥ 0).
+        Disturbance amplitudes as fractions of each joint's load (:func:`load_scale`, ≥ 0).
     variation : float
         Relative amplitude of the K, J and mass variation, in [0, 1).
     torque_limit : "urdf", None, float or array_like (n,)
@@ -469,7 +568,6 @@ def arm_scenario(
         raise InvalidArgument("variation", f"must be in [0, 1) (a relative amplitude), got {variation!r}")
     n = int(robot.n)
     lo, hi = joint_limits(robot)
-    q0 = 0.5 * (lo + hi)
     if amplitude is None:
         a = np.minimum(range_fraction * (hi - lo), max_amplitude)
     else:
@@ -479,9 +577,10 @@ def arm_scenario(
                                                f"got {amplitude!r}")
         a = np.broadcast_to(a, (n,))
     shape = np.array([[1.0, 0.0], [0.5, 0.5]])[np.arange(n) % 2]
+    q0 = arm_configuration(robot, a, shape)
     reference = Sinusoids(a[:, None] * shape, [1.0, 1.5], offset=q0)
     t_probe = np.linspace(0.0, 4.0 * np.pi, 64)  # both components repeat within 4π s
-    g = gravity_scale(robot, reference(t_probe))
+    g = load_scale(robot, reference, t_probe)
     T = float(duration)
     bump = PaperBump()
     d1 = Piecewise([(0.2 * T, 0.4 * T, Constant(d1_fraction * g)), (0.4 * T, 0.6 * T, Scaled(bump, d1_fraction * g))], shape=(n,))
@@ -536,4 +635,5 @@ def torque_limit_of(robot: Any, limit: Any) -> float | np.ndarray | list | None:
 
 
 __all__ += ["arm_scenario", "joint_limits", "effort_limits", "nominal_configuration", "gravity_scale",
-            "DEFAULT_JOINT_RANGE", "ARM_VARIATION"]
+            "DEFAULT_JOINT_RANGE", "ARM_VARIATION", "load_scale", "arm_configuration", "GRAVITY_EFFORT_TRIGGER",
+            "GRAVITY_EFFORT_SHARE"]
