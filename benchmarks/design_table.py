@@ -17,8 +17,9 @@ scenario), then
 
 Robots: the physical two-link (its URDF data), the example-robot-data arms with the scaling
 benchmark's uniform spring data (``bench.ARM_SPRING``: K = 1000 N·m/rad, J = 0.5 kg·m²,
-B = 1 N·m·s/rad on every joint, panda's fingers locked) and the generated spatial/planar chains
-with ``bench.chain_recipe`` (J_i = M_ii(0), K_i ∝ M_ii(0) for a fastest mode of 15 rad/s). The
+B = 1 N·m·s/rad on every joint, panda's fingers locked) and the chain family
+(``planar-chain-N``, ``spatial-chain-N``: one 1.2 m, 6 kg arm cut into N links, its springs and
+motors from :func:`flexjoint.chains.family_parameters`). The
 same rule for every row; nothing is tuned per row. Where ``dt = 1e-4`` cannot carry the ω_o the
 modes need, the runs use the design's ``dt_suggested``.
 
@@ -39,25 +40,22 @@ from pathlib import Path
 
 import numpy as np
 
-from flexjoint import bench, scenarios, simulate
+from flexjoint import bench, chains, scenarios, simulate
 from flexjoint._io import versions
 from flexjoint.design import design
 from flexjoint.loading import load
 
-ROWS = (["two-link"] + [f"{k}_chain_{n}" for n in (2, 4, 8) for k in ("spatial", "planar")]
+ROWS = (["two-link"] + [f"{k}-chain-{n}" for n in (2, 4, 8) for k in ("spatial", "planar")]
         + ["ur5", "panda", "z1", "xarm7", "ur10", "so100"]
-        + [f"{k}_chain_{n}" for n in (16, 32) for k in ("spatial", "planar")])
+        + [f"{k}-chain-{n}" for n in (16, 32, 64) for k in ("spatial", "planar")])
 NOMINAL_TARGET = 1e-4
 ARM_TARGET = 1e-2
 
 
 def make_robot(name: str):
     """The row's robot (see the module docstring for the spring data)."""
-    if "_chain_" in name:
-        kind, _, n = name.split("_")
-        return bench.chain_target(int(n), kind).make(None)
-    if name == "two-link":
-        return load("two-link")
+    if name == "two-link" or chains.parse_family_name(name) is not None:
+        return load(name)  # their own spring data
     return load(name, lock=bench.DEFAULT_ARMS.get(name, ()), **bench.ARM_SPRING)
 
 

@@ -72,7 +72,7 @@ def test_json_has_required_keys_and_types(small_run):
     assert data["machine"]["cpu_count"] >= 1 and data["versions"]["numpy"]
     assert isinstance(data["wall_time_s"], float) and data["wall_time_s"] > 0
     rows = {r["robot"]: r for r in data["results"]}
-    assert list(rows) == ["spatial_chain_2", "spatial_chain_8", "spatial_chain_10", "panda"]
+    assert list(rows) == ["spatial-chain-2", "spatial-chain-8", "spatial-chain-10", "panda"]
     for r in rows.values():
         assert isinstance(r["n"], int)
         for key in ("numeric_us_per_sample", "numeric_batched_us_per_sample", "step_us"):
@@ -83,7 +83,7 @@ def test_json_has_required_keys_and_types(small_run):
         assert r["timing_numeric"]["repeats"] == 3
         assert isinstance(r["track_status"], str)
     assert rows["panda"]["n"] == 7
-    two = rows["spatial_chain_2"]
+    two = rows["spatial-chain-2"]
     assert two["track_status"] == "ok" and two["track_steps_done"] == two["track_steps"]
     assert 0 < two["track_max_abs_error_rad"] < 1.0  # the tracking error is logged and small
     for key in ("numeric", "step"):
@@ -94,13 +94,13 @@ def test_json_has_required_keys_and_types(small_run):
 def test_symbolic_budget_stops_the_sweep(small_run):
     _, data = small_run
     rows = {r["robot"]: r for r in data["results"]}
-    two = rows["spatial_chain_2"]
+    two = rows["spatial-chain-2"]
     assert two["symbolic_status"] == "ok" and two["symbolic_ops"] > 0
     assert two["symbolic_derive_s"] > 0 and two["symbolic_us_per_sample"] > 0
     assert two["symbolic_max_rel_err"] < 1e-9  # the lambdified map agrees with the numeric one
-    assert rows["spatial_chain_8"]["symbolic_status"] == "budget"
-    assert rows["spatial_chain_8"]["symbolic_derive_s"] is None
-    assert rows["spatial_chain_10"]["symbolic_status"] == "skipped"
+    assert rows["spatial-chain-8"]["symbolic_status"] == "budget"
+    assert rows["spatial-chain-8"]["symbolic_derive_s"] is None
+    assert rows["spatial-chain-10"]["symbolic_status"] == "skipped"
     chain = data["symbolic"]["chains"]["spatial"]
     assert chain["stopped_at"] == 8 and chain["largest_within_budget"] == 2
     assert data["symbolic"]["budget_s"] == 10.0

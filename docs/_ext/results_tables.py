@@ -60,7 +60,7 @@ def design_omega(data: dict) -> str:
     """The observer bandwidth the design chose for each robot of ``bench.json`` and its 1 s run."""
     dur = data["config"]["track_duration"]
     lines = [(f"| robot | n | design ω_o [rad/s] | {dur:g} s tracking run (0.1 rad sinusoids, gravity, "
-              "no torque limit) |"), "|---|---|---|---|"]
+              "no torque limit; the design with model compensation where the run used it) |"), "|---|---|---|---|"]
     for r in data["results"]:
         lines.append(f"| {r['robot']} | {r['n']} | {_fmt(r['track_design']['omega_o'], '.4g')} | {_track(r)} |")
     return "\n".join(lines) + "\n"

@@ -26,9 +26,10 @@ arms):
     run: the same robot with gravity 0, reference ``q_r ≡ 0``, starting at rest, so the state
     stays at the equilibrium and the run never diverges; the compiled loop's work per step (CRBA,
     an n×n solve, the law, the GPIO, four ABA calls) does not depend on the values. The *tracking*
-    run (gravity on, sinusoidal reference, the nominal scenario) is run too and reported with
-    its status (``"ok"`` or where it diverged), its own µs/step, its largest tracking error and
-    the design it ran (``track_design``; at the design's proposed dt where 1e-4 s is too coarse).
+    run (gravity on, sinusoidal reference, the nominal scenario; the design with model
+    compensation) is run too and reported with its status (``"ok"`` or where it diverged), its
+    own µs/step, its largest tracking error and the design it ran (``track_design``; at the
+    design's proposed dt where 1e-4 s is too coarse).
 Memory
     ``peak_rss_mb`` is the process's peak resident set (``resource.getrusage(...).ru_maxrss``)
     after the robot's measurements. ``*_peak_mb`` are *increments* of the resident set (Linux
@@ -86,6 +87,7 @@ __all__ = [
     "SYMBOLIC_BUDGET_S",
     "QUICK_SYMBOLIC_BUDGET_S",
     "chain_target",
+    "stress_chain_recipe",
     "arm_target",
     "time_call",
     "fit_exponent",
@@ -236,13 +238,16 @@ class Target:
     info: dict = field(default_factory=dict)
 
 
-def chain_recipe(n: int, kind: str, omega_max: float = CHAIN_OMEGA_MAX) -> dict:
-    """Parameters of the benchmark's generated chain (pass to :func:`flexjoint.chains.generate_urdf`).
+def stress_chain_recipe(n: int, kind: str, omega_max: float = CHAIN_OMEGA_MAX) -> dict:
+    """The earlier benchmark chain, kept as a stress case (pass to :func:`flexjoint.chains.generate_urdf`).
 
-    Links 0.3 m, 1 kg (generator defaults), gravity 9.81 m/s²; each joint's motor inertia
-    ``J_i = M_ii(0)`` (the link-side inertia it drives), stiffness ``K_i ∝ M_ii(0)`` scaled so the
-    fastest elastic mode is ``omega_max`` [rad/s] (:func:`flexjoint.chains.spring_mode_stiffness`),
-    motor damping ``B_i = 0.1 √(K_i J_i)``.
+    Links 0.3 m, 1 kg whatever ``n`` (the arm gets longer and heavier with ``n``), gravity
+    9.81 m/s²; each joint's motor inertia ``J_i = M_ii(0)``, stiffness ``K_i ∝ M_ii(0)`` scaled
+    so the fastest elastic mode is ``omega_max`` [rad/s]
+    (:func:`flexjoint.chains.spring_mode_stiffness`), ``B_i = 0.1 √(K_i J_i)``. Soft springs
+    under a growing arm: from ``n = 8`` the reference needs several times the torque a spring of
+    this size can carry, and at ``n = 32, 64`` a tracking run diverges. The benchmark measures
+    the chain family (:func:`chain_target`) instead.
     """
     probe = chains.load_chain(n, kind)
     d = np.diag(probe.mass_matrix(np.zeros(n))).copy()
@@ -253,17 +258,18 @@ def chain_recipe(n: int, kind: str, omega_max: float = CHAIN_OMEGA_MAX) -> dict:
 
 
 def chain_target(n: int, kind: str = "spatial") -> Target:
-    """A generated chain (:func:`chain_recipe`) as a :class:`Target`."""
-    recipe = chain_recipe(n, kind)
+    """The chain family's ``n``-link arm (``"{kind}-chain-{n}"``, :func:`flexjoint.chains.family_parameters`)
+    as a :class:`Target`."""
+    name = chains.family_name(n, kind)
 
     def make(gravity: float | None) -> Any:
-        g = 9.81 if gravity is None else gravity
-        return chains.load_chain(n, kind, gravity=g, **recipe)
+        return load(name, gravity=gravity)
 
-    return Target(f"{kind}_chain_{n}", n, "generated", kind, make,
-                  {"recipe": "chains.generate_urdf defaults (0.3 m, 1 kg links, g = 9.81) with "
-                             f"J_i = M_ii(0), K_i ∝ M_ii(0) for a fastest elastic mode of "
-                             f"{CHAIN_OMEGA_MAX:g} rad/s, B_i = 0.1 sqrt(K_i J_i)"})
+    return Target(name, n, "generated", kind, make,
+                  {"recipe": f"the chain family ({chains.FAMILY_LENGTH:g} m, {chains.FAMILY_MASS:g} kg in n links; "
+                             f"J_i = 1/(M(0)^-1)_ii, K_i = max(ω_s² J_i/2, κ G_max,i) with ω_s = "
+                             f"{chains.FAMILY_MODE:g} rad/s, κ = {chains.FAMILY_GRAVITY_MARGIN:g}; "
+                             "B_i = 0.1 sqrt(K_i J_i))"})
 
 
 def arm_target(name: str, lock: Sequence[str] = ()) -> Target:
@@ -597,20 +603,24 @@ def bench_symbolic(robot: Any, cfg: BenchConfig, *, budget_s: float | None = Non
 def bench_step(target: Target, robot: Any, cfg: BenchConfig) -> dict:
     """Closed-loop cost per control step (hold run, slope of two durations) and a tracking run.
 
-    Both use the gains of :func:`flexjoint.design.design` for the robot (CSMC, GPIO m = 5, checked
-    at ``cfg.dt``; its ω_o, ω_c, λ are in ``track_design``): the cost per step does not depend on
-    the gains, the tracking run's outcome does (the paper's ω_o = 40 is slower than most arms'
-    elastic modes).
+    The hold run uses the paper's law (CSMC, GPIO m = 5) with the gains of
+    :func:`flexjoint.design.design` for the robot, checked at ``cfg.dt``: the cost per step does
+    not depend on the gains. The tracking run uses the design with model compensation
+    (``compensation="model"``, its ω_o, ω_c, λ in ``track_design``): the plain law cannot track
+    the chain family beyond a few links (its one-period lag in cancelling the chains' large ξ)
+    and from n = 32 loses the reference within 0.03 s; compensated, every row tracks.
     """
     n = robot.n
-    d = design(robot, dt=cfg.dt, scenario=nominal_scenario(robot, amplitude=cfg.track_amplitude,
-                                                           torque_limit=None, duration=cfg.track_duration,
-                                                           dt=cfg.dt))
+    nominal = nominal_scenario(robot, amplitude=cfg.track_amplitude, torque_limit=None,
+                               duration=cfg.track_duration, dt=cfg.dt)
+    d = design(robot, dt=cfg.dt, scenario=nominal)
+    dc = design(robot, dt=cfg.dt, scenario=nominal, compensation="model")
 
     def run(bot: Any, duration: float, amplitude: float, log_every: int = 10**9,
-            dt: float = cfg.dt) -> tuple[float, Any]:
+            dt: float = cfg.dt, gains: Any = d) -> tuple[float, Any]:
         sc = nominal_scenario(bot, amplitude=amplitude, torque_limit=None, duration=duration, dt=dt)
-        ctl = CSMC.from_bandwidth(n, omega_c=d.omega_c, omega_o=d.omega_o, m=d.order, lam=d.lam)
+        ctl = gains.controller() if gains is dc else CSMC.from_bandwidth(
+            n, omega_c=d.omega_c, omega_o=d.omega_o, m=d.order, lam=d.lam)
         t0 = time.perf_counter()
         res = simulate(bot, ctl, sc, compute_xi=False, progress=False, log_every=log_every)
         return time.perf_counter() - t0, res
@@ -640,9 +650,9 @@ def bench_step(target: Target, robot: Any, cfg: BenchConfig) -> dict:
     st["from_minima"] = (min(longs) - min(shorts)) / (steps_long - steps_short)
     # tracking run: gravity on, sinusoidal reference (nominal scenario), record what happens
     # (at the design's proposed dt where cfg.dt cannot carry the ω_o the modes need)
-    dt_track = cfg.dt if d.dt_ok else float(d.dt_suggested)
+    dt_track = cfg.dt if dc.dt_ok else float(dc.dt_suggested)
     steps_track = int(round(cfg.track_duration / dt_track))
-    wall, res = run(robot, steps_track * dt_track, cfg.track_amplitude, log_every=10, dt=dt_track)
+    wall, res = run(robot, steps_track * dt_track, cfg.track_amplitude, log_every=10, dt=dt_track, gains=dc)
     done = int(res.meta["steps_done"])
     err = np.abs(res.error[np.isfinite(res.error).all(axis=1)]) if res.t.size else np.zeros((0, n))
     return {
@@ -657,8 +667,10 @@ def bench_step(target: Target, robot: Any, cfg: BenchConfig) -> dict:
         # wall time per step of the tracking run (set-up included; None if under 1000 steps ran)
         "track_us_per_step": wall / done * 1e6 if done >= 1000 else None,
         "track_max_abs_error_rad": float(err.max()) if err.size else None,  # every 10th step
-        "track_design": {"omega_o": d.omega_o, "omega_c": d.omega_c, "lam": d.lam, "order": d.order,
-                         "dt_ok": d.dt_ok, "dt_suggested": d.dt_suggested, "dt_track": dt_track},
+        "track_design": {"omega_o": dc.omega_o, "omega_c": dc.omega_c, "lam": dc.lam, "order": dc.order,
+                         "compensation": "model", "dt_ok": dc.dt_ok, "dt_suggested": dc.dt_suggested,
+                         "dt_track": dt_track},
+        "step_design": {"omega_o": d.omega_o, "omega_c": d.omega_c, "lam": d.lam, "order": d.order},
     }
 
 
@@ -866,11 +878,12 @@ def _assemble(cfg: BenchConfig, rows: list[dict], sym_state: dict, skipped: dict
             "after clear_refs=5 minus VmRSS before), symbolic in its own forked child"
         ),
         "step_method": (
-            "simulate() with CSMC.from_bandwidth(n) (m = 5, omega_c = 9, omega_o = 40, lambda = 2500), "
+            "simulate() with CSMC.from_bandwidth(n) at the design's gains (step_design; m = 5), "
             f"dt = {cfg.dt:g} s, RK4, one substep; step_us = median over repeats of "
             "(t_long - t_short) / (steps_long - steps_short) on a hold run (gravity 0, q_r = 0, at rest: "
             "the state stays at the equilibrium); track_* = nominal scenario with gravity, amplitude "
-            f"{cfg.track_amplitude:g} rad, no torque limit, {cfg.track_duration:g} s"
+            f"{cfg.track_amplitude:g} rad, no torque limit, {cfg.track_duration:g} s, the design with "
+            "model compensation (track_design)"
         ),
     }
 

@@ -23,6 +23,17 @@ centre of mass at mid-length): principal moments ``m r²/2`` (about the rod) and
 ``m (3 r² + L²)/12`` (across), positive and satisfying the triangle inequality, so every link
 inertia is physically valid (:func:`inertia_is_physical`).
 
+The chain family
+----------------
+``planar-chain-N`` and ``spatial-chain-N`` (any ``N ≥ 1``) name *one physical arm at every n*:
+:func:`family_parameters` cuts the same rod, :data:`FAMILY_LENGTH` long and weighing
+:data:`FAMILY_MASS`, into ``N`` links and sizes each joint's motor and spring from what that joint
+drives, so the elastic modes stay in one band and gravity and the arm scenario's reference stay
+well inside the torque limits at every ``N``. :func:`flexjoint.load` and every command that takes
+a robot accept these names (the URDF is generated on first use, :func:`family_urdf_path`).
+:func:`generate_urdf`'s own defaults (0.3 m, 1 kg links whatever ``n``) stay for tests and as the
+benchmark's stress recipe.
+
 Example
 -------
 >>> from flexjoint import chains
@@ -35,6 +46,7 @@ Example
 from __future__ import annotations
 
 import os
+import re
 import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -46,7 +58,7 @@ from numpy.typing import ArrayLike
 
 from ._io import atomic_write
 from .links import inertia_problem, per_joint_array
-from .loading import FLEXJOINT_URDF_NS, load
+from .urdf import FLEXJOINT_URDF_NS
 
 __all__ = [
     "KINDS",
@@ -58,6 +70,18 @@ __all__ = [
     "joint_axes_world",
     "elastic_frequencies",
     "spring_mode_stiffness",
+    "FAMILY_LENGTH",
+    "FAMILY_MASS",
+    "FAMILY_MODE",
+    "FAMILY_GRAVITY_MARGIN",
+    "family_name",
+    "parse_family_name",
+    "family_parameters",
+    "family_urdf",
+    "family_urdf_path",
+    "family_gravity_bound",
+    "FAMILY_EFFORT",
+    "FAMILY_EFFORT_FLOOR",
 ]
 
 #: The chain kinds :func:`generate_urdf` builds.
@@ -320,6 +344,8 @@ def load_chain(n: int, kind: str = "spatial", *, directory: str | os.PathLike[st
         Where to write ``{name}.urdf`` (kept); ``None``: a temporary directory removed after loading
         (the robot keeps no reference to the file's contents beyond its path).
     """
+    from .loading import load  # lazy: loading imports this module (to resolve the family names)
+
     if directory is not None:
         return load(write_urdf(Path(directory), n, kind, **kwargs))
     with tempfile.TemporaryDirectory(prefix="flexjoint_chain_") as tmp:
@@ -380,3 +406,146 @@ def spring_mode_stiffness(robot: Any, omega_max: float, q: ArrayLike | None = No
         raise ValueError(f"omega_max must be positive [rad/s]; got {omega_max!r}")
     w = float(elastic_frequencies(robot, q)[-1])
     return np.asarray(robot.K, dtype=float) * (omega_max / w) ** 2
+
+
+# --------------------------------------------------------------------------------------------
+# the chain family: one arm at every n
+# --------------------------------------------------------------------------------------------
+
+#: Total length [m] of the family's arm (the sum of its links).
+FAMILY_LENGTH = 1.2
+#: Total mass [kg] of the family's arm.
+FAMILY_MASS = 6.0
+#: ``ω_s`` [rad/s]: each joint's own spring–motor mode, ``√(K_i (1/c_i + 1/J_i)) = √(2 K_i / c_i)``
+#: with ``J_i = c_i``, before the gravity floor raises a distal spring.
+FAMILY_MODE = 40.0
+#: ``κ``: every spring is at least ``κ`` times stiffer than gravity's torque on its joint per
+#: radian, ``K_i ≥ κ |G_i(0)|`` (static deflection under the arm's own weight ≤ 1/κ rad).
+FAMILY_GRAVITY_MARGIN = 2.0
+#: The family's seed (the spatial chains' frame perturbations), so a name is one arm.
+FAMILY_SEED = 0
+#: Effort limit of each joint as a multiple of its spring's torque at one radian of deflection.
+FAMILY_EFFORT = 4.0
+#: No joint's effort limit is below this share of the largest (the tip's motor is not sized for
+#: its link's weight alone: starting from rest, the last links of ``planar-chain-32`` and ``-64``
+#: need 8–24 times their spring's torque at one radian for a few milliseconds).
+FAMILY_EFFORT_FLOOR = 0.02
+
+_FAMILY_NAME = re.compile(r"^(planar|spatial)-chain-([1-9][0-9]{0,3})$")
+
+
+def family_name(n: int, kind: str) -> str:
+    """``"{kind}-chain-{n}"``, the name :func:`flexjoint.load` resolves to the family's arm."""
+    return f"{kind}-chain-{int(n)}"
+
+
+def parse_family_name(name: Any) -> tuple[int, str] | None:
+    """``(n, kind)`` of a family name such as ``"spatial-chain-64"`` (1 ≤ n ≤ 9999); None otherwise."""
+    if not isinstance(name, str):
+        return None
+    m = _FAMILY_NAME.match(name)
+    return (int(m.group(2)), m.group(1)) if m else None
+
+
+def family_parameters(n: int, kind: str = "spatial") -> dict[str, Any]:
+    r"""The :func:`generate_urdf` arguments of the family's ``n``-link arm, with the rule that sizes it.
+
+    - **Links**: ``L = FAMILY_LENGTH / n``, ``m = FAMILY_MASS / n``, uniform rods of radius
+      ``0.1 L``: the same arm at every ``n``.
+    - **Joint limits** ``±min(π, 4π/n)``: together the joints bend the arm through at most two
+      turns whatever ``n``, so the arm scenario's reference (a tenth of each range, at most
+      0.5 rad, :func:`flexjoint.scenarios.arm_scenario`) is one motion of the whole arm
+      (≈ 2.5 rad of total bend from ``n = 8`` on), not ``n`` times one joint's.
+    - **Motors**: ``J_i = c_i = 1 / (M(0)^{-1})_{ii}``, the inertia joint ``i`` drives with the
+      other joints free, at the stretched configuration ``q = 0``.
+    - **Springs**: ``K_i = max(ω_s² c_i / 2, κ G_max,i)`` with ``ω_s`` = :data:`FAMILY_MODE`,
+      ``κ`` = :data:`FAMILY_GRAVITY_MARGIN` and ``G_max,i`` the largest gravity torque the joint
+      can meet (:func:`family_gravity_bound`). The first term gives each joint the spring–motor
+      mode ``√(2 K_i / c_i) = ω_s``; the second keeps every spring ``κ`` times stiffer than
+      gravity's torque on it (gravity's own negative stiffness on a joint, ``|∂G_i/∂q_i|``, is at
+      most ``G_max,i`` per radian, so each spring alone holds its joint's load with a static
+      deflection of at most ``1/κ`` rad). The chain as a whole can still buckle where it points
+      up: ``K + ∂G/∂q`` couples the joints, and along the arm scenario's reference of
+      ``planar-chain-16`` its smallest eigenvalue reaches −40 N·m/rad; the closed loop, not the
+      springs, holds that configuration.
+    - **Damping** ``B_i = 0.1 √(K_i J_i)``; **effort limits** :data:`FAMILY_EFFORT` ``· K_i · 1 rad``
+      (at least ``4κ`` = 8 times the largest gravity torque), and no less than
+      :data:`FAMILY_EFFORT_FLOOR` of the largest: room for the start from rest, where the tracking
+      transient asks the motors up to ≈ 2 K_i · 1 rad (the tip's 24 times its own) for a few
+      milliseconds (``planar-chain-64``, torque unlimited, measured).
+
+    **The elastic modes.** Without gravity the first term alone keeps the coupled modes in
+    28–61 rad/s at every ``n`` (planar and spatial, at ``q = 0``). Gravity decides the springs
+    from ``n ≈ 4`` on, and a spring that holds the arm's weight against a link whose own inertia
+    falls as ``n⁻³`` rings faster as ``n`` grows: the fastest mode rises as about ``n^1.7``
+    (≈ 10⁴ rad/s at ``n = 64`` planar) while the slowest stays at tens of rad/s. This is the
+    physics of cutting one arm finer, not of the rule (the fastest mode of any discretization
+    that carries gravity grows like that); the design carries it with its sampling rule R5
+    (:func:`flexjoint.design.design`: ``dt`` down to 5e-6 s at ``n = 64``), at a cost per simulated
+    second that grows accordingly.
+
+    Returns
+    -------
+    dict
+        Keyword arguments of :func:`generate_urdf` (per-joint lists), ``name`` included.
+    """
+    import pinocchio as pin
+
+    n = _check_chain_arguments(n, kind, None, 0.3, 9.81)
+    base = {"link_length": FAMILY_LENGTH / n, "mass": FAMILY_MASS / n, "joint_limit": min(np.pi, 4 * np.pi / n),
+            "seed": FAMILY_SEED, "name": family_name(n, kind)}
+    model = pin.buildModelFromXML(generate_urdf(n, kind, **base))
+    model.gravity.linear = np.array([0.0, 0.0, -9.81])
+    data = model.createData()
+    q = np.zeros(model.nq)
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    c = 1.0 / np.diag(np.linalg.inv(M))
+    J = c  # each motor matched to the inertia it drives
+    K = np.maximum(FAMILY_MODE**2 * c / 2.0, FAMILY_GRAVITY_MARGIN * family_gravity_bound(n))
+    effort = FAMILY_EFFORT * K  # N·m: the spring's torque at FAMILY_EFFORT rad of deflection
+    effort = np.maximum(effort, FAMILY_EFFORT_FLOOR * effort.max())
+    return {**base, "stiffness": K.tolist(), "motor_inertia": J.tolist(),
+            "motor_damping": (0.1 * np.sqrt(K * J)).tolist(), "effort": effort.tolist(), "gravity": 9.81}
+
+
+def family_gravity_bound(n: int, g: float = 9.81) -> np.ndarray:
+    """``G_max,i`` [N·m], (n,): the largest gravity torque joint ``i`` of the family's arm can carry
+    in any configuration, ``g Σ_{k ≥ i} m_k d_ik`` with ``d_ik`` the length along the arm from joint
+    ``i`` to the middle of link ``k`` (every distal link stretched horizontally, the planar arm at
+    ``q = 0``). The spatial arm reaches less (its links are not all perpendicular to gravity at
+    once); the bound is what its springs are sized for."""
+    L, m = FAMILY_LENGTH / n, FAMILY_MASS / n
+    i = np.arange(n)
+    # Σ_{k=i}^{n-1} m (L/2 + (k - i) L) = m L Σ_{j=0}^{n-1-i} (j + 1/2) = m L (n - i)² / 2
+    return g * m * L * (n - i) ** 2 / 2.0
+
+
+def family_urdf(n: int, kind: str = "spatial") -> str:
+    """The URDF of the family's ``n``-link arm (:func:`family_parameters`)."""
+    return generate_urdf(n, kind, **family_parameters(n, kind))
+
+
+def family_urdf_path(name: str) -> Path:
+    """Where the URDF of a family name lives, written on first use.
+
+    ``$XDG_CACHE_HOME/flexjoint/chains`` (default ``~/.cache``), or the temporary directory when
+    that is not writable; the file is rewritten (atomically) whenever its text differs from what
+    :func:`family_urdf` generates, so an edited or stale copy is never read.
+    """
+    parsed = parse_family_name(name)
+    if parsed is None:
+        raise ValueError(f"not a chain-family name: {name!r} (expected planar-chain-N or spatial-chain-N)")
+    text = family_urdf(*parsed)
+    for root in (Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "flexjoint" / "chains",
+                 Path(tempfile.gettempdir()) / f"flexjoint-{os.getuid() if hasattr(os, 'getuid') else 'user'}"
+                 / "chains"):
+        path = root / f"{name}.urdf"
+        try:
+            if path.is_file() and path.read_text() == text:
+                return path
+            root.mkdir(parents=True, exist_ok=True)
+            return atomic_write(path, text)
+        except OSError:
+            continue
+    raise OSError(f"cannot write the URDF of {name!r}: neither the cache nor the temporary directory is writable")

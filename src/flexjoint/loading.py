@@ -7,7 +7,9 @@
 - ``"paper-printed"`` / ``"two-link-closed-form"``: the closed-form two-link plants
   (:class:`~flexjoint.links.ClosedFormLinks`);
 - a path to a URDF file, or an example-robot-data name (``"ur5"``, ``"panda"``, ...; see
-  :func:`available_robots`), always with a fixed base.
+  :func:`available_robots`), always with a fixed base;
+- ``"planar-chain-N"`` / ``"spatial-chain-N"``: the generated chain family, one arm cut into
+  ``N`` links with its springs and motors sized to it (:func:`flexjoint.chains.family_parameters`).
 
 A URDF goes through these steps, each raising :class:`flexjoint.errors.InvalidModel` with the
 file, the link or joint and the fix:
@@ -64,6 +66,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from . import chains
 from .errors import InvalidArgument, InvalidModel, ModelWarning
 from .inertias import INERTIA_MODES
 from .joints import joint_kind, lock_joints, mimic_lock_positions, revolute_for_continuous
@@ -438,6 +441,8 @@ def _resolve(
         return _closed_form_source(source, lock, gravity)
     if isinstance(source, str) and source == "two-link":
         path, name = TWO_LINK_URDF, "two-link"
+    elif chains.parse_family_name(source) is not None:
+        path, name = chains.family_urdf_path(source), str(source)
     elif _looks_like_path(source):
         path = _resolve_path(source)
         name = "two-link" if path.exists() and path.resolve() == TWO_LINK_URDF else Path(path).stem
@@ -446,7 +451,7 @@ def _resolve(
         if name not in _erd_loaders():
             raise ValueError(
                 f"unknown robot '{name}' (and not a path to a .urdf file); valid names: "
-                + ", ".join(available_robots())
+                + ", ".join(available_robots()) + ", and the chain family planar-chain-N, spatial-chain-N (N ≥ 1)"
             )
         path = _erd_urdf_path(name)
     root = parse_urdf(path)

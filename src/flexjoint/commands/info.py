@@ -27,7 +27,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         ),
     )
     add_robot_arguments(p, positional=True)
-    p.add_argument("--list", action="store_true", help="list the robot names flexjoint.load accepts and exit")
+    p.add_argument("--list", action="store_true", help="list the robot names flexjoint.load accepts (besides the chain "
+                   "family planar-chain-N, spatial-chain-N) and exit")
     p.set_defaults(func=run)
     return p
 
