@@ -395,18 +395,6 @@ def nominal_configuration(robot: Any) -> np.ndarray:
     return 0.5 * (lo + hi)
 
 
-def gravity_scale(robot: Any, q: np.ndarray) -> np.ndarray:
-    """Per-joint gravity torque scale [N·m or N], float64 (n,): ``max_k |G_j(q_k)|`` over the
-    configurations ``q`` (K, n), floored at 5 % of the largest joint's value so that a joint that
-    gravity does not load (a vertical axis) still gets a number of the arm's size."""
-    G = np.abs(np.array([robot.gravity(qk) for qk in np.atleast_2d(q)]))
-    g = G.max(axis=0)
-    top = float(g.max())
-    if top <= 0.0:  # no gravity at all
-        return np.ones(int(robot.n))
-    return np.maximum(g, 0.05 * top)
-
-
 def load_scale(robot: Any, reference: Signal, t: ArrayLike) -> np.ndarray:
     r"""Per-joint load along a reference [N·m or N], float64 (n,): ``max_t |τ_s,j(t)|``, the torque
     the joint's spring carries when the link side follows ``q_r`` exactly,
@@ -435,7 +423,14 @@ GRAVITY_EFFORT_TRIGGER = 0.8
 GRAVITY_EFFORT_SHARE = 0.5
 
 
-def arm_configuration(robot: Any, amplitude: ArrayLike, shape: np.ndarray | None = None) -> np.ndarray:
+def _arm_swing(n: int, amplitude: np.ndarray, offset: ArrayLike = 0.0) -> Sinusoids:
+    """The arm scenario's reference: ``offset + a_j sin t`` on even joints, ``offset + a_j (0.5 sin t
+    + 0.5 sin 1.5t)`` on odd ones (the paper's shapes, :func:`sinusoid_reference`)."""
+    shape = np.array([[1.0, 0.0], [0.5, 0.5]])[np.arange(n) % 2]
+    return Sinusoids(np.asarray(amplitude, dtype=float)[:, None] * shape, [1.0, 1.5], offset=offset)
+
+
+def arm_configuration(robot: Any, amplitude: ArrayLike) -> np.ndarray:
     r"""The configuration ``q_0`` [rad or m], float64 (n,), the arm scenario moves around.
 
     The middle of each joint's range (:func:`nominal_configuration`) when gravity along the
@@ -455,9 +450,6 @@ def arm_configuration(robot: Any, amplitude: ArrayLike, shape: np.ndarray | None
     robot : FlexibleJointRobot
     amplitude : array_like (n,)
         The reference amplitude ``a_j`` per joint [rad or m].
-    shape : (n, 2) array, optional
-        The reference's two sinusoid weights per joint (:func:`arm_scenario`'s); default the
-        paper's shapes.
     """
     n = int(robot.n)
     lo, hi = joint_limits(robot)
@@ -467,9 +459,7 @@ def arm_configuration(robot: Any, amplitude: ArrayLike, shape: np.ndarray | None
     if not limited.any():
         return mid
     a = np.broadcast_to(np.abs(np.asarray(amplitude, dtype=float)), (n,))
-    shape = np.array([[1.0, 0.0], [0.5, 0.5]])[np.arange(n) % 2] if shape is None else shape
-    t = np.linspace(0.0, 4.0 * np.pi, 32)
-    swing = (a[:, None] * (shape[:, :1] * np.sin(t) + shape[:, 1:] * np.sin(1.5 * t))).T  # (T, n)
+    swing = _arm_swing(n, a)(np.linspace(0.0, 4.0 * np.pi, 32))  # (32, n)
 
     def share(q0: np.ndarray) -> float:
         G = np.abs(np.array([robot.gravity(q0 + dq) for dq in swing]))[:, limited]
@@ -576,9 +566,7 @@ def arm_scenario(
             raise InvalidArgument("amplitude", f"must be a finite number or {n} of them (one per joint), "
                                                f"got {amplitude!r}")
         a = np.broadcast_to(a, (n,))
-    shape = np.array([[1.0, 0.0], [0.5, 0.5]])[np.arange(n) % 2]
-    q0 = arm_configuration(robot, a, shape)
-    reference = Sinusoids(a[:, None] * shape, [1.0, 1.5], offset=q0)
+    reference = _arm_swing(n, a, offset=arm_configuration(robot, a))
     t_probe = np.linspace(0.0, 4.0 * np.pi, 64)  # both components repeat within 4π s
     g = load_scale(robot, reference, t_probe)
     T = float(duration)
@@ -634,6 +622,6 @@ def torque_limit_of(robot: Any, limit: Any) -> float | np.ndarray | list | None:
     return np.where(values == 0, np.inf, values).tolist()
 
 
-__all__ += ["arm_scenario", "joint_limits", "effort_limits", "nominal_configuration", "gravity_scale",
+__all__ += ["arm_scenario", "joint_limits", "effort_limits", "nominal_configuration",
             "DEFAULT_JOINT_RANGE", "ARM_VARIATION", "load_scale", "arm_configuration", "GRAVITY_EFFORT_TRIGGER",
             "GRAVITY_EFFORT_SHARE"]
