@@ -477,10 +477,11 @@ def family_parameters(n: int, kind: str = "spatial") -> dict[str, Any]:
     **The elastic modes.** Without gravity the first term alone keeps the coupled modes in
     28–61 rad/s at every ``n`` (planar and spatial, at ``q = 0``). Gravity decides the springs
     from ``n ≈ 4`` on, and a spring that holds the arm's weight against a link whose own inertia
-    falls as ``n⁻³`` rings faster as ``n`` grows: the fastest mode rises as about ``n^1.7``
-    (≈ 10⁴ rad/s at ``n = 64`` planar) while the slowest stays at tens of rad/s. This is the
-    physics of cutting one arm finer, not of the rule (the fastest mode of any discretization
-    that carries gravity grows like that); the design carries it with its sampling rule R5
+    falls as ``n⁻³`` rings faster as ``n`` grows: the fastest mode rises as about ``n^1.6``
+    (48 rad/s at ``n = 2``, ≈ 10⁴ rad/s at ``n = 64`` planar) while the slowest stays at tens of
+    rad/s. The other rules tried (``J_i = M_ii(0)``, ``J_i = 10 c_i``, ``κ`` from 0.5 to 10) grow
+    the same way: it comes from carrying the weight, not from this rule's choices. The design
+    carries it with its sampling rule R5
     (:func:`flexjoint.design.design`: ``dt`` down to 5e-6 s at ``n = 64``), at a cost per simulated
     second that grows accordingly.
 
