@@ -256,15 +256,19 @@ def test_csmc_on_mujoco_at_the_chattering_floor(robot, two_digits):
     """3 s of CSMC, the last second at its chattering floor. The two-link's stays the same to two
     digits (measured 1e-4 relative). On ur5 and panda τ_v sits at 0 on some joints, where sign(S)
     is decided by the last bits of the state; the engines round differently, so some switches
-    flip and the floor's max |e| differs by a few per cent (measured ≤ 7.1 % ur5, ≤ 2.1 % panda,
-    the positions by ≤ 1.7e-6 rad): the bound is 10 %, and each run still tracks."""
+    flip and a joint's floor differs between them: with the design's ω_c at 0.7 of the lowest
+    mode, ur5's per-joint floors differ by up to 24 % (4.3e-6 vs 5.3e-6 rad; 7.1 % at the earlier
+    0.5), while the arm's worst joint, the number tracking is judged by, agrees to 0.17 %
+    (1.821e-5 vs 1.824e-5 rad); panda: 6 % per joint, 2.7 % on the worst. The bounds: the worst joint within 10 %, every joint within a
+    factor 1.5, the positions within 1e-5 rad; each run still tracks."""
     pytest.importorskip("mujoco")
     fj, mj = _mujoco_pair(robot, "csmc", 3.0)
     ea, eb = _last_second_max(fj), _last_second_max(mj)
     if two_digits:
         assert same_to_two_digits(ea, eb), (ea, eb)
     else:
-        np.testing.assert_allclose(eb, ea, rtol=0.10)
+        np.testing.assert_allclose(eb.max(), ea.max(), rtol=0.10)
+        assert np.all(np.maximum(ea, eb) <= 1.5 * np.minimum(ea, eb)), (ea, eb)
         assert np.abs(mj.q - fj.q).max() <= 1e-5
 
 

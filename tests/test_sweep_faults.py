@@ -445,6 +445,11 @@ def test_signal_mid_sweep_then_resume(sig, group, opt, long_spec, tmp_path):
 #: Seconds after the sweep's first child process appears (the pool or the LocalCluster starting)
 #: at which a terminal's Ctrl-C arrives: from its first instant to a started cluster.
 START_DELAYS = (0.0, 0.05, 0.1, 0.2, 0.3, 0.5, 0.8, 1.2, 1.6, 2.0)
+#: LONG with 20 s cases: the sweep must still be running at the last start moment. LONG's 16
+#: cases of 2 s take 3.3 s in all on a quiet 2-core machine (`--workers 2`, process start
+#: included), so a signal 2.0 s after the first child came after the last case there, and the
+#: test failed for the machine's speed, not for the code; these take 6.5 s.
+LONGER = LONG.replace("duration = 2.0", "duration = 20.0")
 
 
 @pytest.mark.slow
@@ -452,13 +457,16 @@ START_DELAYS = (0.0, 0.05, 0.1, 0.2, 0.3, 0.5, 0.8, 1.2, 1.6, 2.0)
     (signal.SIGINT, True, ["--dask-local", "1"]), (signal.SIGINT, True, ["--workers", "2"]),
     (signal.SIGTERM, False, ["--dask-local", "1"]),
 ], ids=["SIGINT-group-dask", "SIGINT-group-pool", "SIGTERM-dask"])
-def test_a_signal_while_the_workers_start_is_never_lost(sig, group, opt, long_spec, tmp_path):
+def test_a_signal_while_the_workers_start_is_never_lost(sig, group, opt, tmp_path):
     """A terminal's Ctrl-C (SIGINT to the process group), or SIGTERM to the main process, at ten
     moments of the workers' start: exit 130, one line, no traceback, no case stored twice, no
     process left; never all 16 cases run as if nothing had happened (before the workers started
     in sessions of their own, a Ctrl-C in the LocalCluster's start was lost: SIGINT was ignored
     in the whole process then)."""
     pytest.importorskip("distributed")
+    long_spec = tmp_path / "longer.toml"
+    long_spec.write_text(LONGER)
+    assert "duration = 20.0" in LONGER
     for k, delay in enumerate(START_DELAYS):
         out = tmp_path / f"out{k}"
         proc = subprocess.Popen(sweep_cmd(long_spec, out, "--batch", "1", *opt), env=ENV,
