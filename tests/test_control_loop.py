@@ -259,8 +259,9 @@ def test_csmc_on_mujoco_at_the_chattering_floor(robot, two_digits):
     flip and a joint's floor differs between them: with the design's ω_c at 0.7 of the lowest
     mode, ur5's per-joint floors differ by up to 24 % (4.3e-6 vs 5.3e-6 rad; 7.1 % at the earlier
     0.5), while the arm's worst joint, the number tracking is judged by, agrees to 0.17 %
-    (1.821e-5 vs 1.824e-5 rad); panda: 6 % per joint, 2.7 % on the worst. The bounds: the worst joint within 10 %, every joint within a
-    factor 1.5, the positions within 1e-5 rad; each run still tracks."""
+    (1.821e-5 vs 1.824e-5 rad); panda: 6 % per joint, 2.7 % on the worst. The bounds: the worst
+    joint within 10 %, every joint within a factor 1.5, the positions within 1e-5 rad; each run
+    still tracks."""
     pytest.importorskip("mujoco")
     fj, mj = _mujoco_pair(robot, "csmc", 3.0)
     ea, eb = _last_second_max(fj), _last_second_max(mj)
