@@ -554,6 +554,27 @@ def test_signals_as_exceptions_raises_terminated_and_restores():
     assert signal.getsignal(signal.SIGTERM) == before
 
 
+def test_interrupts_deferred_raises_when_the_block_ends():
+    """A SIGTERM inside the block runs no handler code there; the outermost block's end raises it
+    (what keeps multiprocessing's start of a child whole)."""
+    with _io.signals_as_exceptions():
+        count = _io.interrupt_count()
+        reached = []
+        with pytest.raises(_io.Terminated) as info:
+            with _io.interrupts_deferred():
+                with _io.interrupts_deferred():
+                    os.kill(os.getpid(), signal.SIGTERM)
+                    for _ in range(1000):  # the handler runs at the next bytecode boundary
+                        pass
+                    reached.append("inner")
+                reached.append("outer")  # the inner block's end does not raise either
+        assert reached == ["inner", "outer"] and info.value.signum == signal.SIGTERM
+        assert _io.interrupt_count() == count + 1
+        with _io.interrupts_deferred():  # nothing pending: a plain block
+            reached.append("again")
+    assert reached[-1] == "again"
+
+
 _WRITER = """
 import signal, sys, time
 # A job started in the background by a non-interactive shell inherits SIGINT ignored (as a CI

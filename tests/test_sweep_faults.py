@@ -452,6 +452,28 @@ START_DELAYS = (0.0, 0.05, 0.1, 0.2, 0.3, 0.5, 0.8, 1.2, 1.6, 2.0)
 LONGER = LONG.replace("duration = 2.0", "duration = 20.0")
 
 
+@pytest.mark.slow  # 20 sweeps interrupted at once: ≈ 30 s
+def test_a_ctrl_c_at_the_first_instant_of_the_pool_start_prints_one_line(tmp_path):
+    """SIGINT to the group the instant the pool's first worker exists, 20 times: exit 130 and the
+    one line, every time. Before the workers' launch was kept whole and the workers were stopped
+    before the pool's queues, 7 of 40 such interrupts printed a worker's traceback (6
+    ``EOFError: Ran out of input`` reading an empty pipe, 1 ``FileNotFoundError`` rebuilding a
+    ``SemLock`` whose semaphore was gone); a run of 20 then fails with probability ≈ 0.98."""
+    spec = tmp_path / "longer.toml"
+    spec.write_text(LONGER)
+    for k in range(20):
+        proc = subprocess.Popen(sweep_cmd(spec, tmp_path / f"out{k}", "--batch", "1", "--workers", "2"), env=ENV,
+                                stderr=subprocess.PIPE, text=True, start_new_session=True)
+        deadline = time.monotonic() + 120
+        while not _children(proc.pid):
+            assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
+            time.sleep(0.002)
+        os.killpg(proc.pid, signal.SIGINT)
+        err = proc.communicate(timeout=60)[1]
+        lines = [line for line in err.splitlines() if line.strip()]
+        assert proc.returncode == EXIT_INTERRUPTED and len(lines) == 1 and "interrupted" in lines[0], (k, err)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("sig, group, opt", [
     (signal.SIGINT, True, ["--dask-local", "1"]), (signal.SIGINT, True, ["--workers", "2"]),

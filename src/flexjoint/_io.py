@@ -142,9 +142,44 @@ def interrupt_count() -> int:
     return _INTERRUPTS[0]
 
 
+#: Depth of :func:`interrupts_deferred` blocks open in the main thread, and the signals they held.
+_DEFERRED = [0]
+_PENDING: list[int] = []
+
+
 def _raise_terminated(signum: int, frame: Any) -> None:
+    if _DEFERRED[0]:
+        _PENDING.append(signum)
+        return
     _INTERRUPTS[0] += 1
     raise Terminated(signum)
+
+
+@contextlib.contextmanager
+def interrupts_deferred() -> Iterator[None]:
+    """In the main thread, while :func:`signals_as_exceptions` is active: a SIGINT/SIGTERM that
+    arrives in the block is raised as :class:`Terminated` when the block ends, not inside it.
+
+    For a few milliseconds of work that must not be torn in two: ``multiprocessing`` starting a
+    child and then writing it the data it starts from (torn, the child reads an empty pipe and
+    prints ``EOFError: Ran out of input`` to the user's terminal). Blocking the signal with
+    ``pthread_sigmask`` would not do: with other threads running, the kernel hands the signal to
+    one of them and Python still runs the handler in the main thread. Nested blocks raise when
+    the outermost ends.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    _DEFERRED[0] += 1
+    try:
+        yield
+    finally:
+        _DEFERRED[0] -= 1
+        if not _DEFERRED[0] and _PENDING:
+            signum = _PENDING[0]
+            _PENDING.clear()
+            _INTERRUPTS[0] += 1
+            raise Terminated(signum)
 
 
 def _redeliver_dropped(previous: Any, unraisable: Any) -> None:

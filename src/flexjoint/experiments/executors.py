@@ -39,6 +39,7 @@ import time
 import uuid
 from typing import Any, Iterator, Sequence
 
+from .. import _io
 from ..errors import InvalidArgument, InvalidArgumentType
 from .case import Case, checked_dt
 from .run import run_case
@@ -86,6 +87,17 @@ def _spawnv_passfds_new_session(path: str, args: list[str], passfds: Sequence[in
     return proc.pid
 
 
+def _our_child(pid: int) -> bool:
+    """Whether ``pid`` is still a child of this process (a pid recorded earlier in a long run may
+    belong to somebody else by now); without ``/proc`` (not Linux) the record is trusted."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as fh:
+            stat = fh.read()
+    except OSError:
+        return not os.path.isdir("/proc")
+    return int(stat.rsplit(b")", 1)[1].split()[1]) == os.getpid()  # "pid (comm) state ppid ..."
+
+
 #: Lists that :func:`_spawnv_passfds_new_session` appends each child's pid to (see DaskExecutor).
 _spawned_records: list[list[int]] = []
 _sessions_lock = threading.Lock()
@@ -103,13 +115,15 @@ def own_sessions() -> Iterator[None]:
     (before the child could set SIGINT aside itself) and while Dask's LocalCluster starts. Nested
     and thread-safe (a count); on exit the standard function is back.
     """
+    import multiprocessing.popen_spawn_posix as mp_spawn
     import multiprocessing.util as mp_util
 
     global _sessions_users, _sessions_saved
     with _sessions_lock:
         if _sessions_users == 0:
-            _sessions_saved = mp_util.spawnv_passfds
+            _sessions_saved = (mp_util.spawnv_passfds, mp_spawn.Popen._launch)
             mp_util.spawnv_passfds = _spawnv_passfds_new_session
+            mp_spawn.Popen._launch = _launch_whole(mp_spawn.Popen._launch)
         _sessions_users += 1
     try:
         yield
@@ -117,8 +131,21 @@ def own_sessions() -> Iterator[None]:
         with _sessions_lock:
             _sessions_users -= 1
             if _sessions_users == 0:
-                mp_util.spawnv_passfds = _sessions_saved
+                mp_util.spawnv_passfds, mp_spawn.Popen._launch = _sessions_saved
                 _sessions_saved = None
+
+
+def _launch_whole(launch: Any) -> Any:
+    """``multiprocessing``'s spawn ``Popen._launch`` (start the child, then write it its
+    preparation data through a pipe) with a SIGINT/SIGTERM in between raised after the write
+    (:func:`flexjoint._io.interrupts_deferred`): a Ctrl-C at the instant a pool worker starts made
+    the child read an empty pipe and print ``EOFError: Ran out of input`` on the user's terminal
+    (seen at the first of the ten start moments of the slow signal test, on a clean-clone CI run)."""
+    def whole(self: Any, process_obj: Any) -> Any:
+        with _io.interrupts_deferred():
+            return launch(self, process_obj)
+
+    return whole
 
 
 #: Exceptions of a Dask future whose case has no result because a worker (or the scheduler) was lost.
@@ -200,12 +227,17 @@ class LocalExecutor(Executor):
             return
         warm_up(cases[0])
         finished = False
+        spawned: list[int] = []  # every worker this run started, registered or not (own_sessions)
         try:
             with own_sessions():
-                yield from self._pooled(cases, keep)
+                _spawned_records.append(spawned)
+                try:
+                    yield from self._pooled(cases, keep)
+                finally:
+                    _spawned_records.remove(spawned)
                 finished = True
         finally:
-            self.close(terminate=not finished)
+            self.close(terminate=not finished, pids=spawned)
 
     def _new_pool(self, n: int):
         import concurrent.futures as cf
@@ -275,16 +307,27 @@ class LocalExecutor(Executor):
                     retry.append(c)
             pool = self._new_pool(size)
 
-    def close(self, terminate: bool = False, wait: bool = False) -> None:
+    def close(self, terminate: bool = False, wait: bool = False, pids: Sequence[int] = ()) -> None:
         """Shut the pool down; with ``terminate`` (an interrupted run) stop the running cases too
-        instead of waiting for them; with ``wait`` return only once the pool's processes and its
-        management thread are gone (before a new pool: a pool torn down while the next one
-        spawns can close the new one's pipes)."""
+        instead of waiting for them, and first every process of ``pids`` (the workers the run
+        started); with ``wait`` return only once the pool's processes and its management thread
+        are gone (before a new pool: a pool torn down while the next one spawns can close the
+        new one's pipes).
+
+        The workers are stopped *before* the pool is shut down: a worker still starting when the
+        pool's queues and their semaphores are gone prints a traceback on the user's terminal
+        (``FileNotFoundError`` rebuilding a ``SemLock``, measured in 1 of 40 Ctrl-Cs at the first
+        instant of the start), while a SIGTERM ends it silently wherever it is."""
         if self._pool is not None:
             procs = list(getattr(self._pool, "_processes", {}).values()) if terminate else []
+            if terminate:
+                for pid in set(pids) - {p.pid for p in procs}:  # started, not yet in the pool's table
+                    if _our_child(pid):
+                        with contextlib.suppress(ProcessLookupError, PermissionError):
+                            os.kill(pid, signal.SIGTERM)
+                for p in procs:  # the executor has no public way to stop running work
+                    p.terminate()
             self._pool.shutdown(wait=False, cancel_futures=True)
-            for p in procs:  # the executor has no public way to stop running work
-                p.terminate()
             if wait:
                 for p in procs:
                     p.join(timeout=10)
