@@ -359,3 +359,32 @@ def test_observer_validation():
         GPIO(2, 5, ObserverGains.from_bandwidth(1, W_O, 2), 1e-4)
     with pytest.raises(ValueError, match="Lambda0"):
         GPIO(2, 5, W_O, 1e-4).initial_state(np.zeros(3))
+
+
+def test_the_discretization_runs_blas_on_one_thread_and_gives_the_thread_count_back():
+    """The GPIO's matrix exponential runs with BLAS on one thread (LAPACK would otherwise wake
+    every OpenBLAS thread for an 11 × 11 solve, and they spin on the cores the loop needs after
+    it) and hands the process its BLAS thread counts back unchanged; the numbers are
+    ``scipy.linalg.expm``'s."""
+    import scipy.linalg
+    from threadpoolctl import threadpool_info
+
+    from flexjoint import observers
+
+    before = [(i["filepath"], i["num_threads"]) for i in threadpool_info()]
+    M = np.random.default_rng(3).normal(size=(11, 11))
+    inside = []
+    original = scipy.linalg.expm
+
+    def spy(a):
+        inside.extend(i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas")
+        return original(a)
+
+    scipy.linalg.expm = spy
+    try:
+        E = observers._expm(M)
+    finally:
+        scipy.linalg.expm = original
+    assert inside and set(inside) == {1}
+    np.testing.assert_array_equal(E, original(M))
+    assert [(i["filepath"], i["num_threads"]) for i in threadpool_info()] == before

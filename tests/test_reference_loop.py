@@ -21,6 +21,6 @@ def test_reference_loop_follows_simulate(tmp_path):
     spec.loader.exec_module(mod)
     assert mod.main(["--duration", "10", "--json", str(tmp_path / "r.json")]) == 0
     out = json.loads((tmp_path / "r.json").read_text())
-    assert out["max_rel_cell_difference"] <= 3 * 5.1e-4  # measured 4.1e-4 (2-core machine)
+    assert out["max_rel_cell_difference"] <= 3 * 5.1e-4  # measured 2.5e-4 (2-core machine, 2026-12-24)
     assert out["max_abs_q_difference"] <= 1e-4  # measured 2e-6 rad
     assert out["ratio"] > 0

@@ -46,13 +46,16 @@ Layout: the state of all joints is ``z`` of shape ``(n, m+4)`` (joint-major, row
 
 from __future__ import annotations
 
+import functools
 import math
+import threading
 from typing import NamedTuple
 
 import numba
 import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike
+from threadpoolctl import ThreadpoolController
 
 from .gains import ObserverGains
 
@@ -113,6 +116,27 @@ def _chain(N: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
     return Phi, Gamma
 
 
+@functools.cache
+def _blas() -> ThreadpoolController:
+    """The process's BLAS libraries (found once: ≈ 3 ms)."""
+    return ThreadpoolController()
+
+
+_BLAS_LIMIT = threading.Lock()  # the thread limit is process-wide: one limit at a time
+
+
+def _expm(M: np.ndarray) -> np.ndarray:
+    """``scipy.linalg.expm`` with BLAS on one thread.
+
+    LAPACK's solve inside ``expm`` runs on every OpenBLAS thread even for the GPIO's 11 × 11
+    matrix, and OpenBLAS's threads then spin for a while after the call: during the closed loop
+    that follows, on the 2-core machine, the spinning thread took the second core from the loop's
+    signal sampling (a printed-plant run of 10 s took 1.45× as long).
+    """
+    with _BLAS_LIMIT, _blas().limit(limits=1, user_api="blas"):
+        return scipy.linalg.expm(M)
+
+
 def discretize(
     L_joint: ArrayLike, m: int, dt: float, method: str = "zoh", scaled: bool = True
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -148,12 +172,12 @@ def discretize(
         M[:N, :N] = F
         M[:N, N:] = G
         if not scaled:
-            E = scipy.linalg.expm(M * dt)
+            E = _expm(M * dt)
             return E[:N, :N], E[:N, N:]
         rho = _scale(L_joint)
         # z̃_k = z_k ρ^{−k}, ũ = u ρ^{−4}, ỹ = y: every entry of D M D⁻¹ is O(ρ)
         d = np.concatenate((rho ** -np.arange(N, dtype=float), [rho**-4.0, 1.0]))
-        E = scipy.linalg.expm((d[:, None] * M / d[None, :]) * dt)
+        E = _expm((d[:, None] * M / d[None, :]) * dt)
         E = E / d[:, None] * d[None, :]
         return E[:N, :N], E[:N, N:]
     if method == "matched":

@@ -298,7 +298,10 @@ class Sinusoids(Signal):
     def _jets(self, t: np.ndarray, order: int) -> np.ndarray:
         # d^k/dt^k a sin(ωt + φ) = a ω^k sin(ωt + φ + kπ/2): the cycle sin, cos, −sin, −cos.
         # One sine and one cosine per distinct (ω, φ) of the nonzero terms (the paper's joints
-        # share theirs); each order is then one product (N, U) @ (U, C) with the signed a ω^k.
+        # share theirs); each order is then one product (N, U) @ (U, C) with the signed a ω^k,
+        # by einsum's own loop: a BLAS product this size (N a chunk of periods) wakes OpenBLAS's
+        # second thread, which then spins on the core the simulator's loop and its sampling
+        # thread need (a quarter of a printed-plant run's time measured, 2 cores).
         keys = self._distinct()[0]
         out = np.zeros((order + 1, t.size) + self.shape)
         if keys.shape[0]:
@@ -306,7 +309,7 @@ class Sinusoids(Signal):
             arg = t[:, None] * keys[:, 0] + keys[:, 1]  # (N, U)
             trig = (np.sin(arg), np.cos(arg) if order >= 1 else None)
             for k in range(order + 1):
-                np.matmul(trig[k % 2], self._weights(k), out=flat[k])
+                np.einsum("nu,uc->nc", trig[k % 2], self._weights(k), out=flat[k])
         out[0] += self.offset
         return out
 

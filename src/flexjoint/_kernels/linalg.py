@@ -20,6 +20,7 @@ import numpy as np
 from numba import njit
 
 from .dynamics import aba_into, crba_into, rnea_into
+from .runtime import inlined
 
 __all__ = ["CHOLESKY_REASSOC_MIN", "RECURSIVE_ALPHA0_MIN", "cholesky_into", "cho_solve_into", "alpha0_factor_into",
            "alpha0_mul_into", "alpha0_inv_mul_into", "alpha0_matrix_into", "alpha0_mul_recursive",
@@ -99,6 +100,11 @@ def cho_solve_into(L, b, out):
         out[i] = acc / L[i, i]
 
 
+_crba_inlined = inlined(crba_into)
+_cholesky_inlined = inlined(cholesky_into)
+_cho_solve_inlined = inlined(cho_solve_into)
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def alpha0_factor_into(km0, y, s, ws, L):
     """Factor the nominal ``M0(y) = L Lᵀ`` into ``L`` (n, n) for the α0 products, no allocation.
@@ -123,11 +129,12 @@ def alpha0_factor_into(km0, y, s, ws, L):
 
     Notes
     -----
-    This and the two products are inlined into their caller (the loop's period): as calls they
-    would bind their arrays once more (reference counts, ≈ 10 ns an array).
+    This and the two products are inlined into their caller (the loop's period), and so are the
+    CRBA and the factorization: as calls they would bind their arrays once more (reference
+    counts, :func:`flexjoint._kernels.runtime.inlined`).
     """
-    crba_into(km0, y, s, ws, L)
-    return cholesky_into(L)
+    _crba_inlined(km0, y, s, ws, L)
+    return _cholesky_inlined(L)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -139,7 +146,7 @@ def alpha0_mul_into(L, K0, J0, x, out):
     """
     for i in range(x.shape[0]):
         out[i] = K0[i] / J0[i] * x[i]
-    cho_solve_into(L, out, out)
+    _cho_solve_inlined(L, out, out)
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -1,6 +1,7 @@
 """Small runtime helpers of the compiled code: one numba type for a constant flag (:func:`plain`),
-Ctrl-C through a GIL-releasing call (:func:`interruptible`) and typed lists built without an
-in-process compile (:func:`typed_list`)."""
+a compiled function's inlined twin (:func:`inlined`), Ctrl-C through a GIL-releasing call
+(:func:`interruptible`) and typed lists built without an in-process compile
+(:func:`typed_list`)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,23 @@ from typing import Any
 from numba import njit
 from numba.typed import List
 
-__all__ = ["interruptible", "plain", "typed_list"]
+__all__ = ["inlined", "interruptible", "plain", "typed_list"]
+
+
+def inlined(fn):
+    """The compiled function ``fn`` (a numba dispatcher) as a twin that numba inlines into every
+    compiled caller (``inline="always"``: its IR is copied into the caller, so the call binds
+    none of its arrays).
+
+    A call from compiled code to a compiled function increments and decrements the reference
+    count of every array it passes (atomic, ≈ 3–5 ns each; a call with a kernel model and an
+    ABA workspace binds 24 arrays), more than a two-link's ABA costs. The hot loop calls the
+    twins; everything else calls ``fn``, so each piece of code is still compiled once per
+    caller that needs it. The twin has ``fn``'s Python function and options (its source, and so
+    its place in numba's cache, is ``fn``'s).
+    """
+    options = {k: v for k, v in fn.targetoptions.items() if k != "nopython"}  # njit's own
+    return njit(**options, inline="always")(fn.py_func)
 
 
 def interruptible(fn, *args):

@@ -30,11 +30,13 @@ Cost
     :func:`_run_periods` takes every array out of the structures once per call, addresses rows
     of the grid and of the RK4 table by index (or copies one small row into the workspace, e.g.
     the period's reference jets), inlines the small steps and the plant's RK4 (``inline=
-    "always"``: no binding at all), and calls only leaf kernels (CRBA, Cholesky, ABA, the law,
-    the GPIO). This took the two-link's period from ≈ 7.7 µs to ≈ 2.1 µs of CPU time (paper
-    scenario, CSMC, GPIO m = 5; four ABAs are ≈ 1.6 µs of it); binding the kernel model and the
-    ABA workspace in a call of their own costs ≈ 0.5 µs, more than one ABA. No ``fastmath``:
-    results stay bit-identical to the plain evaluation order.
+    "always"``: no binding at all), and inlines the leaf kernels too (CRBA, Cholesky, ABA, the
+    law, the GPIO: their twins of :func:`flexjoint._kernels.inlined`; elsewhere they stay calls).
+    Calling the leaf kernels took the two-link's period from ≈ 7.7 µs to ≈ 2.1 µs of CPU time
+    (paper scenario, CSMC, GPIO m = 5); inlining them took the printed plant's from 2.3 µs to
+    0.7 µs: the calls' reference counts (a kernel model and an ABA workspace are 24 arrays, four
+    ABAs a period) cost more than the printed plant's arithmetic. No ``fastmath``: results stay
+    bit-identical to the plain evaluation order.
 
 Legend of the short names: x plant state (q, q̇, θ, θ̇) (4n,); z GPIO state (n, N); ctrl law state;
 y measured q; i period index within the chunk; g index on the RK4 half-step grid; K, J, S, d1, d2
@@ -67,6 +69,12 @@ PH_ADVANCE = PH_OBSERVE | PH_PLANT | PH_END
 #: (:mod:`flexjoint.simulate.external`).
 PH_CONTROL = PH_BEGIN | PH_COMMAND | PH_APPLY | PH_UPDATE | PH_OBSERVE
 PH_ALL = PH_CONTROL | PH_PLANT | PH_END
+
+# the leaf kernels the period calls, inlined (module docstring, "Cost")
+_aba = _k.inlined(_k.aba_into)
+_law_virtual_input = _k.inlined(_ctl.law_virtual_input)
+_law_state_update = _k.inlined(_ctl.law_state_update)
+_gpio_step = _k.inlined(_obs.gpio_step)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -112,10 +120,10 @@ def _gamma_hat(nominal, y, z, flat_in, flat_out, zero_d1, zero_d2, flat_K, flat_
         gamma[j] = flat_out[4, j]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _log_period(log, row, t, law, params, y, ref_now, x, z, ctrl, tau_cmd, tau, u):
     """Write log row ``row`` (but its torque variation): time, state, torques, GPIO state,
-    sliding variable, τ_v."""
+    sliding variable, τ_v (inlined: a call would bind its thirteen arrays)."""
     n = y.shape[0]
     log.t[row] = t
     for a in range(x.shape[0]):
@@ -178,7 +186,7 @@ def _plant_rk4(plant, B, K, J, S, d1, d2, i, substeps, h, tau, with_gravity, x, 
                 link_torque[j] = spring[j] + d1[g, j]
             for b in range(nb):
                 s[b] = S[g, b]
-            _k.aba_into(plant, q, v_st, link_torque, s, with_gravity, aba_ws, qdd)
+            _aba(plant, q, v_st, link_torque, s, with_gravity, aba_ws, qdd)
             for j in range(n):
                 st[c, j] = st[src, n + j]
                 st[c, n + j] = qdd[j]
@@ -221,6 +229,7 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
     spring, link_torque, qdd, ref_now = ws.spring, ws.link_torque, ws.qdd, ws.ref_now
     y, chol, ones, v, tau_cmd, tau, u = ws.y, ws.chol, ws.ones, ws.v, ws.tau_cmd, ws.tau, ws.u
     gamma, tmp, z_next = ws.gamma, ws.tmp, ws.z_next
+    log_variation = log.variation
     n, nz = y.shape[0], z.shape[1]
     h = dt / substeps  # RK4 step
     with_gravity = _k.plain(True)
@@ -245,7 +254,7 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
                 for j in range(n):
                     gamma[j] = 0.0
         if phases & PH_COMMAND:  # 3: the law's v; τ_cmd = α_0⁻¹ v + Γ̂
-            _ctl.law_virtual_input(law, params, y, ref_now, z, ctrl, v)
+            _law_virtual_input(law, params, y, ref_now, z, ctrl, v)
             if recursive:  # α_0⁻¹ v = (J_0/K_0) ∘ (M_0 v): an RNEA at zero velocity, no gravity
                 _k.alpha0_inv_mul_recursive(nominal, y, zero_v, ones, not with_gravity, aba_ws, K0, J0, v,
                                             tmp)
@@ -259,7 +268,7 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
             row = counters[C_ROW]
             for j in range(n):
                 if logged:  # V(t_k) = Σ_{i<k}: before this period's jump
-                    log.variation[row, j] = variation[j]
+                    log_variation[row, j] = variation[j]
                 t = tau_cmd[j]
                 if t == t:  # a NaN command stays NaN (min/max would turn it into −τ_max): the
                     t = min(tau_limit[j], max(-tau_limit[j], t))  # plant state then diverges
@@ -281,9 +290,9 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
                             u)
                 counters[C_ROW] = row + 1
         if phases & PH_UPDATE:
-            _ctl.law_state_update(law, params, dt, y, ref_now, z, u, tau_cmd, tau, ctrl)
+            _law_state_update(law, params, dt, y, ref_now, z, u, tau_cmd, tau, ctrl)
         if phases & PH_OBSERVE:  # 5: GPIO sample
-            _obs.gpio_step(Ad, Bd, z, u, y, z_next)
+            _gpio_step(Ad, Bd, z, u, y, z_next)
             for j in range(n):
                 for a in range(nz):
                     z[j, a] = z_next[j, a]
