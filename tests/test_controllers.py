@@ -237,3 +237,81 @@ def test_model_compensation_in_the_python_api():
         with pytest.raises(InvalidArgument, match="compensation"):
             ADRC.from_bandwidth(2, compensation=bad)
     assert "compensation='model'" in repr(comp)
+
+
+def test_disturbance_lead_takes_xi_hat_ahead_by_that_fraction_of_the_period():
+    """``disturbance_lead = a``: eq. (13)'s ξ̂_0 becomes ξ̂_0 + a·dt·ξ̂_1 (the GPIO's ξ̇ estimate,
+    state 5), in the command and in S alike; 0 is the paper's law bit for bit; the kernels read
+    the lead in seconds (``params_at``), the controller keeps it in periods."""
+    from flexjoint.controllers import P_XI_LEAD, params_at
+
+    rng = np.random.default_rng(4)
+    H = ControllerGains.from_bandwidth(9.0, 2).H
+    dt = 2e-4
+    plain = CSMC.from_bandwidth(2)
+    led = CSMC.from_bandwidth(2, disturbance_lead=0.5)
+    assert plain.params[P_XI_LEAD].tolist() == [0.0, 0.0]
+    assert led.params[P_XI_LEAD].tolist() == [0.5, 0.5]
+    np.testing.assert_array_equal(params_at(led.params, dt)[P_XI_LEAD], [1e-4, 1e-4])
+    for _ in range(10):
+        y, ref, z, a0 = random_inputs(rng)
+        state = rng.normal(size=(1, 2))
+        xi = z[:, 4] + 0.5 * dt * z[:, 5]
+        tau_eq = ref[4] + sum(H[i] * (ref[i] - z[:, i]) for i in (1, 2, 3)) + H[0] * (ref[0] - y) - xi
+        np.testing.assert_allclose(led.compute(0.0, y, ref, z, a0, state, dt=dt),
+                                   np.linalg.solve(a0, tau_eq + state[0]), rtol=1e-12)
+        tau = rng.normal(size=2)
+        np.testing.assert_allclose(led.sliding_variable(y, ref, z, a0, tau, dt=dt), tau_eq - a0 @ tau,
+                                   rtol=1e-12, atol=1e-12)
+        assert np.array_equal(plain.compute(0.0, y, ref, z, a0, state),
+                              CSMC.from_bandwidth(2, disturbance_lead=0.0).compute(0.0, y, ref, z, a0, state))
+    assert "disturbance_lead=0.5" in repr(led)
+
+
+def test_disturbance_lead_is_refused_where_it_cannot_work():
+    """One line each, naming the argument: a negative or non-finite lead, a lead on the ESO (no ξ̇
+    estimate), a command asked without the period the lead is a fraction of."""
+    for bad in (-0.5, math.inf, "half"):
+        with pytest.raises(InvalidArgument, match="disturbance_lead"):
+            CSMC.from_bandwidth(2, disturbance_lead=bad)
+    with pytest.raises(InvalidArgument, match="m ≥ 2"):
+        ADRC.from_bandwidth(2, disturbance_lead=0.5)  # m = 1: the ESO
+    ADRC.from_bandwidth(2, m=2, disturbance_lead=0.5)  # a GPIO of order 2 has ξ̇
+    led = CSMC.from_bandwidth(2, disturbance_lead=0.5)
+    y, ref, z, a0 = random_inputs(np.random.default_rng(5))
+    with pytest.raises(InvalidArgument, match="dt"):
+        led.compute(0.0, y, ref, z, a0, np.zeros((1, 2)))
+
+
+def test_the_gravity_start_is_the_nominal_rest_value_and_its_first_command_holds_the_arm():
+    """``observer_start="gravity"``: ξ̂_0 starts at −M_0⁻¹(K_0/J_0 ∘ G_0) at y0 (Pinocchio's CRBA
+    and gravity, computed here on their own); on a reference at rest at y0 the law's first
+    command is then the gravity torque G_0(y0) itself. ``"zero"`` is the paper's start, and with
+    model compensation (Γ̂ holds gravity) the gravity start is zero too."""
+    import pinocchio as pin
+
+    import flexjoint
+
+    robot = flexjoint.load("two-link")
+    model = robot.links.model
+    data = model.createData()
+    y0 = np.array([0.4, -0.9])
+    M = pin.crba(model, data, y0)
+    M = np.triu(M) + np.triu(M, 1).T
+    G = pin.computeGeneralizedGravity(model, data, y0)
+    plain = CSMC.from_bandwidth(2)
+    held = CSMC.from_bandwidth(2, observer_start="gravity")
+    obs = held.make_observer(2, 1e-4)
+    z0 = held.initial_observer_state(obs, robot, y0)
+    np.testing.assert_allclose(z0[:, 4], -np.linalg.solve(M, robot.K / robot.J * G), rtol=1e-12)
+    assert np.array_equal(np.delete(z0, 4, axis=1), np.delete(obs.initial_state(y0), 4, axis=1))
+    assert np.array_equal(plain.initial_observer_state(obs, robot, y0), obs.initial_state(y0))
+    comp = CSMC.from_bandwidth(2, observer_start="gravity", compensation="model")
+    assert np.array_equal(comp.initial_observer_state(obs, robot, y0), obs.initial_state(y0))
+    ref = np.zeros((5, 2))
+    ref[0] = y0  # at rest at y0
+    alpha0 = np.linalg.solve(M, np.diag(robot.K / robot.J))
+    tau = held.compute(0.0, y0, ref, z0, alpha0, np.zeros((1, 2)))
+    np.testing.assert_allclose(tau, G, rtol=1e-12)
+    with pytest.raises(InvalidArgument, match="observer_start"):
+        CSMC.from_bandwidth(2, observer_start="rest")

@@ -202,7 +202,8 @@ def test_design_respects_dt(stiff_two_link):
 def test_design_controller_and_explicit_gains():
     robot = flexjoint.load("two-link")
     d = design.design(robot, omega_o=40.0, omega_c=9.0, lam=2500.0, samples=4)
-    assert d.rules == {"omega_c": "given", "omega_o": "given", "lam": "given"}
+    assert d.rules == {"omega_c": "given", "omega_o": "given", "lam": "given",
+                       "disturbance_lead": "R6: half a control period", "observer_start": "R7: the nominal rest value"}
     np.testing.assert_allclose(d.margin, design.sampled_margin(5, 40.0, 9.0, 1e-4))
     assert not d.margin_ok  # the arm scenario's ±10 % reaches r ≈ 0.80 < 0.87
     c = d.controller()
@@ -483,3 +484,49 @@ def test_design_with_dt_runs_at_the_designs_own_period(stiff_two_link):
     assert given.dt == design.BASE_DT and not given.dt_ok
     soft = design.design_with_dt(flexjoint.load("two-link"), samples=8)
     assert soft.dt == design.BASE_DT and soft.dt_ok
+
+
+def test_r6_the_lead_cancels_the_hold_lag_and_the_error_is_linear_in_the_lead_around_half():
+    """R6 on ``planar-chain-4`` (nominal reference, 3 s, dt = 1e-4 s, the design's gains): the
+    plain law's error is the zero-order hold's half-period lag in cancelling ξ, so the error
+    over the last second is ∝ |a − 1/2| for a lead of a periods, and nearly vanishes at 1/2.
+    Measured: 4.09e-4, 2.04e-4, 6.1e-6, 2.03e-4, 4.06e-4 rad for a = 0, ¼, ½, ¾, 1."""
+    from flexjoint import controllers as ctl
+    from flexjoint.simulate import simulate
+
+    robot = flexjoint.load("planar-chain-4")
+    d = design.design(robot)
+    assert d.dt_ok and d.disturbance_lead == 0.5 and d.observer_start == "gravity"
+    sc = scenarios.arm_scenario(robot, variation=0.0, d1_fraction=0.0, d2_fraction=0.0, duration=3.0, dt=d.dt)
+    err = {}
+    for a in (0.0, 0.25, 0.5, 0.75, 1.0):
+        c = ctl.CSMC.from_bandwidth(robot.n, omega_c=d.omega_c, omega_o=d.omega_o, m=d.order, lam=d.lam,
+                                    disturbance_lead=a, observer_start="gravity")
+        res = simulate(robot, c, sc, compute_xi=False, progress=False, log_every=10)
+        assert res.status == "ok"
+        last = res.t >= res.t[-1] - 1.0
+        err[a] = float(np.abs(res.ref[last, 0] - res.q[last]).max())
+    assert err[0.5] < err[0.0] / 30
+    for a in (0.0, 0.25, 0.75, 1.0):  # the V: the lag's first-order term is (a − 1/2) dt ξ̇
+        assert err[a] == pytest.approx(abs(a - 0.5) / 0.5 * err[0.0], rel=0.05), err
+
+
+def test_r6_r7_are_the_designs_defaults_and_reach_the_law():
+    """The design's law takes ξ̂ half a period ahead (R6, not with the ESO) and starts the GPIO at
+    the nominal rest value (R7); both can be given, both are in the design's record."""
+    robot = flexjoint.load("two-link")
+    d = design.design(robot)
+    c = d.controller()
+    assert (c.disturbance_lead, c.observer_start) == (0.5, "gravity")
+    assert d.to_dict()["disturbance_lead"] == 0.5 and d.to_dict()["observer_start"] == "gravity"
+    assert d.rules["disturbance_lead"].startswith("R6") and d.rules["observer_start"].startswith("R7")
+    e = design.design(robot, scheme="adrc")
+    assert e.order == 1 and e.disturbance_lead == 0.0 and e.controller().disturbance_lead == 0.0
+    g = design.design(robot, disturbance_lead=0.0, observer_start="zero")
+    assert (g.controller().disturbance_lead, g.controller().observer_start) == (0.0, "zero")
+    for kwargs, name in (({"disturbance_lead": -1.0}, "disturbance_lead"),
+                         ({"disturbance_lead": "half"}, "disturbance_lead"),
+                         ({"scheme": "adrc", "disturbance_lead": 0.5}, "disturbance_lead"),
+                         ({"observer_start": "rest"}, "observer_start")):
+        with pytest.raises(flexjoint.errors.InvalidArgument, match=name):
+            design.design(robot, **kwargs)

@@ -148,7 +148,8 @@ class ControlLoop:
 
     def reset(self, y0: ArrayLike, t0: float = 0.0) -> None:
         """Start at time ``t0`` [s] (a multiple of dt) from the measured link positions ``y0``
-        [rad]: the GPIO at rest at ``y0``, the law's state reset, no torque history."""
+        [rad]: the GPIO at rest at ``y0`` (:meth:`~flexjoint.controllers.Controller.initial_observer_state`),
+        the law's state reset, no torque history."""
         run, n = self._run, self.n
         y0 = self._vector(y0, "y0")
         k0 = round(float(t0) / self.dt)
@@ -157,7 +158,7 @@ class ControlLoop:
         st = run.state
         st.x[:] = 0.0
         st.x[:n] = y0
-        st.z[...] = np.ascontiguousarray(run.observer.initial_state(y0), dtype=float)
+        st.z[...] = run.controller.initial_observer_state(run.observer, run.robot, y0)
         st.ctrl[...] = np.array(run.controller.reset(n), dtype=float, ndmin=2)
         st.tau_prev[:] = 0.0
         st.variation[:] = 0.0

@@ -48,12 +48,35 @@ Model compensation (``compensation="model"``, CSMC and ADRC; beyond the paper)
     and ``S = τ_eq − u``. The simulator computes Γ̂ each period (:mod:`flexjoint.simulate`); the
     Python methods take it as ``gamma_hat``.
 
+Disturbance lead (``disturbance_lead``, GPIO order m ≥ 2; beyond the paper)
+    The command is computed from the samples at ``t_k`` and held over ``[t_k, t_k + dt)``, while
+    ξ moves during the period: the cancellation ``−ξ̂_0(t_k)`` is late by half a period on
+    average, an error ≈ (dt/2) ξ̇ that the loop cannot remove (it does not depend on the
+    observer's bandwidth). It is small where ξ is small (the paper's arm: Table 2 uses ξ̂_0) and
+    dominates where ξ is large and fast: on the chain family ``planar-chain-8`` (dt = 1e-4 s)
+    the nominal error is 8.1e-3 rad with ξ̂_0, 1.9e-5 rad with ``ξ̂_0 + (dt/2) ξ̂_1`` (the GPIO's
+    ξ̇ estimate), 8.0e-3 rad with a whole period's lead. ``disturbance_lead = a`` (in control
+    periods) uses ``ξ̂_0 + a·dt·ξ̂_1`` in ``τ_eq`` (and so in ``S``); ``a = 0.5`` cancels the
+    hold's mean lag to first order. The designs of :mod:`flexjoint.design` use 0.5.
+
+The observer's start (``observer_start``; beyond the paper)
+    The GPIO starts at ``Λ̂_0 = y_0`` with every other estimate zero (``"zero"``, the paper's).
+    Where ξ is large at rest that is a large initial estimation error: ξ = q⁗ − α_0 τ holds
+    −α_0 G (the springs carry the weight), and until the observer has found it the law commands
+    the wrong torque; on ``spatial-chain-32`` the first 20 ms of saturated commands lose tracking.
+    ``"gravity"`` starts ``ξ̂_0`` at the nominal model's value at rest at the first measurement,
+    ``−α_0(y_0) G_0(y_0) = −M_0⁻¹ (K_0/J_0 ∘ G_0)`` (with ``compensation="model"`` Γ̂ already
+    holds gravity and ξ̂_0 starts at zero). :meth:`Controller.initial_observer_state` builds the
+    state; the designs of :mod:`flexjoint.design` use ``"gravity"``.
+
 Numeric description for the compiled loop
     ``law_code`` (int, table above; ``LAW_PYTHON = −1`` for a user law), ``params`` float64
     ``(N_PARAMS, n)`` with rows ``P_H0…P_H3`` = H_0…H_3, ``P_C0…P_C2`` = c_0…c_2, ``P_LAMBDA``,
     ``P_ANTI_WINDUP`` (0 none, 1 clamp), ``P_ETA``, ``P_PHI``, ``P_COMPENSATION`` (0 none, 1
-    model) (unused rows are 0), controller state float64 ``(N_STATE, n)`` (row ``S_TAU_V`` = τ_v),
-    and the observer from :meth:`Controller.make_observer`.
+    model), ``P_XI_LEAD`` (the disturbance lead: in control periods in :attr:`Controller.params`,
+    in seconds in what the kernels read, :func:`params_at`) (unused rows are 0), controller state
+    float64 ``(N_STATE, n)`` (row ``S_TAU_V`` = τ_v), and the observer from
+    :meth:`Controller.make_observer`.
 
     One implementation serves the Python API and the compiled loop: :func:`law_virtual_input`
     (``v = τ_eq + τ_v``, rad/s⁴, into a buffer) and :func:`law_state_update` (the post-saturation
@@ -65,7 +88,9 @@ Numeric description for the compiled loop
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
+from typing import Any
 
 import numba
 import numpy as np
@@ -86,7 +111,9 @@ __all__ = [
     "law_update",
     "law_virtual_input",
     "law_state_update",
+    "params_at",
     "COMPENSATIONS",
+    "OBSERVER_STARTS",
     "LAW_PYTHON",
     "LAW_ADRC",
     "LAW_CSMC",
@@ -97,13 +124,15 @@ __all__ = [
 ]
 
 LAW_PYTHON, LAW_ADRC, LAW_CSMC, LAW_SMC, LAW_BLSMC = -1, 0, 1, 2, 3
-P_H0, P_H1, P_H2, P_H3, P_C0, P_C1, P_C2, P_LAMBDA, P_ANTI_WINDUP, P_ETA, P_PHI, P_COMPENSATION = range(12)
-N_PARAMS = 12
+P_H0, P_H1, P_H2, P_H3, P_C0, P_C1, P_C2, P_LAMBDA, P_ANTI_WINDUP, P_ETA, P_PHI, P_COMPENSATION, P_XI_LEAD = range(13)
+N_PARAMS = 13
 S_TAU_V = 0
 N_STATE = 1
 _ANTI_WINDUP = {None: 0.0, "clamp": 1.0}
 #: Accepted ``compensation`` values of CSMC and ADRC (None: the paper's law).
 COMPENSATIONS = (None, "model")
+#: Accepted ``observer_start`` values ("zero": the paper's).
+OBSERVER_STARTS = ("zero", "gravity")
 
 
 # --------------------------------------------------------------------------------------------
@@ -113,14 +142,19 @@ COMPENSATIONS = (None, "model")
 
 @numba.njit(cache=True, inline="always")
 def _tau_eq_j(params, j, y, ref_jets, z):
-    """τ_eq of eq. (13) for joint j (rad/s⁴)."""
+    """τ_eq of eq. (13) for joint j (rad/s⁴), with ``ξ̂`` taken ``params[P_XI_LEAD, j]`` seconds
+    ahead, ``ξ̂_0 + lead ξ̂_1`` (the GPIO's ξ̇ estimate; zero lead: the paper's ``ξ̂_0``)."""
+    xi = z[j, 4]
+    lead = params[P_XI_LEAD, j]
+    if lead != 0.0:
+        xi += lead * z[j, 5]
     return (
         ref_jets[4, j]
         + params[P_H3, j] * (ref_jets[3, j] - z[j, 3])
         + params[P_H2, j] * (ref_jets[2, j] - z[j, 2])
         + params[P_H1, j] * (ref_jets[1, j] - z[j, 1])
         + params[P_H0, j] * (ref_jets[0, j] - y[j])
-        - z[j, 4]
+        - xi
     )
 
 
@@ -224,6 +258,14 @@ def law_update(code, params, dt, y, ref_jets, z, alpha0, tau_command, tau_applie
 # --------------------------------------------------------------------------------------------
 
 
+def params_at(params: np.ndarray, dt: float) -> np.ndarray:
+    """A copy of a law's ``params`` (:attr:`Controller.params`) with the ``P_XI_LEAD`` row from
+    control periods into seconds at the period ``dt`` [s]: what the kernels read."""
+    out = np.array(params, dtype=float)
+    out[P_XI_LEAD] *= dt
+    return out
+
+
 class Controller(ABC):
     """A tracking law on GPIO estimates; implement :meth:`compute` (and :meth:`update` if stateful).
 
@@ -253,6 +295,10 @@ class Controller(ABC):
     observer_gains: ObserverGains
     #: ``None`` (the paper's law) or ``"model"`` (see the module docstring).
     compensation: str | None = None
+    #: ξ̂'s lead in control periods (0: the paper's law; module docstring).
+    disturbance_lead: float = 0.0
+    #: The GPIO's start: ``"zero"`` (the paper's) or ``"gravity"`` (module docstring).
+    observer_start: str = "zero"
 
     @property
     def n(self) -> int:
@@ -264,6 +310,17 @@ class Controller(ABC):
         if n != self.n:
             raise ValueError(f"controller is built for n={self.n} joints, observer asked for n={n}")
         return GPIO(self.n, self.observer_gains.m, self.observer_gains, dt, discretization)
+
+    def initial_observer_state(self, observer: GPIO, robot: Any, y0: ArrayLike) -> np.ndarray:
+        """The GPIO's state at the first sample (n, m+4): ``Λ̂_0 = y0`` [rad], the rest zero; with
+        ``observer_start="gravity"`` (and no model compensation) ``ξ̂_0 = −M_0(y0)⁻¹ (K_0/J_0 ∘
+        G_0(y0))`` [rad/s⁴], the nominal ``robot``'s ξ at rest at ``y0``."""
+        z = observer.initial_state(y0)
+        if self.observer_start == "gravity" and self.compensation is None:
+            q = np.asarray(y0, dtype=float)
+            k_over_j = np.asarray(robot.K, dtype=float) / np.asarray(robot.J, dtype=float)
+            z[:, 4] = -np.linalg.solve(robot.mass_matrix(q), k_over_j * robot.gravity(q))
+        return z
 
     def reset(self, n: int) -> np.ndarray:
         """Initial controller state, float64 (N_STATE, n) (zeros)."""
@@ -332,20 +389,53 @@ class _EquivalentControl(Controller):
             raise InvalidArgument("gamma_hat", f"must be finite with shape ({self.n},), got shape {g.shape}")
         return g
 
-    def compute(self, t, y, ref_jets, z, alpha0, state, gamma_hat=None):
-        """Torque command (n,) N·m; ``gamma_hat`` (n,) N·m is Γ̂ for ``compensation="model"``."""
+    def compute(self, t, y, ref_jets, z, alpha0, state, gamma_hat=None, dt=None):
+        """Torque command (n,) N·m; ``gamma_hat`` (n,) N·m is Γ̂ for ``compensation="model"``;
+        ``dt`` [s] the control period, needed with a ``disturbance_lead``."""
         y, ref_jets, z, alpha0, state = _check_args(self.n, y, ref_jets, z, alpha0, state)
         g = self._gamma(gamma_hat)
-        return law_command(self.law_code, self._params, y, ref_jets, z, alpha0, state) + g
+        return law_command(self.law_code, self._at(dt), y, ref_jets, z, alpha0, state) + g
 
     def update(self, t, y, ref_jets, z, alpha0, tau_command, tau_applied, state, dt, gamma_hat=None):
         y, ref_jets, z, alpha0, state = _check_args(self.n, y, ref_jets, z, alpha0, state)
         state = state.copy()
         tau_a = np.ascontiguousarray(tau_applied, dtype=float)
         u = np.ascontiguousarray(alpha0 @ (tau_a - self._gamma(gamma_hat)))
-        law_state_update(self.law_code, self._params, float(dt), y, ref_jets, z, u,
+        law_state_update(self.law_code, self._at(dt), float(dt), y, ref_jets, z, u,
                          np.ascontiguousarray(tau_command, dtype=float), tau_a, state)
         return state
+
+    def _set_disturbance_lead(self, lead) -> None:
+        try:
+            a = float(lead)
+        except (TypeError, ValueError):
+            raise InvalidArgument("disturbance_lead", f"must be a number of control periods ≥ 0 "
+                                  f"(0.5: half a period), got {lead!r}") from None
+        if not math.isfinite(a) or a < 0:
+            raise InvalidArgument("disturbance_lead", f"must be a finite number of control periods "
+                                  f"≥ 0 (0.5: half a period), got {lead!r}")
+        if a != 0.0 and self.observer_gains.m < 2:
+            raise InvalidArgument("disturbance_lead", f"needs the GPIO's ξ̇ estimate, which an "
+                                  f"observer of order m ≥ 2 has; this one has m = "
+                                  f"{self.observer_gains.m} (use 0, or m ≥ 2)")
+        self.disturbance_lead = a
+        self._params[P_XI_LEAD] = a
+
+    def _at(self, dt) -> np.ndarray:
+        """:attr:`params` with the lead in seconds at period ``dt`` (what the kernels read)."""
+        if self.disturbance_lead == 0.0:
+            return self._params
+        if dt is None:
+            raise InvalidArgument("dt", f"is needed with disturbance_lead = {self.disturbance_lead:g} "
+                                  f"(the lead is a fraction of the control period [s])")
+        return params_at(self._params, float(dt))
+
+    def _set_observer_start(self, start) -> None:
+        if start not in OBSERVER_STARTS:
+            raise InvalidArgument("observer_start", f"must be one of {OBSERVER_STARTS} (the GPIO's "
+                                  f"ξ̂_0 at the first sample: zero, or the nominal gravity share "
+                                  f"at rest), got {start!r}")
+        self.observer_start = start
 
     def _set_compensation(self, compensation) -> None:
         if compensation not in COMPENSATIONS:
@@ -356,7 +446,9 @@ class _EquivalentControl(Controller):
 
     def __repr__(self) -> str:
         comp = "" if self.compensation is None else f", compensation={self.compensation!r}"
-        return f"{type(self).__name__}(n={self.n}, m={self.observer_gains.m}{comp})"
+        lead = "" if self.disturbance_lead == 0.0 else f", disturbance_lead={self.disturbance_lead:g}"
+        start = "" if self.observer_start == "zero" else f", observer_start={self.observer_start!r}"
+        return f"{type(self).__name__}(n={self.n}, m={self.observer_gains.m}{comp}{lead}{start})"
 
 
 class ADRC(_EquivalentControl):
@@ -369,20 +461,30 @@ class ADRC(_EquivalentControl):
         Any order m; the paper's ADRC uses m = 1, ``(s + 40)^5``.
     compensation : {None, "model"}
         None (the paper's law, default) or model compensation (module docstring).
+    disturbance_lead : float
+        ξ̂ taken this many control periods ahead (0, the default, is the paper's law; needs m ≥ 2;
+        module docstring).
+    observer_start : {"zero", "gravity"}
+        The GPIO's ξ̂_0 at the first sample ("zero", the default, is the paper's; module docstring).
     """
 
     law_code = LAW_ADRC
 
-    def __init__(self, H: ControllerGains, L: ObserverGains, compensation: str | None = None) -> None:
+    def __init__(self, H: ControllerGains, L: ObserverGains, compensation: str | None = None,
+                 disturbance_lead: float = 0.0, observer_start: str = "zero") -> None:
         super().__init__(H, L)
         self._set_compensation(compensation)
+        self._set_disturbance_lead(disturbance_lead)
+        self._set_observer_start(observer_start)
 
     @classmethod
     def from_bandwidth(cls, n: int, omega_c: float = 9.0, omega_o: float = 40.0, m: int = 1,
-                       compensation: str | None = None) -> "ADRC":
-        """Paper defaults: ω_c = 9, ω_o = 40 rad/s, ESO m = 1, no compensation."""
+                       compensation: str | None = None, disturbance_lead: float = 0.0,
+                       observer_start: str = "zero") -> "ADRC":
+        """Paper defaults: ω_c = 9, ω_o = 40 rad/s, ESO m = 1, no compensation, no lead, the GPIO
+        from zero."""
         return cls(ControllerGains.from_bandwidth(omega_c, n), ObserverGains.from_bandwidth(m, omega_o, n),
-                   compensation)
+                   compensation, disturbance_lead, observer_start)
 
 
 class CSMC(_EquivalentControl):
@@ -399,14 +501,22 @@ class CSMC(_EquivalentControl):
         None (faithful, default) or conditional integration of ``τ_v`` under saturation.
     compensation : {None, "model"}
         None (the paper's law, default) or model compensation (module docstring).
+    disturbance_lead : float
+        ξ̂ taken this many control periods ahead (0, the default, is the paper's law; 0.5 cancels
+        the zero-order hold's mean lag; module docstring).
+    observer_start : {"zero", "gravity"}
+        The GPIO's ξ̂_0 at the first sample ("zero", the default, is the paper's; module docstring).
     """
 
     law_code = LAW_CSMC
 
     def __init__(self, H: ControllerGains, L: ObserverGains, lam: ArrayLike = 2500.0, anti_windup: str | None = None,
-                 compensation: str | None = None) -> None:
+                 compensation: str | None = None, disturbance_lead: float = 0.0,
+                 observer_start: str = "zero") -> None:
         super().__init__(H, L)
         self._set_compensation(compensation)
+        self._set_disturbance_lead(disturbance_lead)
+        self._set_observer_start(observer_start)
         if anti_windup not in _ANTI_WINDUP:
             raise ValueError(f"anti_windup must be None or 'clamp', got {anti_windup!r}")
         self.lam = _positive_per_joint(lam, self.n, "lam (λ)")
@@ -417,17 +527,20 @@ class CSMC(_EquivalentControl):
     @classmethod
     def from_bandwidth(
         cls, n: int, omega_c: float = 9.0, omega_o: float = 40.0, m: int = 5, lam: ArrayLike = 2500.0,
-        anti_windup: str | None = None, compensation: str | None = None,
+        anti_windup: str | None = None, compensation: str | None = None, disturbance_lead: float = 0.0,
+        observer_start: str = "zero",
     ) -> "CSMC":
-        """Paper defaults: ω_c = 9, ω_o = 40 rad/s, m = 5, λ = 2500, no compensation."""
+        """Paper defaults: ω_c = 9, ω_o = 40 rad/s, m = 5, λ = 2500, no compensation, no lead, the
+        GPIO from zero."""
         return cls(ControllerGains.from_bandwidth(omega_c, n), ObserverGains.from_bandwidth(m, omega_o, n), lam,
-                   anti_windup, compensation)
+                   anti_windup, compensation, disturbance_lead, observer_start)
 
-    def sliding_variable(self, y, ref_jets, z, alpha0, tau_applied, gamma_hat=None) -> np.ndarray:
-        """``S`` of eq. (12) with the applied torque (rad/s⁴), shape (n,): ``τ_eq − α_0(τ_a − Γ̂)``."""
+    def sliding_variable(self, y, ref_jets, z, alpha0, tau_applied, gamma_hat=None, dt=None) -> np.ndarray:
+        """``S`` of eq. (12) with the applied torque (rad/s⁴), shape (n,): ``τ_eq − α_0(τ_a − Γ̂)``
+        (``dt`` [s], the control period, with a ``disturbance_lead``)."""
         y, ref_jets, z, alpha0, _ = _check_args(self.n, y, ref_jets, z, alpha0, np.zeros((N_STATE, self.n)))
         out = np.empty(self.n)
-        _tau_eq(self._params, y, ref_jets, z, out)
+        _tau_eq(self._at(dt), y, ref_jets, z, out)
         return out - alpha0 @ (np.asarray(tau_applied, dtype=float) - self._gamma(gamma_hat))
 
 

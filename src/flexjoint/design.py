@@ -111,6 +111,17 @@ R5, sampling: ``ω_o dt ≤ 0.2`` and ``ω_e,max dt ≤ 0.5``.
     unset run at) is :data:`BASE_DT` = 1e-4 s when it carries the gains, else ``dt_suggested``;
     every such value divides 1e-4 s, so a duration of whole 1e-4 s periods is a whole number of
     the design's periods too.
+R6, disturbance lead: ``ξ̂`` taken half a control period ahead (``disturbance_lead = 0.5``, GPIO
+    m ≥ 2; 0 for the ESO). The command is held over the period while ξ moves, so the cancellation
+    of ``ξ̂_0(t_k)`` is late by dt/2 on average, an error ≈ (dt/2) ξ̇ that no bandwidth removes;
+    ``ξ̂_0 + (dt/2) ξ̂_1`` (the GPIO's ξ̇ estimate) cancels it to first order
+    (:mod:`flexjoint.controllers`). It matters where ξ is large and fast: ``planar-chain-8``'s
+    nominal error 8.1e-3 → 1.9e-5 rad at dt = 1e-4 s.
+R7, the observer's start: ``ξ̂_0`` starts at the nominal model's ξ at rest at the first
+    measurement, ``−α_0 G_0`` (``observer_start = "gravity"``; zero with model compensation, whose
+    Γ̂ holds gravity). From ξ̂_0 = 0 the law commands no gravity torque until the observer has
+    found it: the springs of a long chain carry a ξ so large that the first milliseconds of
+    commands saturate, and ``spatial-chain-32`` lost tracking at 0.02 s; with R7 it tracks.
 
 About 930 lines, over the house's ~600, of which ≈110 are the rules above: the margins and
 growth rates of the first half are what the design of the second half evaluates, through the same
@@ -580,6 +591,10 @@ class DesignRules:
     mode_dt_max : float
         R5: ``ω_e,max dt`` above this and RK4's phase error on the fastest spring mode,
         ``(ω dt)⁵/120`` per step, passes 2.6·10⁻⁴.
+    disturbance_lead : float
+        R6: ξ̂'s lead in control periods when the GPIO has a ξ̇ estimate (m ≥ 2).
+    observer_start : str
+        R7: the GPIO's start (:data:`flexjoint.controllers.OBSERVER_STARTS`).
     """
 
     observer_mode_ratio: float = 3.0
@@ -593,6 +608,8 @@ class DesignRules:
     omega_c_ref: float = 9.0
     omega_o_dt_max: float = 0.2
     mode_dt_max: float = 0.5
+    disturbance_lead: float = 0.5
+    observer_start: str = "gravity"
 
 
 @dataclass(frozen=True)
@@ -614,6 +631,10 @@ class Design:
     lam : float or None
         CSMC gain λ [rad/s⁵] (None for ADRC).
     compensation : str or None
+    disturbance_lead : float
+        ξ̂'s lead in control periods (R6; 0 with the ESO).
+    observer_start : str
+        The GPIO's start (R7).
     modes : ElasticModes
     reference_bandwidth : float
         ω_r, the reference's fastest component [rad/s].
@@ -667,10 +688,16 @@ class Design:
     torque_ratio: float = math.nan
     scenario: str = ""
     notes: tuple = ()
+    disturbance_lead: float = 0.0
+    observer_start: str = "zero"
 
     def controller(self):
         """The law: ``CSMC.from_bandwidth`` or ``ADRC.from_bandwidth`` with these gains."""
         extra = {} if self.compensation is None else {"compensation": self.compensation}
+        if self.disturbance_lead:
+            extra["disturbance_lead"] = self.disturbance_lead
+        if self.observer_start != "zero":
+            extra["observer_start"] = self.observer_start
         if self.scheme == "csmc":
             return ctl.CSMC.from_bandwidth(self.n, omega_c=self.omega_c, omega_o=self.omega_o, m=self.order,
                                            lam=self.lam, **extra)
@@ -684,7 +711,8 @@ class Design:
         return {
             "robot": self.robot, "n": self.n, "scheme": self.scheme, "order": self.order, "dt": self.dt,
             "discretization": self.discretization, "omega_o": f(self.omega_o), "omega_c": f(self.omega_c),
-            "lam": f(self.lam), "compensation": self.compensation,
+            "lam": f(self.lam), "compensation": self.compensation, "disturbance_lead": self.disturbance_lead,
+            "observer_start": self.observer_start,
             "elastic_modes_rad_s": [f(self.modes.lowest), f(self.modes.highest)],
             "modes": self.modes.to_dict(), "reference_bandwidth_rad_s": f(self.reference_bandwidth),
             "rules": dict(self.rules), "omega_o_dt": f(self.omega_o_dt), "mode_dt": f(self.mode_dt),
@@ -745,10 +773,11 @@ DESIGNED_SCHEMES = ("csmc", "adrc")
 def design(robot: Any, *, scheme: str = "csmc", order: int | None = None, dt: float = 1e-4,
            scenario: Any = None, omega_o: float | None = None, omega_c: float | None = None,
            lam: float | None = None, compensation: str | None = None, discretization: str = "matched",
-           samples: int = 64, seed: int = 0, rules: DesignRules | None = None) -> Design:
+           samples: int = 64, seed: int = 0, rules: DesignRules | None = None,
+           disturbance_lead: float | None = None, observer_start: str | None = None) -> Design:
     r"""Observer and tracking gains from the robot's elastic modes, checked as sampled.
 
-    The rules R1, R1m, R2–R5 and why each holds are in the module docstring ("The design
+    The rules R1, R1m, R2–R7 and why each holds are in the module docstring ("The design
     rules"); their constants are in :class:`DesignRules`. A gain given explicitly replaces its
     rule and is only evaluated.
 
@@ -772,6 +801,10 @@ def design(robot: Any, *, scheme: str = "csmc", order: int | None = None, dt: fl
     samples, seed : int
         Workspace sampling of :func:`elastic_modes`.
     rules : DesignRules, optional
+    disturbance_lead : float, optional
+        ξ̂'s lead in control periods; default R6 (``rules.disturbance_lead`` with m ≥ 2, else 0).
+    observer_start : {"zero", "gravity"}, optional
+        The GPIO's start; default R7 (``rules.observer_start``).
 
     Returns
     -------
@@ -798,6 +831,21 @@ def design(robot: Any, *, scheme: str = "csmc", order: int | None = None, dt: fl
     for name, v in (("dt", dt), ("omega_o", omega_o), ("omega_c", omega_c), ("lam", lam)):
         if v is not None and not (np.isfinite(float(v)) and float(v) > 0):
             raise InvalidArgument(name, f"must be a finite number > 0, got {v!r}")
+    if disturbance_lead is None:
+        lead, lead_rule = (rules.disturbance_lead, "R6: half a control period") if m >= 2 else \
+            (0.0, "R6: none (the ESO has no ξ̇ estimate)")
+    else:
+        lead, lead_rule = disturbance_lead, "given"
+        try:
+            bad = not (math.isfinite(float(lead)) and float(lead) >= 0) or (float(lead) != 0 and m < 2)
+        except (TypeError, ValueError):
+            bad = True
+        if bad:
+            raise InvalidArgument("disturbance_lead", f"must be a finite number of control periods ≥ 0 "
+                                  f"(> 0 needs order m ≥ 2), got {disturbance_lead!r} with m = {m}")
+    start = rules.observer_start if observer_start is None else observer_start
+    if start not in ctl.OBSERVER_STARTS:
+        raise InvalidArgument("observer_start", f"must be one of {ctl.OBSERVER_STARTS}, got {observer_start!r}")
     dt = float(dt)
     sc = scenario if scenario is not None else arm_scenario(robot, dt=dt)
     modes = elastic_modes(robot, samples=samples, seed=seed)
@@ -807,6 +855,8 @@ def design(robot: Any, *, scheme: str = "csmc", order: int | None = None, dt: fl
     r_range = (float(ratios.min()), float(ratios.max()))
     gains, rule_text, notes = _choose_gains(int(m), modes, w_r, r_range, omega_o, omega_c, lam,
                                             scheme, compensation, rules)
+    rule_text["disturbance_lead"] = lead_rule
+    rule_text["observer_start"] = "given" if observer_start is not None else "R7: the nominal rest value"
     check = _check_sampling(int(m), gains["omega_o"], gains["omega_c"], dt, modes.highest, discretization, rules)
     margin_ok = bool(check["margin"][0] < r_range[0] and check["margin"][1] > r_range[1])
     if not margin_ok:
@@ -827,7 +877,7 @@ def design(robot: Any, *, scheme: str = "csmc", order: int | None = None, dt: fl
                   pole_spread=check["pole_spread"], dt_ok=check["dt_ok"], dt_suggested=check["dt_suggested"],
                   margin=check["margin"], margin_continuous=check["margin_continuous"], r_range=r_range,
                   margin_ok=margin_ok, torque_ratio=torque_ratio, scenario=str(getattr(sc, "name", "")),
-                  notes=tuple(notes))
+                  notes=tuple(notes), disturbance_lead=float(lead), observer_start=start)
 
 
 def design_with_dt(robot: Any, *, dt: float | None = None, **kwargs: Any) -> Design:

@@ -291,7 +291,8 @@ def _prepare(robot, controller, scenario, observer, dt, duration, x0, start, see
     x = _initial_x(robot, scenario, x0, start, arg)
     n_log = rules.log_rows(steps, opts.log_every)
     ctrl_state = np.array(controller.reset(n), dtype=float, ndmin=2)
-    state = LoopState(x, np.ascontiguousarray(obs.initial_state(x[:n]), dtype=float),
+    z0 = controller.initial_observer_state(obs, robot, x[:n])
+    state = LoopState(x, np.ascontiguousarray(z0, dtype=float),
                       np.ascontiguousarray(ctrl_state), np.zeros(n), np.zeros(n),
                       np.zeros(4, np.int64), np.zeros(1))
     log = LoopLog(np.full(n_log, np.nan), np.full((n_log, 4 * n), np.nan),
@@ -331,7 +332,7 @@ def _loop_model(robot, controller, scenario, obs, dt, opts, tracking_bound) -> L
     return LoopModel(
         km, km, K0, J0, np.array(robot.B, dtype=float), np.array(obs.Ad, dtype=float),
         np.array(obs.Bd, dtype=float), int(controller.law_code),
-        np.array(controller.params, dtype=float), bool(compensate), flat_K, flat_J, flat_s,
+        _ctl.params_at(controller.params, float(dt)), bool(compensate), flat_K, flat_J, flat_s,
         np.array(scenario.torque_limits, dtype=float), float(dt), int(opts.substeps),
         float(opts.state_bound), np.ascontiguousarray(tracking_bound, dtype=float),
         float(opts.quantization), int(opts.log_every),
