@@ -109,17 +109,21 @@ class Scheme:
 
     def controller(self, n: int, *, omega_o: float = GAINS["omega_o"], omega_c: float = GAINS["omega_c"],
                    order: int | None = None, lam: float = GAINS["lam"], anti_windup: str | None = None,
-                   eta: float = GAINS["eta"], phi: float = GAINS["phi"], compensation: str | None = None):
+                   eta: float = GAINS["eta"], phi: float = GAINS["phi"], compensation: str | None = None,
+                   disturbance_lead: float = 0.0, observer_start: str = "zero"):
         """The law for ``n`` joints (gains from bandwidths; ``lam``/``anti_windup`` are CSMC's,
-        ``eta`` SMC/BLSMC's, ``phi`` BLSMC's, ``compensation`` (``None`` or ``"model"``, beyond
-        the paper) CSMC's and ADRC's; the others ignore them)."""
+        ``eta`` SMC/BLSMC's, ``phi`` BLSMC's; ``compensation`` (``None`` or ``"model"``),
+        ``disturbance_lead`` and ``observer_start`` (beyond the paper; the defaults are the
+        paper's law, :mod:`flexjoint.controllers`) CSMC's and ADRC's; the others ignore them)."""
         m = int(self.order if order is None else order)
         kw = {"omega_c": float(omega_c), "omega_o": float(omega_o), "m": m}
+        beyond = {"compensation": compensation, "disturbance_lead": disturbance_lead,
+                  "observer_start": observer_start}
         if self.name == "csmc":
             aw = None if anti_windup in (None, "none") else anti_windup
-            return ctl.CSMC.from_bandwidth(n, lam=float(lam), anti_windup=aw, compensation=compensation, **kw)
+            return ctl.CSMC.from_bandwidth(n, lam=float(lam), anti_windup=aw, **beyond, **kw)
         if self.name == "adrc":
-            return ctl.ADRC.from_bandwidth(n, compensation=compensation, **kw)
+            return ctl.ADRC.from_bandwidth(n, **beyond, **kw)
         if self.name == "smc":
             return ctl.SMC.from_bandwidth(n, eta=float(eta), **kw)
         return ctl.BLSMC.from_bandwidth(n, eta=float(eta), phi=float(phi), **kw)

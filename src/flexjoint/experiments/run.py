@@ -186,6 +186,8 @@ def settings_of(case: Case, robot, scenario, gains: Mapping[str, float], design_
         "gains": case.gains, "observer_order": case.order,
         "discretization": case.discretization, "omega_c": gains["omega_c"], "omega_o": gains["omega_o"],
         "lam": gains["lam"], "anti_windup": case.anti_windup, "compensation": case.compensation,
+        "disturbance_lead": 0.0 if design_ is None else design_.disturbance_lead,
+        "observer_start": "zero" if design_ is None else design_.observer_start,
         "eta": case.eta, "phi": case.phi, "torque_limit": limit, "scenario": case.scenario,
         "variation": variation, "amplitude": case.amplitude, "disturbance_scale": case.disturbance_scale,
         "duration": scenario.duration, "dt": dt_used,
@@ -226,7 +228,10 @@ def build(case: Case) -> Setup:
     controller = paper.scheme(case.scheme).controller(
         robot.n, omega_o=gains["omega_o"], omega_c=gains["omega_c"], order=case.order, lam=gains["lam"],
         anti_windup=case.anti_windup, eta=case.eta, phi=case.phi,
-        compensation=None if case.compensation == "none" else case.compensation)
+        compensation=None if case.compensation == "none" else case.compensation,
+        # the design's R6 and R7 with the design's gains; the paper's law with the paper's
+        disturbance_lead=0.0 if d is None else d.disturbance_lead,
+        observer_start="zero" if d is None else d.observer_start)
     observer = controller.make_observer(robot.n, dt, case.discretization)
     return Setup(case, robot, controller, observer, scenario, d, variation, note, dt, case.dt is None,
                  settings_of(case, robot, scenario, gains, d, variation, limit, dt),
