@@ -435,19 +435,12 @@ def test_flat_buffers_give_every_field_back(name, models):
         K.flatten(km._replace(mass=np.zeros((2, 1))))
 
 
-def test_an_inlined_twin_is_the_same_function_inlined(models):
-    """``inlined(f)`` is ``f``'s Python function with ``f``'s options and ``inline="always"``:
-    the same numbers as ``f`` (here the ABA on ur5) and no option of its own but the inlining."""
-    km = K.pack_pinocchio(models["ur5"])
-    n = km.parent.shape[0]
-    rng = np.random.default_rng(1)
-    q, v, tau = rng.normal(size=(3, n))
-    s = np.ones(km.mass.shape[0])
+def test_an_inlined_twin_is_the_same_function_inlined():
+    """``inlined(f)`` is ``f``'s Python function with ``f``'s options and ``inline="always"``, so
+    it computes what ``f`` computes (the loop's period calls such twins; the loop's own tests
+    check its numbers against the kernels and Pinocchio). Not called from Python here: a twin
+    called from Python compiles on its own, a chain ABA's worth of seconds."""
     twin = K.inlined(K.aba_into)
     assert twin.py_func is K.aba_into.py_func
     assert twin.targetoptions["inline"] == "always"
     assert {k: w for k, w in twin.targetoptions.items() if k != "inline"} == K.aba_into.targetoptions
-    a, b = np.empty(n), np.empty(n)
-    K.aba_into(km, q, v, tau, s, K.plain(True), K.aba_workspace(n), a)
-    twin(km, q, v, tau, s, K.plain(True), K.aba_workspace(n), b)
-    np.testing.assert_array_equal(a, b)

@@ -20,7 +20,6 @@ import numpy as np
 from numba import njit
 
 from .dynamics import aba_into, crba_into, rnea_into
-from .runtime import inlined
 
 __all__ = ["CHOLESKY_REASSOC_MIN", "RECURSIVE_ALPHA0_MIN", "cholesky_into", "cho_solve_into", "alpha0_factor_into",
            "alpha0_mul_into", "alpha0_inv_mul_into", "alpha0_matrix_into", "alpha0_mul_recursive",
@@ -100,11 +99,6 @@ def cho_solve_into(L, b, out):
         out[i] = acc / L[i, i]
 
 
-_crba_inlined = inlined(crba_into)
-_cholesky_inlined = inlined(cholesky_into)
-_cho_solve_inlined = inlined(cho_solve_into)
-
-
 @njit(cache=True, error_model="numpy", inline="always")
 def alpha0_factor_into(km0, y, s, ws, L):
     """Factor the nominal ``M0(y) = L Lᵀ`` into ``L`` (n, n) for the α0 products, no allocation.
@@ -129,12 +123,13 @@ def alpha0_factor_into(km0, y, s, ws, L):
 
     Notes
     -----
-    This and the two products are inlined into their caller (the loop's period), and so are the
-    CRBA and the factorization: as calls they would bind their arrays once more (reference
-    counts, :func:`flexjoint._kernels.runtime.inlined`).
+    This and the two products are inlined into their caller: as calls they would bind their
+    arrays once more (reference counts). The loop's period goes one step further and inlines the
+    CRBA and the factorization too (:mod:`flexjoint.simulate.loop`, ``_alpha0_factor``); here
+    they stay calls, so a caller from Python compiles only this.
     """
-    _crba_inlined(km0, y, s, ws, L)
-    return _cholesky_inlined(L)
+    crba_into(km0, y, s, ws, L)
+    return cholesky_into(L)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -146,7 +141,7 @@ def alpha0_mul_into(L, K0, J0, x, out):
     """
     for i in range(x.shape[0]):
         out[i] = K0[i] / J0[i] * x[i]
-    _cho_solve_inlined(L, out, out)
+    cho_solve_into(L, out, out)
 
 
 @njit(cache=True, error_model="numpy", inline="always")

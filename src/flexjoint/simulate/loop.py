@@ -72,9 +72,29 @@ PH_ALL = PH_CONTROL | PH_PLANT | PH_END
 
 # the leaf kernels the period calls, inlined (module docstring, "Cost")
 _aba = _k.inlined(_k.aba_into)
+_crba = _k.inlined(_k.crba_into)
+_cholesky = _k.inlined(_k.cholesky_into)
+_cho_solve = _k.inlined(_k.cho_solve_into)
 _law_virtual_input = _k.inlined(_ctl.law_virtual_input)
 _law_state_update = _k.inlined(_ctl.law_state_update)
 _gpio_step = _k.inlined(_obs.gpio_step)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _alpha0_factor(km0, y, s, ws, L):
+    """:func:`flexjoint._kernels.alpha0_factor_into` with its CRBA and factorization inlined too
+    (the kernels' own keeps them calls, so that a call from Python compiles it alone)."""
+    _crba(km0, y, s, ws, L)
+    return _cholesky(L)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _alpha0_mul(L, K0, J0, x, out):
+    """:func:`flexjoint._kernels.alpha0_mul_into` with its Cholesky solve inlined (the same
+    arithmetic in the same order)."""
+    for i in range(x.shape[0]):
+        out[i] = K0[i] / J0[i] * x[i]
+    _cho_solve(L, out, out)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -243,7 +263,7 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
                               counters, error_at_stop)
             if status != ST_OK:
                 break
-            if not recursive and not _k.alpha0_factor_into(nominal, y, ones, aba_ws, chol):
+            if not recursive and not _alpha0_factor(nominal, y, ones, aba_ws, chol):
                 counters[C_STATUS] = ST_NOMINAL_MASS
                 status = ST_NOMINAL_MASS
                 break
@@ -284,7 +304,7 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
                     status = ST_NOMINAL_MASS
                     break
             else:
-                _k.alpha0_mul_into(chol, K0, J0, tmp, u)
+                _alpha0_mul(chol, K0, J0, tmp, u)
             if logged:  # not t0 + i dt: the same times whatever the chunking
                 _log_period(log, row, k * dt, law, params, y, ref_now, x, z, ctrl, tau_cmd, tau,
                             u)
