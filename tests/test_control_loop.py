@@ -259,17 +259,20 @@ def test_csmc_on_mujoco_at_the_chattering_floor(robot, two_digits):
     flip and a joint's floor differs between them: with the design's ω_c at 0.7 of the lowest
     mode, ur5's per-joint floors differ by up to 24 % (4.3e-6 vs 5.3e-6 rad; 7.1 % at the earlier
     0.5), while the arm's worst joint, the number tracking is judged by, agrees to 0.17 %
-    (1.821e-5 vs 1.824e-5 rad); panda: 6 % per joint, 2.7 % on the worst. The bounds: the worst
-    joint within 10 %, every joint within a factor 1.5, the positions within 1e-5 rad; each run
-    still tracks."""
+    (1.821e-5 vs 1.824e-5 rad); panda: 6 % per joint, 2.7 % on the worst. With the design's R6
+    and R7 (ξ̂ half a period ahead, the GPIO's gravity start) the floors are 3–6× lower and the
+    rounding decides more of them: ur5's worst joint 3.10e-6 vs 4.07e-6 rad (31 %), its joints
+    within a factor 1.58; panda 2.85e-6 vs 3.44e-6 (21 %), 1.37 (measured 2026-12-24). The
+    bounds: the worst joint within a factor 1.5, every joint within a factor 2, the positions
+    within 1e-5 rad (measured 2e-6); each run still tracks."""
     pytest.importorskip("mujoco")
     fj, mj = _mujoco_pair(robot, "csmc", 3.0)
     ea, eb = _last_second_max(fj), _last_second_max(mj)
     if two_digits:
         assert same_to_two_digits(ea, eb), (ea, eb)
     else:
-        np.testing.assert_allclose(eb.max(), ea.max(), rtol=0.10)
-        assert np.all(np.maximum(ea, eb) <= 1.5 * np.minimum(ea, eb)), (ea, eb)
+        assert max(ea.max(), eb.max()) <= 1.5 * min(ea.max(), eb.max()), (ea, eb)
+        assert np.all(np.maximum(ea, eb) <= 2.0 * np.minimum(ea, eb)), (ea, eb)
         assert np.abs(mj.q - fj.q).max() <= 1e-5
 
 

@@ -317,13 +317,13 @@ class LocalExecutor(Executor):
         The workers are stopped *before* the pool is shut down: a worker still starting when the
         pool's queues and their semaphores are gone prints a traceback on the user's terminal
         (``FileNotFoundError`` rebuilding a ``SemLock``, measured in 1 of 40 Ctrl-Cs at the first
-        instant of the start), while a SIGTERM ends it silently wherever it is. An interrupted
-        pool's management thread is waited for too (up to 10 s; its workers are stopped, so it
-        ends at once): CPython 3.11's exit hook (``concurrent.futures.process._python_exit``)
-        wakes every such thread through its pipe without the lock the thread's own closing takes,
-        and a thread still closing that pipe as the interpreter exits made the wake-up write to a
-        closed descriptor (``OSError: [Errno 9] Bad file descriptor`` on the terminal, 1 of 20
-        Ctrl-Cs at the first instant of the start, measured once in CI)."""
+        instant of the start), while a SIGTERM ends it silently wherever it is.
+
+        Known and not fixed: about 1 in 20 Ctrl-Cs at the first instant of the start still prints
+        ``OSError: [Errno 9] Bad file descriptor`` from CPython 3.11's exit hook
+        (``concurrent.futures.process._python_exit``, which wakes the pools' management threads
+        through pipes without the lock their closing takes); joining the management thread here
+        did not stop it (tried 2026-12-24)."""
         if self._pool is not None:
             procs = list(getattr(self._pool, "_processes", {}).values()) if terminate else []
             if terminate:
@@ -334,9 +334,6 @@ class LocalExecutor(Executor):
                 for p in procs:  # the executor has no public way to stop running work
                     p.terminate()
             self._pool.shutdown(wait=False, cancel_futures=True)
-            manager = getattr(self._pool, "_executor_manager_thread", None)
-            if terminate and manager is not None:
-                manager.join(timeout=10)
             if wait:
                 for p in procs:
                     p.join(timeout=10)
