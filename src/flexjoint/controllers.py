@@ -112,6 +112,8 @@ __all__ = [
     "law_virtual_input",
     "law_state_update",
     "params_at",
+    "check_disturbance_lead",
+    "check_observer_start",
     "COMPENSATIONS",
     "OBSERVER_STARTS",
     "LAW_PYTHON",
@@ -256,6 +258,34 @@ def law_update(code, params, dt, y, ref_jets, z, alpha0, tau_command, tau_applie
 # --------------------------------------------------------------------------------------------
 # Python API
 # --------------------------------------------------------------------------------------------
+
+
+def check_disturbance_lead(lead: Any, m: int) -> float:
+    """``lead`` (control periods) as a float, checked: finite, ≥ 0, and 0 unless the GPIO's order
+    ``m ≥ 2`` (the ξ̇ estimate it needs); else :class:`InvalidArgument` naming
+    ``disturbance_lead``."""
+    try:
+        a = float(lead)
+    except (TypeError, ValueError):
+        raise InvalidArgument("disturbance_lead", f"must be a number of control periods ≥ 0 "
+                              f"(0.5: half a period), got {lead!r}") from None
+    if not math.isfinite(a) or a < 0:
+        raise InvalidArgument("disturbance_lead", f"must be a finite number of control periods "
+                              f"≥ 0 (0.5: half a period), got {lead!r}")
+    if a != 0.0 and m < 2:
+        raise InvalidArgument("disturbance_lead", f"needs the GPIO's ξ̇ estimate, which an observer "
+                              f"of order m ≥ 2 has; this one has m = {m} (use 0, or m ≥ 2)")
+    return a
+
+
+def check_observer_start(start: Any) -> str:
+    """``start``, checked against :data:`OBSERVER_STARTS`; else :class:`InvalidArgument` naming
+    ``observer_start``."""
+    if start not in OBSERVER_STARTS:
+        raise InvalidArgument("observer_start", f"must be one of {OBSERVER_STARTS} (the GPIO's ξ̂_0 at "
+                              f"the first sample: zero, or the nominal gravity share at rest), "
+                              f"got {start!r}")
+    return start
 
 
 def params_at(params: np.ndarray, dt: float) -> np.ndarray:
@@ -406,20 +436,8 @@ class _EquivalentControl(Controller):
         return state
 
     def _set_disturbance_lead(self, lead) -> None:
-        try:
-            a = float(lead)
-        except (TypeError, ValueError):
-            raise InvalidArgument("disturbance_lead", f"must be a number of control periods ≥ 0 "
-                                  f"(0.5: half a period), got {lead!r}") from None
-        if not math.isfinite(a) or a < 0:
-            raise InvalidArgument("disturbance_lead", f"must be a finite number of control periods "
-                                  f"≥ 0 (0.5: half a period), got {lead!r}")
-        if a != 0.0 and self.observer_gains.m < 2:
-            raise InvalidArgument("disturbance_lead", f"needs the GPIO's ξ̇ estimate, which an "
-                                  f"observer of order m ≥ 2 has; this one has m = "
-                                  f"{self.observer_gains.m} (use 0, or m ≥ 2)")
-        self.disturbance_lead = a
-        self._params[P_XI_LEAD] = a
+        self.disturbance_lead = check_disturbance_lead(lead, self.observer_gains.m)
+        self._params[P_XI_LEAD] = self.disturbance_lead
 
     def _at(self, dt) -> np.ndarray:
         """:attr:`params` with the lead in seconds at period ``dt`` (what the kernels read)."""
@@ -431,11 +449,7 @@ class _EquivalentControl(Controller):
         return params_at(self._params, float(dt))
 
     def _set_observer_start(self, start) -> None:
-        if start not in OBSERVER_STARTS:
-            raise InvalidArgument("observer_start", f"must be one of {OBSERVER_STARTS} (the GPIO's "
-                                  f"ξ̂_0 at the first sample: zero, or the nominal gravity share "
-                                  f"at rest), got {start!r}")
-        self.observer_start = start
+        self.observer_start = check_observer_start(start)
 
     def _set_compensation(self, compensation) -> None:
         if compensation not in COMPENSATIONS:

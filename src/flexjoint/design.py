@@ -835,17 +835,8 @@ def design(robot: Any, *, scheme: str = "csmc", order: int | None = None, dt: fl
         lead, lead_rule = (rules.disturbance_lead, "R6: half a control period") if m >= 2 else \
             (0.0, "R6: none (the ESO has no ξ̇ estimate)")
     else:
-        lead, lead_rule = disturbance_lead, "given"
-        try:
-            bad = not (math.isfinite(float(lead)) and float(lead) >= 0) or (float(lead) != 0 and m < 2)
-        except (TypeError, ValueError):
-            bad = True
-        if bad:
-            raise InvalidArgument("disturbance_lead", f"must be a finite number of control periods ≥ 0 "
-                                  f"(> 0 needs order m ≥ 2), got {disturbance_lead!r} with m = {m}")
-    start = rules.observer_start if observer_start is None else observer_start
-    if start not in ctl.OBSERVER_STARTS:
-        raise InvalidArgument("observer_start", f"must be one of {ctl.OBSERVER_STARTS}, got {observer_start!r}")
+        lead, lead_rule = ctl.check_disturbance_lead(disturbance_lead, int(m)), "given"
+    start = ctl.check_observer_start(rules.observer_start if observer_start is None else observer_start)
     dt = float(dt)
     sc = scenario if scenario is not None else arm_scenario(robot, dt=dt)
     modes = elastic_modes(robot, samples=samples, seed=seed)
