@@ -1,6 +1,12 @@
 """Shared fixtures: the built-in robots and a few example-robot-data arms (session-scoped).
 
 A robot holds one scratch Pinocchio ``data``; tests run in one thread, so sharing is safe.
+
+On an empty numba cache (a fresh clone) the session starts flexjoint's compile helper
+(:mod:`flexjoint._warmup`) on the second core: while the first tests compile the closed loop, it
+compiles what later tests load (the loop's O(n) α0 calls, the reverse map, the period-at-a-time
+stepping). Results do not depend on it (a test that gets to a function first compiles it
+itself); ``FLEXJOINT_NO_WARMUP=1`` turns it off.
 """
 
 from __future__ import annotations
@@ -13,6 +19,14 @@ import flexjoint
 #: Spring–motor values for example-robot-data arms, which carry none.
 ERD_SPRING = {"stiffness": 1000.0, "motor_inertia": 0.5, "motor_damping": 1.0}
 PANDA_FINGERS = ("panda_finger_joint1", "panda_finger_joint2")
+
+
+def pytest_sessionstart(session: pytest.Session) -> None:
+    from flexjoint import _warmup
+    from flexjoint.commands._compile import needs_compile
+
+    if needs_compile("simulator"):
+        _warmup.start(("loop-calls", "reverse", "stepping"))
 
 
 @pytest.fixture

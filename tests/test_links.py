@@ -272,9 +272,10 @@ def test_kernel_closed_forms_match_the_closed_form_backend(kind, params, rng):
         scale = max(np.abs(M).max(), np.abs(G).max(), np.abs(Cv).max())
         tol = dict(rtol=1e-12, atol=1e-12 * scale)
         np.testing.assert_allclose(K.crba(km, q, s), M, **tol)
-        np.testing.assert_allclose(K.rnea(km, q, np.zeros(2), np.zeros(2), s), G, **tol)
-        np.testing.assert_allclose(K.rnea(km, q, v, np.zeros(2), s), Cv + G, **tol)
-        np.testing.assert_allclose(K.rnea(km, q, v, a, s), owner.inverse_dynamics(q, v, a, s), **tol)
+        # grav passed (not defaulted): an omitted argument is another numba type, a second RNEA
+        np.testing.assert_allclose(K.rnea(km, q, np.zeros(2), np.zeros(2), s, True), G, **tol)
+        np.testing.assert_allclose(K.rnea(km, q, v, np.zeros(2), s, True), Cv + G, **tol)
+        np.testing.assert_allclose(K.rnea(km, q, v, a, s, True), owner.inverse_dynamics(q, v, a, s), **tol)
 
 
 def _retyped(kind, p, q, v, s):

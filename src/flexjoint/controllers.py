@@ -212,13 +212,15 @@ def law_virtual_input(code, params, y, ref_jets, z, state, out):
         out[j] = v
 
 
-@numba.njit(cache=True)
 def law_command(code, params, y, ref_jets, z, alpha0, state):
-    """Torque command ``τ = α_0⁻¹(τ_eq + τ_v)`` (N·m, before saturation), numba, matrix form.
+    """Torque command ``τ = α_0⁻¹(τ_eq + τ_v)`` (N·m, before saturation), matrix form.
 
-    :func:`law_virtual_input` followed by a solve with ``alpha0`` (n, n), ``α_0(q) =
-    M_0(q)⁻¹ K_0 J_0⁻¹`` (1/(kg·m²)); the other arguments as there. Model compensation adds Γ̂
-    outside (:meth:`Controller.compute`). Returns float64 (n,).
+    The compiled :func:`law_virtual_input` followed by LAPACK's solve (NumPy's ``gesv``) with
+    ``alpha0`` (n, n), ``α_0(q) = M_0(q)⁻¹ K_0 J_0⁻¹`` (1/(kg·m²)); the other arguments as
+    there (float64, C-ordered). Model compensation adds Γ̂ outside
+    (:meth:`Controller.compute`). Returns float64 (n,). Called from Python only (the compiled
+    loop never forms α_0): a compiled version would compile numba's own LAPACK binding, ≈ 5 s
+    of first run, for a call Python makes anyway.
     """
     v = np.empty(y.shape[0])
     law_virtual_input(code, params, y, ref_jets, z, state, v)

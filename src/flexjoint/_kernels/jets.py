@@ -70,7 +70,9 @@ def _chain_id_jets(km, qj, sj, grav, out):
                 u[1, 1] = -km.gravity[1]
                 u[1, 2] = -km.gravity[2]
         else:
-            u[:, :] = V[pa]
+            for k in range(K + 2):  # element loops: see _chain_forces_to_root
+                for c in range(6):
+                    u[k, c] = V[pa, k, c]
         _act_motion(km.plac_R[i], km.plac_p[i], km.S[i], Sp)  # ω_p's direction, X S
         for j in range(K + 2):
             _act_inv_motion(Rs[i], ps[i], u[0], tmp)
@@ -86,7 +88,8 @@ def _chain_id_jets(km, qj, sj, grav, out):
                         w[c] = Sp[c] * qj[r + 1, i]
                     _cross_motion_add(w, u[k - r], -_binom(k, r), mnew[k])
             for k in range(K + 1 - j):
-                u[k, :] = mnew[k, :]
+                for c in range(6):
+                    u[k, c] = mnew[k, c]
         # body force jets, unscaled then scaled
         for k in range(K + 2):
             _inertia_mul(km, i, V[i, k], Iv[k])
@@ -118,7 +121,9 @@ def _chain_forces_to_root(km, qj, Rs, ps, F, w, out):
         pa = km.parent[i]
         if pa < 0:
             continue
-        h[:, :] = F[i]
+        for k in range(K + 1):  # element loops, not slice assignments: numba compiles a
+            for c in range(6):  # shape-mismatch message (≈ 4 s) for every slice assignment
+                h[k, c] = F[i, k, c]
         for j in range(K + 1):
             _act_force_add(Rs[i], ps[i], h[0], F[pa, j])
             if j == K:
@@ -131,7 +136,8 @@ def _chain_forces_to_root(km, qj, Rs, ps, F, w, out):
                         w[c] = km.S[i, c] * qj[r + 1, i]
                     _cross_force_add(w, h[k - r], _binom(k, r), hn[k])
             for k in range(K - j):
-                h[k, :] = hn[k, :]
+                for c in range(6):
+                    h[k, c] = hn[k, c]
 
 
 # ----------------------------------------------------------------------------------------------

@@ -12,7 +12,7 @@ this machine; not a guess from timing) and says so on stderr when they are not.
 from __future__ import annotations
 
 import sys
-from .. import _numba_cache, flatness
+from .. import _numba_cache, _warmup, flatness
 
 __all__ = ["FIRST_COMPILE_S", "needs_compile", "say_if_compiling"]
 
@@ -42,11 +42,17 @@ def needs_compile(what: str = "simulator") -> bool:
     return any(_numba_cache.cached_versions(f) == 0 for f in _kernels(what))
 
 
+#: What the helper process (:mod:`flexjoint._warmup`) compiles on the second core meanwhile.
+WARMUP_GROUPS = {"simulator": ("loop-calls", "reverse"), "flatness map": ()}
+
+
 def say_if_compiling(what: str = "simulator") -> bool:
     """Print ``flexjoint: compiling the <what> (first run only, about N s)`` on stderr when
-    :func:`needs_compile`; returns whether it did."""
+    :func:`needs_compile`, and start the helper that compiles :data:`WARMUP_GROUPS` on the other
+    core meanwhile; returns whether it did."""
     if not needs_compile(what):
         return False
+    _warmup.start(WARMUP_GROUPS[what])
     print(f"flexjoint: compiling the {what} (first run only, about {FIRST_COMPILE_S[what]} s)", file=sys.stderr,
           flush=True)
     return True

@@ -1,0 +1,63 @@
+"""The compile helper (flexjoint._warmup) compiles the very specializations a run loads.
+
+A helper that compiled other argument types would cost the second core and save nothing: every
+kernel a group compiles must end with the one specialization a run of the closed loop uses.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+import flexjoint
+from flexjoint import _kernels, _warmup, controllers, flatness, scenarios
+from flexjoint.simulate import simulate
+
+
+def test_each_group_adds_no_specialization_to_what_a_run_compiled(monkeypatch):
+    # a run through the loop's O(n) α0 products (threshold lowered, as for a long chain) and the
+    # reverse map of its ξ, then every group in this process
+    monkeypatch.setattr(_kernels, "RECURSIVE_ALPHA0_MIN", 2)
+    robot = flexjoint.load("two-link")
+    res = simulate(robot, controllers.CSMC.from_bandwidth(robot.n), scenarios.paper_scenario(robot, duration=0.01),
+                   progress=False)
+    assert res.ok and res.xi.shape == (100, 2)
+    assert res.xi[1:].max() > 0  # the reverse map ran
+    monkeypatch.setattr(_kernels, "RECURSIVE_ALPHA0_MIN", 20)
+    _warmup.compile_groups(_warmup.GROUPS)
+    # on disk (the helper's process writes there, and a function loaded as a callee of a cached
+    # caller never shows in its dispatcher): one version of each for this machine and source. (The
+    # ABA and RNEA they call are not checked: a callee compiled into a cached caller has no entry
+    # of its own to count.)
+    for f in (_kernels.alpha0_mul_recursive, _kernels.alpha0_inv_mul_recursive, flatness._reverse_batch):
+        assert len(_index_entries(f)) == 1, (f.py_func.__qualname__, _index_entries(f))
+
+
+def _index_entries(f):
+    """The signatures in ``f``'s on-disk cache index that numba would load on this machine."""
+    cache = f._cache
+    here = tuple(cache._index_key(None, f.targetctx.codegen())[1:])
+    return [key[0] for key in cache._cache_file._load_index() if tuple(key[1:]) == here]
+
+
+def test_unknown_group_is_refused():
+    with pytest.raises(ValueError, match="unknown warm-up group.*valid: loop-calls, reverse, stepping"):
+        _warmup.compile_groups(["loop-calls", "everything"])
+
+
+def test_the_helper_process_runs_and_can_be_turned_off(monkeypatch):
+    proc = _warmup.start(["loop-calls"])
+    assert proc is not None and proc.args[:3] == [sys.executable, "-m", "flexjoint._warmup"]
+    assert proc.wait(timeout=600) == 0  # compiled (or loaded from this suite's cache) and exited
+    monkeypatch.setenv("FLEXJOINT_NO_WARMUP", "1")
+    assert _warmup.start(["loop-calls"]) is None
+    monkeypatch.delenv("FLEXJOINT_NO_WARMUP")
+    assert _warmup.start([]) is None  # nothing to compile: no process
+
+
+def test_a_failing_helper_exits_non_zero():
+    out = subprocess.run([sys.executable, "-m", "flexjoint._warmup", "nope"], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode != 0 and "unknown warm-up group" in out.stderr
