@@ -40,11 +40,11 @@ GROUPS = ("loop-calls", "reverse", "stepping")
 
 
 def _loop_calls() -> None:
-    import numpy as np
+    import numpy as np  # lazy: a group runs in the helper only
 
-    from . import _kernels as _k
-    from . import load
-    from .simulate import structures
+    from . import _kernels as _k  # lazy: a group runs in the helper only
+    from . import load  # lazy: a group runs in the helper only
+    from .simulate import structures  # lazy: a group runs in the helper only
 
     robot = load("two-link")
     n, nb = robot.n, robot.links.n_bodies
@@ -58,9 +58,9 @@ def _loop_calls() -> None:
 
 
 def _reverse() -> None:
-    import numpy as np
+    import numpy as np  # lazy: a group runs in the helper only
 
-    from . import flatness, load, scenarios
+    from . import flatness, load, scenarios  # lazy: a group runs in the helper only
 
     robot = load("two-link")
     n, rows = robot.n, 3
@@ -75,11 +75,11 @@ def _reverse() -> None:
 
 
 def _stepping() -> None:
-    import numpy as np
+    import numpy as np  # lazy: a group runs in the helper only
 
-    from . import controllers, load, scenarios
-    from .control_loop import ControlLoop, FlexjointPlant
-    from .simulate import initial_state, simulate
+    from . import controllers, load, scenarios  # lazy: a group runs in the helper only
+    from .control_loop import ControlLoop, FlexjointPlant  # lazy: a group runs in the helper only
+    from .simulate import initial_state, simulate  # lazy: a group runs in the helper only
 
     robot = load("paper-printed")
     scenario = scenarios.paper_scenario(robot, duration=0.002)
@@ -130,7 +130,7 @@ def _stop(proc: subprocess.Popen) -> None:
 
 
 def main(argv=None) -> int:
-    import warnings
+    import warnings  # lazy: a group runs in the helper only
 
     warnings.simplefilter("ignore")  # nobody reads the helper's output
     compile_groups(sys.argv[1:] if argv is None else argv)
