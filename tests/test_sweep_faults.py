@@ -453,16 +453,15 @@ LONGER = LONG.replace("duration = 2.0", "duration = 20.0")
 
 
 @pytest.mark.slow  # 20 sweeps interrupted at once: ≈ 30 s
-@pytest.mark.xfail(strict=False, reason=(
-    "known bug, not fixed: about 1 in 20 such interrupts prints 'OSError: [Errno 9] Bad file "
-    "descriptor' from CPython 3.11's concurrent.futures exit hook (_python_exit); failed at "
-    "k = 0 and k = 16 in two clean-clone CI runs on 2026-12-24 (LocalExecutor.close's docstring)"))
 def test_a_ctrl_c_at_the_first_instant_of_the_pool_start_prints_one_line(tmp_path):
     """SIGINT to the group the instant the pool's first worker exists, 20 times: exit 130 and the
     one line, every time. Before the workers' launch was kept whole and the workers were stopped
     before the pool's queues, 7 of 40 such interrupts printed a worker's traceback (6
     ``EOFError: Ran out of input`` reading an empty pipe, 1 ``FileNotFoundError`` rebuilding a
-    ``SemLock`` whose semaphore was gone); a run of 20 then fails with probability ≈ 0.98."""
+    ``SemLock`` whose semaphore was gone); a run of 20 then fails with probability ≈ 0.98. Before
+    an interrupted pool's management thread was taken out of CPython's exit hook, about 1 in 20
+    printed ``OSError: [Errno 9] Bad file descriptor`` from that hook (a run of 20 failed with
+    probability ≈ 0.64; after: 120 interrupts in six runs, none)."""
     spec = tmp_path / "longer.toml"
     spec.write_text(LONGER)
     for k in range(20):

@@ -319,11 +319,9 @@ class LocalExecutor(Executor):
         (``FileNotFoundError`` rebuilding a ``SemLock``, measured in 1 of 40 Ctrl-Cs at the first
         instant of the start), while a SIGTERM ends it silently wherever it is.
 
-        Known and not fixed: about 1 in 20 Ctrl-Cs at the first instant of the start still prints
-        ``OSError: [Errno 9] Bad file descriptor`` from CPython 3.11's exit hook
-        (``concurrent.futures.process._python_exit``, which wakes the pools' management threads
-        through pipes without the lock their closing takes); joining the management thread here
-        did not stop it (tried 2026-12-24)."""
+        An interrupted pool's management thread is then taken out of CPython's exit hook
+        (:func:`_forget_wakeup`): about 1 in 20 Ctrl-Cs at the first instant of the start printed
+        ``OSError: [Errno 9] Bad file descriptor`` from that hook before (none in 120 since)."""
         if self._pool is not None:
             procs = list(getattr(self._pool, "_processes", {}).values()) if terminate else []
             if terminate:
@@ -333,12 +331,33 @@ class LocalExecutor(Executor):
                             os.kill(pid, signal.SIGTERM)
                 for p in procs:  # the executor has no public way to stop running work
                     p.terminate()
+            manager = getattr(self._pool, "_executor_manager_thread", None)
             self._pool.shutdown(wait=False, cancel_futures=True)
+            if terminate and manager is not None:
+                _forget_wakeup(manager)
             if wait:
                 for p in procs:
                     p.join(timeout=10)
                 self._pool.shutdown(wait=True)
             self._pool = None
+
+
+def _forget_wakeup(manager) -> None:
+    """Take an interrupted pool's management thread out of CPython's exit hook.
+
+    At exit, ``concurrent.futures.process._python_exit`` writes to the wake-up pipe of every pool's
+    management thread still registered, without the lock under which that thread closes the
+    pipe when it ends (CPython 3.11; 3.12 added the lock): a thread ending just then (an
+    interrupted pool's does, its workers stopped) makes the write fail with ``OSError: [Errno 9]
+    Bad file descriptor``, printed on the user's terminal. The thread was woken by ``shutdown``
+    already and ends on its own; the interpreter still joins it (it is not a daemon), only the
+    hook no longer writes to its pipe."""
+    from concurrent.futures import process as _cfp  # lazy: only an interrupted pool needs it
+
+    wakeups = getattr(_cfp, "_threads_wakeups", None)
+    if wakeups is not None:
+        with contextlib.suppress(KeyError, TypeError):
+            del wakeups[manager]
 
 
 #: Scheduler addresses :class:`DaskExecutor` accepts: ``[tcp://|tls://]HOST:PORT``.
