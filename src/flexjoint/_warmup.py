@@ -11,7 +11,8 @@ on-disk cache, where the run's own process finds them when it gets there (numba 
 index at each compile). The run's process never waits for the helper: if it gets to a function
 first it compiles it itself, exactly as without the helper, so results do not depend on the
 helper at all — only the time of a first run does. The helper is stopped when the process that
-started it exits.
+started it exits (a process killed outright leaves it to finish its groups, a minute at most, and
+exit).
 
 Groups (:data:`GROUPS`):
 
@@ -114,7 +115,7 @@ def start(groups) -> subprocess.Popen | None:
         proc = subprocess.Popen([sys.executable, "-m", "flexjoint._warmup", *groups],
                                 stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                                 start_new_session=True)  # Ctrl-C at the terminal is for the run, not for it
-    except OSError:
+    except (OSError, ValueError):  # no usable interpreter to start (an embedded or frozen Python)
         return None
     atexit.register(_stop, proc)
     return proc
