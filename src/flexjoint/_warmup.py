@@ -46,10 +46,11 @@ def _loop_calls() -> None:
     from . import _kernels as _k  # lazy: a group runs in the helper only
     from . import load  # lazy: a group runs in the helper only
     from .simulate import structures  # lazy: a group runs in the helper only
+    from .simulate.prepare import private_kernel_model  # lazy: a group runs in the helper only
 
     robot = load("two-link")
     n, nb = robot.n, robot.links.n_bodies
-    km = type(robot.kernel_model)(*(np.array(a) if isinstance(a, np.ndarray) else a for a in robot.kernel_model))
+    km = private_kernel_model(robot)  # what the loop's model holds
     ws = structures.workspace(n, nb, 9)
     K0, J0 = np.array(robot.K, dtype=float), np.array(robot.J, dtype=float)
     ws.y[:] = 0.1

@@ -21,7 +21,7 @@ from .. import controllers as _ctl
 from ..errors import InvalidArgument, InvalidArgumentType
 from ..plant import Plant
 from .loop import PH_CONTROL, PH_END, PH_PLANT, _run_periods, _state_status
-from .prepare import _Options, _Run
+from .prepare import _Options, _Run, private_kernel_model
 from .structures import (C_PERIOD, C_ROW, ST_OK, LoopLog, LoopModel, LoopState,
                          SignalGrid, workspace)
 
@@ -126,8 +126,7 @@ def _plant_run(robot, scenario, dt: float, substeps: int, state_bound: float) ->
     disturbances; the controller's fields are zeros the plant phase never reads."""
     n, nb = robot.n, robot.links.n_bodies
     opts = _Options(int(substeps), 1, 0.0, 0.0, float(state_bound), None, "stop", 5000, False)
-    km = type(robot.kernel_model)(*(np.array(a) if isinstance(a, np.ndarray) else a
-                                    for a in robot.kernel_model))
+    km = private_kernel_model(robot)
     z3 = np.zeros((3, n))
     model = LoopModel(km, km, np.array(robot.K, dtype=float), np.array(robot.J, dtype=float),
                       np.array(robot.B, dtype=float), np.zeros((n, 4, 4)), np.zeros((n, 4, 2)), 0,

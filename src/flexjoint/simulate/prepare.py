@@ -313,6 +313,15 @@ def uses_recursive_alpha0(n: int, law: int) -> bool:
     return n >= _k.RECURSIVE_ALPHA0_MIN and law != _ctl.LAW_PYTHON
 
 
+def private_kernel_model(robot):
+    """A copy of ``robot.kernel_model`` whose arrays are the run's own (writable, C-ordered: the
+    one numba type every kernel model has). Ensemble members on different threads then never
+    share an array, so the reference counts the compiled code updates on every kernel call do not
+    bounce between cores."""
+    return type(robot.kernel_model)(*(np.array(a) if isinstance(a, np.ndarray) else a
+                                      for a in robot.kernel_model))
+
+
 def _loop_model(robot, controller, scenario, obs, dt, opts, tracking_bound) -> LoopModel:
     """The run's :class:`LoopModel`: copies of everything the loop reads and never changes."""
     n, nb = robot.n, robot.links.n_bodies
@@ -325,10 +334,7 @@ def _loop_model(robot, controller, scenario, obs, dt, opts, tracking_bound) -> L
     flat_J[0] = J0
     flat_s = np.zeros((3, nb))
     flat_s[0] = 1.0
-    # a private copy per run: ensemble members on different threads never share an array, so the
-    # reference counts the compiled code updates on every kernel call do not bounce between cores
-    km = type(robot.kernel_model)(*(np.array(a) if isinstance(a, np.ndarray) else a
-                                    for a in robot.kernel_model))
+    km = private_kernel_model(robot)
     return LoopModel(
         km, km, K0, J0, np.array(robot.B, dtype=float), np.array(obs.Ad, dtype=float),
         np.array(obs.Bd, dtype=float), int(controller.law_code),
