@@ -49,6 +49,9 @@ def test_unknown_group_is_refused():
 
 def test_the_helper_process_runs_and_can_be_turned_off(monkeypatch):
     monkeypatch.delenv("FLEXJOINT_NO_WARMUP", raising=False)
+    monkeypatch.setattr(_warmup, "_cores", lambda: 1)
+    assert _warmup.start(["loop-calls"]) is None  # one core: the helper would only compete
+    monkeypatch.setattr(_warmup, "_cores", lambda: 2)
     proc = _warmup.start(["loop-calls"])
     assert proc is not None and proc.args[:3] == [sys.executable, "-m", "flexjoint._warmup"]
     assert proc.wait(timeout=600) == 0  # compiled (or loaded from this suite's cache) and exited

@@ -107,10 +107,19 @@ def compile_groups(groups) -> None:
         _GROUP_FUNCTIONS[g]()
 
 
+def _cores() -> int:
+    """The cores this process may run on (its affinity where the OS has one)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
 def start(groups) -> subprocess.Popen | None:
-    """Start the helper that compiles ``groups`` in the background; ``None`` when it cannot start
-    (or ``FLEXJOINT_NO_WARMUP`` is set). The helper is terminated when this process exits."""
-    if os.environ.get("FLEXJOINT_NO_WARMUP") or not groups:
+    """Start the helper that compiles ``groups`` in the background; ``None`` when it cannot start,
+    when this process has a single core (the helper would only compete with the run) or when
+    ``FLEXJOINT_NO_WARMUP`` is set. The helper is terminated when this process exits."""
+    if os.environ.get("FLEXJOINT_NO_WARMUP") or not groups or _cores() < 2:
         return None
     try:
         proc = subprocess.Popen([sys.executable, "-m", "flexjoint._warmup", *groups],
