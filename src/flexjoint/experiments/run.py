@@ -175,6 +175,14 @@ def _gains(case: Case, robot, scenario) -> tuple[dict[str, float], Design | None
     return {"omega_o": d.omega_o, "omega_c": d.omega_c, "lam": lam}, d
 
 
+def _beyond_paper(design_: Design | None) -> dict[str, Any]:
+    """The law's ξ̂ lead and GPIO start: the design's R6 and R7 with the design's gains, the
+    paper's (no lead, zero start) with the paper's."""
+    if design_ is None:
+        return {"disturbance_lead": 0.0, "observer_start": "zero"}
+    return {"disturbance_lead": design_.disturbance_lead, "observer_start": design_.observer_start}
+
+
 def settings_of(case: Case, robot, scenario, gains: Mapping[str, float], design_: Design | None,
                 variation: str | None, limit: Any, dt: float | None = None) -> dict[str, Any]:
     """The settings ``metrics.json`` records for a run (JSON types): what ran, resolved (``dt``:
@@ -186,8 +194,7 @@ def settings_of(case: Case, robot, scenario, gains: Mapping[str, float], design_
         "gains": case.gains, "observer_order": case.order,
         "discretization": case.discretization, "omega_c": gains["omega_c"], "omega_o": gains["omega_o"],
         "lam": gains["lam"], "anti_windup": case.anti_windup, "compensation": case.compensation,
-        "disturbance_lead": 0.0 if design_ is None else design_.disturbance_lead,
-        "observer_start": "zero" if design_ is None else design_.observer_start,
+        **_beyond_paper(design_),
         "eta": case.eta, "phi": case.phi, "torque_limit": limit, "scenario": case.scenario,
         "variation": variation, "amplitude": case.amplitude, "disturbance_scale": case.disturbance_scale,
         "duration": scenario.duration, "dt": dt_used,
@@ -228,10 +235,7 @@ def build(case: Case) -> Setup:
     controller = paper.scheme(case.scheme).controller(
         robot.n, omega_o=gains["omega_o"], omega_c=gains["omega_c"], order=case.order, lam=gains["lam"],
         anti_windup=case.anti_windup, eta=case.eta, phi=case.phi,
-        compensation=None if case.compensation == "none" else case.compensation,
-        # the design's R6 and R7 with the design's gains; the paper's law with the paper's
-        disturbance_lead=0.0 if d is None else d.disturbance_lead,
-        observer_start="zero" if d is None else d.observer_start)
+        compensation=None if case.compensation == "none" else case.compensation, **_beyond_paper(d))
     observer = controller.make_observer(robot.n, dt, case.discretization)
     return Setup(case, robot, controller, observer, scenario, d, variation, note, dt, case.dt is None,
                  settings_of(case, robot, scenario, gains, d, variation, limit, dt),
