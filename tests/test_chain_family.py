@@ -87,14 +87,15 @@ def test_springs_and_motors_follow_the_rule(kind, n):
     M = robot.mass_matrix(np.zeros(n))  # flexjoint's own path, not the generator's Pinocchio call
     c = 1.0 / np.diag(np.linalg.inv(M))
     np.testing.assert_allclose(robot.J, c, rtol=1e-10)
-    by_mode = chains.FAMILY_MODE**2 * c / 2.0
     by_gravity = chains.FAMILY_GRAVITY_MARGIN * chains.family_gravity_bound(n)
-    np.testing.assert_allclose(robot.K, np.maximum(by_mode, by_gravity), rtol=1e-10)
+    # every joint's own spring–motor–link mode is the family's one ω_*, and the stiffest need
+    # (gravity, or ω_s where gravity asks for less) decides it: one joint's spring sits on its bound
+    w = np.sqrt(robot.K * (1 / c + 1 / robot.J))
+    np.testing.assert_allclose(w, chains.family_mode(n, c), rtol=1e-10)
+    assert np.all(robot.K >= by_gravity * (1 - 1e-12))
+    assert np.isclose(w.min(), chains.FAMILY_MODE, rtol=1e-10) or np.any(np.isclose(robot.K, by_gravity, rtol=1e-10))
     np.testing.assert_allclose(robot.B, 0.1 * np.sqrt(robot.K * robot.J), rtol=1e-12)
-    # where the mode term decides, that joint's own spring–motor–link mode is ω_s
-    mode = by_mode >= by_gravity
-    assert mode.any() or (kind, n) == ("planar", 16)  # from n ≈ 4 gravity decides the planar springs
-    np.testing.assert_allclose(np.sqrt(robot.K * (1 / c + 1 / robot.J))[mode], chains.FAMILY_MODE, rtol=1e-10)
+    np.testing.assert_allclose(scenarios.effort_limits(robot), chains.FAMILY_EFFORT * robot.K, rtol=1e-10)
     # gravity's negative stiffness on a joint, |∂G_i/∂q_i|, is at most G_max,i per radian anywhere
     # (finite differences of flexjoint's G, a second computation): each spring is κ times stiffer
     h = 1e-6
@@ -124,3 +125,17 @@ def test_the_command_line_takes_a_family_name(tmp_path, capsys):
     out = tmp_path / "run"
     assert cli.main(["simulate", "--robot", "planar-chain-3", "--duration", "0.05", "--out", str(out)]) == 0
     assert "planar-chain-3" in capsys.readouterr().out and any(out.iterdir())
+
+
+@pytest.mark.parametrize("n", [2, 8, 64])
+@pytest.mark.parametrize("kind", chains.KINDS)
+def test_the_elastic_modes_stay_in_one_band_around_the_family_mode(kind, n):
+    """The documented band (:func:`chains.family_parameters`): over the workspace the arm's
+    modes lie in 0.71–1.47 ω_* (planar) and 0.71–2.46 ω_* (spatial), whatever n."""
+    from flexjoint.design import elastic_modes
+
+    robot = flexjoint.load(f"{kind}-chain-{n}")
+    w = chains.family_mode(n, robot.J)
+    modes = elastic_modes(robot)
+    top = 1.47 if kind == "planar" else 2.46
+    assert 0.70 * w <= modes.lowest and modes.highest <= top * w * (1 + 1e-3), (modes.lowest / w, modes.highest / w)

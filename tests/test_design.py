@@ -486,15 +486,31 @@ def test_design_with_dt_runs_at_the_designs_own_period(stiff_two_link):
     assert soft.dt == design.BASE_DT and soft.dt_ok
 
 
-def test_r6_the_lead_cancels_the_hold_lag_and_the_error_is_linear_in_the_lead_around_half():
-    """R6 on ``planar-chain-4`` (nominal reference, 3 s, dt = 1e-4 s, the design's gains): the
-    plain law's error is the zero-order hold's half-period lag in cancelling ξ, so the error
-    over the last second is ∝ |a − 1/2| for a lead of a periods, and nearly vanishes at 1/2.
-    Measured: 4.09e-4, 2.04e-4, 6.1e-6, 2.03e-4, 4.06e-4 rad for a = 0, ¼, ½, ¾, 1."""
+def _spread_chain_4(tmp_path):
+    """The family's 4-link planar arm with the springs of its earlier rule,
+    ``K_i = max(ω_s² c_i / 2, κ G_max,i)``: the joints' own modes spread from ω_s on the tip to the
+    gravity-stiffened shoulder, and ξ is large and fast (the case R6 was measured on)."""
+    p = chains.family_parameters(4, "planar")
+    c = np.asarray(p["motor_inertia"])
+    K = np.maximum(chains.FAMILY_MODE**2 * c / 2, chains.FAMILY_GRAVITY_MARGIN * chains.family_gravity_bound(4))
+    p.update(stiffness=K.tolist(), motor_damping=(0.1 * np.sqrt(K * c)).tolist(),
+             effort=np.maximum(chains.FAMILY_EFFORT * K, 0.02 * chains.FAMILY_EFFORT * K.max()).tolist(),
+             name="spread-chain-4")
+    path = tmp_path / "spread-chain-4.urdf"
+    path.write_text(chains.generate_urdf(4, "planar", **p))
+    return flexjoint.load(str(path))
+
+
+def test_r6_the_lead_cancels_the_hold_lag_and_the_error_is_linear_in_the_lead_around_half(tmp_path):
+    """R6 on a 4-link planar chain whose modes spread (:func:`_spread_chain_4`; nominal reference,
+    3 s, dt = 1e-4 s, the design's gains): the plain law's error is the zero-order hold's
+    half-period lag in cancelling ξ, so the error over the last second is ∝ |a − 1/2| for a lead
+    of a periods, and nearly vanishes at 1/2. Measured (ω_c = 20.6 rad/s, R2's start clause):
+    4.57e-4, 2.29e-4, 6.8e-6, 2.26e-4, 4.55e-4 rad for a = 0, ¼, ½, ¾, 1."""
     from flexjoint import controllers as ctl
     from flexjoint.simulate import simulate
 
-    robot = flexjoint.load("planar-chain-4")
+    robot = _spread_chain_4(tmp_path)
     d = design.design(robot)
     assert d.dt_ok and d.disturbance_lead == 0.5 and d.observer_start == "gravity"
     sc = scenarios.arm_scenario(robot, variation=0.0, d1_fraction=0.0, d2_fraction=0.0, duration=3.0, dt=d.dt)
@@ -530,3 +546,51 @@ def test_r6_r7_are_the_designs_defaults_and_reach_the_law():
                          ({"observer_start": "rest"}, "observer_start")):
         with pytest.raises(flexjoint.errors.InvalidArgument, match=name):
             design.design(robot, **kwargs)
+
+
+@pytest.mark.parametrize("name", ["two-link", "ur5"])
+def test_the_start_transient_is_what_the_closed_loop_asks_for_at_its_start(name):
+    """:func:`design.start_torque_ratio` (the ideal error transient of ``(s + ω_c)⁴`` from the
+    start at rest, through the exact flatness map) against the closed loop itself, torque
+    unlimited, over the same ``16/ω_c`` s: the design's own law asks for the same peak. The two
+    differ by the observer's estimation error and the hold (measured: within 0.3 %); 2 %.
+    The two-link's ω_c is R2's reference term (its start asks for 3.9× its limits and saturates);
+    ur5's is the start clause (exactly half the limits)."""
+    from flexjoint.simulate import simulate
+
+    robot = flexjoint.load(name) if name == "two-link" else \
+        flexjoint.load(name, stiffness=1000.0, motor_inertia=0.5, motor_damping=1.0)
+    d = design.design(robot)
+    sc = scenarios.arm_scenario(robot, dt=d.dt)
+    want = design.start_torque_ratio(robot, sc, d.omega_c)
+    assert want == pytest.approx(d.start_torque_ratio, rel=1e-12)
+    free = scenarios.Scenario(reference=sc.reference, torque_limit=None, dt=d.dt,
+                              duration=round(16.0 / d.omega_c / d.dt) * d.dt)
+    res = simulate(robot, d.controller(), free, compute_xi=False, progress=False, log_every=1)
+    assert res.status == "ok"
+    got = float((np.abs(res.tau) / sc.torque_limits).max())
+    assert got == pytest.approx(want, rel=0.02)
+    if name == "ur5":
+        assert "start:" in d.rules["omega_c"] and want == pytest.approx(0.5, abs=1e-3)
+    else:
+        assert want > 1.0 and any("start from rest" in note for note in d.notes)
+
+
+def test_r2_start_clause_is_the_largest_bandwidth_within_the_share():
+    """Where the clause binds (ur5), ω_c is the edge: the start asks for at most the share there
+    and for more 0.5 % above (bisection to 0.1 %); where it does not (spatial-chain-4, whose start
+    is light), ω_c is 0.7 ω_e,min and the ratio there is below the share; without limits, or
+    starting on the reference, there is no transient to bound."""
+    rules = design.DesignRules()
+    ur5 = flexjoint.load("ur5", stiffness=1000.0, motor_inertia=0.5, motor_damping=1.0)
+    d = design.design(ur5)
+    sc = scenarios.arm_scenario(ur5)
+    assert design.start_torque_ratio(ur5, sc, d.omega_c) <= rules.start_torque_share
+    assert design.start_torque_ratio(ur5, sc, d.omega_c * 1.005) > rules.start_torque_share
+    assert d.omega_c < rules.lowest_mode_fraction * d.modes.lowest
+    chain = flexjoint.load("spatial-chain-4")
+    dc = design.design(chain)
+    assert dc.omega_c == pytest.approx(rules.lowest_mode_fraction * dc.modes.lowest, rel=1e-12)
+    assert dc.start_torque_ratio < rules.start_torque_share and "start:" not in dc.rules["omega_c"]
+    assert math.isnan(design.start_torque_ratio(ur5, scenarios.arm_scenario(ur5, torque_limit=None), 30.0))
+    assert math.isnan(design.start_torque_ratio(ur5, scenarios.arm_scenario(ur5, start="reference"), 30.0))

@@ -267,8 +267,8 @@ def chain_target(n: int, kind: str = "spatial") -> Target:
 
     return Target(name, n, "generated", kind, make,
                   {"recipe": f"the chain family ({chains.FAMILY_LENGTH:g} m, {chains.FAMILY_MASS:g} kg in n links; "
-                             f"J_i = 1/(M(0)^-1)_ii, K_i = max(ω_s² J_i/2, κ G_max,i) with ω_s = "
-                             f"{chains.FAMILY_MODE:g} rad/s, κ = {chains.FAMILY_GRAVITY_MARGIN:g}; "
+                             f"J_i = 1/(M(0)^-1)_ii, K_i = ω_*² J_i/2 with ω_* = max(ω_s, max_i √(2κ G_max,i/J_i)), "
+                             f"ω_s = {chains.FAMILY_MODE:g} rad/s, κ = {chains.FAMILY_GRAVITY_MARGIN:g}; "
                              "B_i = 0.1 sqrt(K_i J_i))"})
 
 

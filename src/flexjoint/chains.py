@@ -76,12 +76,12 @@ __all__ = [
     "FAMILY_GRAVITY_MARGIN",
     "family_name",
     "parse_family_name",
+    "family_mode",
     "family_parameters",
     "family_urdf",
     "family_urdf_path",
     "family_gravity_bound",
     "FAMILY_EFFORT",
-    "FAMILY_EFFORT_FLOOR",
 ]
 
 #: The chain kinds :func:`generate_urdf` builds.
@@ -416,8 +416,9 @@ def spring_mode_stiffness(robot: Any, omega_max: float, q: ArrayLike | None = No
 FAMILY_LENGTH = 1.2
 #: Total mass [kg] of the family's arm.
 FAMILY_MASS = 6.0
-#: ``ω_s`` [rad/s]: each joint's own spring–motor mode, ``√(K_i (1/c_i + 1/J_i)) = √(2 K_i / c_i)``
-#: with ``J_i = c_i``, before the gravity floor raises a distal spring.
+#: ``ω_s`` [rad/s]: the lowest joint mode the family uses, ``√(K_i (1/c_i + 1/J_i)) = √(2 K_i / c_i)``
+#: with ``J_i = c_i``; where gravity asks for stiffer springs every joint's mode rises together
+#: (:func:`family_mode`).
 FAMILY_MODE = 40.0
 #: ``κ``: every spring is at least ``κ`` times stiffer than gravity's torque on its joint per
 #: radian, ``K_i ≥ κ |G_i(0)|`` (static deflection under the arm's own weight ≤ 1/κ rad).
@@ -426,10 +427,6 @@ FAMILY_GRAVITY_MARGIN = 2.0
 FAMILY_SEED = 0
 #: Effort limit of each joint as a multiple of its spring's torque at one radian of deflection.
 FAMILY_EFFORT = 4.0
-#: No joint's effort limit is below this share of the largest (the tip's motor is not sized for
-#: its link's weight alone: starting from rest, the last links of ``planar-chain-32`` and ``-64``
-#: need 8–24 times their spring's torque at one radian for a few milliseconds).
-FAMILY_EFFORT_FLOOR = 0.02
 
 _FAMILY_NAME = re.compile(r"^(planar|spatial)-chain-([1-9][0-9]{0,3})$")
 
@@ -458,32 +455,32 @@ def family_parameters(n: int, kind: str = "spatial") -> dict[str, Any]:
       (≈ 2.5 rad of total bend from ``n = 8`` on), not ``n`` times one joint's.
     - **Motors**: ``J_i = c_i = 1 / (M(0)^{-1})_{ii}``, the inertia joint ``i`` drives with the
       other joints free, at the stretched configuration ``q = 0``.
-    - **Springs**: ``K_i = max(ω_s² c_i / 2, κ G_max,i)`` with ``ω_s`` = :data:`FAMILY_MODE`,
-      ``κ`` = :data:`FAMILY_GRAVITY_MARGIN` and ``G_max,i`` the largest gravity torque the joint
-      can meet (:func:`family_gravity_bound`). The first term gives each joint the spring–motor
-      mode ``√(2 K_i / c_i) = ω_s``; the second keeps every spring ``κ`` times stiffer than
-      gravity's torque on it (gravity's own negative stiffness on a joint, ``|∂G_i/∂q_i|``, is at
-      most ``G_max,i`` per radian, so each spring alone holds its joint's load with a static
-      deflection of at most ``1/κ`` rad). The chain as a whole can still buckle where it points
-      up: ``K + ∂G/∂q`` couples the joints, and along the arm scenario's reference of
-      ``planar-chain-16`` its smallest eigenvalue reaches −40 N·m/rad; the closed loop, not the
-      springs, holds that configuration.
+    - **Springs**: ``K_i = ω_*² c_i / 2`` with ``ω_* = max(ω_s, max_i √(2 κ G_max,i / c_i))``
+      (:func:`family_mode`), ``ω_s`` = :data:`FAMILY_MODE`, ``κ`` = :data:`FAMILY_GRAVITY_MARGIN`
+      and ``G_max,i`` the largest gravity torque the joint can meet (:func:`family_gravity_bound`).
+      Every joint gets the same spring–motor mode ``√(2 K_i / c_i) = ω_*``: the lowest one at which
+      every spring is still ``κ`` times stiffer than gravity's torque on it (gravity's own negative
+      stiffness on a joint, ``|∂G_i/∂q_i|``, is at most ``G_max,i`` per radian, so each spring
+      alone holds its joint's load with a static deflection of at most ``1/κ`` rad). The chain as
+      a whole can still buckle where it points up: ``K + ∂G/∂q`` couples the joints; the closed
+      loop, not the springs, holds that configuration.
     - **Damping** ``B_i = 0.1 √(K_i J_i)``; **effort limits** :data:`FAMILY_EFFORT` ``· K_i · 1 rad``
-      (at least ``4κ`` = 8 times the largest gravity torque), and no less than
-      :data:`FAMILY_EFFORT_FLOOR` of the largest: room for the start from rest, where the tracking
-      transient asks the motors up to ≈ 2 K_i · 1 rad (the tip's 24 times its own) for a few
-      milliseconds (``planar-chain-64``, torque unlimited, measured).
+      (at least ``4κ`` = 8 times the largest gravity torque).
 
-    **The elastic modes.** Without gravity the first term alone keeps the coupled modes in
-    28–61 rad/s at every ``n`` (planar and spatial, at ``q = 0``). Gravity decides the springs
-    from ``n ≈ 4`` on, and a spring that holds the arm's weight against a link whose own inertia
-    falls as ``n⁻³`` rings faster as ``n`` grows: the fastest mode rises as about ``n^1.6``
-    (48 rad/s at ``n = 2``, ≈ 10⁴ rad/s at ``n = 64`` planar) while the slowest stays at tens of
-    rad/s. The other rules tried (``J_i = M_ii(0)``, ``J_i = 10 c_i``, ``κ`` from 0.5 to 10) grow
-    the same way: it comes from carrying the weight, not from this rule's choices. The design
-    carries it with its sampling rule R5
-    (:func:`flexjoint.design.design`: ``dt`` down to 5e-6 s at ``n = 64``), at a cost per simulated
-    second that grows accordingly.
+    **The elastic modes stay in one band**: the joints' own modes are all ``ω_*``, and the
+    coupling through ``M`` spreads the arm's modes to 0.71–1.47 ``ω_*`` on the planar chains and
+    0.71–2.46 ``ω_*`` on the spatial ones (workspace-wide, n = 2…64; the widest, a factor 3.5, at
+    ``spatial-chain-8``, 2.2 at ``spatial-chain-64``). ``ω_*`` itself is decided by gravity from
+    ``n ≈ 4`` on and rises as about ``n^1.5`` (a spring that holds the arm's weight against a link
+    whose own inertia falls as ``n⁻³``); the design carries it with its sampling rule R5
+    (:func:`flexjoint.design.design`). Why one band rather than a rule per joint: the observer
+    bandwidth must exceed the fastest mode on every joint (the joints' ξ are coupled through
+    ``M⁻¹``; lowering it on the slow joints alone destabilizes the loop), and a link-side
+    disturbance step asks joint ``i``'s motor for about ``(ω_o / √(K_i/J_i))² d_1,i`` at once.
+    The earlier rule, ``K_i = max(ω_s² c_i / 2, κ G_max,i)``, let the joints' own modes spread
+    from ω_s on the tip to the gravity-stiffened middle of the arm (a factor 18 at
+    ``planar-chain-16``, 80 at ``planar-chain-64``): its slow joints' motors then saturated at
+    every step of the arm scenario's d1 and the long chains lost tracking there.
 
     Returns
     -------
@@ -503,11 +500,19 @@ def family_parameters(n: int, kind: str = "spatial") -> dict[str, Any]:
     M = np.triu(M) + np.triu(M, 1).T
     c = 1.0 / np.diag(np.linalg.inv(M))
     J = c  # each motor matched to the inertia it drives
-    K = np.maximum(FAMILY_MODE**2 * c / 2.0, FAMILY_GRAVITY_MARGIN * family_gravity_bound(n))
+    K = family_mode(n, c) ** 2 * c / 2.0  # every joint's own mode √(2K/c) = ω_*
     effort = FAMILY_EFFORT * K  # N·m: the spring's torque at FAMILY_EFFORT rad of deflection
-    effort = np.maximum(effort, FAMILY_EFFORT_FLOOR * effort.max())
     return {**base, "stiffness": K.tolist(), "motor_inertia": J.tolist(),
             "motor_damping": (0.1 * np.sqrt(K * J)).tolist(), "effort": effort.tolist(), "gravity": 9.81}
+
+
+def family_mode(n: int, c: ArrayLike) -> float:
+    """``ω_*`` [rad/s]: the spring–motor mode every joint of the family's ``n``-link arm gets,
+    ``max(ω_s, max_i √(2 κ G_max,i / c_i))`` (:func:`family_parameters`), the lowest at which every
+    spring ``K_i = ω_*² c_i / 2`` holds ``κ`` times its joint's largest gravity torque; ``c`` (n,) the
+    inertias the joints drive [kg·m²]."""
+    c = np.asarray(c, dtype=float)
+    return float(max(FAMILY_MODE, np.sqrt(2.0 * FAMILY_GRAVITY_MARGIN * family_gravity_bound(n) / c).max()))
 
 
 def family_gravity_bound(n: int, g: float = 9.81) -> np.ndarray:

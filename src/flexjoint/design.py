@@ -130,6 +130,7 @@ closed-loop matrices; the rules' reasons stay beside the code that applies them.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -138,7 +139,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from . import controllers as ctl, flatness
 from .errors import InvalidArgument, InvalidArgumentType
-from .gains import ControllerGains, ObserverGains
+from .gains import ControllerGains, ObserverGains, binomial
 from .observers import continuous_matrices, discretize
 from .robot import FlexibleJointRobot
 from .scenarios import arm_scenario, joint_limits, nominal_configuration
@@ -580,6 +581,9 @@ class DesignRules:
     lowest_mode_fraction : float
         R2: ``ω_c ≥ lowest_mode_fraction · ω_e,min`` (a bandwidth that the lowest mode still
         transmits quasi-statically).
+    start_torque_share : float
+        R2: ``ω_c`` no higher than the bandwidth whose start from rest asks for this share of
+        every torque limit (:func:`start_torque_ratio`).
     min_ratio, max_ratio : float
         R3: the search range of ``ω_o/ω_c``.
     margin_slack : float
@@ -601,6 +605,7 @@ class DesignRules:
     compensation_edge_factor: float = 2.0
     reference_ratio: float = 6.0
     lowest_mode_fraction: float = 0.7
+    start_torque_share: float = 0.5
     min_ratio: float = 5.0
     max_ratio: float = 200.0
     margin_slack: float = 1.05
@@ -659,6 +664,9 @@ class Design:
         ``max_j max_t |τ_r,j(t)| / τ_max,j``: the torque the reference itself needs (exact flatness
         map, nominal parameters, no disturbance) against the scenario's limits; above 1 no law can
         track the reference unsaturated (NaN without limits).
+    start_torque_ratio : float
+        The same for the start from rest at ``omega_c`` (:func:`start_torque_ratio`; NaN without
+        limits or with a start on the reference).
     scenario : str
     notes : tuple of str
     """
@@ -686,6 +694,7 @@ class Design:
     r_range: tuple = (math.nan, math.nan)
     margin_ok: bool = True
     torque_ratio: float = math.nan
+    start_torque_ratio: float = math.nan
     scenario: str = ""
     notes: tuple = ()
     disturbance_lead: float = 0.0
@@ -719,7 +728,7 @@ class Design:
             "pole_spread": f(self.pole_spread), "dt_ok": bool(self.dt_ok), "dt_suggested": f(self.dt_suggested),
             "margin": [f(v) for v in self.margin], "margin_continuous": [f(v) for v in self.margin_continuous],
             "r_range": [f(v) for v in self.r_range], "margin_ok": bool(self.margin_ok),
-            "torque_ratio": f(self.torque_ratio),
+            "torque_ratio": f(self.torque_ratio), "start_torque_ratio": f(self.start_torque_ratio),
             "scenario": self.scenario, "notes": list(self.notes),
         }
 
@@ -735,6 +744,92 @@ def reference_bandwidth(reference: Any, duration: float) -> float:
     q2, q4 = np.abs(jets[2]).max(axis=0), np.abs(jets[4]).max(axis=0)
     ok = q2 > 0
     return float(np.sqrt(q4[ok] / q2[ok]).max()) if ok.any() else 0.0
+
+
+
+#: Samples of the start transient (:func:`start_torque_ratio`) over ``0 ≤ ω_c t ≤ 16``, where the
+#: error of ``(s + ω_c)⁴`` has fallen to ≈ 5·10⁻⁴ of its peak.
+START_POINTS = 256
+_START_SPAN = 16.0
+
+
+@functools.lru_cache(maxsize=4)
+def _unit_error_flow(points: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(s, Φ)``: ``Φ[k] = exp(A_1 s_k)``, A_1 the companion matrix of ``(s + 1)⁴``, on
+    ``s ∈ [0, 16]`` (:func:`start_torque_ratio` scales it to any ω_c)."""
+    import scipy.linalg
+
+    A1 = np.zeros((4, 4))
+    A1[:3, 1:] = np.eye(3)
+    A1[3] = -binomial(4, np.ones(1))[:, 0]
+    grid = np.linspace(0.0, _START_SPAN, int(points))
+    flow = np.array([scipy.linalg.expm(A1 * v) for v in grid])
+    flow.setflags(write=False)
+    return grid, flow
+
+
+def start_torque_ratio(robot: Any, scenario: Any, omega_c: float, *, points: int = START_POINTS) -> float:
+    r"""The share of the torque limits the start from rest asks for at tracking bandwidth ω_c.
+
+    The arm starts at rest on ``q_r(0)`` (``start="rest"``) while the reference moves, so the
+    tracking error starts at ``e = 0`` with ``ė, ë, e⃛ = q̇_r(0), q̈_r(0), q⃛_r(0)`` and, with exact
+    cancellation, decays as the law's error loop ``(d/dt + ω_c)⁴ e = 0`` (eqs. 12–13). The link
+    then follows ``q = q_r − e``; its jets through the exact flatness map (eq. 3, nominal
+    parameters, no disturbance) give the torque the motors need. With ``x = (e, ė, ë, e⃛)``,
+    ``x(t) = D exp(A_1 ω_c t) D⁻¹ x(0)``, ``D = diag(1, ω_c, ω_c², ω_c³)`` and ``A_1`` the
+    companion matrix of ``(s + 1)⁴``; ``e⁗ = −Σ_k H_k e^{(k)}``.
+
+    Parameters
+    ----------
+    robot : FlexibleJointRobot
+    scenario : Scenario
+        Reference and torque limits.
+    omega_c : float
+        Tracking bandwidth [rad/s], > 0.
+    points : int
+        Samples over ``0 ≤ ω_c t ≤ 16``.
+
+    Returns
+    -------
+    float
+        ``max_j max_t |τ_j(t)| / τ_max,j`` over joints with a finite limit; NaN when no joint has
+        one or the scenario starts on the reference (no transient).
+    """
+    lim = np.asarray(scenario.torque_limits, dtype=float)
+    if getattr(scenario, "start", "rest") != "rest" or not np.any(np.isfinite(lim)):
+        return math.nan
+    w = float(omega_c)
+    grid, flow = _unit_error_flow(int(points))
+    t = grid / w
+    R = np.ascontiguousarray(np.moveaxis(scenario.reference.jets(t, 4), 0, 1))  # (T, 5, n)
+    scale = w ** np.arange(4.0)
+    x0 = np.vstack([np.zeros(R.shape[2]), R[0, 1], R[0, 2], R[0, 3]]) / scale[:, None]  # D⁻¹ x(0)
+    X = scale[None, :, None] * np.einsum("tab,bn->tan", flow, x0)  # (T, 4, n)
+    H = binomial(4, np.array([w]))[:, 0]
+    e4 = -np.einsum("k,tkn->tn", H, X)
+    E = np.concatenate([X, e4[:, None]], axis=1)
+    tau = np.abs(flatness.forward(robot, np.ascontiguousarray(R - E)).tau).max(axis=0)
+    return float(np.max(np.where(np.isfinite(lim), tau / lim, 0.0)))
+
+
+def _start_bandwidth(robot: Any, scenario: Any, lo: float, hi: float, share: float) -> tuple[float, float]:
+    """R2's start clause: ``(ω, ratio)``, the largest ω in ``[lo, hi]`` whose
+    :func:`start_torque_ratio` is at most ``share`` (bisection on log ω to 0.1 %), ``hi`` when it
+    already holds, ``lo`` when even ``lo`` does not; the ratio at ω (NaN: no limit applies)."""
+    at_hi = start_torque_ratio(robot, scenario, hi)
+    if not at_hi > share:  # holds, or NaN (no limits, or a start on the reference)
+        return hi, at_hi
+    at_lo = start_torque_ratio(robot, scenario, lo)
+    if at_lo > share:
+        return lo, at_lo
+    a, b = math.log(lo), math.log(hi)
+    while b - a > 1e-3:
+        mid = 0.5 * (a + b)
+        r = start_torque_ratio(robot, scenario, math.exp(mid))
+        a, b = (mid, b) if r <= share else (a, mid)
+        if r <= share:
+            at_lo = r
+    return math.exp(a), at_lo
 
 
 def _ratio_for_margin(m: int, r_lo: float, r_hi: float, rules: DesignRules) -> tuple[float, bool]:
@@ -844,8 +939,10 @@ def design(robot: Any, *, scheme: str = "csmc", order: int | None = None, dt: fl
     t = np.linspace(0.0, float(sc.duration), 201)
     ratios = alpha_ratio(robot, sc, t)
     r_range = (float(ratios.min()), float(ratios.max()))
+    share = rules.start_torque_share
     gains, rule_text, notes = _choose_gains(int(m), modes, w_r, r_range, omega_o, omega_c, lam,
-                                            scheme, compensation, rules)
+                                            scheme, compensation, rules,
+                                            lambda lo, hi: _start_bandwidth(robot, sc, lo, hi, share))
     rule_text["disturbance_lead"] = lead_rule
     rule_text["observer_start"] = "given" if observer_start is not None else "R7: the nominal rest value"
     check = _check_sampling(int(m), gains["omega_o"], gains["omega_c"], dt, modes.highest, discretization, rules)
@@ -854,6 +951,11 @@ def design(robot: Any, *, scheme: str = "csmc", order: int | None = None, dt: fl
         notes.append(f"the scenario's r = α/α0 range [{r_range[0]:.3f}, {r_range[1]:.3f}] leaves the sampled "
                      f"margin ({check['margin'][0]:.3f}, {check['margin'][1]:.3f})")
     torque_ratio = _reference_torque_ratio(robot, sc, t)
+    start_ratio = start_torque_ratio(robot, sc, gains["omega_c"])
+    if start_ratio > 1.0:
+        notes.append(f"the start from rest asks for {start_ratio:.3g}× the torque limit at ω_c = "
+                     f"{gains['omega_c']:.4g} rad/s (exact flatness map of the ideal transient): the first "
+                     "moments saturate")
     if torque_ratio > 1.0:
         notes.append(f"the reference alone needs {torque_ratio:.3g}× the torque limit (exact flatness map, "
                      "nominal parameters): no law tracks it unsaturated")
@@ -867,7 +969,7 @@ def design(robot: Any, *, scheme: str = "csmc", order: int | None = None, dt: fl
                   rules=rule_text, omega_o_dt=check["omega_o_dt"], mode_dt=check["mode_dt"],
                   pole_spread=check["pole_spread"], dt_ok=check["dt_ok"], dt_suggested=check["dt_suggested"],
                   margin=check["margin"], margin_continuous=check["margin_continuous"], r_range=r_range,
-                  margin_ok=margin_ok, torque_ratio=torque_ratio, scenario=str(getattr(sc, "name", "")),
+                  margin_ok=margin_ok, torque_ratio=torque_ratio, start_torque_ratio=start_ratio, scenario=str(getattr(sc, "name", "")),
                   notes=tuple(notes), disturbance_lead=float(lead), observer_start=start)
 
 
@@ -900,14 +1002,22 @@ def _reference_torque_ratio(robot: Any, scenario: Any, t: np.ndarray) -> float:
     return float(np.max(np.where(np.isfinite(lim), tau / lim, 0.0)))
 
 
-def _choose_gains(m, modes, w_r, r_range, omega_o, omega_c, lam, scheme, compensation, rules):
-    """Rules R1 (or R1m), R2–R4 of :func:`design`; returns (gains, rule descriptions, notes)."""
+def _choose_gains(m, modes, w_r, r_range, omega_o, omega_c, lam, scheme, compensation, rules, start_limit):
+    """Rules R1 (or R1m), R2–R4 of :func:`design`; returns (gains, rule descriptions, notes).
+    ``start_limit(lo, hi)`` is R2's start clause (:func:`_start_bandwidth`)."""
     text, notes = {}, []
     if omega_c is None:
         by_ref, by_mode = rules.reference_ratio * w_r, rules.lowest_mode_fraction * modes.lowest
+        start = ""
+        if by_mode > by_ref:
+            by_start, _ = start_limit(by_ref, by_mode)
+            if by_start < by_mode:
+                by_mode = by_start
+                start = f", start: {by_start:.4g}"
         omega_c = max(by_ref, by_mode)
+        mode_term = f"{rules.lowest_mode_fraction:g}·ω_e,min = {rules.lowest_mode_fraction * modes.lowest:.4g}"
         text["omega_c"] = (f"R2: max({rules.reference_ratio:g}·ω_r = {by_ref:.4g}, "
-                           f"{rules.lowest_mode_fraction:g}·ω_e,min = {by_mode:.4g}) rad/s")
+                           + (f"min({mode_term}{start})" if start else mode_term) + ") rad/s")
     else:
         text["omega_c"] = "given"
     omega_c = float(omega_c)
