@@ -969,8 +969,8 @@ def design(robot: Any, *, scheme: str = "csmc", order: int | None = None, dt: fl
                   rules=rule_text, omega_o_dt=check["omega_o_dt"], mode_dt=check["mode_dt"],
                   pole_spread=check["pole_spread"], dt_ok=check["dt_ok"], dt_suggested=check["dt_suggested"],
                   margin=check["margin"], margin_continuous=check["margin_continuous"], r_range=r_range,
-                  margin_ok=margin_ok, torque_ratio=torque_ratio, start_torque_ratio=start_ratio, scenario=str(getattr(sc, "name", "")),
-                  notes=tuple(notes), disturbance_lead=float(lead), observer_start=start)
+                  margin_ok=margin_ok, torque_ratio=torque_ratio, start_torque_ratio=start_ratio,
+                  scenario=str(getattr(sc, "name", "")), notes=tuple(notes), disturbance_lead=float(lead), observer_start=start)
 
 
 def design_with_dt(robot: Any, *, dt: float | None = None, **kwargs: Any) -> Design:
