@@ -578,19 +578,52 @@ def test_the_start_transient_is_what_the_closed_loop_asks_for_at_its_start(name)
 
 def test_r2_start_clause_is_the_largest_bandwidth_within_the_share():
     """Where the clause binds (ur5), ω_c is the edge: the start asks for at most the share there
-    and for more 0.5 % above (bisection to 0.1 %); where it does not (spatial-chain-4, whose start
-    is light), ω_c is 0.7 ω_e,min and the ratio there is below the share; without limits, or
-    starting on the reference, there is no transient to bound."""
+    and for more 0.5 % above (bisection to 0.1 %); where it does not (z1, whose start is light),
+    ω_c is 0.7 ω_e,min and the ratio there is below the share; without limits, or starting on the
+    reference, there is no transient to bound."""
     rules = design.DesignRules()
-    ur5 = flexjoint.load("ur5", stiffness=1000.0, motor_inertia=0.5, motor_damping=1.0)
+    spring = {"stiffness": 1000.0, "motor_inertia": 0.5, "motor_damping": 1.0}
+    ur5 = flexjoint.load("ur5", **spring)
     d = design.design(ur5)
     sc = scenarios.arm_scenario(ur5)
     assert design.start_torque_ratio(ur5, sc, d.omega_c) <= rules.start_torque_share
     assert design.start_torque_ratio(ur5, sc, d.omega_c * 1.005) > rules.start_torque_share
     assert d.omega_c < rules.lowest_mode_fraction * d.modes.lowest
-    chain = flexjoint.load("spatial-chain-4")
-    dc = design.design(chain)
-    assert dc.omega_c == pytest.approx(rules.lowest_mode_fraction * dc.modes.lowest, rel=1e-12)
-    assert dc.start_torque_ratio < rules.start_torque_share and "start:" not in dc.rules["omega_c"]
+    z1 = flexjoint.load("z1", **spring)
+    dz = design.design(z1)
+    assert dz.omega_c == pytest.approx(rules.lowest_mode_fraction * dz.modes.lowest, rel=1e-12)
+    assert dz.start_torque_ratio < rules.start_torque_share and "min(" not in dz.rules["omega_c"]
     assert math.isnan(design.start_torque_ratio(ur5, scenarios.arm_scenario(ur5, torque_limit=None), 30.0))
     assert math.isnan(design.start_torque_ratio(ur5, scenarios.arm_scenario(ur5, start="reference"), 30.0))
+
+
+def test_r2_keeps_r3_within_twice_r1():
+    """R2's slack clause: on ``spatial-chain-32`` 0.7 ω_e,min would make R3 ask for ≈ 5 times R1's
+    ω_o; the design's ω_c is the one at which R3 asks for exactly twice R1, so ω_o = 2·R1."""
+    rules = design.DesignRules()
+    robot = flexjoint.load("spatial-chain-32")
+    d = design.design(robot)
+    r1 = rules.observer_mode_ratio * max(d.modes.highest, d.modes.gravity_highest)
+    assert d.omega_c < rules.lowest_mode_fraction * d.modes.lowest
+    assert d.omega_o == pytest.approx(rules.r1_slack * r1, rel=1e-12)
+    assert "2·R1/" in d.rules["omega_c"] and "R3" in d.rules["omega_o"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["planar-chain-16", "spatial-chain-32"])
+def test_a_long_chain_tracks_the_arm_scenario_from_the_defaults(name):
+    """A long chain of the family (one mode per joint) under the arm scenario (±10 % K, J,
+    masses; d1 and d2 steps sized on each joint's load; URDF limits), 10 s at the design's own
+    dt: no loss at the d1 steps and the error over the last second inside 1e-2 rad (measured
+    3.1e-6 and 2.9e-6 rad). With the earlier family (the joints' own modes spread 18×)
+    ``planar-chain-16`` lost tracking at t = 4.03 s, the d1 step to its bump; ``spatial-chain-32``
+    without R2's slack clause (ω_o 5.2 times R1's) at 4.006 s."""
+    from flexjoint.simulate import simulate
+
+    robot = flexjoint.load(name)
+    d = design.design_with_dt(robot)
+    res = simulate(robot, d.controller(), scenarios.arm_scenario(robot, dt=d.dt), compute_xi=False,
+                   progress=False, log_every=20)
+    assert res.status == "ok", res.status
+    last = res.t >= res.t[-1] - 1.0
+    assert np.abs(res.error[last]).max() < 1e-2

@@ -74,7 +74,7 @@ R1m, observer bandwidth with model compensation: ``ω_o ≥ 2 √(μ_max / b_m)`
     input), the same input-gain loop as without compensation. Linearized ur5 loop (m = 5,
     ω_c = 23.5): at R1m's 428 rad/s alone it grows at +8.7 1/s for r = 0.8 and the largest
     μ; at R3's 1194 rad/s it is stable for r ∈ [0.8, 1.1] and μ up to 1.22 μ_max.
-R2, tracking bandwidth: ``ω_c = max(6 ω_r, 0.7 ω_e,min)``.
+R2, tracking bandwidth: ``ω_c = max(6 ω_r, min(0.7 ω_e,min, 2 ω_o,R1 / ρ, ω_start))``.
     ω_r is the reference's fastest component (:func:`reference_bandwidth`); six times it keeps
     the reference well inside the loop's bandwidth (the paper's 9 rad/s for its 1.5 rad/s
     component). With exact cancellation the error obeys ``H(s) e = ξ̃`` (the estimation
@@ -84,12 +84,32 @@ R2, tracking bandwidth: ``ω_c = max(6 ω_r, 0.7 ω_e,min)``.
     the link motion and the torque demand small). The residual that decides the error on stiff
     arms is the sampling's, proportional to dt (ur10, K = 1000, J = 0.5, B = 1, nominal 3 s at
     its design dt = 2e-5 s: the wrist's max |e| over the last second 1.02e-4 rad, 5.1e-5 at
-    dt = 1e-5, unchanged by ω_o; 1.8e-5 at ω_c = 35 rad/s, the ω_c⁻⁴ of the error loop). At
-    0.5 ω_e,min (the fraction before) ur10 and xarm7 missed the corpus's 1e-4 rad by 2 % and
-    54 %; at 0.7 every fixed-base arm of the corpus meets it, the nearest (xarm7) at 3.9e-5. When the lowest mode is slower than
-    6 ω_r (long chains) ω_c stays at 6 ω_r: simulation of the generated chains shows tracking
-    above the lowest mode works as long as R1 and R3 hold, while ω_c below it loses the
-    reference.
+    dt = 1e-5, unchanged by ω_o; 1.8e-5 at ω_c = 35 rad/s, the ω_c⁻⁴ of the error loop; before
+    R6). When the lowest mode is slower than 6 ω_r ω_c stays at 6 ω_r: simulation of the
+    generated chains shows tracking above the lowest mode works as long as R1 and R3 hold,
+    while ω_c below it loses the reference.
+    ``2 ω_o,R1 / ρ`` (``r1_slack``) keeps R3 from lifting the observer past twice what the modes
+    ask (R1; ρ is R3's ratio): a link-side disturbance step asks joint i's motor for
+    ``≈ (ω_o / √(K_i/J_i))² d_1,i`` at once (the GPIO sees the step's second derivative through its
+    bandwidth), so an ω_o that the margin alone raised costs torque at every step.
+    ``spatial-chain-32`` (modes 555–1268 rad/s): 0.7 ω_e,min = 388 rad/s made R3 ask for
+    ω_o = 19 727 rad/s, 5.2 times R1's, and the arm scenario lost tracking at its d1 step
+    (t = 4.006 s); at 2 R1/ρ = 150 rad/s, ω_o = 7608 rad/s, it tracks to 2.9e-6 rad. R1's own
+    factor 3 keeps about 2 over the measured need, so twice R1 is the observer's slack again.
+    ``ω_start`` bounds the mode term by the start: the arm starts at rest while the reference
+    moves, and the error loop's transient ``(s + ω_c)⁴`` from ``ė(0) = q̇_r(0)`` (…) asks the
+    motors for a torque that grows with ω_c (:func:`start_torque_ratio`, the ideal transient
+    through the exact flatness map; it matches the closed loop's own start peak to 0.3 %).
+    ``ω_start`` is the largest ω_c whose start asks for at most half of every limit
+    (``start_torque_share``), leaving the rest to the observer's own transient, the parameter
+    variation and the disturbances. Where the modes sit in a narrow band (the chain family)
+    0.7 ω_e,min is hundreds to thousands of rad/s and the start from it saturated every joint
+    within milliseconds (``planar-chain-32`` at ω_c = 203 rad/s: 2.4× its limits, lost at
+    0.013 s; at ω_start = 85 rad/s it tracks to 6e-7 rad); on the stiff arms of the corpus it
+    lowers ω_c by a fifth to two fifths (ur5 32.9 → 25.3 rad/s) and their nominal errors stay at
+    0.6–3e-6 rad. The reference term is not bounded by it: the physical two-link's start asks
+    for 3.9× its limits at ω_c = 6 ω_r = 9 rad/s, saturates for a moment and tracks (the design
+    notes it).
 R3, input-gain margin: ``ω_o ≥ ρ ω_c``, ρ the smallest ratio in [5, 200] whose margin holds
     the scenario's range of ``r = α/α0`` widened by 5 %.
     With ``α ≠ α0`` the observer feeds back on the law's own torque (:func:`input_gain_margin`);
@@ -581,6 +601,9 @@ class DesignRules:
     lowest_mode_fraction : float
         R2: ``ω_c ≥ lowest_mode_fraction · ω_e,min`` (a bandwidth that the lowest mode still
         transmits quasi-statically).
+    r1_slack : float
+        R2: ``ω_c`` no higher than the bandwidth whose R3 ratio asks for ``r1_slack`` times R1's
+        observer bandwidth.
     start_torque_share : float
         R2: ``ω_c`` no higher than the bandwidth whose start from rest asks for this share of
         every torque limit (:func:`start_torque_ratio`).
@@ -605,6 +628,7 @@ class DesignRules:
     compensation_edge_factor: float = 2.0
     reference_ratio: float = 6.0
     lowest_mode_fraction: float = 0.7
+    r1_slack: float = 2.0
     start_torque_share: float = 0.5
     min_ratio: float = 5.0
     max_ratio: float = 200.0
@@ -1006,29 +1030,33 @@ def _choose_gains(m, modes, w_r, r_range, omega_o, omega_c, lam, scheme, compens
     """Rules R1 (or R1m), R2–R4 of :func:`design`; returns (gains, rule descriptions, notes).
     ``start_limit(lo, hi)`` is R2's start clause (:func:`_start_bandwidth`)."""
     text, notes = {}, []
+    ratio, reachable = _ratio_for_margin(m, r_range[0], r_range[1], rules)
+    fastest = max(modes.highest, modes.gravity_highest)
     if omega_c is None:
         by_ref, by_mode = rules.reference_ratio * w_r, rules.lowest_mode_fraction * modes.lowest
-        start = ""
+        caps = []
+        by_r1 = rules.r1_slack * rules.observer_mode_ratio * fastest / ratio
+        if by_r1 < by_mode:
+            by_mode = by_r1
+            caps.append(f"{rules.r1_slack:g}·R1/{ratio:.3g} = {by_r1:.4g}")
         if by_mode > by_ref:
             by_start, _ = start_limit(by_ref, by_mode)
             if by_start < by_mode:
                 by_mode = by_start
-                start = f", start: {by_start:.4g}"
+                caps.append(f"start: {by_start:.4g}")
         omega_c = max(by_ref, by_mode)
         mode_term = f"{rules.lowest_mode_fraction:g}·ω_e,min = {rules.lowest_mode_fraction * modes.lowest:.4g}"
         text["omega_c"] = (f"R2: max({rules.reference_ratio:g}·ω_r = {by_ref:.4g}, "
-                           + (f"min({mode_term}{start})" if start else mode_term) + ") rad/s")
+                           + (f"min({', '.join([mode_term] + caps)})" if caps else mode_term) + ") rad/s")
     else:
         text["omega_c"] = "given"
     omega_c = float(omega_c)
     if omega_o is None:
-        ratio, reachable = _ratio_for_margin(m, r_range[0], r_range[1], rules)
         if not reachable:
             notes.append(f"no ω_o/ω_c ≤ {rules.max_ratio:g} gives the GPIO(m = {m}) loop a margin holding "
                          f"r ∈ [{r_range[0]:.3f}, {r_range[1]:.3f}]")
         by_margin = ratio * omega_c
         if compensation is None:
-            fastest = max(modes.highest, modes.gravity_highest)
             by_modes = rules.observer_mode_ratio * fastest
             omega_o = max(by_modes, by_margin)
             which = "ω_e,max" if modes.highest >= modes.gravity_highest else "ω_g,max"

@@ -63,7 +63,9 @@ def render(d: dict) -> str:
     lines.append(f"  margin r = α/α0: sampled {_interval(d['margin'])}, continuous {_interval(d['margin_continuous'])}; "
                  f"{d['scenario']} scenario r ∈ [{d['r_range'][0]:.4g}, {d['r_range'][1]:.4g}] ({ok})")
     if d.get("torque_ratio") is not None:
-        lines.append(f"  torque: the reference needs {d['torque_ratio']:.3g}× the scenario's torque limit at most")
+        start = d.get("start_torque_ratio")
+        start = "" if start is None else f", the start from rest at ω_c {start:.3g}×"
+        lines.append(f"  torque: the reference needs {d['torque_ratio']:.3g}× the scenario's torque limit at most{start}")
     lines += [f"  note: {n}" for n in d["notes"]]
     return "\n".join(lines)
 
