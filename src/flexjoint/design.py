@@ -107,9 +107,12 @@ R2, tracking bandwidth: ``ω_c = max(6 ω_r, min(0.7 ω_e,min, 2 ω_o,R1 / ρ, �
     within milliseconds (``planar-chain-32`` at ω_c = 203 rad/s: 2.4× its limits, lost at
     0.013 s; at ω_start = 85 rad/s it tracks to 6e-7 rad); on the stiff arms of the corpus it
     lowers ω_c by a fifth to two fifths (ur5 32.9 → 25.3 rad/s) and their nominal errors stay at
-    0.6–3e-6 rad. The reference term is not bounded by it: the physical two-link's start asks
-    for 3.9× its limits at ω_c = 6 ω_r = 9 rad/s, saturates for a moment and tracks (the design
-    notes it).
+    0.6–3e-6 rad (so101 4.8e-5). Where even 6 ω_r's start asks for more than the share (gravity
+    or the reference already take half the limits: baxter, talos_arm, bravo7, pr2) the clause
+    does not apply: the start saturates at any bandwidth, those arms track through it at
+    0.7 ω_e,min, and a lower ω_c only costs precision (pr2 at 9 rad/s: nominal 1.5e-4 rad, the
+    arm scenario lost). The physical two-link's start asks for 3.9× its limits at
+    ω_c = 6 ω_r = 9 rad/s, saturates for a moment and tracks (the design notes it).
 R3, input-gain margin: ``ω_o ≥ ρ ω_c``, ρ the smallest ratio in [5, 200] whose margin holds
     the scenario's range of ``r = α/α0`` widened by 5 %.
     With ``α ≠ α0`` the observer feeds back on the law's own torque (:func:`input_gain_margin`);
@@ -838,14 +841,17 @@ def start_torque_ratio(robot: Any, scenario: Any, omega_c: float, *, points: int
 
 def _start_bandwidth(robot: Any, scenario: Any, lo: float, hi: float, share: float) -> tuple[float, float]:
     """R2's start clause: ``(ω, ratio)``, the largest ω in ``[lo, hi]`` whose
-    :func:`start_torque_ratio` is at most ``share`` (bisection on log ω to 0.1 %), ``hi`` when it
-    already holds, ``lo`` when even ``lo`` does not; the ratio at ω (NaN: no limit applies)."""
+    :func:`start_torque_ratio` is at most ``share`` (bisection on log ω to 0.1 %); ``hi`` when it
+    already holds there, and ``hi`` too when even ``lo`` (the reference's own term) does not hold
+    it: the start then saturates at any bandwidth and the clause would only cost precision
+    (``pr2`` from 31 to 9 rad/s: nominal 5.7e-6 → 1.5e-4 rad, the arm scenario lost). The ratio at
+    ω (NaN: no limit applies)."""
     at_hi = start_torque_ratio(robot, scenario, hi)
     if not at_hi > share:  # holds, or NaN (no limits, or a start on the reference)
         return hi, at_hi
     at_lo = start_torque_ratio(robot, scenario, lo)
     if at_lo > share:
-        return lo, at_lo
+        return hi, at_hi
     a, b = math.log(lo), math.log(hi)
     while b - a > 1e-3:
         mid = 0.5 * (a + b)
