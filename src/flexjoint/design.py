@@ -96,6 +96,11 @@ R2, tracking bandwidth: ``ω_c = max(6 ω_r, min(0.7 ω_e,min, 2 ω_o,R1 / ρ, �
     ω_o = 19 727 rad/s, 5.2 times R1's, and the arm scenario lost tracking at its d1 step
     (t = 4.006 s); at 2 R1/ρ = 150 rad/s, ω_o = 7608 rad/s, it tracks to 2.9e-6 rad. R1's own
     factor 3 keeps about 2 over the measured need, so twice R1 is the observer's slack again.
+    Where even 6 ω_r makes R3 ask for more than twice R1 (arms whose modes sit in a narrow, low
+    band: the two-link with K = 1000, J = 0.5, modes 45–69 rad/s, where 2 R1/ρ = 8.2 rad/s) the
+    clause does not apply: it could only take ω_c to 6 ω_r, and that two-link then missed its
+    nominal 1e-4 rad (1.9e-4, its start saturated 2.9 % of the samples) where 0.7 ω_e,min =
+    31.8 rad/s tracks to 1.9e-5 rad.
     ``ω_start`` bounds the mode term by the start: the arm starts at rest while the reference
     moves, and the error loop's transient ``(s + ω_c)⁴`` from ``ė(0) = q̇_r(0)`` (…) asks the
     motors for a torque that grows with ω_c (:func:`start_torque_ratio`, the ideal transient
@@ -1042,7 +1047,7 @@ def _choose_gains(m, modes, w_r, r_range, omega_o, omega_c, lam, scheme, compens
         by_ref, by_mode = rules.reference_ratio * w_r, rules.lowest_mode_fraction * modes.lowest
         caps = []
         by_r1 = rules.r1_slack * rules.observer_mode_ratio * fastest / ratio
-        if by_r1 < by_mode:
+        if by_ref <= by_r1 < by_mode:  # below the reference's own term the clause does not apply
             by_mode = by_r1
             caps.append(f"{rules.r1_slack:g}·R1/{ratio:.3g} = {by_r1:.4g}")
         if by_mode > by_ref:
