@@ -606,15 +606,15 @@ def bench_step(target: Target, robot: Any, cfg: BenchConfig) -> dict:
     The hold run uses the paper's law (CSMC, GPIO m = 5) with the gains of
     :func:`flexjoint.design.design` for the robot, checked at ``cfg.dt``: the cost per step does
     not depend on the gains. The tracking run uses the design with model compensation
-    (``compensation="model"``, its ω_o, ω_c, λ in ``track_design``): the plain law cannot track
-    the chain family beyond a few links (its one-period lag in cancelling the chains' large ξ)
-    and from n = 32 loses the reference within 0.03 s; compensated, every row tracks.
+    (``compensation="model"``, its ω_o, ω_c, λ in ``track_design``). Both are the design's
+    defaults (its scenario is the arm scenario, with the URDF's torque limits), not a design for
+    the unlimited tracking run itself: without limits R2's start clause has nothing to bound, and
+    on the chain family's narrow mode band 0.7 ω_e,min is thousands of rad/s (planar-chain-64:
+    ω_c = 3680 rad/s, diverged in the first period).
     """
     n = robot.n
-    nominal = nominal_scenario(robot, amplitude=cfg.track_amplitude, torque_limit=None,
-                               duration=cfg.track_duration, dt=cfg.dt)
-    d = design(robot, dt=cfg.dt, scenario=nominal)
-    dc = design(robot, dt=cfg.dt, scenario=nominal, compensation="model")
+    d = design(robot, dt=cfg.dt)
+    dc = design(robot, dt=cfg.dt, compensation="model")
 
     def run(bot: Any, duration: float, amplitude: float, log_every: int = 10**9,
             dt: float = cfg.dt, gains: Any = d) -> tuple[float, Any]:

@@ -109,8 +109,8 @@ R2, tracking bandwidth: ``ω_c = max(6 ω_r, min(0.7 ω_e,min, 2 ω_o,R1 / ρ, �
     (``start_torque_share``), leaving the rest to the observer's own transient, the parameter
     variation and the disturbances. Where the modes sit in a narrow band (the chain family)
     0.7 ω_e,min is hundreds to thousands of rad/s and the start from it saturated every joint
-    within milliseconds (``planar-chain-32`` at ω_c = 203 rad/s: 2.4× its limits, lost at
-    0.013 s; at ω_start = 85 rad/s it tracks to 6e-7 rad); on the stiff arms of the corpus it
+    within milliseconds (``planar-chain-32`` at ω_c = 220 rad/s: 1.5× its limits, lost at
+    0.008 s; at 154 rad/s, 1.0×, lost at 0.018 s; at ω_start = 85 rad/s it tracks to 6e-7 rad); on the stiff arms of the corpus it
     lowers ω_c by a fifth to two fifths (ur5 32.9 → 25.3 rad/s) and their nominal errors stay at
     0.6–3e-6 rad (so101 4.8e-5). Where even 6 ω_r's start asks for more than the share (gravity
     or the reference already take half the limits: baxter, talos_arm, bravo7, pr2) the clause
