@@ -627,3 +627,12 @@ def test_a_long_chain_tracks_the_arm_scenario_from_the_defaults(name):
     assert res.status == "ok", res.status
     last = res.t >= res.t[-1] - 1.0
     assert np.abs(res.error[last]).max() < 1e-2
+
+
+@pytest.mark.parametrize("kwargs, arg", [({"omega_c": 0.0}, "omega_c"), ({"omega_c": math.inf}, "omega_c"),
+                                         ({"omega_c": 10.0, "points": 1}, "points"),
+                                         ({"omega_c": 10.0, "points": True}, "points")])
+def test_start_torque_ratio_names_a_bad_argument(kwargs, arg):
+    robot = flexjoint.load("two-link")
+    with pytest.raises(flexjoint.errors.InvalidArgument, match=arg):
+        design.start_torque_ratio(robot, scenarios.arm_scenario(robot), **kwargs)

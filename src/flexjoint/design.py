@@ -21,6 +21,8 @@ Design from the robot (this module's second half):
 :func:`residual_stiffness`, :func:`compensated_stiffness_interval`
     with model compensation: the stiffness left acting on the observer's error, and the interval
     of it (relative to ω_o²) the GPIO's error loop tolerates;
+:func:`start_torque_ratio`
+    the share of the torque limits the start from rest asks for at a tracking bandwidth (R2);
 :func:`sampled_margin`
     the input-gain interval of the *sampled* loop (the discrete GPIO the simulator runs, the
     exact ZOH chain, the law), by the eigenvalues of the discrete closed loop;
@@ -827,10 +829,14 @@ def start_torque_ratio(robot: Any, scenario: Any, omega_c: float, *, points: int
         ``max_j max_t |τ_j(t)| / τ_max,j`` over joints with a finite limit; NaN when no joint has
         one or the scenario starts on the reference (no transient).
     """
+    w = float(omega_c)
+    if not (math.isfinite(w) and w > 0):
+        raise InvalidArgument("omega_c", f"must be a finite number > 0 [rad/s], got {omega_c!r}")
+    if isinstance(points, bool) or not isinstance(points, (int, np.integer)) or points < 2:
+        raise InvalidArgument("points", f"must be an integer ≥ 2, got {points!r}")
     lim = np.asarray(scenario.torque_limits, dtype=float)
     if getattr(scenario, "start", "rest") != "rest" or not np.any(np.isfinite(lim)):
         return math.nan
-    w = float(omega_c)
     grid, flow = _unit_error_flow(int(points))
     t = grid / w
     R = np.ascontiguousarray(np.moveaxis(scenario.reference.jets(t, 4), 0, 1))  # (T, 5, n)
