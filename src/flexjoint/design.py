@@ -850,27 +850,19 @@ def start_torque_ratio(robot: Any, scenario: Any, omega_c: float, *, points: int
     return float(np.max(np.where(np.isfinite(lim), tau / lim, 0.0)))
 
 
-def _start_bandwidth(robot: Any, scenario: Any, lo: float, hi: float, share: float) -> tuple[float, float]:
-    """R2's start clause: ``(ω, ratio)``, the largest ω in ``[lo, hi]`` whose
-    :func:`start_torque_ratio` is at most ``share`` (bisection on log ω to 0.1 %); ``hi`` when it
-    already holds there, and ``hi`` too when even ``lo`` (the reference's own term) does not hold
-    it: the start then saturates at any bandwidth and the clause would only cost precision
-    (``pr2`` from 31 to 9 rad/s: nominal 5.7e-6 → 1.5e-4 rad, the arm scenario lost). The ratio at
-    ω (NaN: no limit applies)."""
-    at_hi = start_torque_ratio(robot, scenario, hi)
-    if not at_hi > share:  # holds, or NaN (no limits, or a start on the reference)
-        return hi, at_hi
-    at_lo = start_torque_ratio(robot, scenario, lo)
-    if at_lo > share:
-        return hi, at_hi
+def _start_bandwidth(robot: Any, scenario: Any, lo: float, hi: float, share: float) -> float:
+    """R2's start clause: the largest ω in ``[lo, hi]`` whose :func:`start_torque_ratio` is at
+    most ``share`` (bisection on log ω to 0.1 %); ``hi`` when it already holds there (or no limit
+    applies), and ``hi`` too when even ``lo`` (the reference's own term) does not hold it: the
+    start then saturates at any bandwidth and the clause would only cost precision (``pr2`` from
+    31 to 9 rad/s: nominal 5.7e-6 → 1.5e-4 rad, the arm scenario lost)."""
+    if not start_torque_ratio(robot, scenario, hi) > share or start_torque_ratio(robot, scenario, lo) > share:
+        return hi
     a, b = math.log(lo), math.log(hi)
     while b - a > 1e-3:
         mid = 0.5 * (a + b)
-        r = start_torque_ratio(robot, scenario, math.exp(mid))
-        a, b = (mid, b) if r <= share else (a, mid)
-        if r <= share:
-            at_lo = r
-    return math.exp(a), at_lo
+        a, b = (mid, b) if start_torque_ratio(robot, scenario, math.exp(mid)) <= share else (a, mid)
+    return math.exp(a)
 
 
 def _ratio_for_margin(m: int, r_lo: float, r_hi: float, rules: DesignRules) -> tuple[float, bool]:
@@ -1057,7 +1049,7 @@ def _choose_gains(m, modes, w_r, r_range, omega_o, omega_c, lam, scheme, compens
             by_mode = by_r1
             caps.append(f"{rules.r1_slack:g}·R1/{ratio:.3g} = {by_r1:.4g}")
         if by_mode > by_ref:
-            by_start, _ = start_limit(by_ref, by_mode)
+            by_start = start_limit(by_ref, by_mode)
             if by_start < by_mode:
                 by_mode = by_start
                 caps.append(f"start: {by_start:.4g}")
