@@ -1039,7 +1039,9 @@ def _choose_gains(m, modes, w_r, r_range, omega_o, omega_c, lam, scheme, compens
     """Rules R1 (or R1m), R2–R4 of :func:`design`; returns (gains, rule descriptions, notes).
     ``start_limit(lo, hi)`` is R2's start clause (:func:`_start_bandwidth`)."""
     text, notes = {}, []
-    ratio, reachable = _ratio_for_margin(m, r_range[0], r_range[1], rules)
+    # R3's ratio: needed by R2's slack clause and by R3 itself, not when both gains are given
+    ratio, reachable = (_ratio_for_margin(m, r_range[0], r_range[1], rules)
+                        if omega_c is None or omega_o is None else (math.nan, True))
     fastest = max(modes.highest, modes.gravity_highest)
     if omega_c is None:
         by_ref, by_mode = rules.reference_ratio * w_r, rules.lowest_mode_fraction * modes.lowest
