@@ -5,9 +5,10 @@ closed-form backend); a spring–motor layer (motor inertia J, damping B, joint 
 joint) turns it into the flexible-joint plant of eq. (1) of the paper (docs/MODEL.md).
 """
 
-from . import _numba_cache
+from . import _numba_cache, _numba_inline
 
 _numba_cache.install()  # before any compiled function is defined: the cache sees every edit
+_numba_inline.install()  # numba's inliner without its quadratic copy (first compiles)
 
 from .loading import load  # noqa: E402
 from .robot import FlexibleJointRobot, TruePlant  # noqa: E402
