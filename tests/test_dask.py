@@ -120,7 +120,10 @@ def test_sigint_then_resume(tmp_path):
     spec.write_text('robot = "paper-printed"\nscheme = ["csmc", "adrc"]\nduration = 4.0\n'
                     '[grid]\nomega_o = [40, 50, 60, 70]\n')
     out = tmp_path / "out"
-    env = {**os.environ, "PYTHONPATH": SRC + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    # faulthandler on: a crash of the CLI (seen once, return code −11 with an empty stderr, in a
+    # loaded full-suite run) prints every thread's stack into the assertion's message
+    env = {**os.environ, "PYTHONPATH": SRC + os.pathsep + os.environ.get("PYTHONPATH", ""),
+           "PYTHONFAULTHANDLER": "1"}
     cmd = [sys.executable, "-m", "flexjoint.cli", "sweep", str(spec), "--out", str(out), "--workers", "1",
            "--batch", "1", "--quiet"]
     proc = subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE, text=True)
