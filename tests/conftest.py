@@ -26,7 +26,7 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     from flexjoint.commands._compile import needs_compile
 
     if needs_compile("simulator"):
-        _warmup.start(("loop-calls", "reverse", "stepping"))
+        _warmup.start(("loop", "loop-calls", "reverse", "stepping"))
 
 
 @pytest.fixture

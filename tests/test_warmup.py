@@ -13,7 +13,7 @@ import pytest
 
 import flexjoint
 from flexjoint import _kernels, _warmup, controllers, flatness, scenarios
-from flexjoint.simulate import simulate
+from flexjoint.simulate import loop, simulate
 
 
 def test_each_group_adds_no_specialization_to_what_a_run_compiled(monkeypatch):
@@ -31,7 +31,13 @@ def test_each_group_adds_no_specialization_to_what_a_run_compiled(monkeypatch):
     # caller never shows in its dispatcher): one version of each for this machine and source. (The
     # ABA and RNEA they call are not checked: a callee compiled into a cached caller has no entry
     # of its own to count.)
-    for f in (_kernels.alpha0_mul_recursive, _kernels.alpha0_inv_mul_recursive, flatness._reverse_batch):
+    # then a run of the plain body (no O(n) products, no compensation), which the "loop" group
+    # compiled on structures built without the flatness map
+    res = simulate(robot, controllers.CSMC.from_bandwidth(robot.n), scenarios.paper_scenario(robot, duration=0.01),
+                   progress=False)
+    assert res.ok
+    for f in (_kernels.alpha0_mul_recursive, _kernels.alpha0_inv_mul_recursive, flatness._reverse_batch,
+              loop._run_periods, loop._run_periods_plain, flatness._forward_serial):
         assert len(_index_entries(f)) == 1, (f.py_func.__qualname__, _index_entries(f))
 
 
@@ -43,7 +49,7 @@ def _index_entries(f):
 
 
 def test_unknown_group_is_refused():
-    with pytest.raises(ValueError, match="unknown warm-up group.*valid: loop-calls, reverse, stepping"):
+    with pytest.raises(ValueError, match="unknown warm-up group.*valid: loop-calls, loop, flat-map, reverse, stepping"):
         _warmup.compile_groups(["loop-calls", "everything"])
 
 
@@ -65,3 +71,45 @@ def test_a_failing_helper_exits_non_zero():
     out = subprocess.run([sys.executable, "-m", "flexjoint._warmup", "nope"], capture_output=True, text=True,
                          timeout=120)
     assert out.returncode != 0 and "unknown warm-up group" in out.stderr
+
+
+def test_a_run_waits_for_a_group_the_helper_holds_and_not_for_a_dead_helper(monkeypatch):
+    import os
+    import signal
+    import time
+
+    monkeypatch.delenv("FLEXJOINT_NO_WARMUP", raising=False)
+    monkeypatch.setattr(_warmup, "_cores", lambda: 2)
+    assert _warmup.wait_for("stepping") is False  # nothing pending: no wait
+    # a helper that works: the lock is held from start() on and let go once the group is compiled
+    proc = _warmup.start(["stepping"], wait=True)
+    assert proc is not None and "--locks" in proc.args
+    path = _warmup._PENDING["stepping"]
+    import fcntl
+
+    fd = os.open(path, os.O_RDWR)
+    try:
+        with pytest.raises(BlockingIOError):  # held by the helper right after start()
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    finally:
+        os.close(fd)
+    assert _warmup.wait_for("stepping") is True
+    assert proc.wait(timeout=120) == 0  # it let go when its group was done, then exited
+    assert "stepping" not in _warmup._PENDING
+    # a stopped helper: the wait ends at its timeout
+    proc = _warmup.start(["stepping"], wait=True)
+    os.kill(proc.pid, signal.SIGSTOP)
+    try:
+        t = time.monotonic()
+        assert _warmup.wait_for("stepping", timeout=0.5) is True
+        assert 0.5 <= time.monotonic() - t < 5
+    finally:
+        os.kill(proc.pid, signal.SIGKILL)
+        os.kill(proc.pid, signal.SIGCONT)
+        proc.wait(timeout=30)
+    # a helper that died: its locks went with it, the wait returns at once
+    proc = _warmup.start(["stepping"], wait=True)
+    proc.kill()
+    proc.wait(timeout=30)
+    t = time.monotonic()
+    assert _warmup.wait_for("stepping") is True and time.monotonic() - t < 1

@@ -1,30 +1,43 @@
-"""The second core during a first compile: a helper process that compiles what a run needs later.
+"""The second core during a first compile: a helper process that compiles what a run needs.
 
 numba compiles one function at a time (its compiler lock is process-wide), so a first run on an
-empty cache (:mod:`flexjoint._numba_cache`) compiles on one core while the other waits. Some of
-what a run compiles does not depend on what comes before it: the closed loop's O(n) α0
-products (an ABA and an RNEA of their own, called by the loop for long chains) and the reverse
-flatness map of the true ξ after the run. :func:`start` runs ``python -m flexjoint._warmup
-GROUP …`` in the background; the helper compiles those groups with the argument *types* the run
-uses (robot-independent: every kernel model has one numba type) and numba writes them to the
-on-disk cache, where the run's own process finds them when it gets there (numba reads the cache
-index at each compile). The run's process never waits for the helper: if it gets to a function
-first it compiles it itself, exactly as without the helper, so results do not depend on the
-helper at all — only the time of a first run does. The helper is stopped when the process that
-started it exits (a process killed outright leaves it to finish its groups, a minute at most, and
-exit).
+empty cache (:mod:`flexjoint._numba_cache`) compiles on one core while the other waits. A command
+that is about to run the closed loop on an empty cache (``flexjoint simulate``, ``sweep``,
+``reproduce``: :mod:`flexjoint.commands._compile`) splits the work in two: the command's own
+process compiles the loop first (the ``"loop"`` group: the longest compile, built on structures
+that need no flatness map), while :func:`start` runs ``python -m flexjoint._warmup GROUP …`` in
+the background for the rest — the flatness map the run's start needs, then the reverse map its ξ
+needs. The helper compiles with the argument *types* the run uses (robot-independent: every kernel
+model has one numba type) and numba writes the code to the on-disk cache, where the run's process
+finds it (numba reads the cache index at each compile).
+
+When the run's process gets to a group the helper is still compiling, it waits for it
+(:func:`wait_for`, called where the run first needs the group) instead of compiling it a second
+time on the same two cores: the helper holds one ``flock`` per group from the moment it is started
+and lets go of each when that group is compiled. A helper that fails or is killed lets go of all
+of them with its last file descriptor, and the run then compiles what it needs itself, exactly as
+without the helper — so results never depend on the helper, only the time of a first run does.
+The helper is stopped when the process that started it exits (a process killed outright leaves it
+to finish its groups, a minute at most, and exit). The test session starts a helper that nobody
+waits for (its groups then only save the suite's later tests their compile).
 
 Groups (:data:`GROUPS`):
 
 ``"loop-calls"``
     ``alpha0_mul_recursive`` and ``alpha0_inv_mul_recursive`` with the loop's argument types
-    (and the ABA and RNEA they call).
+    (and the ABA and RNEA they call): the full loop body's calls (long chains).
+``"loop"``
+    The plain loop body (:data:`flexjoint.simulate.loop._run_periods_plain`), what a run without
+    the O(n) α0 products or the model compensation takes, on a run's structures built from a given
+    state (nothing evaluates the flatness map).
+``"flat-map"``
+    The forward flatness map of a run's start (:func:`flexjoint.simulate.initial_state`).
 ``"reverse"``
     The batched reverse flatness map (:func:`flexjoint.flatness.reverse`), what a run's ξ uses.
 ``"stepping"``
     A period-at-a-time :class:`flexjoint.control_loop.ControlLoop` on the printed plant, driven
     both by flexjoint's own plant and by a plant outside the compiled loop (the test suite's
-    warm-up: this compiles the loop again, in the helper).
+    warm-up: this compiles the full loop body, in the helper).
 """
 
 from __future__ import annotations
@@ -34,10 +47,10 @@ import os
 import subprocess
 import sys
 
-__all__ = ["GROUPS", "compile_groups", "start", "main"]
+__all__ = ["GROUPS", "compile_groups", "start", "wait_for", "main"]
 
 #: The groups :func:`compile_groups` knows, in the order a run needs them.
-GROUPS = ("loop-calls", "reverse", "stepping")
+GROUPS = ("loop-calls", "loop", "flat-map", "reverse", "stepping")
 
 
 def _loop_calls() -> None:
@@ -57,6 +70,31 @@ def _loop_calls() -> None:
     with_gravity = False  # the loop passes `not with_gravity`, a plain bool
     _k.alpha0_inv_mul_recursive(km, ws.y, ws.zero_d2, ws.ones, with_gravity, ws.aba, K0, J0, ws.v, ws.tmp)
     _k.alpha0_mul_recursive(km, ws.y, ws.zero_d2, ws.ones, with_gravity, ws.aba, K0, J0, ws.tmp, ws.u)
+
+
+def _loop() -> None:
+    import numpy as np  # lazy: a group runs in the helper only
+
+    from . import controllers, load, scenarios  # lazy: a group runs in the helper only
+    from .simulate import drivers, loop, prepare  # lazy: a group runs in the helper only
+
+    # a run's structures built from a given state (x0), so that nothing here evaluates the
+    # flatness map: the process can compile the loop while the helper compiles that map
+    robot = load("two-link")
+    scenario = scenarios.paper_scenario(robot, duration=1e-3)
+    controller = controllers.CSMC.from_bandwidth(robot.n)
+    opts = prepare._options(1, 1, 0.0, 0.0, np.inf, None, "stop", 1, False, False)
+    run = prepare._prepare(robot, controller, scenario, None, None, None, np.zeros(4 * robot.n),
+                           "rest", 0, opts)
+    loop._run_chunk(run.model, run.state, run.log, drivers._grid(run, 1), run.ws)
+
+
+def _flat_map() -> None:
+    from . import load, scenarios  # lazy: a group runs in the helper only
+    from .simulate import initial_state  # lazy: a group runs in the helper only
+
+    robot = load("two-link")
+    initial_state(robot, scenarios.paper_scenario(robot, duration=1e-3), "rest")
 
 
 def _reverse() -> None:
@@ -95,7 +133,8 @@ def _stepping() -> None:
     simulate(robot, controller, scenario, plant=FlexjointPlant(robot, scenario), progress=False)
 
 
-_GROUP_FUNCTIONS = {"loop-calls": _loop_calls, "reverse": _reverse, "stepping": _stepping}
+_GROUP_FUNCTIONS = {"loop-calls": _loop_calls, "loop": _loop, "flat-map": _flat_map, "reverse": _reverse,
+                    "stepping": _stepping}
 
 
 def compile_groups(groups) -> None:
@@ -115,20 +154,95 @@ def _cores() -> int:
         return os.cpu_count() or 1
 
 
-def start(groups) -> subprocess.Popen | None:
+#: group → the lock file the running helper holds until it has compiled that group
+#: (:func:`wait_for`); empty when no helper was started with ``wait=True``
+_PENDING: dict[str, str] = {}
+
+
+def start(groups, wait: bool = False) -> subprocess.Popen | None:
     """Start the helper that compiles ``groups`` in the background; ``None`` when it cannot start,
     when this process has a single core (the helper would only compete with the run) or when
-    ``FLEXJOINT_NO_WARMUP`` is set. The helper is terminated when this process exits."""
+    ``FLEXJOINT_NO_WARMUP`` is set. The helper is terminated when this process exits.
+
+    With ``wait``, :func:`wait_for` then waits for a group the helper has not finished instead of
+    letting this process compile it again: the helper holds one lock per group (an ``flock``
+    taken here and handed over with the file descriptor, so it is held from this instant) and
+    lets go of it when the group is compiled, or when it exits for any reason.
+    """
     if os.environ.get("FLEXJOINT_NO_WARMUP") or not groups or _cores() < 2:
         return None
+    locks = _take_locks(groups) if wait else {}
+    fds = [fd for fd, _ in locks.values()]
+    args = [sys.executable, "-m", "flexjoint._warmup", *groups]
+    if locks:
+        args[3:3] = ["--locks", ",".join(str(locks[g][0]) if g in locks else "-" for g in groups)]
     try:
-        proc = subprocess.Popen([sys.executable, "-m", "flexjoint._warmup", *groups],
-                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        proc = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL, pass_fds=fds,
                                 start_new_session=True)  # Ctrl-C at the terminal is for the run, not for it
     except (OSError, ValueError):  # no usable interpreter to start (an embedded or frozen Python)
+        proc = None
+    for fd in fds:
+        os.close(fd)  # the helper's copy holds the lock now (or, if it did not start, nobody)
+    if proc is None:
         return None
+    _PENDING.update({g: path for g, (_, path) in locks.items()})
     atexit.register(_stop, proc)
     return proc
+
+
+def _take_locks(groups) -> dict[str, tuple[int, str]]:
+    """An exclusive ``flock`` per group on a fresh file: group → (descriptor, path); empty where
+    the platform has no ``flock``."""
+    try:
+        import fcntl
+        import tempfile
+    except ImportError:
+        return {}
+    folder = tempfile.mkdtemp(prefix="flexjoint-warmup-")
+    atexit.register(_remove, folder)
+    locks = {}
+    for g in groups:
+        path = os.path.join(folder, g + ".lock")
+        fd = os.open(path, os.O_CREAT | os.O_RDWR, 0o600)
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        locks[g] = (fd, path)
+    return locks
+
+
+def _remove(folder: str) -> None:
+    import shutil
+
+    shutil.rmtree(folder, ignore_errors=True)
+
+
+def wait_for(group: str, timeout: float = 600.0) -> bool:
+    """Before this process needs ``group``'s compiled code: wait (at most ``timeout`` s) until the
+    helper started with ``wait=True`` has compiled it, so that this process loads it from the
+    on-disk cache instead of compiling it too. Returns at once when no helper has that group
+    pending; returns whether it waited. A helper that died has let go of its locks."""
+    path = _PENDING.pop(group, None)
+    if path is None:
+        return False
+    import fcntl
+    import time
+
+    try:
+        fd = os.open(path, os.O_RDWR)
+    except OSError:
+        return False
+    try:
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                return True
+            except BlockingIOError:
+                if time.monotonic() > deadline:
+                    return True
+                time.sleep(0.05)
+    finally:
+        os.close(fd)
 
 
 def _stop(proc: subprocess.Popen) -> None:
@@ -141,10 +255,19 @@ def _stop(proc: subprocess.Popen) -> None:
 
 
 def main(argv=None) -> int:
+    """``python -m flexjoint._warmup [--locks FD,FD,…] GROUP …``: compile the groups in order,
+    closing each group's lock descriptor (``-``: none) once it is compiled."""
     import warnings  # lazy: a group runs in the helper only
 
     warnings.simplefilter("ignore")  # nobody reads the helper's output
-    compile_groups(sys.argv[1:] if argv is None else argv)
+    args = list(sys.argv[1:] if argv is None else argv)
+    fds: list[str] = []
+    if args[:1] == ["--locks"]:
+        fds, args = args[1].split(","), args[2:]
+    for k, g in enumerate(args):
+        compile_groups([g])
+        if k < len(fds) and fds[k] != "-":
+            os.close(int(fds[k]))
     return 0
 
 

@@ -32,7 +32,7 @@ def _kernels(what: str) -> tuple:
     from ..simulate import loop  # lazy: CLI start-up
 
     if what == "simulator":
-        return loop._run_chunk, flatness._reverse_batch
+        return loop._run_periods_plain, flatness._reverse_batch
     return flatness._forward_batch, flatness._forward_nominal0
 
 
@@ -43,16 +43,22 @@ def needs_compile(what: str = "simulator") -> bool:
 
 
 #: What the helper process (:mod:`flexjoint._warmup`) compiles on the second core meanwhile.
-WARMUP_GROUPS = {"simulator": ("loop-calls", "reverse"), "flatness map": ()}
+WARMUP_GROUPS = {"simulator": ("flat-map", "reverse"), "flatness map": ()}
+#: What the command's own process compiles first, before its run needs it: the loop, the longest
+#: compile, on structures built without the flatness map, while the helper compiles that map
+#: (which the run's start needs first) and the reverse map (which it needs last).
+FIRST_GROUPS = {"simulator": ("loop",), "flatness map": ()}
 
 
 def say_if_compiling(what: str = "simulator") -> bool:
     """Print ``flexjoint: compiling the <what> (first run only, about N s)`` on stderr when
-    :func:`needs_compile`, and start the helper that compiles :data:`WARMUP_GROUPS` on the other
-    core meanwhile; returns whether it did."""
+    :func:`needs_compile`, start the helper that compiles :data:`WARMUP_GROUPS` on the other core
+    (the run waits for those where it needs them: :func:`flexjoint._warmup.wait_for`), and
+    compile :data:`FIRST_GROUPS` here meanwhile; returns whether it did."""
     if not needs_compile(what):
         return False
-    _warmup.start(WARMUP_GROUPS[what])
+    _warmup.start(WARMUP_GROUPS[what], wait=True)
     print(f"flexjoint: compiling the {what} (first run only, about {FIRST_COMPILE_S[what]} s)", file=sys.stderr,
           flush=True)
+    _warmup.compile_groups(FIRST_GROUPS[what])
     return True

@@ -13,6 +13,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .. import _kernels as _k
+from .. import _warmup
 from .. import controllers as _ctl
 from .. import flatness as _flat
 from ..errors import InvalidArgument, InvalidArgumentType
@@ -125,6 +126,7 @@ def _finish(run: _Run, wall: float) -> SimulationResult:
         # rows with a non-finite state or torque (the last rows of a diverged run) keep NaN
         fin = np.all(np.isfinite(X), axis=1) & np.all(np.isfinite(log.tau[sl]), axis=1)
         if run.opts.compute_xi and fin.any():
+            _warmup.wait_for("reverse")  # a first run: the helper compiling the reverse map is ahead
             d1j = np.moveaxis(smp.d1_jets, 0, 1)
             rv = _flat.reverse(robot, X[fin], log.tau[sl][fin], d1j[fin], smp.d2[fin],
                                plant=scenario.true_plant(robot), t=t_log[fin])
@@ -230,7 +232,7 @@ def _advance_run(run: _Run, grid: SignalGrid) -> int:
     """Run the next chunk of one run (compiled or Python law) on its ``grid``; the status."""
     if run.model.law == _ctl.LAW_PYTHON:
         return _run_chunk_python(run.controller, run.model, run.state, run.log, grid, run.ws)
-    return _k.interruptible(_run_chunk, run.model, run.state, run.log, grid, run.ws)
+    return _run_chunk(run.model, run.state, run.log, grid, run.ws)
 
 
 # ----------------------------------------------------------------------------------------------

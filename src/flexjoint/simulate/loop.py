@@ -17,6 +17,12 @@ One loop
     code (:class:`flexjoint.plant.Plant`) can take its place between ``PH_OBSERVE`` and
     ``PH_END`` the way a Python law does between the other phases.
 
+    The body is compiled twice from its one source: :func:`_run_periods`, the full body, and
+    :data:`_run_periods_plain`, the same function with the calls only some runs make (the long
+    chains' O(n) α0 products, the model compensation Γ̂) replaced by stand-ins, so that most runs'
+    first compile does without those calls' kernels. :func:`body_for` picks the one a run takes;
+    compiled callers (ensembles, the period-at-a-time stepping) call the full body.
+
     α0 comes from the kernels' routines on the period's Cholesky factor
     (:mod:`flexjoint._kernels.linalg`): ``α_0⁻¹ v = diag(J_0/K_0) L (Lᵀ v)`` needs no solve and
     ``u = α_0(τ − Γ̂)`` one.
@@ -78,6 +84,10 @@ _cho_solve = _k.inlined(_k.cho_solve_into)
 _law_virtual_input = _k.inlined(_ctl.law_virtual_input)
 _law_state_update = _k.inlined(_ctl.law_state_update)
 _gpio_step = _k.inlined(_obs.gpio_step)
+# the calls only the full body makes (long chains' O(n) α0 products, the model compensation):
+# module names, so that the plain body (:data:`_run_periods_plain`) can be compiled without them
+_alpha0_inv_mul_rec = _k.alpha0_inv_mul_recursive
+_alpha0_mul_rec = _k.alpha0_mul_recursive
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -223,7 +233,7 @@ def _plant_rk4(plant, B, K, J, S, d1, d2, i, substeps, h, tau, with_gravity, x, 
             x[a] += h / 6.0 * (st[0, a] + 2.0 * st[1, a] + 2.0 * st[2, a] + st[3, a])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def _run_periods(model, state, log, grid, ws, i0, i1, phases):
     """Periods ``i0 … i1 − 1`` of the chunk, the phases in ``phases`` (``PH_*``); the status.
 
@@ -276,8 +286,7 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
         if phases & PH_COMMAND:  # 3: the law's v; τ_cmd = α_0⁻¹ v + Γ̂
             _law_virtual_input(law, params, y, ref_now, z, ctrl, v)
             if recursive:  # α_0⁻¹ v = (J_0/K_0) ∘ (M_0 v): an RNEA at zero velocity, no gravity
-                _k.alpha0_inv_mul_recursive(nominal, y, zero_v, ones, not with_gravity, aba_ws, K0, J0, v,
-                                            tmp)
+                _alpha0_inv_mul_rec(nominal, y, zero_v, ones, not with_gravity, aba_ws, K0, J0, v, tmp)
             else:
                 _k.alpha0_inv_mul_into(chol, K0, J0, v, tmp)
             for j in range(n):
@@ -298,8 +307,8 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
                 tau_prev[j] = t
                 tmp[j] = t - gamma[j]
             if recursive:  # α_0 x = M_0⁻¹ (K_0/J_0 ∘ x): an ABA at zero velocity, no gravity
-                if not _k.alpha0_mul_recursive(nominal, y, zero_v, ones, not with_gravity, aba_ws, K0, J0,
-                                               tmp, u):
+                if not _alpha0_mul_rec(nominal, y, zero_v, ones, not with_gravity, aba_ws, K0, J0, tmp,
+                                       u):
                     counters[C_STATUS] = ST_NOMINAL_MASS
                     status = ST_NOMINAL_MASS
                     break
@@ -327,22 +336,73 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
     return status
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, error_model="numpy", inline="always")
+def _absent_product(km0, y, zero, s, grav, ws, K0, J0, x, out):
+    """Stands in for an O(n) α0 product in the plain body (never reached: see
+    :func:`body_for`); ``False``, as a failed product would."""
+    return False
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _absent_gamma_hat(nominal, y, z, flat_in, flat_out, zero_d1, zero_d2, flat_K, flat_J, B,
+                      flat_s, gamma):
+    """Stands in for :func:`_gamma_hat` in the plain body (never reached: see :func:`body_for`)."""
+    for j in range(gamma.shape[0]):
+        gamma[j] = np.nan
+
+
+def _variant(dispatcher, suffix: str, **names):
+    """``dispatcher``'s Python function compiled again with some of its module's names replaced
+    (``names``) and ``suffix`` added to its name (its own entries in numba's on-disk cache;
+    ``dispatcher`` is a ``cache=True`` function)."""
+    import types
+
+    fn = dispatcher.py_func
+    glb = dict(fn.__globals__)
+    glb.update(names)
+    twin = types.FunctionType(fn.__code__, glb, fn.__name__ + suffix, fn.__defaults__, fn.__closure__)
+    twin.__qualname__ = fn.__qualname__ + suffix
+    twin.__module__, twin.__doc__ = fn.__module__, fn.__doc__
+    options = {k: v for k, v in dispatcher.targetoptions.items() if k != "nopython"}
+    return njit(**options, cache=True)(twin)  # the cache is not among a dispatcher's options
+
+
+#: :func:`_run_periods` without the calls only some runs make (the O(n) α0 products of chains
+#: from :data:`flexjoint._kernels.RECURSIVE_ALPHA0_MIN` joints, the model compensation Γ̂): the
+#: same source and, for every run it serves, the same arithmetic, but a first compile without
+#: those calls' kernels (an ABA and an RNEA of their own, the one-sample flatness map). Runs
+#: that use either take the full body (:func:`body_for`).
+_run_periods_plain = _variant(_run_periods, "_plain", _alpha0_inv_mul_rec=_absent_product,
+                              _alpha0_mul_rec=_absent_product, _gamma_hat=_absent_gamma_hat)
+
+
+def body_for(model):
+    """The compiled loop body a run with this :class:`~flexjoint.simulate.structures.LoopModel`
+    takes: :data:`_run_periods_plain` unless the run uses the O(n) α0 products or the model
+    compensation (then :func:`_run_periods`)."""
+    return _run_periods if (model.recursive_alpha0 or model.compensate) else _run_periods_plain
+
+
 def _run_chunk(model, state, log, grid, ws):
-    """All periods of one chunk with a built-in law; returns the status (``ST_*``)."""
-    # np.int64(…): a literal 0 or PH_ALL would be typed Literal[int] and compile a second copy
-    # of the loop besides the one the Python-law path uses (≈ 8 s of compile each)
-    return _run_periods(model, state, log, grid, ws, np.int64(0), grid.reference.shape[0],
-                        np.int64(PH_ALL))
+    """All periods of one chunk with a built-in law; returns the status (``ST_*``).
+
+    A Python function, not a compiled wrapper: a compiled caller links the loop body's machine
+    code into its own and LLVM optimizes it all again (≈ 4 s of every first compile). The
+    ``np.int64`` bounds and phases are the types the Python-law path passes too (a literal would
+    be typed ``Literal[int]``: a second copy of the loop)."""
+    return _k.interruptible(body_for(model), model, state, log, grid, ws, np.int64(0),
+                            np.int64(grid.reference.shape[0]), np.int64(PH_ALL))
 
 
 @njit(cache=True, parallel=True, nogil=True)
 def _run_chunks_parallel(models, states, logs, grids, workspaces, statuses):
-    """:func:`_run_chunk` of every member at once, members spread over the cores."""
+    """:func:`_run_chunk` of every member at once, members spread over the cores (``shape[0]``
+    is an ``int64`` already)."""
     for i in prange(len(models)):
         b = np.int64(i)
         if statuses[b] == ST_OK and grids[b].reference.shape[0] > 0:
-            statuses[b] = _run_chunk(models[b], states[b], logs[b], grids[b], workspaces[b])
+            statuses[b] = _run_periods(models[b], states[b], logs[b], grids[b], workspaces[b],
+                                       np.int64(0), grids[b].reference.shape[0], np.int64(PH_ALL))
 
 
 def _run_chunk_python(controller, model, state, log, grid, ws):
@@ -350,8 +410,9 @@ def _run_chunk_python(controller, model, state, log, grid, ws):
     gamma_kw = getattr(controller, "compensation", None) == "model"
     n = ws.y.shape[0]
     name = type(controller).__name__
+    body = body_for(model)
     for i in range(grid.reference.shape[0]):
-        status = _run_periods(model, state, log, grid, ws, i, i + 1, PH_BEGIN)
+        status = _k.interruptible(body, model, state, log, grid, ws, i, i + 1, PH_BEGIN)
         if status != ST_OK:
             return status
         t = float(state.counters[C_PERIOD]) * model.dt
@@ -365,7 +426,7 @@ def _run_chunk_python(controller, model, state, log, grid, ws):
             raise InvalidArgument("controller", f"{name}.compute returned shape {tau_cmd.shape}; "
                                   f"it must return the torque command ({n},)")
         ws.tau_cmd[:] = tau_cmd
-        _run_periods(model, state, log, grid, ws, i, i + 1, PH_APPLY)
+        _k.interruptible(body, model, state, log, grid, ws, i, i + 1, PH_APPLY)
         new_state = controller.update(t, ws.y.copy(), ref, state.z.copy(), alpha0, ws.tau_cmd.copy(),
                                       ws.tau.copy(), state.ctrl.copy(), model.dt, **kw)
         if new_state is not None:
@@ -375,7 +436,7 @@ def _run_chunk_python(controller, model, state, log, grid, ws):
                                       f"{new_state.shape}; the state from reset() has "
                                       f"{state.ctrl.shape}")
             state.ctrl[...] = new_state  # Controller.update returns the new state
-        status = _run_periods(model, state, log, grid, ws, i, i + 1, PH_ADVANCE)
+        status = _k.interruptible(body, model, state, log, grid, ws, i, i + 1, PH_ADVANCE)
         if status != ST_OK:
             return status
     return ST_OK

@@ -15,6 +15,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .. import _kernels as _k
+from .. import _warmup
 from .. import controllers as _ctl
 from .. import flatness as _flat
 from .. import observers as _obs
@@ -288,6 +289,7 @@ def _prepare(robot, controller, scenario, observer, dt, duration, x0, start, see
     nz = obs.order
     rules.check_log_memory(n, nz, steps, opts.log_every, duration_arg=arg + "duration",
                            log_every_arg="log_every")
+    _warmup.wait_for("flat-map")  # a first run: the helper compiling the flatness map is ahead
     x = _initial_x(robot, scenario, x0, start, arg)
     n_log = rules.log_rows(steps, opts.log_every)
     ctrl_state = np.array(controller.reset(n), dtype=float, ndmin=2)
