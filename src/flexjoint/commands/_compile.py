@@ -16,13 +16,11 @@ from .. import _numba_cache, _warmup, flatness
 
 __all__ = ["FIRST_COMPILE_S", "needs_compile", "say_if_compiling"]
 
-#: What a command compiles → its first compile [s of CPU], measured on the 2-core development
-#: machine in a fresh copy of the package (tests/test_numba_cache.py makes one): the simulator,
-#: 84 s of user CPU for ``flexjoint simulate --robot paper-printed --duration 0.2`` (compile and
-#: a second, cached run included); the flatness map, 32 s for ``flexjoint design ur5 …``. Wall
-#: time grows with the load of the machine (the simulator: 4.5 to 15 min with both cores shared
-#: by other work).
-FIRST_COMPILE_S = {"simulator": 90, "flatness map": 30}
+#: What a command compiles → its first compile [s], measured on the 2-core development machine in
+#: fresh clones: the simulator, 47.7 s for ``flexjoint simulate --duration 1`` (the compile helper
+#: on, 2026-12-25; the machine's speed varies by up to 1.5× within the hour); the flatness map,
+#: 32 s of CPU for ``flexjoint design ur5 …``. Wall time grows with the load of the machine.
+FIRST_COMPILE_S = {"simulator": 60, "flatness map": 30}
 
 
 def _kernels(what: str) -> tuple:
