@@ -39,7 +39,10 @@ from flexjoint.experiments.run import _interrupted, run_case
 from flexjoint.experiments.store import WORKER_LOST, is_lost
 
 SRC = str(Path(__file__).resolve().parents[1] / "src")
-ENV = {**os.environ, "PYTHONPATH": SRC + os.pathsep + os.environ.get("PYTHONPATH", "")}
+# faulthandler on: a crash of the CLI at a signal (return code −11, seen in 2 of many runs of these
+# and test_dask's signal tests) prints every thread's stack into the assertion's message
+ENV = {**os.environ, "PYTHONPATH": SRC + os.pathsep + os.environ.get("PYTHONPATH", ""),
+       "PYTHONFAULTHANDLER": "1"}
 #: 4 cases of 0.2 s on the printed plant.
 SPEC = 'robot = "paper-printed"\nscheme = ["csmc", "adrc"]\nduration = 0.2\n[grid]\nomega_o = [40, 60]\n'
 #: 16 cases of 2 s (≈ 0.1 s each once compiled): long enough to deliver a signal or kill a worker.
