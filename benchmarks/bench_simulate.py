@@ -16,7 +16,7 @@ machine moves both sides together (absolute times are reported too, with the mac
   (``simulate.loop._run_periods`` with ``PH_PLANT`` over a chunk, the held torque zero); target
   ≤ 4.5 × ABA.
 - ``control_period_us``: the whole control period (``simulate.loop._run_periods`` with
-  ``PH_ALL``, what ``_run_chunk`` runs: measurement,
+  ``PH_ALL``, the body ``_run_chunk`` runs, ``loop.body_for``: measurement,
   tracking check, CRBA + in-place Cholesky of M0, CSMC with GPIO m = 5, α0 τ by one Cholesky
   solve, GPIO sample, RK4 plant period, state check, logging every period) over a chunk of
   periods on a sampled nominal scenario; target ≤ 7 × ABA, on the two-link (physical, URDF), ur5,
@@ -117,10 +117,11 @@ def _time_phases(robot, periods: int, phases: int, prime: bool) -> tuple[float, 
     for _ in range(3):
         run, grid = _timing_run(robot, periods)
         args = (run.model, run.state, run.log, grid, run.ws)
+        body = loop.body_for(run.model)  # the body simulate runs (the plain one here)
         if prime:
-            loop._run_periods(*args, np.int64(0), np.int64(1), np.int64(loop.PH_BEGIN))
+            body(*args, np.int64(0), np.int64(1), np.int64(loop.PH_BEGIN))
         t, c = time.perf_counter(), time.thread_time()
-        code = loop._run_periods(*args, np.int64(0), np.int64(periods), np.int64(phases))
+        code = body(*args, np.int64(0), np.int64(periods), np.int64(phases))
         wall, cpu = time.perf_counter() - t, time.thread_time() - c
         done = periods if phases != loop.PH_ALL else int(run.state.counters[structures.C_PERIOD])
         best = min(best, wall / max(done, 1))
