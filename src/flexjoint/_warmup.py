@@ -175,7 +175,7 @@ def start(groups, wait: bool = False) -> subprocess.Popen | None:
     fds = [fd for fd, _ in locks.values()]
     args = [sys.executable, "-m", "flexjoint._warmup", *groups]
     if locks:
-        args[3:3] = ["--locks", ",".join(str(locks[g][0]) if g in locks else "-" for g in groups)]
+        args[3:3] = ["--locks", ",".join(str(locks[g][0]) for g in groups)]
     try:
         proc = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                                 stderr=subprocess.DEVNULL, pass_fds=fds,
@@ -256,7 +256,7 @@ def _stop(proc: subprocess.Popen) -> None:
 
 def main(argv=None) -> int:
     """``python -m flexjoint._warmup [--locks FD,FD,…] GROUP …``: compile the groups in order,
-    closing each group's lock descriptor (``-``: none) once it is compiled."""
+    closing each group's lock descriptor (one per group, in order) once it is compiled."""
     import warnings  # lazy: a group runs in the helper only
 
     warnings.simplefilter("ignore")  # nobody reads the helper's output
@@ -266,7 +266,7 @@ def main(argv=None) -> int:
         fds, args = args[1].split(","), args[2:]
     for k, g in enumerate(args):
         compile_groups([g])
-        if k < len(fds) and fds[k] != "-":
+        if k < len(fds):
             os.close(int(fds[k]))
     return 0
 
