@@ -768,6 +768,7 @@ def test_a_manifest_entry_through_a_symlink_deletes_nothing(tmp_path, capsys):
 @pytest.mark.slow
 def test_stress_two_sweeps_racing_on_one_folder(spec_file, tmp_path):
     ids = plan_ids(spec_file)
+    busy = 0
     for k in range(20):
         out = tmp_path / f"race{k}"
         resume = k % 2 == 1  # odd rounds: race two --resume on an interrupted folder
@@ -781,10 +782,18 @@ def test_stress_two_sweeps_racing_on_one_folder(spec_file, tmp_path):
         extra = ["--resume"] if resume else []
         procs = [subprocess.Popen(sweep_cmd(spec_file, out, "--workers", "1", *extra), env=ENV,
                                   stderr=subprocess.PIPE, text=True) for _ in range(2)]
-        codes = sorted(p.wait(timeout=300) for p in procs)
-        assert EXIT_OK in codes and set(codes) <= {EXIT_OK, EXIT_BUSY}, (k, codes)
+        errs = [p.communicate(timeout=300)[1] for p in procs]  # read while waiting: a full pipe blocks
+        codes = sorted(p.returncode for p in procs)
+        assert EXIT_OK in codes and set(codes) <= {EXIT_OK, EXIT_BUSY, EXIT_BAD_INPUT}, (k, codes, errs)
+        for p, err in zip(procs, errs):
+            if p.returncode == EXIT_BAD_INPUT:
+                # it reached the lock only after the other had finished the whole sweep: the folder
+                # then holds a complete set, which a sweep without --resume refuses to add to
+                assert not resume and "already holds" in err and "pass --resume" in err, (k, err)
+        busy += EXIT_BUSY in codes
         got = stored_ids(out)
         assert sorted(got) == sorted(ids), (k, len(got))  # never a duplicate, never a case missing
+    assert busy > 0  # some rounds raced for the lock (else this tested nothing)
 
 
 @pytest.mark.slow
