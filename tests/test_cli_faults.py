@@ -629,6 +629,43 @@ def test_signal_while_simulating(sig, prior):
     assert snapshot(prior) == before and leftovers(prior.parent) == []
 
 
+@pytest.mark.parametrize("wrap", ["class body", "library"])
+def test_an_interrupt_re_raised_as_another_error_is_still_an_interrupt(wrap, monkeypatch, capsys):
+    """A real SIGINT whose KeyboardInterrupt Python turns into ``RuntimeError: Error calling
+    __set_name__`` (it landed in a class being built while a module imported: seen once in 150
+    Ctrl-C of ``flexjoint simulate``'s start, reported as an internal error, exit 70), or that a
+    library wraps in an error of its own: exit 130 and the interrupt's one line. An error that
+    only mentions an interrupt, with no signal received, stays what it is."""
+    from flexjoint.commands import info
+
+    class Field:
+        def __set_name__(self, owner, name):
+            signal.raise_signal(signal.SIGINT)  # the handler raises Terminated right here
+
+    def interrupted(args):
+        if wrap == "class body":
+            type("Case", (), {"field": Field()})
+        try:
+            signal.raise_signal(signal.SIGINT)
+        except KeyboardInterrupt as exc:
+            raise OSError("a library's own error") from exc
+
+    monkeypatch.setattr(info, "run", interrupted)
+    code, _, err = run(["info", "paper-printed"], capsys)
+    assert code == EXIT_INTERRUPTED and err.strip() == ("flexjoint info: interrupted by SIGINT; partial "
+                                                       "outputs were removed"), err
+
+    def disguised(args):  # no signal: a KeyboardInterrupt in a chain is not enough
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:
+            raise RuntimeError("not a signal") from exc
+
+    monkeypatch.setattr(info, "run", disguised)
+    code, _, err = run(["info", "paper-printed"], capsys)
+    assert code == 70 and "internal error: RuntimeError: not a signal" in err
+
+
 def test_variation_note_only_when_it_is_true(tmp_path, capsys):
     """ur5's wrist body (0.19 kg) cannot take the paper's ±0.2 kg: one note, worded with the
     option; the two-link can, so it gets none (test_a_fresh_folder_gets_a_complete_set)."""

@@ -35,7 +35,7 @@ from flexjoint.errors import (EXIT_BAD_INPUT, EXIT_BUSY, EXIT_INTERRUPTED, EXIT_
 from flexjoint.experiments import Case, LocalExecutor, Plan, ResultStore, collect, execute, plan_columns
 from flexjoint.experiments import spec as sp
 from flexjoint.experiments.executors import MAX_ATTEMPTS, _connect, check_address
-from flexjoint.experiments.run import _interrupted, run_case
+from flexjoint.experiments.run import run_case
 from flexjoint.experiments.store import WORKER_LOST, is_lost
 
 SRC = str(Path(__file__).resolve().parents[1] / "src")
@@ -380,8 +380,8 @@ def test_an_interrupt_disguised_as_another_exception_is_an_interrupt():
             raise SystemError("returned a result with an exception set") from exc
     except SystemError as exc:
         disguised = exc
-    assert _interrupted(disguised)
-    assert not _interrupted(ValueError("a case's own error"))
+    assert _io.caused_by_interrupt(disguised)
+    assert not _io.caused_by_interrupt(ValueError("a case's own error"))
 
 
 def test_quiet_still_says_a_case_failed(tmp_path, capsys):

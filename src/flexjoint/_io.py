@@ -90,6 +90,7 @@ __all__ = [
     "check_output_dir",
     "check_output_file",
     "interrupt_count",
+    "caused_by_interrupt",
     "machine",
     "read_manifest",
     "ResultSet",
@@ -140,6 +141,21 @@ def interrupt_count() -> int:
     in this process so far: a change across a block of code means it was interrupted, whatever
     the exception that came out of it."""
     return _INTERRUPTS[0]
+
+
+def caused_by_interrupt(exc: BaseException) -> bool:
+    """Whether a ``KeyboardInterrupt`` (SIGINT, or :class:`Terminated`) is ``exc`` or in its
+    cause/context chain: an interrupt that Python or a library re-raised as another exception
+    (``RuntimeError: Error calling __set_name__`` when it lands in a class body being built, a
+    ``SystemError`` of a compiled call)."""
+    seen: set[int] = set()
+    e: BaseException | None = exc
+    while e is not None and id(e) not in seen:
+        if isinstance(e, KeyboardInterrupt):
+            return True
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    return False
 
 
 #: Depth of :func:`interrupts_deferred` blocks open in the main thread, and the signals they held.

@@ -154,6 +154,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     prog = "flexjoint"
     debug = "--debug" in argv
+    interrupts = _io.interrupt_count()
     with _io.signals_as_exceptions(force=True):
         try:
             parser = build_parser()
@@ -172,9 +173,7 @@ def main(argv: list[str] | None = None) -> int:
         except KeyboardInterrupt as exc:  # SIGINT, or SIGTERM through _io.Terminated
             if debug:
                 raise
-            what = exc.args[0] if isinstance(exc, _io.Terminated) else "interrupted (SIGINT)"
-            print(f"{prog}: {what}; partial outputs were removed", file=sys.stderr)
-            return EXIT_INTERRUPTED
+            return _report_interrupt(prog, exc)
         except OutputBusy as exc:
             if debug:
                 raise
@@ -191,6 +190,8 @@ def main(argv: list[str] | None = None) -> int:
                 *_derivation_timeout()) as exc:
             if debug:
                 raise
+            if _io.interrupt_count() != interrupts and _io.caused_by_interrupt(exc):
+                return _report_interrupt(prog, exc)
             print(f"{prog}: error: {_message(exc)}", file=sys.stderr)
             return EXIT_BAD_INPUT
         except SystemExit as exc:  # --help and argparse's own exits
@@ -198,9 +199,22 @@ def main(argv: list[str] | None = None) -> int:
         except Exception as exc:  # a bug: still one line, the traceback on request
             if debug:
                 raise
+            if _io.interrupt_count() != interrupts and _io.caused_by_interrupt(exc):
+                # Ctrl-C that landed where Python re-raises it as another error (a class body
+                # being built while a module imports: "RuntimeError: Error calling __set_name__")
+                return _report_interrupt(prog, exc)
             print(f"{prog}: internal error: {type(exc).__name__}: {_message(exc)} (a bug in "
                   "flexjoint; rerun with --debug for the traceback and report it)", file=sys.stderr)
             return EXIT_INTERNAL_ERROR
+
+
+def _report_interrupt(prog: str, exc: BaseException) -> int:
+    """The one line of an interrupted command; :data:`EXIT_INTERRUPTED`."""
+    while not isinstance(exc, KeyboardInterrupt):  # a wrapped one (caused_by_interrupt)
+        exc = exc.__cause__ or exc.__context__
+    what = exc.args[0] if isinstance(exc, _io.Terminated) else "interrupted (SIGINT)"
+    print(f"{prog}: {what}; partial outputs were removed", file=sys.stderr)
+    return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":  # pragma: no cover

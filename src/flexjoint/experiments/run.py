@@ -273,18 +273,6 @@ def result_json(result: SimulationResult, metrics: RunMetrics, **extra: Any) -> 
             "versions": _io.versions(), "files": {"result": "result.npz"}}
 
 
-def _interrupted(exc: BaseException) -> bool:
-    """Whether a KeyboardInterrupt is in the cause/context chain of ``exc``."""
-    seen: set[int] = set()
-    e: BaseException | None = exc
-    while e is not None and id(e) not in seen:
-        if isinstance(e, KeyboardInterrupt):
-            return True
-        seen.add(id(e))
-        e = e.__cause__ or e.__context__
-    return False
-
-
 def run_case(case: Case, keep: bool = False, *, progress: bool | None = False, setup: Setup | None = None,
              errors: str = "row") -> dict[str, Any] | tuple[dict[str, Any], Any]:
     """Simulate one case; returns its row (and the SimulationResult when ``keep``).
@@ -334,7 +322,7 @@ def run_case(case: Case, keep: bool = False, *, progress: bool | None = False, s
     except Exception as exc:  # a failed case is a row, not a crashed sweep
         if errors == "raise":
             raise
-        if _io.interrupt_count() != interrupts or _interrupted(exc):
+        if _io.interrupt_count() != interrupts or _io.caused_by_interrupt(exc):
             # SIGINT/SIGTERM during the case, come out as another exception (a SystemError of a
             # compiled call, an error a library wrapped it in): an interrupt, never a row
             raise KeyboardInterrupt(f"interrupted during case {row['case_id']}") from exc
