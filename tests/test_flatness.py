@@ -372,3 +372,43 @@ def test_fast_path_hands_every_other_array_kind_to_the_validating_path():
     np.testing.assert_array_equal(flatness.forward(robot, single).tau,
                                   flatness.forward(robot, single.astype(np.float64)).tau)
     assert len(flatness._forward_nominal0.signatures) == 1
+
+
+@pytest.mark.parametrize("name, scenario", [
+    ("two-link", "paper"), ("paper-printed", "paper"), ("two-link-closed-form", "arm"),
+    ("planar-chain-16", "arm"), ("spatial-chain-8", "arm"), ("panda", "arm")])
+def test_rest_start_is_the_flatness_map_of_a_still_trajectory(name, scenario, panda):
+    """``initial_state(…, "rest")`` (the link model's gravity: Pinocchio's C++ or the closed form,
+    no compiled code) against the compiled flatness map of the still trajectory (q̇ = q̈ = … = 0,
+    ḋ1 = 0) with the true masses and stiffness at t = 0, their rates included (the paper's
+    scenario changes both); then against eq. (1) itself: at that state the links do not
+    accelerate. Tolerances: the two maps sum the same O(n) products in different orders."""
+    from flexjoint import scenarios
+    from flexjoint.simulate import initial_state
+
+    robot = panda if name == "panda" else flexjoint.load(name)
+    n = robot.n
+    sc = scenarios.paper_scenario(robot) if scenario == "paper" else scenarios.arm_scenario(robot)
+    x = initial_state(robot, sc, "rest")
+    s0 = sc.sample(np.array([0.0]), robot)
+    p = flatness.parameters_of(sc.true_plant(robot), 0.0)
+    jets = np.zeros((5, n))
+    jets[0] = s0.reference_jets[0, 0]
+    d1 = s0.d1_jets[:, 0].copy()
+    d1[1:] = 0.0
+    fw = flatness.forward(robot, jets, d1, s0.d2[0], params=p)
+    scale = max(1.0, float(np.abs(x).max()))
+    tol = 64 * n * np.finfo(float).eps * scale
+    np.testing.assert_allclose(x[:n], jets[0], rtol=0, atol=0)
+    np.testing.assert_allclose(x[n:2 * n], 0.0, rtol=0, atol=0)
+    np.testing.assert_allclose(x[2 * n:3 * n], fw.theta, rtol=0, atol=tol)
+    np.testing.assert_allclose(x[3 * n:], fw.dtheta, rtol=0, atol=tol)
+    assert np.abs(p.s[1]).max() > 0 or scenario == "arm"  # the paper's masses move: θ̇ ≠ 0 from ṡ
+    q, th = x[:n], x[2 * n:3 * n]
+    spring = p.K[0] * (th - q) + s0.d1_jets[0, 0]
+    qdd = robot.links.forward_dynamics(q, np.zeros(n), spring, mass_scale=p.s[0])
+    G = robot.links.gravity(q, p.s[0])
+    M = robot.links.mass_matrix(q, p.s[0])
+    residual = 64 * n * np.finfo(float).eps * (np.abs(p.K[0] * th).max() + np.abs(p.K[0] * q).max()
+                                                + np.abs(G).max())  # spring − G, rounded
+    assert np.abs(qdd).max() <= np.linalg.norm(np.linalg.inv(M), 2) * residual, qdd

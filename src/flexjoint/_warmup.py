@@ -6,10 +6,11 @@ that is about to run the closed loop on an empty cache (``flexjoint simulate``, 
 ``reproduce``: :mod:`flexjoint.commands._compile`) splits the work in two: the command's own
 process compiles the loop first (the ``"loop"`` group: the longest compile, built on structures
 that need no flatness map), while :func:`start` runs ``python -m flexjoint._warmup GROUP …`` in
-the background for the rest — the flatness map the run's start needs, then the reverse map its ξ
-needs. The helper compiles with the argument *types* the run uses (robot-independent: every kernel
-model has one numba type) and numba writes the code to the on-disk cache, where the run's process
-finds it (numba reads the cache index at each compile).
+the background for the rest — the reverse map its ξ needs, and the flatness map when a run starts
+on the reference (a start at rest needs no compiled code). The helper compiles with the argument
+*types* the run uses (robot-independent: every kernel model has one numba type) and numba writes
+the code to the on-disk cache, where the run's process finds it (numba reads the cache index at
+each compile).
 
 When the run's process gets to a group the helper is still compiling, it waits for it
 (:func:`wait_for`, called where the run first needs the group) instead of compiling it a second
@@ -31,7 +32,8 @@ Groups (:data:`GROUPS`):
     the O(n) α0 products or the model compensation takes, on a run's structures built from a given
     state (nothing evaluates the flatness map).
 ``"flat-map"``
-    The forward flatness map of a run's start (:func:`flexjoint.simulate.initial_state`).
+    The forward flatness map of a run's start on the reference
+    (:func:`flexjoint.simulate.initial_state` ``"reference"``).
 ``"reverse"``
     The batched reverse flatness map (:func:`flexjoint.flatness.reverse`), what a run's ξ uses.
 ``"stepping"``
@@ -94,7 +96,7 @@ def _flat_map() -> None:
     from .simulate import initial_state  # lazy: a group runs in the helper only
 
     robot = load("two-link")
-    initial_state(robot, scenarios.paper_scenario(robot, duration=1e-3), "rest")
+    initial_state(robot, scenarios.paper_scenario(robot, duration=1e-3), "reference")  # "rest" needs no map
 
 
 def _reverse() -> None:

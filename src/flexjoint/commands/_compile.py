@@ -12,6 +12,8 @@ this machine; not a guess from timing) and says so on stderr when they are not.
 from __future__ import annotations
 
 import sys
+from collections.abc import Sequence
+
 from .. import _numba_cache, _warmup, flatness
 
 __all__ = ["FIRST_COMPILE_S", "needs_compile", "say_if_compiling"]
@@ -40,22 +42,32 @@ def needs_compile(what: str = "simulator") -> bool:
     return any(_numba_cache.cached_versions(f) == 0 for f in _kernels(what))
 
 
-#: What the helper process (:mod:`flexjoint._warmup`) compiles on the second core meanwhile.
-WARMUP_GROUPS = {"simulator": ("flat-map", "reverse"), "flatness map": ()}
+#: What the helper process (:mod:`flexjoint._warmup`) compiles on the second core meanwhile: the
+#: simulator's reverse map (the true ξ after the run).
+WARMUP_GROUPS = {"simulator": ("reverse",), "flatness map": ()}
+#: What the helper compiles first when a run starts on the reference (``start = "reference"``:
+#: the flatness map; a start at rest needs no compiled code, :func:`flexjoint.simulate.initial_state`).
+REFERENCE_START_GROUPS = ("flat-map",)
 #: What the command's own process compiles first, before its run needs it: the loop, the longest
-#: compile, on structures built without the flatness map, while the helper compiles that map
-#: (which the run's start needs first) and the reverse map (which it needs last).
+#: compile, on structures built without the flatness map, while the helper compiles the maps.
 FIRST_GROUPS = {"simulator": ("loop",), "flatness map": ()}
 
 
-def say_if_compiling(what: str = "simulator") -> bool:
+def say_if_compiling(what: str = "simulator", starts: Sequence[str] = ("rest",)) -> bool:
     """Print ``flexjoint: compiling the <what> (first run only, about N s)`` on stderr when
     :func:`needs_compile`, start the helper that compiles :data:`WARMUP_GROUPS` on the other core
-    (the run waits for those where it needs them: :func:`flexjoint._warmup.wait_for`), and
-    compile :data:`FIRST_GROUPS` here meanwhile; returns whether it did."""
+    (and :data:`REFERENCE_START_GROUPS` when ``"reference"`` is among the runs' ``starts``, in
+    run order: first when the first run starts there, else last; the run waits for those where
+    it needs them: :func:`flexjoint._warmup.wait_for`), and compile :data:`FIRST_GROUPS` here
+    meanwhile; returns whether it did."""
     if not needs_compile(what):
         return False
-    _warmup.start(WARMUP_GROUPS[what], wait=True)
+    starts = list(starts)
+    groups = WARMUP_GROUPS[what]
+    if what == "simulator" and "reference" in starts:
+        groups = (REFERENCE_START_GROUPS + groups if starts[0] == "reference"
+                  else groups + REFERENCE_START_GROUPS)
+    _warmup.start(groups, wait=True)
     print(f"flexjoint: compiling the {what} (first run only, about {FIRST_COMPILE_S[what]} s)", file=sys.stderr,
           flush=True)
     _warmup.compile_groups(FIRST_GROUPS[what])

@@ -117,7 +117,7 @@ def _run(args: argparse.Namespace, plants: tuple[str, ...]) -> int:
                   f"in {row['wall_time_s']:5.1f} s  IAE/window {iae}"
                   + ("" if row["status"] == "ok" else f"  ({row['status']} {row.get('error', '')})"),
                   file=sys.stderr, flush=True)
-    say_if_compiling()
+    say_if_compiling(starts=[c.start for c in rp.plan()])
     with make_executor(args.jobs, args.scheduler, args.dask_local) as ex:
         rep = compute(rp, ex, progress=False, on_row=echo, command=command)
     found = findings(rep)

@@ -144,7 +144,7 @@ def _locked(args, spec, text, plan, cols, out: Path, t0: float) -> int:
     _check_resume(args, out, text)
     open_store(out / "results", cols, resume=args.resume)  # its columns, nothing foreign, empty unless --resume
     say = (lambda s: None) if args.quiet else (lambda s: print(s, file=sys.stderr, flush=True))
-    say_if_compiling()  # the warm-up run compiles the kernels the workers then load
+    say_if_compiling(starts=[c.start for c in plan])  # the warm-up run compiles the kernels the workers then load
     executor = make_executor(args.workers, args.scheduler, args.dask_local)
     try:
         say(f"flexjoint sweep: {len(plan)} cases on {executor.describe()} → {out}/results/")

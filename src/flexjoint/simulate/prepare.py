@@ -33,25 +33,53 @@ TRACKING_FACTOR = 10.0
 
 
 def initial_state(robot, scenario, start: str = "rest") -> np.ndarray:
-    """Plant state at t = 0: ``"rest"`` (q = q_r(0), q̇ = 0, θ at static equilibrium) or
-    ``"reference"`` (exactly on the reference through the flatness map, with the true
-    parameters and disturbances at t = 0)."""
+    r"""Plant state at t = 0, ``x = (q, q̇, θ, θ̇)`` (4n,), with the true parameters and
+    disturbances at t = 0.
+
+    ``"rest"``: the links still at the reference's start, the springs holding them,
+    ``q = q_r(0)``, ``q̇ = 0``, ``θ = q + K⁻¹ (G(q) − d_1)`` (eq. 1 at rest), and ``θ̇`` what keeps
+    that balance as the true masses and stiffness start to change,
+    ``θ̇ = K⁻¹ G(q; ṡ) − K̇ K⁻² (G(q) − d_1)`` (G is linear in the mass scales s; the
+    disturbance's own rate is left out). This is the flatness map of the still trajectory
+    (:func:`flexjoint.flatness.forward` with q̇ = q̈ = … = 0 and ḋ_1 = 0), evaluated through the
+    link model's gravity (Pinocchio's ``computeGeneralizedGravity``, or the closed form): no
+    compiled code, so a first run's start does not wait for the flatness map's compile.
+
+    ``"reference"``: exactly on the reference, through the flatness map (eq. 4: the link jets to
+    the 4th derivative).
+    """
     if start not in ("rest", "reference"):
         raise InvalidArgument("start", f"must be 'rest' or 'reference', got {start!r}")
-    n = robot.n
     s0 = scenario.sample(np.array([0.0]), robot)
     r = s0.reference_jets[:, 0]
     params = _flat.parameters_of(scenario.true_plant(robot), 0.0)
     d1 = s0.d1_jets[:, 0].copy()
-    d2 = s0.d2[0]
-    if start == "reference":
-        jets = r
-    else:
-        jets = np.zeros((5, n))
-        jets[0] = r[0]
-        d1[1:] = 0.0
-    fw = _flat.forward(robot, jets, d1, d2, params=params)
-    return np.concatenate([jets[0], jets[1], fw.theta, fw.dtheta])
+    if start == "rest":
+        return _rest_state(robot.links, r[0], d1[0], params)
+    fw = _flat.forward(robot, r, d1, s0.d2[0], params=params)
+    return np.concatenate([r[0], r[1], fw.theta, fw.dtheta])
+
+
+def _gravity_of_scale(links, q: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """``G(q; s)`` [N·m] for any per-body scales ``s`` (of either sign, or zero): G is linear in
+    them, and the link model takes positive ones only, so ``c (G(q; 1 + s/c) − G(q; 1))`` with
+    ``c = 2 max |s|`` (each factor in [0.5, 1.5])."""
+    if np.all(s > 0.0):
+        return links.gravity(q, s)
+    c = 2.0 * float(np.abs(s).max())
+    if c == 0.0:
+        return np.zeros(links.n)
+    return c * (links.gravity(q, 1.0 + s / c) - links.gravity(q, np.ones_like(s)))
+
+
+def _rest_state(links, q: np.ndarray, d1: np.ndarray, params) -> np.ndarray:
+    """:func:`initial_state` ``"rest"``: the same arithmetic as the flatness map's θ and θ̇ for a
+    still trajectory (:func:`flexjoint.flatness._forward_one`)."""
+    w0 = _gravity_of_scale(links, q, params.s[0]) - d1
+    w1 = _gravity_of_scale(links, q, params.s[1])
+    k0 = 1.0 / params.K[0]
+    k1 = -params.K[1] * k0 * k0
+    return np.concatenate([q, np.zeros(links.n), q + k0 * w0, k1 * w0 + k0 * w1])
 
 
 @dataclass(frozen=True)
@@ -259,6 +287,8 @@ def _initial_x(robot, scenario, x0, start, arg: str) -> np.ndarray:
         start = scenario.start if start is None else start
         if start not in ("rest", "reference"):
             raise InvalidArgument(arg + "start", f"must be 'rest' or 'reference', got {start!r}")
+        if start == "reference":  # a first run: the helper compiling the flatness map is ahead
+            _warmup.wait_for("flat-map")
         x0 = initial_state(robot, scenario, start)
     try:
         x = np.array(x0, dtype=float)
@@ -289,7 +319,6 @@ def _prepare(robot, controller, scenario, observer, dt, duration, x0, start, see
     nz = obs.order
     rules.check_log_memory(n, nz, steps, opts.log_every, duration_arg=arg + "duration",
                            log_every_arg="log_every")
-    _warmup.wait_for("flat-map")  # a first run: the helper compiling the flatness map is ahead
     x = _initial_x(robot, scenario, x0, start, arg)
     n_log = rules.log_rows(steps, opts.log_every)
     ctrl_state = np.array(controller.reset(n), dtype=float, ndmin=2)
