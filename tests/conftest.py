@@ -3,10 +3,12 @@
 A robot holds one scratch Pinocchio ``data``; tests run in one thread, so sharing is safe.
 
 On an empty numba cache (a fresh clone) the session starts flexjoint's compile helper
-(:mod:`flexjoint._warmup`) on the second core: while the first tests compile the closed loop, it
-compiles what later tests load (the loop's O(n) α0 calls, the reverse map, the period-at-a-time
-stepping). Results do not depend on it (a test that gets to a function first compiles it
-itself); ``FLEXJOINT_NO_WARMUP=1`` turns it off.
+(:mod:`flexjoint._warmup`) on the second core: while the first tests compile the closed loop (the
+first module's fixture is a run), it compiles what later tests load, in the order they need it
+(the reverse map of a run's ξ, the flatness map, the loop's O(n) α0 calls, the period-at-a-time
+stepping), and not the loop itself, which the session's own process is already compiling.
+Results do not depend on it (a test that gets to a function first compiles it itself);
+``FLEXJOINT_NO_WARMUP=1`` turns it off.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     from flexjoint.commands._compile import needs_compile
 
     if needs_compile("simulator"):
-        _warmup.start(("loop", "loop-calls", "reverse", "stepping"))
+        _warmup.start(("reverse", "flat-map", "loop-calls", "stepping"))
 
 
 @pytest.fixture
