@@ -19,8 +19,8 @@ from .. import _numba_cache, _warmup, flatness
 __all__ = ["FIRST_COMPILE_S", "needs_compile", "say_if_compiling"]
 
 #: What a command compiles → its first compile [s], measured on the 2-core development machine in
-#: fresh clones: the simulator, 28.9 s for ``flexjoint simulate --duration 1`` at a quiet moment
-#: and up to 1.5× that when the machine runs slower (the compile helper on, 2026-12-25); the
+#: fresh clones: the simulator, 28.9–37.0 s for ``flexjoint simulate --duration 1`` (the compile
+#: helper on, 2026-12-25; the machine's speed varies by up to 1.5× within the hour); the
 #: flatness map, 32 s of CPU for ``flexjoint design ur5 …``. Wall time grows with the load.
 FIRST_COMPILE_S = {"simulator": 40, "flatness map": 30}
 
