@@ -398,7 +398,7 @@ def test_cholesky_on_both_sides_of_the_reassociation_threshold(n):
     products (the same body compiled without reassociation); from it on, the reassociated factor
     still meets the Cholesky backward-error bound ``|L Lᵀ − M| ≤ c n eps |L| |L|ᵀ``
     (Higham, Thm 10.3) and equals numpy's factor to ``c n eps cond(M)``."""
-    sequential = njit(error_model="numpy")(linalg._cholesky_body.py_func)
+    sequential = njit(error_model="numpy")(linalg.cholesky_sequential_into.py_func)
     rng = np.random.default_rng(n)
     X = rng.normal(size=(n, n))
     M = X @ X.T + 0.1 * n * np.eye(n)

@@ -21,7 +21,8 @@ from numba import njit
 
 from .dynamics import aba_into, crba_into, rnea_into
 
-__all__ = ["CHOLESKY_REASSOC_MIN", "RECURSIVE_ALPHA0_MIN", "cholesky_into", "cho_solve_into", "alpha0_factor_into",
+__all__ = ["CHOLESKY_REASSOC_MIN", "RECURSIVE_ALPHA0_MIN", "cholesky_into", "cholesky_sequential_into",
+           "cho_solve_into", "alpha0_factor_into",
            "alpha0_mul_into", "alpha0_inv_mul_into", "alpha0_matrix_into", "alpha0_mul_recursive",
            "alpha0_inv_mul_recursive"]
 
@@ -41,7 +42,10 @@ RECURSIVE_ALPHA0_MIN = 20
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _cholesky_body(M):
+def cholesky_sequential_into(M):
+    """:func:`cholesky_into` with its dot products summed in sequence, whatever ``n``: the factor
+    :func:`cholesky_into` computes below :data:`CHOLESKY_REASSOC_MIN` rows (inlined; the
+    closed loop calls it for those sizes, so that its period makes no call)."""
     n = M.shape[0]
     for j in range(n):
         d = M[j, j]
@@ -64,8 +68,8 @@ def _cholesky_body(M):
 
 @njit(cache=True, error_model="numpy", fastmath={"reassoc"})
 def _cholesky_reassoc(M):
-    """:func:`_cholesky_body` compiled with reassociation allowed (SIMD dot products)."""
-    return _cholesky_body(M)
+    """:func:`cholesky_sequential_into` compiled with reassociation allowed (SIMD dot products)."""
+    return cholesky_sequential_into(M)
 
 
 @njit(cache=True, error_model="numpy")
@@ -79,7 +83,7 @@ def cholesky_into(M):
     """
     if M.shape[0] >= CHOLESKY_REASSOC_MIN:
         return _cholesky_reassoc(M)
-    return _cholesky_body(M)
+    return cholesky_sequential_into(M)
 
 
 @njit(cache=True, error_model="numpy")

@@ -79,7 +79,7 @@ PH_ALL = PH_CONTROL | PH_PLANT | PH_END
 # the leaf kernels the period calls, inlined (module docstring, "Cost")
 _aba = _k.inlined(_k.aba_into)
 _crba = _k.inlined(_k.crba_into)
-_cholesky = _k.inlined(_k.cholesky_into)
+_cholesky_sequential = _k.cholesky_sequential_into  # inline="always" itself
 _cho_solve = _k.inlined(_k.cho_solve_into)
 _law_virtual_input = _k.inlined(_ctl.law_virtual_input)
 _law_state_update = _k.inlined(_ctl.law_state_update)
@@ -90,12 +90,6 @@ _alpha0_inv_mul_rec = _k.alpha0_inv_mul_recursive
 _alpha0_mul_rec = _k.alpha0_mul_recursive
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _alpha0_factor(km0, y, s, ws, L):
-    """:func:`flexjoint._kernels.alpha0_factor_into` with its CRBA and factorization inlined too
-    (the kernels' own keeps them calls, so that a call from Python compiles it alone)."""
-    _crba(km0, y, s, ws, L)
-    return _cholesky(L)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -105,33 +99,6 @@ def _alpha0_mul(L, K0, J0, x, out):
     for i in range(x.shape[0]):
         out[i] = K0[i] / J0[i] * x[i]
     _cho_solve(L, out, out)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _measure(i, x, reference, noise, tracking_bound, quantization, y, ref_now, counters,
-             error_at_stop):
-    """Step 1: copy the period's reference row into ``ref_now``, check tracking, measure ``y``.
-
-    Returns ``ST_OK`` or ``ST_TRACKING`` (then ``counters`` and ``error_at_stop`` name the
-    first joint beyond its bound). Inlined into the loop: as a call, the reference counting of
-    its arguments costs ≈ 60 ns a period."""
-    n = y.shape[0]
-    for d in range(5):
-        for j in range(n):
-            ref_now[d, j] = reference[i, d, j]
-    status = ST_OK
-    for j in range(n):
-        e = abs(ref_now[0, j] - x[j])
-        if status == ST_OK and e > tracking_bound[j]:
-            counters[C_STATUS] = ST_TRACKING
-            counters[C_JOINT] = j
-            error_at_stop[0] = e
-            status = ST_TRACKING
-        yj = x[j] + noise[i, j]
-        if quantization > 0.0:
-            yj = quantization * np.round(yj / quantization)
-        y[j] = yj
-    return status
 
 
 @njit(cache=True, error_model="numpy")
@@ -175,7 +142,7 @@ def _log_period(log, row, t, law, params, y, ref_now, x, z, ctrl, tau_cmd, tau, 
 @njit(cache=True, error_model="numpy", inline="always")
 def _state_status(x, state_bound, counters):
     """``ST_OK``, ``ST_NONFINITE`` or ``ST_BOUND`` (first offending component in ``C_JOINT``;
-    a non-finite one first). Inlined into the loop (see :func:`_measure`)."""
+    a non-finite one first). Inlined into the loop (a call would bind its arrays)."""
     status = ST_OK
     for c in range(x.shape[0]):
         if status != ST_NONFINITE and not np.isfinite(x[c]):
@@ -269,14 +236,35 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
     status = ST_OK
     for i in range(i0, i1):
         if phases & PH_BEGIN:  # 1–2: measure, tracking check, M_0(y) = L Lᵀ, Γ̂
-            status = _measure(i, x, reference, noise, tracking_bound, quantization, y, ref_now,
-                              counters, error_at_stop)
+            # step 1 (written here, not as an inlined helper: numba kept the reference counts
+            # of such a helper's eight arrays, 16 atomic operations a period): the period's
+            # reference row into ref_now, the tracking check, the measurement y
+            for d in range(5):
+                for j in range(n):
+                    ref_now[d, j] = reference[i, d, j]
+            for j in range(n):
+                e = abs(ref_now[0, j] - x[j])
+                if status == ST_OK and e > tracking_bound[j]:  # the first joint beyond its bound
+                    counters[C_STATUS] = ST_TRACKING
+                    counters[C_JOINT] = j
+                    error_at_stop[0] = e
+                    status = ST_TRACKING
+                yj = x[j] + noise[i, j]
+                if quantization > 0.0:
+                    yj = quantization * np.round(yj / quantization)
+                y[j] = yj
             if status != ST_OK:
                 break
-            if not recursive and not _alpha0_factor(nominal, y, ones, aba_ws, chol):
-                counters[C_STATUS] = ST_NOMINAL_MASS
-                status = ST_NOMINAL_MASS
-                break
+            if not recursive:  # M_0(y) = L Lᵀ: the CRBA, then the factor
+                _crba(nominal, y, ones, aba_ws, chol)
+                if n >= _k.CHOLESKY_REASSOC_MIN:  # a call (its reassociated sums): large n only
+                    factored = _k.cholesky_into(chol)
+                else:  # inlined, no call in the period (a call kept chol's reference count)
+                    factored = _cholesky_sequential(chol)
+                if not factored:
+                    counters[C_STATUS] = ST_NOMINAL_MASS
+                    status = ST_NOMINAL_MASS
+                    break
             if model.compensate:
                 _gamma_hat(nominal, y, z, ws.flat_in, ws.flat_out, ws.zero_d1, ws.zero_d2,
                            model.flat_K, model.flat_J, B, model.flat_s, gamma)
@@ -287,8 +275,18 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
             _law_virtual_input(law, params, y, ref_now, z, ctrl, v)
             if recursive:  # α_0⁻¹ v = (J_0/K_0) ∘ (M_0 v): an RNEA at zero velocity, no gravity
                 _alpha0_inv_mul_rec(nominal, y, zero_v, ones, not with_gravity, aba_ws, K0, J0, v, tmp)
-            else:
-                _k.alpha0_inv_mul_into(chol, K0, J0, v, tmp)
+            else:  # α_0⁻¹ v = (J_0/K_0) ∘ (L (Lᵀ v)): _kernels.alpha0_inv_mul_into written out
+                # (inlined as a helper, it kept its five arrays' reference counts)
+                for a in range(n):  # Lᵀ v
+                    acc = 0.0
+                    for c in range(a, n):
+                        acc += chol[c, a] * v[c]
+                    tmp[a] = acc
+                for a in range(n - 1, -1, -1):  # L (Lᵀ v), backwards in place
+                    acc = 0.0
+                    for c in range(a + 1):
+                        acc += chol[a, c] * tmp[c]
+                    tmp[a] = J0[a] / K0[a] * acc
             for j in range(n):
                 tau_cmd[j] = tmp[j] + gamma[j]
         if phases & PH_APPLY:  # 3–4: saturation, variation, u = α_0(τ − Γ̂), log

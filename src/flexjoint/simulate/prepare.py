@@ -221,7 +221,11 @@ def _tracking_bound(spec, scenario, robot, x0, steps: int, dt: float) -> np.ndar
         idx = np.round(np.linspace(0, steps - 1, min(steps, 100_001))).astype(np.int64)
         idx = idx[np.r_[True, idx[1:] != idx[:-1]]]  # sorted: np.unique without its hash pass
         q_r = np.asarray(scenario.reference(idx * dt), float).reshape(idx.size, n)
-        excursion = np.abs(q_r - q_r[0]).max(axis=0)
+        # max_k |q_r,k − q_r,0| as max(max q_r − q_r,0, q_r,0 − min q_r): the same bits (rounding
+        # is monotone and a − b = −(b − a)), on a copy with the time axis last (a reduction over
+        # the long axis of an (N, n) array took 4 ms for N = 10⁵; on the rows, 0.1 ms)
+        rows = np.ascontiguousarray(q_r.T)
+        excursion = np.maximum(rows.max(axis=1) - q_r[0], q_r[0] - rows.min(axis=1))
         e0 = np.abs(q_r[0] - x0[:n])
         return np.maximum(TRACKING_FACTOR * np.maximum(excursion, e0), TRACKING_FLOOR)
     try:
