@@ -36,13 +36,20 @@ Cost
     :func:`_run_periods` takes every array out of the structures once per call, addresses rows
     of the grid and of the RK4 table by index (or copies one small row into the workspace, e.g.
     the period's reference jets), inlines the small steps and the plant's RK4 (``inline=
-    "always"``: no binding at all), and inlines the leaf kernels too (CRBA, Cholesky, ABA, the
-    law, the GPIO: their twins of :func:`flexjoint._kernels.inlined`; elsewhere they stay calls).
+    "always"``), and inlines the leaf kernels too (CRBA, Cholesky, ABA, the law, the GPIO: their
+    twins of :func:`flexjoint._kernels.inlined`; elsewhere they stay calls). An inlined body's
+    parameters are still new variables, and numba's reference-count pruning removes their
+    increfs and decrefs for most bodies but not all: it kept them for the measurement step's
+    eight arrays, the dense α0⁻¹ product's five and the Cholesky factor (whose body held a call),
+    28 atomic operations a period that took a third of the printed plant's period (counted with
+    gdb on the running loop). Those three are written in the period itself; no ``NRT_incref``
+    or ``NRT_decref`` is left in it.
     Calling the leaf kernels took the two-link's period from ≈ 7.7 µs to ≈ 2.1 µs of CPU time
     (paper scenario, CSMC, GPIO m = 5); inlining them took the printed plant's from 2.3 µs to
     0.7 µs: the calls' reference counts (a kernel model and an ABA workspace are 24 arrays, four
-    ABAs a period) cost more than the printed plant's arithmetic. No ``fastmath``: results stay
-    bit-identical to the plain evaluation order.
+    ABAs a period) cost more than the printed plant's arithmetic; the last 28 reference counts
+    took it to 0.35–0.40 µs, of which the 13 sines and cosines are a third. No ``fastmath``:
+    results stay bit-identical to the plain evaluation order.
 
 Legend of the short names: x plant state (q, q̇, θ, θ̇) (4n,); z GPIO state (n, N); ctrl law state;
 y measured q; i period index within the chunk; g index on the RK4 half-step grid; K, J, S, d1, d2
