@@ -621,3 +621,19 @@ def test_a_nan_command_is_a_divergence_not_a_saturated_torque(printed):
         assert np.isnan(res.tau[-1]).all() and np.isfinite(res.xi[:-1]).all()
         m = mt.metrics(res)
         assert m["ok"] is False and m["iae"] is not None
+
+
+@pytest.mark.parametrize("kw", [{"log_every": 10}, {"log_every": 7, "chunk": 1234},
+                                {"log_every": 1, "chunk": 999}, {"log_every": 3, "tracking_bound": 2e-5}])
+def test_the_logged_reference_is_the_scenario_at_the_logged_times(printed, kw):
+    """``res.ref`` is kept from the chunks' grids (the rows the loop read at the logged periods),
+    not sampled again: it must be the scenario's jets at ``res.t`` bit for bit (signs of zero
+    included), for any chunking and log interval and for a run that stops inside a chunk."""
+    sc = scenarios.paper_scenario(printed, duration=1.0)
+    res = simulate(printed, ctl.CSMC.from_bandwidth(2), sc, progress=False, compute_xi=False, **kw)
+    if "tracking_bound" in kw:
+        assert res.status.startswith("tracking lost") and 0 < res.t.size < 1000
+    again = np.moveaxis(sc.sample(res.t, printed, plant=False).reference_jets, 0, 1)
+    assert res.ref.shape == again.shape == (res.t.size, 5, 2)
+    np.testing.assert_array_equal(res.ref, again)
+    np.testing.assert_array_equal(np.signbit(res.ref), np.signbit(again))

@@ -41,12 +41,13 @@ Status
     ``"tracking lost at t = … s: joint <name>, |e| = … rad (bound …)"``. The default tracking
     bound (``tracking_bound="auto"``) of joint j is ``max(10 R_j, 10 |e_j(0)|, 0.1)`` [rad, or m
     for a prismatic joint], with ``R_j = max_t |q_r,j(t) − q_r,j(0)|`` the reference's peak
-    excursion over the run (position sampled on at most 100 001 points): a loop that tracks at all
-    stays within a fraction of the motion it is asked to make, while a loop whose error is ten
-    times the whole motion no longer follows the reference, even when saturation keeps the state
-    finite. The initial-error term keeps a run that starts off the reference from being called
-    lost at once, and the 0.1 floor covers references that hold still. A float or (n,) array gives
-    the bound directly; ``None`` disables the check.
+    excursion over the run (position sampled on at most 10 001 evenly spaced periods, which
+    underestimates it by at most Δ²·max|q̈_r,j|/8 for a spacing Δ: 5·10⁻⁶ rad for the paper's 50 s
+    reference): a loop that tracks at all stays within a fraction of the motion it is asked to
+    make, while a loop whose error is ten times the whole motion no longer follows the reference,
+    even when saturation keeps the state finite. The initial-error term keeps a run that starts
+    off the reference from being called lost at once, and the 0.1 floor covers references that
+    hold still. A float or (n,) array gives the bound directly; ``None`` disables the check.
 
 Ensembles
     :func:`simulate_many` runs N :class:`Member` loops (one robot; own controller, scenario,

@@ -121,12 +121,17 @@ def _finish(run: _Run, wall: float) -> SimulationResult:
     true_jets = np.full((rows, 5, n), np.nan)
     xi = np.full((rows, n), np.nan)
     if rows:
-        smp = scenario.sample(t_log, robot, plant=False)
-        ref_log = np.ascontiguousarray(np.moveaxis(smp.reference_jets, 0, 1))
+        kept = np.concatenate(run.ref_rows) if run.ref_rows else None
+        if kept is not None and kept.shape[0] == rows:  # what the loop read, at the logged periods
+            ref_log = kept
+        else:
+            smp = scenario.sample(t_log, robot, plant=False)
+            ref_log = np.ascontiguousarray(np.moveaxis(smp.reference_jets, 0, 1))
         # rows with a non-finite state or torque (the last rows of a diverged run) keep NaN
         fin = np.all(np.isfinite(X), axis=1) & np.all(np.isfinite(log.tau[sl]), axis=1)
         if run.opts.compute_xi and fin.any():
             _warmup.wait_for("reverse")  # a first run: the helper compiling the reverse map is ahead
+            smp = scenario.sample(t_log, robot, reference=False, plant=False)  # d1's jets, d2
             d1j = np.moveaxis(smp.d1_jets, 0, 1)
             rv = _flat.reverse(robot, X[fin], log.tau[sl][fin], d1j[fin], smp.d2[fin],
                                plant=scenario.true_plant(robot), t=t_log[fin])
@@ -191,6 +196,17 @@ def _period(run: _Run) -> int:
     return int(run.state.counters[C_PERIOD])
 
 
+def _keep_logged_reference(run: _Run, grid: SignalGrid, k0: int) -> None:
+    """Keep the reference jets of the periods of the chunk from period ``k0`` that the loop
+    logged (every ``log_every``-th, up to where it got): the result's ``ref`` without sampling
+    the scenario again. The same bits as sampling it at the logged times (the same times
+    ``k dt``; the built-in signals' values do not depend on the batch they are evaluated in), and
+    for any signal what the controller was given."""
+    every = run.model.log_every
+    first = -(-k0 // every) * every
+    run.ref_rows.append(grid.reference[np.arange(first, _period(run), every) - k0])
+
+
 def _chunk_loop(runs: list[_Run], chunk: int,
                 advance: Callable[[dict[int, SignalGrid]], dict[int, int]], prefetch: bool,
                 bar) -> None:
@@ -217,6 +233,7 @@ def _chunk_loop(runs: list[_Run], chunk: int,
                         if pool is not None and any(k < runs[b].steps for b, k in after.items())
                         else None)
             for b, code in advance(grids).items():
+                _keep_logged_reference(runs[b], grids[b], starts[b])
                 if code != ST_OK:
                     runs[b].code, runs[b].status = code, _status_text(runs[b], code)
             if bar is not None:

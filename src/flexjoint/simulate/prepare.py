@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import numbers
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -30,6 +30,9 @@ __all__ = ["Member", "initial_state", "TRACKING_FLOOR", "TRACKING_FACTOR"]
 TRACKING_FLOOR = 0.1
 #: Factor of the automatic tracking bound on the reference's peak excursion.
 TRACKING_FACTOR = 10.0
+#: Periods the default bound samples the reference at (at most; evenly spaced, the first and last
+#: included).
+TRACKING_SAMPLES = 10_001
 
 
 def initial_state(robot, scenario, start: str = "rest") -> np.ndarray:
@@ -218,7 +221,9 @@ def _tracking_bound(spec, scenario, robot, x0, steps: int, dt: float) -> np.ndar
         if spec != "auto":
             raise InvalidArgument("tracking_bound", f"must be 'auto', None or a positive bound [rad] "
                                   f"(scalar or ({n},)), got {spec!r}")
-        idx = np.round(np.linspace(0, steps - 1, min(steps, 100_001))).astype(np.int64)
+        # at most TRACKING_SAMPLES periods: the bound is ten times the excursion, which the samples
+        # miss by at most spacing² max|q̈_r| / 8 (the reference between two samples)
+        idx = np.round(np.linspace(0, steps - 1, min(steps, TRACKING_SAMPLES))).astype(np.int64)
         idx = idx[np.r_[True, idx[1:] != idx[:-1]]]  # sorted: np.unique without its hash pass
         q_r = np.asarray(scenario.reference(idx * dt), float).reshape(idx.size, n)
         # max_k |q_r,k − q_r,0| as max(max q_r − q_r,0, q_r,0 − min q_r): the same bits (rounding
@@ -261,6 +266,8 @@ class _Run:
     code: int = ST_OK
     checked: int = 0  # state components the divergence check reads (0: all; a plant without a
     # state reports only q)
+    ref_rows: list = field(default_factory=list)  # the logged periods' reference jets, chunk by
+    # chunk (drivers._keep_logged_reference)
 
 
 def _seconds(name: str, value) -> float:
