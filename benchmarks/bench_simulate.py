@@ -35,6 +35,10 @@ machine moves both sides together (absolute times are reported too, with the mac
   ``simulate`` (target ≤ 1.5 s on a quiet machine) and the speed-up over a plain NumPy +
   ``pin.aba`` loop doing the same per-step work, timed over ``--python-seconds`` and
   extrapolated (target ≥ 40×; physical two-link only, the printed plant has no URDF).
+- ``whole_loop_reference``: ``simulate`` on the printed plant (the paper's scenario, 10 s, from
+  rest) against the paper's loop written inline in one compiled function
+  (``benchmarks/reference_loop.py``, its :func:`measure`): ``ratio = simulate_s / reference_s``,
+  target ≤ 2.5.
 - ``ensemble``: ``simulate_many`` of 16 paper runs (physical two-link, CSMC, ``--many-duration``
   s each) against the same 16 runs one after another with ``simulate``; target throughput ratio
   ≥ 1.7 on 2 cores.
@@ -65,10 +69,13 @@ from flexjoint._io import versions, write_json
 from flexjoint.simulate import drivers, loop, prepare, structures
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))  # the whole-loop reference, a script beside this one
+import reference_loop  # noqa: E402
 ARM_SPRING = {"stiffness": 1000.0, "motor_inertia": 1.0, "motor_damping": 1.0}
 PANDA_FINGERS = ("panda_finger_joint1", "panda_finger_joint2")
 TARGETS = {"plant_rk4_over_aba": 4.5, "control_period_over_aba": 7.0, "step_exponent": 1.2,
-           "paper_50s_s": 1.5, "paper_speedup_over_plain": 40.0, "ensemble_throughput_ratio": 1.7}
+           "paper_50s_s": 1.5, "paper_speedup_over_plain": 40.0, "ensemble_throughput_ratio": 1.7,
+           "simulate_over_whole_loop_reference": 2.5}
 
 
 def aba_reference_us(robot, batch: int = 4096, repeats: int = 5) -> float:
@@ -360,6 +367,8 @@ def main(argv=None) -> int:
                  f"({row['plain_loop']['per_step_us']:.0f} µs/step)") if "speedup_over_plain" in row else ""
         print(f"  {name:14s} {row['duration_s']:g} s simulated in {row['wall_s']:.2f} s "
               f"({row['us_per_step']:.2f} µs/step){extra}  {row['status']}", flush=True)
+    report["whole_loop_reference"] = reference_loop.measure(10.0)
+    print("  " + reference_loop.summary(report["whole_loop_reference"]), flush=True)
     report["ensemble"] = ensemble(args.many_duration)
     e = report["ensemble"]
     print(f"ensemble: 16 × {e['duration_s']:g} s paper runs: sequential {e['sequential_s']:.2f} s, "

@@ -11,10 +11,11 @@ the Cholesky factor and solve), so the two runs agree to the loop's rounding sen
 bit for bit. The scenario's signals are sampled once by ``Scenario.sample`` on the same grids
 ``simulate`` uses (the signals are the scenario's, not part of the loop's cost).
 
-Rows: ``reference_s`` and ``simulate_s`` (best of 3 wall times of the same ``--duration`` run,
-after one that loads the compiled code), ``ratio = simulate_s / reference_s`` (target ≤ 2.5), and
-the Table 2 cells of both runs (IAE and ITAE per window the run reaches, the rectangle rule on
-the log grid) with their largest relative difference.
+Rows: ``reference_s`` and ``simulate_s`` (the best of 5 wall times of the same ``--duration`` run,
+the two sides alternating, after one run of each that loads the compiled code),
+``ratio = simulate_s / reference_s`` (target ≤ 2.5), and the Table 2 cells of both runs (IAE
+and ITAE per window the run reaches, the rectangle rule on the log grid) with their largest
+relative difference.
 
 Run: ``python benchmarks/reference_loop.py [--duration 10] [--json FILE]``.
 """
@@ -35,6 +36,8 @@ from flexjoint.controllers import P_H0, P_H1, P_H2, P_H3, P_LAMBDA
 from flexjoint.simulate import initial_state, simulate
 
 LOG_EVERY = 10
+#: Timed runs of each side, alternating (the best of each is reported).
+ROUNDS = 5
 
 
 @njit(cache=True, error_model="numpy", fastmath=False)
@@ -156,44 +159,57 @@ def _cells(q, qr, t, windows):
     return out
 
 
+def measure(duration: float = 10.0) -> dict:
+    """The reference and ``simulate`` over ``duration`` [s] in this process, the best of
+    :data:`ROUNDS` interleaved runs each: the report's fields (times, ratio, Table 2 cells,
+    differences; no machine). ``benchmarks/bench_simulate.py`` calls it too."""
+    robot = flexjoint.load("paper-printed")
+    scenario = scenarios.paper_scenario(robot)
+    c = controllers.CSMC.from_bandwidth(robot.n)
+
+    def sim():
+        return simulate(robot, c, scenario, duration=duration, log_every=LOG_EVERY, compute_xi=False,
+                        progress=False, start="rest")
+
+    reference_run(robot, scenario, 0.01)  # load the compiled code
+    sim()
+    best_ref = best_sim = np.inf
+    q_ref = res = None
+    for _ in range(ROUNDS):  # interleaved: a change of the machine's speed moves both sides
+        q_ref, wall = reference_run(robot, scenario, duration)
+        best_ref = min(best_ref, wall)
+        t = time.perf_counter()
+        res = sim()
+        best_sim = min(best_sim, time.perf_counter() - t)
+    windows = [w for w in paper.WINDOWS if w[0] < duration]
+    windows = [(w[0], min(w[1], duration)) for w in windows]
+    qr = res.ref[:, 0]
+    ours = _cells(res.q, qr, res.t, windows)
+    inline = _cells(q_ref[: res.t.size], qr, res.t, windows)
+    rel = max(abs(a - b) / abs(b) for w in ours for m in ("iae", "itae") for a, b in zip(inline[w][m], ours[w][m]))
+    return {"duration_s": duration, "reference_s": best_ref, "simulate_s": best_sim,
+            "ratio": best_sim / best_ref, "cells_simulate": ours, "cells_reference": inline,
+            "max_rel_cell_difference": rel,
+            "max_abs_q_difference": float(np.abs(q_ref[: res.t.size] - res.q).max())}
+
+
+def summary(out: dict) -> str:
+    """One line of :func:`measure`'s result."""
+    return (f"printed plant, paper scenario {out['duration_s']:g} s: whole-loop reference "
+            f"{out['reference_s']:.3f} s, simulate {out['simulate_s']:.3f} s, ratio {out['ratio']:.2f}; "
+            f"Table 2 cells agree to {out['max_rel_cell_difference']:.2g} (relative), max |Δq| "
+            f"{out['max_abs_q_difference']:.2g} rad")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--duration", type=float, default=10.0)
     ap.add_argument("--json", type=Path, default=Path(__file__).with_name("results") / "reference_loop.json")
     args = ap.parse_args(argv)
-    robot = flexjoint.load("paper-printed")
-    scenario = scenarios.paper_scenario(robot)
-    c = controllers.CSMC.from_bandwidth(robot.n)
-    reference_run(robot, scenario, 0.01)  # load the compiled code
-    best_ref, q_ref = np.inf, None
-    for _ in range(3):
-        q_ref, wall = reference_run(robot, scenario, args.duration)
-        best_ref = min(best_ref, wall)
-
-    def sim():
-        return simulate(robot, c, scenario, duration=args.duration, log_every=LOG_EVERY, compute_xi=False,
-                        progress=False, start="rest")
-
-    sim()
-    best_sim, res = np.inf, None
-    for _ in range(3):
-        t = time.perf_counter()
-        res = sim()
-        best_sim = min(best_sim, time.perf_counter() - t)
-    windows = [w for w in paper.WINDOWS if w[0] < args.duration]
-    windows = [(w[0], min(w[1], args.duration)) for w in windows]
-    qr = res.ref[:, 0]
-    ours = _cells(res.q, qr, res.t, windows)
-    inline = _cells(q_ref[: res.t.size], qr, res.t, windows)
-    rel = max(abs(a - b) / abs(b) for w in ours for m in ("iae", "itae") for a, b in zip(inline[w][m], ours[w][m]))
-    out = {"duration_s": args.duration, "reference_s": best_ref, "simulate_s": best_sim,
-           "ratio": best_sim / best_ref, "cells_simulate": ours, "cells_reference": inline,
-           "max_rel_cell_difference": rel, "max_abs_q_difference": float(np.abs(q_ref[: res.t.size] - res.q).max()),
-           "machine": _io.machine(), "load_average": list(os.getloadavg()), "versions": _io.versions(),
-           "command": f"python benchmarks/reference_loop.py --duration {args.duration:g}"}
-    print(f"printed plant, paper scenario {args.duration:g} s: whole-loop reference {best_ref:.3f} s, simulate "
-          f"{best_sim:.3f} s, ratio {best_sim / best_ref:.2f}; Table 2 cells agree to {rel:.2g} (relative), "
-          f"max |Δq| {out['max_abs_q_difference']:.2g} rad")
+    out = measure(args.duration)
+    out.update({"machine": _io.machine(), "load_average": list(os.getloadavg()), "versions": _io.versions(),
+                "command": f"python benchmarks/reference_loop.py --duration {args.duration:g}"})
+    print(summary(out))
     _io.write_json(args.json, out)
     print(f"wrote {args.json}")
     return 0
