@@ -32,7 +32,7 @@ from .jets import id_jets
 from .linalg import (CHOLESKY_REASSOC_MIN, RECURSIVE_ALPHA0_MIN, alpha0_factor_into,
                      alpha0_inv_mul_into, alpha0_inv_mul_recursive, alpha0_matrix_into,
                      alpha0_mul_into, alpha0_mul_recursive, cho_solve_into, cholesky_into,
-                     cholesky_sequential_into)
+                     cholesky_reassociated_into, cholesky_sequential_into)
 from .model import (CHAIN, CLOSED_FORM_CODES, PHYSICAL, PRINTED, PRISMATIC, REVOLUTE, KernelModel,
                     closed_form_model, flatten, pack_pinocchio, unflatten)
 from .runtime import inlined, interruptible, plain, typed_list
@@ -41,7 +41,7 @@ __all__ = ["CHAIN", "PRINTED", "PHYSICAL", "REVOLUTE", "PRISMATIC", "CLOSED_FORM
            "KernelModel", "pack_pinocchio", "closed_form_model", "flatten", "unflatten",
            "aba_workspace", "aba", "aba_into", "crba", "crba_into", "rnea", "rnea_into", "id_jets",
            "closed_form_terms", "CHOLESKY_REASSOC_MIN", "RECURSIVE_ALPHA0_MIN", "cholesky_into",
-           "cholesky_sequential_into",
+           "cholesky_sequential_into", "cholesky_reassociated_into",
            "cho_solve_into", "alpha0_factor_into", "alpha0_mul_into", "alpha0_inv_mul_into",
            "alpha0_matrix_into", "alpha0_mul_recursive", "alpha0_inv_mul_recursive", "inlined", "interruptible", "plain",
            "typed_list"]

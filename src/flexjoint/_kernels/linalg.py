@@ -22,7 +22,7 @@ from numba import njit
 from .dynamics import aba_into, crba_into, rnea_into
 
 __all__ = ["CHOLESKY_REASSOC_MIN", "RECURSIVE_ALPHA0_MIN", "cholesky_into", "cholesky_sequential_into",
-           "cho_solve_into", "alpha0_factor_into",
+           "cholesky_reassociated_into", "cho_solve_into", "alpha0_factor_into",
            "alpha0_mul_into", "alpha0_inv_mul_into", "alpha0_matrix_into", "alpha0_mul_recursive",
            "alpha0_inv_mul_recursive"]
 
@@ -67,8 +67,9 @@ def cholesky_sequential_into(M):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"reassoc"})
-def _cholesky_reassoc(M):
-    """:func:`cholesky_sequential_into` compiled with reassociation allowed (SIMD dot products)."""
+def cholesky_reassociated_into(M):
+    """:func:`cholesky_sequential_into` compiled with reassociation allowed (SIMD dot products):
+    the factor :func:`cholesky_into` computes from :data:`CHOLESKY_REASSOC_MIN` rows on."""
     return cholesky_sequential_into(M)
 
 
@@ -82,7 +83,7 @@ def cholesky_into(M):
     products are summed in a vectorized order (the same factor to rounding).
     """
     if M.shape[0] >= CHOLESKY_REASSOC_MIN:
-        return _cholesky_reassoc(M)
+        return cholesky_reassociated_into(M)
     return cholesky_sequential_into(M)
 
 

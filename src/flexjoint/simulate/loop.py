@@ -265,7 +265,7 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
             if not recursive:  # M_0(y) = L Lᵀ: the CRBA, then the factor
                 _crba(nominal, y, ones, aba_ws, chol)
                 if n >= _k.CHOLESKY_REASSOC_MIN:  # a call (its reassociated sums): large n only
-                    factored = _k.cholesky_into(chol)
+                    factored = _k.cholesky_reassociated_into(chol)
                 else:  # inlined, no call in the period (a call kept chol's reference count)
                     factored = _cholesky_sequential(chol)
                 if not factored:
