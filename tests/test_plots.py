@@ -85,3 +85,41 @@ def test_save_figure_failure_leaves_nothing(tmp_path, monkeypatch):
     with pytest.raises(RuntimeError):
         plots.save_figure(fig, tmp_path / "x.png")
     assert os.listdir(tmp_path) == []
+
+
+def _curve_figure(k: int) -> Figure:
+    """A small figure that differs with ``k`` and records which process drew it."""
+    fig = Figure(figsize=(2, 2))
+    ax = fig.add_subplot()
+    ax.plot(np.sin(np.linspace(0.0, 1.0 + k, 50)))
+    with open(os.environ["FLEXJOINT_TEST_PIDS"], "a") as fh:
+        fh.write(f"{os.getpid()}\n")
+    return fig
+
+
+def _failing_figure() -> Figure:
+    raise ValueError("this figure cannot be drawn")
+
+
+def test_report_figures_drawn_on_forked_processes_are_the_same_bytes(tmp_path, monkeypatch):
+    """``report.pngs`` draws on two forked processes where it can: the PNGs are byte for byte
+    the ones drawn here, in order, and they were drawn in other processes; a draw that fails
+    raises its own error (no silent fallback)."""
+    from functools import partial
+
+    from flexjoint import report
+
+    if not report._forkable():
+        pytest.skip("no fork or fewer than two usable cores: pngs draws here")
+    pids = tmp_path / "pids"
+    monkeypatch.setenv("FLEXJOINT_TEST_PIDS", str(pids))
+    draws = [partial(_curve_figure, k) for k in range(4)]
+    forked = report.pngs(draws)
+    drew = set(pids.read_text().split())
+    assert drew and str(os.getpid()) not in drew
+    with pytest.raises(ValueError, match="cannot be drawn"):
+        report.pngs([draws[0], _failing_figure])
+    monkeypatch.setattr(report, "_forkable", lambda: False)
+    here = report.pngs(draws)
+    assert [p[:8] for p in here] == [PNG_MAGIC] * 4 and len(set(here)) == 4
+    assert forked == here

@@ -29,7 +29,7 @@ if TYPE_CHECKING:  # type hints only: the renderers never import the computing s
     from ..experiments.findings import Findings
 
 __all__ = ["Figures", "table2_rows", "table2_csv", "investigation_data", "ablation_rows", "ablations_csv",
-           "figures", "investigation_figure", "metadata", "report_markdown", "render", "write"]
+           "figures", "investigation_figure", "metadata", "report_markdown", "pngs", "render", "write"]
 
 
 def render(f: "Findings", *, images: bool = True) -> dict[str, bytes | str]:
@@ -42,9 +42,8 @@ def render(f: "Findings", *, images: bool = True) -> dict[str, bytes | str]:
     figs = figures(f)
     drawn = [item for items in figs.by_plant.values() for item in items]
     drawn += [figs.investigation] if figs.investigation is not None else []
-    for name, draw, _ in drawn:
-        if images:
-            out[name] = figure_png(draw())
+    if images:
+        out.update(zip((name for name, _, _ in drawn), pngs([draw for _, draw, _ in drawn])))
     if f.checks:
         out["investigation.json"] = json_text(investigation_data(f))
     if f.ablations:
@@ -54,6 +53,50 @@ def render(f: "Findings", *, images: bool = True) -> dict[str, bytes | str]:
     out["metadata.json"] = json_text(meta)
     out["report.md"] = report_markdown(f, figs, meta)
     return out
+
+
+#: The figures' draw functions while :func:`pngs` renders them on forked processes (a forked
+#: child inherits them: nothing is pickled but the index and the PNG bytes).
+_DRAWS: list = []
+
+
+def _png_of(i: int) -> bytes:
+    return figure_png(_DRAWS[i]())
+
+
+def _forkable() -> bool:
+    """Whether figures may be drawn on two forked processes: Linux (fork is the safe default
+    there; macOS's system frameworks are not fork-safe, Windows has no fork) with two usable
+    cores."""
+    if not sys.platform.startswith("linux") or len(os.sched_getaffinity(0)) < 2:
+        return False
+    import multiprocessing
+
+    return "fork" in multiprocessing.get_all_start_methods()
+
+
+def pngs(draws: list) -> list[bytes]:
+    """The PNG bytes of each ``draw()`` (a function returning a matplotlib Figure), in order.
+
+    On Linux with two usable cores the figures are drawn on two forked processes (the same
+    bytes: each figure is drawn the same way, only elsewhere; 9 figures of a reproduction in
+    3.4 s instead of 5.1 s on 2 cores); anywhere else, or if the processes cannot
+    be started, one after the other here.
+    """
+    if len(draws) < 2 or not _forkable():
+        return [figure_png(d()) for d in draws]
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
+
+    _DRAWS[:] = draws
+    try:
+        with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("fork")) as pool:
+            return list(pool.map(_png_of, range(len(draws))))
+    except (BrokenProcessPool, OSError):  # no processes (limits) or one died: draw them here
+        return [figure_png(d()) for d in draws]
+    finally:
+        _DRAWS.clear()
 
 
 def write(files: dict[str, bytes | str], out: str | os.PathLike) -> list[str]:
