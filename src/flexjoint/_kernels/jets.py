@@ -144,6 +144,12 @@ def _chain_forces_to_root(km, qj, Rs, ps, F, w, out):
 # closed forms with derivative-jet arithmetic (the jets of closed_forms.closed_form_terms' ID)
 
 
+# _closed_id_jets keeps its jets in one scratch array and inlines the closed forms' terms and
+# _jsincos: as calls and separate arrays they cost about 570 atomic reference counts and 34
+# allocations per sample of the reverse map, more than its arithmetic. _jmul stays a call: inlined
+# at its ten call sites it added 3 s to the reverse map's first compile (30.6 s against 27.6 s).
+
+
 @njit(cache=True, error_model="numpy")
 def _jmul(a, b, out):
     K = out.shape[0] - 1
@@ -154,7 +160,7 @@ def _jmul(a, b, out):
         out[k] = acc
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _jsincos(x, s, c):
     K = s.shape[0] - 1
     s[0] = np.sin(x[0])
@@ -169,7 +175,8 @@ def _jsincos(x, s, c):
         s[k] = a
         c[k] = b
 
-@njit(cache=True, error_model="numpy")
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _printed_terms(l1, l2, g, gc, q1, q2, v1, v2, a1, a2, A1, A2, B1, B2, t1, t2, s, c):
     """Jets of the printed plant's ID per unit mass: ``ID_1 = m1 A1 + m2 B1``,
     ``ID_2 = m1 A2 + m2 B2`` with
@@ -177,7 +184,9 @@ def _printed_terms(l1, l2, g, gc, q1, q2, v1, v2, a1, a2, A1, A2, B1, B2, t1, t2
     B2 = l2² a2 − l1 l2 S21 v1² − l2 g sin q2 (G1 = −(m1+m2) l1² as printed: a constant with
     no g, present with gravity, ``gc = 1``)."""
     L = A1.shape[0]
-    _jsincos(q1 - q2, s, c)  # c = cos(q1−q2), −s = sin(q2−q1)
+    for k in range(L):
+        t1[k] = q1[k] - q2[k]
+    _jsincos(t1, s, c)  # c = cos(q1−q2), −s = sin(q2−q1)
     _jmul(c, a2, t1)
     _jmul(c, a1, t2)
     for k in range(L):
@@ -196,20 +205,19 @@ def _printed_terms(l1, l2, g, gc, q1, q2, v1, v2, a1, a2, A1, A2, B1, B2, t1, t2
         B2[k] = l2 * l2 * a2[k] + l1 * l2 * t2[k] - l2 * g * s[k]
 
 
-@njit(cache=True, error_model="numpy")
-def _physical_terms(l1, l2, g, q1, q2, v1, v2, a1, a2, A1, A2, B1, B2, t1, t2, s, c):
+@njit(cache=True, error_model="numpy", inline="always")
+def _physical_terms(l1, l2, g, q1, q2, v1, v2, a1, a2, A1, A2, B1, B2, t1, t2, s, c, s12, c12, s2,
+                    c2, w):
     """Jets of the physical two-link's ID per unit mass (angles from the horizontal, relative;
-    see :func:`_printed_terms` for the split; A2 stays zero)."""
+    see :func:`_printed_terms` for the split; A2 stays zero); ``s12 … w`` scratch (L,)."""
     L = A1.shape[0]
     _jsincos(q1, s, c)
     for k in range(L):
         A1[k] = l1 * l1 * a1[k] + g * l1 * c[k]
         B1[k] = g * l1 * c[k]
-    c12 = np.zeros(L)
-    s12 = np.zeros(L)
-    _jsincos(q1 + q2, s12, c12)
-    s2 = np.zeros(L)
-    c2 = np.zeros(L)
+    for k in range(L):
+        w[k] = q1[k] + q2[k]
+    _jsincos(w, s12, c12)
     _jsincos(q2, s2, c2)
     for k in range(L):
         B1[k] += (l1 * l1 + l2 * l2) * a1[k] + l2 * l2 * a2[k] + g * l2 * c12[k]
@@ -219,7 +227,6 @@ def _physical_terms(l1, l2, g, q1, q2, v1, v2, a1, a2, A1, A2, B1, B2, t1, t2, s
     for k in range(L):
         B1[k] += l1 * l2 * (2.0 * t1[k] + t2[k])
         B2[k] += l1 * l2 * t1[k]
-    w = np.zeros(L)
     for k in range(L):
         w[k] = 2.0 * v1[k] + v2[k]
     _jmul(w, v2, t1)  # 2 v1 v2 + v2²
@@ -242,26 +249,24 @@ def _closed_id_jets(km, qj, sj, grav, out):
         g = 0.0
         gc = 0.0
     L = K + 1
-    q1 = qj[:L, 0].copy()
-    q2 = qj[:L, 1].copy()
-    v1 = qj[1 : L + 1, 0].copy()
-    v2 = qj[1 : L + 1, 1].copy()
-    a1 = qj[2 : L + 2, 0].copy()
-    a2 = qj[2 : L + 2, 1].copy()
-    A1 = np.zeros(L)
-    A2 = np.zeros(L)
-    B1 = np.zeros(L)
-    B2 = np.zeros(L)
-    t1 = np.zeros(L)
-    t2 = np.zeros(L)
-    s = np.zeros(L)
-    c = np.zeros(L)
+    W = np.zeros((21, L))  # every jet below is a row of this one scratch array
+    q1, q2, v1, v2, a1, a2 = W[0], W[1], W[2], W[3], W[4], W[5]
+    A1, A2, B1, B2, t1, t2, s, c = W[6], W[7], W[8], W[9], W[10], W[11], W[12], W[13]
+    s1j, s2j = W[14], W[15]
+    for k in range(L):
+        q1[k] = qj[k, 0]
+        q2[k] = qj[k, 1]
+        v1[k] = qj[k + 1, 0]
+        v2[k] = qj[k + 1, 1]
+        a1[k] = qj[k + 2, 0]
+        a2[k] = qj[k + 2, 1]
+        s1j[k] = sj[k, 0]
+        s2j[k] = sj[k, 1]
     if km.kind == PRINTED:
         _printed_terms(l1, l2, g, gc, q1, q2, v1, v2, a1, a2, A1, A2, B1, B2, t1, t2, s, c)
     else:
-        _physical_terms(l1, l2, g, q1, q2, v1, v2, a1, a2, A1, A2, B1, B2, t1, t2, s, c)
-    s1j = sj[:L, 0].copy()
-    s2j = sj[:L, 1].copy()
+        _physical_terms(l1, l2, g, q1, q2, v1, v2, a1, a2, A1, A2, B1, B2, t1, t2, s, c, W[16],
+                        W[17], W[18], W[19], W[20])
     _jmul(s1j, A1, t1)
     _jmul(s2j, B1, t2)
     for k in range(L):
