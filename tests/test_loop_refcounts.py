@@ -29,10 +29,12 @@ import sys
 import flexjoint
 from flexjoint import controllers, scenarios
 from flexjoint.simulate import loop, simulate
-robot = flexjoint.load(sys.argv[1])
+robot, body = flexjoint.load(sys.argv[1]), sys.argv[2]
 sc = scenarios.paper_scenario(robot, duration=0.01)
-simulate(robot, controllers.CSMC.from_bandwidth(robot.n), sc, progress=False, compute_xi=False)
-sys.stdout.write(next(iter(loop._run_periods_plain.inspect_llvm().values())))
+law = controllers.CSMC.from_bandwidth(robot.n, compensation="model" if body == "full" else None)
+simulate(robot, law, sc, progress=False, compute_xi=False)
+fn = loop._run_periods if body == "full" else loop._run_periods_plain
+sys.stdout.write(next(iter(fn.inspect_llvm().values())))
 """
 
 
@@ -118,16 +120,18 @@ exit:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("robot", ["paper-printed", "two-link"])
-def test_the_control_period_counts_no_references(tmp_path, robot):
-    """No reference-count call in the period loop of the plain body, compiled afresh (a copy of
-    the package, an empty numba cache). The printed plant runs the closed-form branch, the
-    two-link (from its URDF) the chain's passes; they are one compiled body, run both anyway."""
+@pytest.mark.parametrize("robot, body", [("paper-printed", "plain"), ("two-link", "plain"),
+                                         ("paper-printed", "full")])
+def test_the_control_period_counts_no_references(tmp_path, robot, body):
+    """No reference-count call in the period loop, compiled afresh (a copy of the package, an
+    empty numba cache): the plain body most runs take (the printed plant's closed-form branch
+    and the two-link's chain passes, from its URDF: one compiled body, run both anyway) and the
+    full body of model compensation and long chains (its calls take the loop's own arrays)."""
     pkg = tmp_path / "src" / "flexjoint"
     shutil.copytree(SRC, pkg, ignore=shutil.ignore_patterns("__pycache__"))
     env = dict(os.environ, PYTHONPATH=str(pkg.parent), NUMBA_CACHE_DIR=str(tmp_path / "cache"),
                FLEXJOINT_NO_WARMUP="1")
-    out = subprocess.run([sys.executable, "-c", _PROGRAM, robot], env=env, capture_output=True,
+    out = subprocess.run([sys.executable, "-c", _PROGRAM, robot, body], env=env, capture_output=True,
                          text=True, timeout=900, cwd=tmp_path)
     assert out.returncode == 0, out.stderr[-2000:]
     cyclic, calls = loop_refcounts(out.stdout)

@@ -233,13 +233,15 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
     spring, link_torque, qdd, ref_now = ws.spring, ws.link_torque, ws.qdd, ws.ref_now
     y, chol, ones, v, tau_cmd, tau, u = ws.y, ws.chol, ws.ones, ws.v, ws.tau_cmd, ws.tau, ws.u
     gamma, tmp, z_next = ws.gamma, ws.tmp, ws.z_next
+    flat_in, flat_out, zero_d1, zero_d2 = ws.flat_in, ws.flat_out, ws.zero_d1, ws.zero_d2
+    flat_K, flat_J, flat_s = model.flat_K, model.flat_J, model.flat_s
     log_variation = log.variation
     n, nz = y.shape[0], z.shape[1]
     h = dt / substeps  # RK4 step
     with_gravity = _k.plain(True)
     # the O(n) α_0 products (long chains) are two calls (_kernels.linalg), not code written in
     # this loop body: the body the dense path runs stays as small as it was
-    recursive, zero_v = model.recursive_alpha0, ws.zero_d2  # zero_d2: zeros nothing writes
+    recursive, zero_v = model.recursive_alpha0, zero_d2  # zero_d2: zeros nothing writes
     status = ST_OK
     for i in range(i0, i1):
         if phases & PH_BEGIN:  # 1–2: measure, tracking check, M_0(y) = L Lᵀ, Γ̂
@@ -273,8 +275,8 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
                     status = ST_NOMINAL_MASS
                     break
             if model.compensate:
-                _gamma_hat(nominal, y, z, ws.flat_in, ws.flat_out, ws.zero_d1, ws.zero_d2,
-                           model.flat_K, model.flat_J, B, model.flat_s, gamma)
+                _gamma_hat(nominal, y, z, flat_in, flat_out, zero_d1, zero_d2, flat_K, flat_J, B,
+                           flat_s, gamma)
             else:
                 for j in range(n):
                     gamma[j] = 0.0
