@@ -67,7 +67,9 @@ def _png_of(i: int) -> bytes:
 def _forkable() -> bool:
     """Whether figures may be drawn on two forked processes: Linux (fork is the safe default
     there; macOS's system frameworks are not fork-safe, Windows has no fork) with two usable
-    cores."""
+    cores. The children only draw (matplotlib and NumPy): the OpenMP runtime the parent may have
+    started (Pinocchio), which a forked child must not use, stays unused there; the run pools
+    spawn their workers for that reason (:mod:`flexjoint.experiments.executors`)."""
     if not sys.platform.startswith("linux") or len(os.sched_getaffinity(0)) < 2:
         return False
     import multiprocessing
