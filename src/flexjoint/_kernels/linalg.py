@@ -129,9 +129,9 @@ def alpha0_factor_into(km0, y, s, ws, L):
     Notes
     -----
     This and the two products are inlined into their caller: as calls they would bind their
-    arrays once more (reference counts). The loop's period goes one step further and inlines the
-    CRBA and the factorization too (:mod:`flexjoint.simulate.loop`, ``_alpha0_factor``); here
-    they stay calls, so a caller from Python compiles only this.
+    arrays once more (reference counts). The loop's period writes the same steps itself, with
+    the CRBA and the sequential factor inlined (:mod:`flexjoint.simulate.loop`); here they stay
+    calls, so a caller from Python compiles only this.
     """
     crba_into(km0, y, s, ws, L)
     return cholesky_into(L)

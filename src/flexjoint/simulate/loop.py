@@ -97,8 +97,6 @@ _alpha0_inv_mul_rec = _k.alpha0_inv_mul_recursive
 _alpha0_mul_rec = _k.alpha0_mul_recursive
 
 
-
-
 @njit(cache=True, error_model="numpy", inline="always")
 def _alpha0_mul(L, K0, J0, x, out):
     """:func:`flexjoint._kernels.alpha0_mul_into` with its Cholesky solve inlined (the same
