@@ -13,6 +13,13 @@ from ._robot_args import positive_int
 from .._io import OutputLock, check_output_dir
 from ..errors import EXIT_OK, EXIT_RUN_FAILED
 
+#: Processes the runs take without ``--jobs``/``--scheduler``/``--dask-local``: this one. The
+#: paper's 14 runs take about 10 s once compiled; a spawned worker costs about 3.5 s to import
+#: and load the compiled code (more on a first run, beside the compile), so on 2 cores two
+#: workers lost time (2026-12-25, fresh copies back to back: 54.5 and 55.2 s against 47.7 and
+#: 46.9 s in this process; compiled: 13.5-13.9 s against 12.9-15.8 s).
+DEFAULT_JOBS = 1
+
 
 def _positive(text: str) -> float:
     try:
@@ -59,7 +66,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help="log every K-th control period (default 10: 1 ms samples)")
     ex = p.add_mutually_exclusive_group()
     ex.add_argument("--jobs", "--workers", dest="jobs", type=positive_int, default=None, metavar="N",
-                    help="runs in a local pool of N processes (default min(2, CPUs)); results do not depend on it")
+                    help=f"runs in a local pool of N processes (default {DEFAULT_JOBS}: in this process, "
+                         "see the documentation); results do not depend on it")
     ex.add_argument("--scheduler", default=None, metavar="ADDR", help="run on a Dask cluster: tcp://HOST:PORT")
     ex.add_argument("--dask-local", type=positive_int, default=None, metavar="N",
                     help="run on a Dask LocalCluster of N worker processes on 127.0.0.1")
@@ -118,7 +126,8 @@ def _run(args: argparse.Namespace, plants: tuple[str, ...]) -> int:
                   + ("" if row["status"] == "ok" else f"  ({row['status']} {row.get('error', '')})"),
                   file=sys.stderr, flush=True)
     say_if_compiling(starts=[c.start for c in rp.plan()])
-    with make_executor(args.jobs, args.scheduler, args.dask_local) as ex:
+    jobs = DEFAULT_JOBS if (args.jobs, args.scheduler, args.dask_local) == (None, None, None) else args.jobs
+    with make_executor(jobs, args.scheduler, args.dask_local) as ex:
         rep = compute(rp, ex, progress=False, on_row=echo, command=command)
     found = findings(rep)
     files = report.render(found)
