@@ -637,3 +637,32 @@ def test_the_logged_reference_is_the_scenario_at_the_logged_times(printed, kw):
     assert res.ref.shape == again.shape == (res.t.size, 5, 2)
     np.testing.assert_array_equal(res.ref, again)
     np.testing.assert_array_equal(np.signbit(res.ref), np.signbit(again))
+
+
+@pytest.mark.parametrize("name", ["paper-printed", "two-link"])
+def test_the_periods_written_out_steps_are_the_kernels(name):
+    """The period writes its measurement, its factor and its dense α0⁻¹ product out (inlined
+    helpers kept reference counts): one period of ``PH_BEGIN | PH_COMMAND`` must leave the
+    Cholesky factor of M0(y) that ``_kernels.alpha0_factor_into`` computes and the command
+    ``_kernels.alpha0_inv_mul_into`` gives for the law's v, bit for bit."""
+    from flexjoint import _kernels as K
+    from flexjoint.simulate import drivers, loop, prepare
+
+    robot = flexjoint.load(name)
+    sc = scenarios.paper_scenario(robot, duration=0.1)
+    opts = prepare._options(1, 1, 0.0, 0.0, 1e6, "auto", "stop", 1000, False, False)
+    run = prepare._prepare(robot, ctl.CSMC.from_bandwidth(2), sc, None, None, None, None, "rest", 0,
+                           opts)
+    grid = drivers._grid(run, 1000)
+    body = loop.body_for(run.model)
+    status = body(run.model, run.state, run.log, grid, run.ws, np.int64(0), np.int64(1),
+                  np.int64(loop.PH_BEGIN | loop.PH_COMMAND))
+    assert status == 0
+    ws, m = run.ws, run.model
+    np.testing.assert_array_equal(ws.y, run.state.x[:2] + grid.noise[0])
+    L = np.empty_like(ws.chol)
+    assert K.alpha0_factor_into(m.nominal, ws.y.copy(), ws.ones.copy(), K.aba_workspace(2), L)
+    np.testing.assert_array_equal(ws.chol, L)
+    cmd = np.empty(2)
+    K.alpha0_inv_mul_into(L, m.K0, m.J0, ws.v.copy(), cmd)
+    np.testing.assert_array_equal(ws.tau_cmd, cmd)

@@ -23,9 +23,10 @@ One loop
     first compile does without those calls' kernels. :func:`body_for` picks the one a run takes;
     compiled callers (ensembles, the period-at-a-time stepping) call the full body.
 
-    α0 comes from the kernels' routines on the period's Cholesky factor
-    (:mod:`flexjoint._kernels.linalg`): ``α_0⁻¹ v = diag(J_0/K_0) L (Lᵀ v)`` needs no solve and
-    ``u = α_0(τ − Γ̂)`` one.
+    α0 comes from the period's Cholesky factor, with the arithmetic of the kernels' routines
+    (:mod:`flexjoint._kernels.linalg`; the factor and ``α_0⁻¹ v = diag(J_0/K_0) L (Lᵀ v)`` are
+    written out in the period, see "Cost", and a test holds them to those routines bit for bit):
+    ``α_0⁻¹ v`` needs no solve and ``u = α_0(τ − Γ̂)`` one.
 
 Cost
     The period costs its arithmetic (CRBA, Cholesky, the law, the GPIO, four ABAs) and nothing
