@@ -76,6 +76,61 @@ def test_closure_follows_relative_and_absolute_imports():
     assert "__init__.py" not in names and "loading.py" not in names
 
 
+def _parsed_imports(path):
+    """The package modules ``path`` imports, by a parse (the scan's second opinion)."""
+    import ast
+
+    here = _numba_cache._module_name(path)
+    package = here if path.name == "__init__.py" else here.rpartition(".")[0]
+    names = set()
+    for node in ast.walk(ast.parse(path.read_bytes())):
+        if isinstance(node, ast.Import):
+            names |= {a.name[len("flexjoint") + 1:] for a in node.names
+                      if a.name == "flexjoint" or a.name.startswith("flexjoint.")}
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                parts = package.split(".") if package else []
+                parts = parts[:len(parts) - (node.level - 1)] if node.level > 1 else parts
+                mod = ".".join(p for p in (*parts, node.module or "") if p)
+            elif node.module and (node.module == "flexjoint" or node.module.startswith("flexjoint.")):
+                mod = node.module[len("flexjoint") + 1:]
+            else:
+                continue
+            for a in node.names:
+                sub = ".".join(p for p in (mod, a.name) if p)
+                names.add(sub if _numba_cache._module_file(sub) is not None else mod)
+    return {f for f in map(_numba_cache._module_file, names) if f is not None} - {path}
+
+
+def test_the_import_scan_finds_every_import_a_parse_finds():
+    files = sorted(_numba_cache.PACKAGE_DIR.rglob("*.py"))
+    assert len(files) > 50
+    for f in files:
+        scanned = set(_numba_cache._imports(f, f.stat().st_mtime_ns, f.stat().st_size))
+        parsed = _parsed_imports(f)
+        assert parsed <= scanned, (f.name, sorted(p.name for p in parsed - scanned))
+    # and the scan reads what it should from lines a parse would read the same way
+    sample = SRC / "simulate" / "loop.py"
+    assert {p.name for p in _numba_cache._imports(sample, 0, 0)} >= {"controllers.py", "flatness.py",
+                                                                       "observers.py", "structures.py"}
+
+
+def test_the_import_scan_reads_continued_and_parenthesized_imports(tmp_path, monkeypatch):
+    pkg = tmp_path / "flexjoint"
+    (pkg / "sub").mkdir(parents=True)
+    for name in ("__init__.py", "a.py", "b.py", "c.py", "d.py", "sub/__init__.py", "sub/e.py"):
+        (pkg / name).write_text("")
+    (pkg / "sub" / "m.py").write_text(
+        "import numpy\n"
+        "from .. import (a,\n    b as bb)\n"
+        "def f():\n    from flexjoint.c import \\\n        thing\n"
+        "    import flexjoint.d as dd, os\n"
+        "from . import e  # a submodule\n")
+    monkeypatch.setattr(_numba_cache, "PACKAGE_DIR", pkg)
+    got = _numba_cache._imports(pkg / "sub" / "m.py", 1, 1)
+    assert sorted(str(p.relative_to(pkg)) for p in got) == ["a.py", "b.py", "c.py", "d.py", "sub/e.py"]
+
+
 def test_stamp_changes_with_any_file_of_the_closure(tmp_path):
     pkg = _copy_package(tmp_path)
     code = ("import flexjoint; print(flexjoint.__file__); from flexjoint import _numba_cache as c; "

@@ -21,10 +21,10 @@ compiles (``flexjoint: compiling the simulator (first run only, …)``).
 
 from __future__ import annotations
 
-import ast
 import functools
 import hashlib
 import os
+import re
 from pathlib import Path
 
 __all__ = ["PACKAGE_DIR", "dependency_closure", "source_stamp", "install", "cached_versions"]
@@ -53,32 +53,50 @@ def _module_name(path: Path) -> str:
     return ".".join(parts)
 
 
+#: An import statement at the start of a line (any indentation): ``from <dots><module> import
+#: <names or (names)>`` or ``import <modules>``.
+_IMPORT = re.compile(rb"^[ \t]*(?:from[ \t]+(\.*)[ \t]*([\w.]*)[ \t]+import[ \t]+(\([^)]*\)|[^\n#;]*)"
+                     rb"|import[ \t]+([^\n#;]*))", re.M)
+
+
 @functools.lru_cache(maxsize=None)
 def _imports(path: Path, mtime_ns: int, size: int) -> tuple[Path, ...]:
     """The flexjoint module files ``path`` imports, at any depth of the file (a package's
     ``__init__`` only where it is imported from by name: compiled code reads its own module's
-    globals and the modules it names, nothing else)."""
-    tree = ast.parse(path.read_bytes(), filename=str(path))
+    globals and the modules it names, nothing else).
+
+    A scan of the source's lines, not a parse: ``ast.parse`` of the package's files took 0.5–1 s
+    of every process's start (numba stamps each cached function's file when it is decorated). A
+    line that only looks like an import (inside a docstring) adds a file: the stamp then covers
+    more than it must, which costs a recompile, never a stale result. An import that does not
+    start its line (``x = 1; import y``, ``if c: import y``) is not seen: the package writes
+    none, and ``tests/test_numba_cache.py`` holds the scan to a parse of every package file.
+    """
+    src = path.read_bytes().replace(b"\\\n", b" ")  # backslash continuations
     here = _module_name(path)
     package = here if path.name == "__init__.py" else here.rpartition(".")[0]
     names: set[str] = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            for alias in node.names:
-                if alias.name == _PACKAGE or alias.name.startswith(_PACKAGE + "."):
-                    names.add(alias.name[len(_PACKAGE) + 1:])
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                parts = package.split(".") if package else []
-                base_parts = parts[:len(parts) - (node.level - 1)] if node.level > 1 else parts
-                base = ".".join(p for p in base_parts if p)
-                mod = ".".join(p for p in (base, node.module or "") if p)
-            elif node.module and (node.module == _PACKAGE or node.module.startswith(_PACKAGE + ".")):
-                mod = node.module[len(_PACKAGE) + 1:]
-            else:
-                continue
-            for alias in node.names:  # ``from . import controllers``: a submodule, else a name
-                sub = ".".join(p for p in (mod, alias.name) if p)
+    for m in _IMPORT.finditer(src):
+        dots, module, what, plain = m.groups()
+        if plain is not None:  # ``import flexjoint.x as y, numpy``
+            for part in plain.decode().split(","):
+                name = part.strip().split(" as ")[0].strip()
+                if name == _PACKAGE or name.startswith(_PACKAGE + "."):
+                    names.add(name[len(_PACKAGE) + 1:])
+            continue
+        mod = module.decode()
+        if dots:
+            parts = package.split(".") if package else []
+            base_parts = parts[:len(parts) - (len(dots) - 1)] if len(dots) > 1 else parts
+            mod = ".".join(p for p in (".".join(p for p in base_parts if p), mod) if p)
+        elif mod == _PACKAGE or mod.startswith(_PACKAGE + "."):
+            mod = mod[len(_PACKAGE) + 1:]
+        else:
+            continue
+        for part in what.decode().strip("()").replace("\n", " ").split(","):
+            alias = part.strip().split(" as ")[0].strip()
+            if alias:  # ``from . import controllers``: a submodule, else a name
+                sub = ".".join(p for p in (mod, alias) if p)
                 names.add(sub if _module_file(sub) is not None else mod)
     files = {f for f in map(_module_file, names) if f is not None}
     files.discard(path)
