@@ -11,7 +11,8 @@ run in the fields it names, and is found by its case, never by a string key):
 - investigation (printed plant, the first 30 s unless a variant changes every window): the
   proposed scheme with anti-windup, without the torque limit, other GPIO discretizations, the
   other start, ω_o = 80, without d1/d2, without ΔJ; and two physical-plant checks (no torque
-  limit, no ΔJ);
+  limit, no ΔJ); these runs skip the true ξ (``compute_xi=False``: the report reads the main
+  runs' ξ only, and the reverse map over every logged row was most of a run's time after the loop);
 - ablations: GPIO order m = 1…5 under CSMC and ADRC, CSMC with anti-windup and with λ/10,
   SMC and BLSMC.
 
@@ -116,14 +117,19 @@ class ReproducePlan:
         if base is None:
             return None
         want = base.replace(**changes)
-        return next((v for v in variants if v.case.replace(duration=base.duration) == want), None)
+        return next((v for v in variants if _as_main(v.case, base) == want), None)
 
     def varying(self, field_name: str) -> tuple[Variant, ...]:
         """The investigation variants that change only ``field_name`` of the faithful run."""
         base = self.main[("printed", "proposed")]
         keep = getattr(base, field_name)
         return tuple(v for v in self.investigation if getattr(v.case, field_name) != keep
-                     and v.case.replace(duration=base.duration, **{field_name: keep}) == base)
+                     and _as_main(v.case, base).replace(**{field_name: keep}) == base)
+
+
+def _as_main(case: Case, base: Case) -> Case:
+    """``case`` with the main run's length and ξ setting (what a variant does not vary)."""
+    return case.replace(duration=base.duration, compute_xi=base.compute_xi)
 
 
 def _check(plants, start, discretization, variation, duration) -> None:
@@ -161,14 +167,16 @@ def _investigation(main: Mapping[tuple[str, str], Case], start: str, discretizat
                    duration: float) -> list[Variant]:
     """The printed plant's variants, each changing one thing of the faithful run."""
     faithful = main[("printed", "proposed")]
-    short = faithful.replace(duration=duration)
+    # no ξ (the reverse flatness map over every logged row): the report reads ξ of the main runs only
+    short = faithful.replace(duration=duration, compute_xi=False)
     other = "reference" if start == "rest" else "rest"
     return [
         Variant("faithful (as Table 2)", faithful),
         Variant("anti-windup clamp", short.replace(anti_windup="clamp")),
         Variant("no torque limit", short.replace(torque_limit=None)),
         # the discretization changes every window: those variants run the full length
-        *[Variant(f"GPIO {d}", faithful.replace(discretization=d)) for d in DISCRETIZATIONS if d != discretization],
+        *[Variant(f"GPIO {d}", faithful.replace(discretization=d, compute_xi=False))
+          for d in DISCRETIZATIONS if d != discretization],
         Variant(f"start {other}", short.replace(start=other)),
         Variant(f"ω_o = {OMEGA_O_VARIANT:g}", short.replace(omega_o=OMEGA_O_VARIANT)),
         Variant("no d1, d2", short.replace(disturbance_scale=0.0)),
@@ -196,7 +204,7 @@ def reproduce_plan(plants=("printed", "physical"), *, start: str = "rest", discr
         investigation = _investigation(main, start, discretization, inv)
     checks: list[Variant] = []
     if investigate and "physical" in plants:
-        base = main[("physical", "proposed")]
+        base = main[("physical", "proposed")].replace(compute_xi=False)
         checks = [Variant("no torque limit", base.replace(torque_limit=None)),
                   Variant("no ΔJ (J = J0)", base.replace(variation="paper-no-dJ"))]
     abl = {p: _ablations(main[(p, "proposed")]) for p in plants} if ablations else {}
