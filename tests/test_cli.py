@@ -139,3 +139,18 @@ def test_cli_diverging_run_exit_code_and_partial_files(tmp_path, capsys):
     assert m["ok"] is False and "diverged" in m["status"]
     res = SimulationResult.from_npz(out / "result.npz")
     assert 0 < res.t.size < 5000 and res.status == m["status"]
+
+
+def test_the_cli_keeps_pyarrow_off_its_bundled_mimalloc():
+    import subprocess
+    import sys
+
+    code = ("import sys; from flexjoint.cli import main; main(sys.argv[1:]); "
+            "import pyarrow as pa; print(pa.default_memory_pool().backend_name)")
+    env = {k: v for k, v in os.environ.items() if k != "ARROW_DEFAULT_MEMORY_POOL"}
+    run = [sys.executable, "-c", code, "info", "--robot", "paper-printed"]
+    out = subprocess.run(run, env=env, capture_output=True, text=True, check=True, timeout=300)
+    assert out.stdout.strip().splitlines()[-1] == "system"
+    env["ARROW_DEFAULT_MEMORY_POOL"] = "mimalloc"  # a user's choice stands
+    out = subprocess.run(run, env=env, capture_output=True, text=True, check=True, timeout=300)
+    assert out.stdout.strip().splitlines()[-1] == "mimalloc"

@@ -152,6 +152,11 @@ def main(argv: list[str] | None = None) -> int:
     SIGTERM exit 130 after the commands' ``finally`` blocks removed their temporary files.
     """
     argv = list(sys.argv[1:] if argv is None else argv)
+    # Arrow's bundled mimalloc (pyarrow's default pool) has open crash reports with allocations
+    # on short-lived threads (apache/arrow#50908); the commands write Parquet beside such threads
+    # (the chunk loop's sampling thread, Dask's event loop). The C allocator instead, for this
+    # process and the workers it starts (they inherit the environment), unless the user chose.
+    os.environ.setdefault("ARROW_DEFAULT_MEMORY_POOL", "system")
     prog = "flexjoint"
     debug = "--debug" in argv
     interrupts = _io.interrupt_count()
