@@ -26,8 +26,8 @@ _k.aba_into``).
 
 from __future__ import annotations
 
-from .closed_forms import closed_form_terms
-from .dynamics import aba, aba_into, aba_workspace, crba, crba_into, rnea, rnea_into
+from .closed_forms import closed_fd, closed_form_terms
+from .dynamics import aba, aba_chain_passes, aba_into, aba_workspace, crba, crba_into, rnea, rnea_into
 from .jets import id_jets
 from .linalg import (CHOLESKY_REASSOC_MIN, RECURSIVE_ALPHA0_MIN, alpha0_factor_into,
                      alpha0_inv_mul_into, alpha0_inv_mul_recursive, alpha0_matrix_into,
@@ -39,8 +39,8 @@ from .runtime import inlined, interruptible, plain, typed_list
 
 __all__ = ["CHAIN", "PRINTED", "PHYSICAL", "REVOLUTE", "PRISMATIC", "CLOSED_FORM_CODES",
            "KernelModel", "pack_pinocchio", "closed_form_model", "flatten", "unflatten",
-           "aba_workspace", "aba", "aba_into", "crba", "crba_into", "rnea", "rnea_into", "id_jets",
-           "closed_form_terms", "CHOLESKY_REASSOC_MIN", "RECURSIVE_ALPHA0_MIN", "cholesky_into",
+           "aba_workspace", "aba", "aba_into", "aba_chain_passes", "crba", "crba_into", "rnea", "rnea_into", "id_jets",
+           "closed_form_terms", "closed_fd", "CHOLESKY_REASSOC_MIN", "RECURSIVE_ALPHA0_MIN", "cholesky_into",
            "cholesky_sequential_into", "cholesky_reassociated_into",
            "cho_solve_into", "alpha0_factor_into", "alpha0_mul_into", "alpha0_inv_mul_into",
            "alpha0_matrix_into", "alpha0_mul_recursive", "alpha0_inv_mul_recursive", "inlined", "interruptible", "plain",

@@ -11,7 +11,7 @@ from numba import njit
 
 from .. import closed_forms as _written
 
-__all__ = ["closed_form_terms"]
+__all__ = ["closed_form_terms", "closed_fd"]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -33,7 +33,7 @@ closed_form_terms = njit(cache=True, error_model="numpy", inline="always")(
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _closed_fd(kind, m1, m2, l1, l2, g, q0, q1, v0, v1, t0, t1, grav):
+def closed_fd(kind, m1, m2, l1, l2, g, q0, q1, v0, v1, t0, t1, grav):
     """Closed-form forward dynamics ``(q̈0, q̈1)``: the 2×2 system solved directly."""
     M00, M01, M11, _, _, _, _, _, _, b0, b1 = closed_form_terms(
         kind, m1, m2, l1, l2, g, q0, q1, v0, v1, grav, _sin, _cos)

@@ -16,13 +16,13 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .closed_forms import _closed_fd, _closed_inputs, _cos, _sin, closed_form_terms
+from .closed_forms import closed_fd, _closed_inputs, _cos, _sin, closed_form_terms
 from .model import CHAIN
 from .spatial import (_add_joint_motion, _bias_into, _body_inertia_into, _body_mul, _cross3,
                       _force_to_parent, _inertia_times_s, _inertia_to_parent, _inv_motion,
                       _placement_into, _s_dot, _sym)
 
-__all__ = ["aba_workspace", "aba", "aba_into", "crba", "crba_into", "rnea", "rnea_into"]
+__all__ = ["aba_workspace", "aba", "aba_into", "aba_chain_passes", "crba", "crba_into", "rnea", "rnea_into"]
 
 
 @njit(cache=True, error_model="numpy")
@@ -143,6 +143,16 @@ def _aba_acceleration_pass(km, grav, ws, qdd):
         _add_joint_motion(km, i, qdd[i], A, i)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def aba_chain_passes(km, q, v, tau, s, grav, ws, qdd):
+    """:func:`aba_into`'s three passes alone: a chain's forward dynamics into ``qdd``, nothing
+    for a closed form (its ``dof`` is empty). For a caller that evaluates the closed forms
+    itself, on scalars (the closed loop's plant stage); arguments as in :func:`aba_into`."""
+    _aba_forward_pass(km, q, v, s, ws)
+    _aba_backward_pass(km, tau, ws)
+    _aba_acceleration_pass(km, grav, ws, qdd)
+
+
 @njit(cache=True, error_model="numpy")
 def aba_into(km, q, v, tau, s, grav, ws, qdd):
     """Forward dynamics ``q̈ = M(q)⁻¹ (τ − C(q, v) v − G(q))`` into ``qdd`` (n,), no allocation.
@@ -170,12 +180,10 @@ def aba_into(km, q, v, tau, s, grav, ws, qdd):
     # compiled function or an early return defeats numba's reference-count pruning (atomic
     # increfs/decrefs at every array access, up to twice the run time). The passes do nothing
     # for a closed form (its ``dof`` is empty); the closed form then writes ``qdd``.
-    _aba_forward_pass(km, q, v, s, ws)
-    _aba_backward_pass(km, tau, ws)
-    _aba_acceleration_pass(km, grav, ws, qdd)
+    aba_chain_passes(km, q, v, tau, s, grav, ws, qdd)
     kind, m1, m2, l1, l2, g, q0, q1, v0, v1, t0, t1 = _closed_inputs(km, q, v, tau, s)
     if kind != CHAIN:
-        a0, a1 = _closed_fd(kind, m1, m2, l1, l2, g, q0, q1, v0, v1, t0, t1, grav)
+        a0, a1 = closed_fd(kind, m1, m2, l1, l2, g, q0, q1, v0, v1, t0, t1, grav)
         qdd[0] = a0
         qdd[1] = a1
 

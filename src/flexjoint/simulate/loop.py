@@ -85,7 +85,8 @@ PH_CONTROL = PH_BEGIN | PH_COMMAND | PH_APPLY | PH_UPDATE | PH_OBSERVE
 PH_ALL = PH_CONTROL | PH_PLANT | PH_END
 
 # the leaf kernels the period calls, inlined (module docstring, "Cost")
-_aba = _k.inlined(_k.aba_into)
+_aba_chain = _k.aba_chain_passes  # inline="always" itself (a closed form: _plant_rk4's own stage)
+_closed_fd = _k.closed_fd  # inline="always" itself
 _crba = _k.inlined(_k.crba_into)
 _cholesky_sequential = _k.cholesky_sequential_into  # inline="always" itself
 _cho_solve = _k.inlined(_k.cho_solve_into)
@@ -173,8 +174,16 @@ def _plant_rk4(plant, B, K, J, S, d1, d2, i, substeps, h, tau, with_gravity, x, 
     half-step points ``g``). The stage table ``st``: rows 0–3 k1…k4, row 4 the stage state, row 5
     the substep's start. Inlined into the loop (no call, no array bound twice); the one piece a
     plant outside the compiled code would replace (:class:`flexjoint.plant.Plant`'s ``step``).
+
+    A closed-form two-link's stage is evaluated on scalars (:func:`flexjoint._kernels.closed_fd`
+    on the stage's q, q̇ and spring torques, without the ABA's scratch arrays): the operations of
+    :func:`flexjoint._kernels.aba_into`'s closed-form branch in the same order, so the same
+    numbers, without a store and a reload through memory for each value (the printed plant's
+    stage cost twice its arithmetic).
     """
     n, nb, nx = q.shape[0], s.shape[0], x.shape[0]
+    closed = plant.kind != _k.CHAIN  # a closed-form two-link (n = 2, two bodies)
+    m1, m2, l1, l2, grav_acc = plant.cf[0], plant.cf[1], plant.cf[2], plant.cf[3], plant.cf[4]
     for sub in range(substeps):
         g0 = 2 * (substeps * i + sub)  # grid index of the substep's start (mid, end)
         for a in range(nx):
@@ -182,20 +191,35 @@ def _plant_rk4(plant, B, K, J, S, d1, d2, i, substeps, h, tau, with_gravity, x, 
         for c in range(4):  # stage c + 1 evaluates ẋ at row src into row c
             src = 5 if c == 0 else 4
             g = g0 + (0 if c == 0 else (2 if c == 3 else 1))
-            for j in range(n):  # eq. (1) with the true K(t), J(t), scales, d1, d2
-                q[j] = st[src, j]
-                v_st[j] = st[src, n + j]
-                spring[j] = K[g, j] * (st[src, 2 * n + j] - st[src, j])
-                link_torque[j] = spring[j] + d1[g, j]
-            for b in range(nb):
-                s[b] = S[g, b]
-            _aba(plant, q, v_st, link_torque, s, with_gravity, aba_ws, qdd)
-            for j in range(n):
-                st[c, j] = st[src, n + j]
-                st[c, n + j] = qdd[j]
-                st[c, 2 * n + j] = st[src, 3 * n + j]
-                st[c, 3 * n + j] = ((tau[j] + d2[g, j] - B[j] * st[src, 3 * n + j]
-                                     - spring[j]) / J[g, j])
+            if closed:  # eq. (1) on scalars (aba_into's closed-form branch, the same order)
+                q0, q1, v0, v1 = st[src, 0], st[src, 1], st[src, 2], st[src, 3]
+                sp0 = K[g, 0] * (st[src, 4] - q0)
+                sp1 = K[g, 1] * (st[src, 5] - q1)
+                a0, a1 = _closed_fd(plant.kind, m1 * S[g, 0], m2 * S[g, 1], l1, l2, grav_acc, q0,
+                                    q1, v0, v1, sp0 + d1[g, 0], sp1 + d1[g, 1], with_gravity)
+                st[c, 0] = v0
+                st[c, 1] = v1
+                st[c, 2] = a0
+                st[c, 3] = a1
+                st[c, 4] = st[src, 6]
+                st[c, 5] = st[src, 7]
+                st[c, 6] = (tau[0] + d2[g, 0] - B[0] * st[src, 6] - sp0) / J[g, 0]
+                st[c, 7] = (tau[1] + d2[g, 1] - B[1] * st[src, 7] - sp1) / J[g, 1]
+            else:
+                for j in range(n):  # eq. (1) with the true K(t), J(t), scales, d1, d2
+                    q[j] = st[src, j]
+                    v_st[j] = st[src, n + j]
+                    spring[j] = K[g, j] * (st[src, 2 * n + j] - st[src, j])
+                    link_torque[j] = spring[j] + d1[g, j]
+                for b in range(nb):
+                    s[b] = S[g, b]
+                _aba_chain(plant, q, v_st, link_torque, s, with_gravity, aba_ws, qdd)
+                for j in range(n):
+                    st[c, j] = st[src, n + j]
+                    st[c, n + j] = qdd[j]
+                    st[c, 2 * n + j] = st[src, 3 * n + j]
+                    st[c, 3 * n + j] = ((tau[j] + d2[g, j] - B[j] * st[src, 3 * n + j]
+                                         - spring[j]) / J[g, j])
             if c < 2:  # next stage state: x + h/2 k1, x + h/2 k2, x + h k3
                 for a in range(nx):
                     st[4, a] = st[5, a] + 0.5 * h * st[c, a]
