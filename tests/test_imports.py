@@ -147,3 +147,15 @@ def test_the_checks_find_a_cycle_and_an_unexplained_import(toy):
     assert [(m, line) for m, line, _ in unexplained] == [("toy.a", 4)]
     (toy / "b.py").write_text("import os\n")
     assert find_cycle(scan(toy)[0]) is None
+
+
+def test_the_cli_parser_loads_no_simulator_and_no_plotting():
+    import subprocess
+    import sys
+
+    heavy = ("matplotlib", "tqdm", "pandas", "pyarrow", "sympy", "dask", "mujoco", "flexjoint.simulate",
+             "flexjoint.experiments", "flexjoint.report", "flexjoint.design")
+    code = ("import sys; import flexjoint.cli as c; c.build_parser(); "
+            f"print(' '.join(m for m in {heavy!r} if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120)
+    assert out.stdout.strip() == ""  # `flexjoint --help` and the argument checks need none of them

@@ -6,9 +6,7 @@ from __future__ import annotations
 import argparse
 
 from .. import _io
-from ..animation import animate
 from ..errors import InvalidArgument
-from ..simulate import SimulationResult
 from ._robot_args import links_from_args, lock_item, positive_float, positive_int
 
 
@@ -46,6 +44,9 @@ def run(args: argparse.Namespace) -> int:
     """Check the result, the robot and the output path, then draw and write; exit code."""
     if args.max_frames < 2:
         raise InvalidArgument("--max-frames", f"must be at least 2, got {args.max_frames}")
+    from ..animation import animate  # lazy: CLI start-up (matplotlib, for this command only)
+    from ..simulate import SimulationResult  # lazy: CLI start-up
+
     result = SimulationResult.from_npz(args.result)
     links = links_from_args(args) if args.robot is not None else None
     if links is not None and links.n != result.n:
