@@ -224,15 +224,18 @@ def source(structures: tuple) -> str:
 
 
 def _write_generated() -> Path:
-    """Write :data:`GENERATED` from a two-link :class:`~flexjoint.control_loop.ControlLoop`'s
-    structures (every arm's have the same types)."""
-    from ..control_loop import ControlLoop  # lazy: the loop sits above this module
-    from ..experiments import Case, build  # lazy: as above
+    """Write :data:`GENERATED` from the structures a two-link
+    :class:`~flexjoint.control_loop.ControlLoop` holds (every arm's have the same types), built
+    the way it builds them but without compiling its period (which runs the generated code)."""
+    from ..experiments import Case, build  # lazy: the experiments sit above this module
+    from . import drivers, external, prepare  # lazy: the loop sits above this module
 
     s = build(Case(robot="two-link", scenario="nominal", duration=0.01, compute_xi=False))
-    loop = ControlLoop(s.robot, s.controller, s.scenario, observer=s.observer, dt=s.dt, chunk=2)
-    run = loop._run
-    GENERATED.write_text(source((run.model, run.state, run.log, loop._grid, run.ws)))
+    opts = prepare._options(1, 1, 0.0, 0.0, float("inf"), None, "stop", 2, False, False)
+    run = prepare._prepare(s.robot, s.controller, s.scenario, s.observer, s.dt, s.dt,
+                           np.zeros(4 * s.robot.n), None, 0, opts)
+    log = external.ring_log(s.robot.n, run.observer.order)
+    GENERATED.write_text(source((run.model, run.state, log, drivers._grid(run, 2, 0), run.ws)))
     return GENERATED
 
 
