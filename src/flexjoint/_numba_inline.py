@@ -15,6 +15,16 @@ whole block map would), not to one equal copy each. The copies are otherwise the
 numba made before, so the compiled code is the same (the test suite's bit-identical runs, Table 2
 among them, check it). Nothing else in numba changes, and with a numba whose inliner is not the
 one this was written for it installs nothing (:func:`install` returns False).
+
+The inliner also runs numba's whole untyped front end (bytecode to IR, and the front end's own
+inlining of the callee's callees, recursively) again for *every* call site it inlines
+(``InlineWorker.run_untyped_passes``): a helper called at twenty sites of the inlined ABA is
+translated twenty times, and each time its own inlined helpers again. :func:`install` also keeps
+the front end's IR per function for the length of one function's inlining pass (the outermost
+``InlineInlinables``), and hands out a copy with a fresh identity each time (the names numba
+derives for the inlined variables stay unique, as before). ``inline_ir`` deep-copies the IR it
+is given before it changes anything, so the kept IR is never changed; within one pass no Python
+code runs that could rebind a global the IR read. The same IR reaches the caller as before.
 """
 
 from __future__ import annotations
@@ -73,4 +83,59 @@ def install() -> bool:
     inline_ir._flexjoint_shared_scope = True
     ic.copy = _SharedScopeCopy(ir.Block)
     worker.inline_ir = inline_ir
+    _install_front_end_memo()
+    return True
+
+
+def _install_front_end_memo() -> bool:
+    """Keep ``InlineWorker.run_untyped_passes``' IR per function while one function's
+    ``InlineInlinables`` pass runs (module docstring); False where numba's names differ."""
+    try:
+        from numba.core import bytecode
+        from numba.core import inline_closurecall as ic
+        from numba.core import untyped_passes as up
+
+        worker = ic.InlineWorker
+        front_end = worker.run_untyped_passes
+        inline_pass = up.InlineInlinables.run_pass
+        identity = bytecode.FunctionIdentity.from_function
+    except (ImportError, AttributeError):
+        return False
+    if getattr(front_end, "_flexjoint_memo", False):
+        return True
+
+    @functools.wraps(inline_pass)
+    def run_pass(self, state):
+        outer = getattr(_local, "front_ends", None)
+        if outer is None:
+            _local.front_ends = {}  # one outermost pass: the callees' IR kept for its length
+        try:
+            return inline_pass(self, state)
+        finally:
+            if outer is None:
+                _local.front_ends = None
+
+    @functools.wraps(front_end)
+    def run_untyped_passes(self, func, enable_ssa=False):
+        memo = getattr(_local, "front_ends", None)
+        try:
+            key = (func, bool(enable_ssa), bool(self.flags.no_rewrites), id(self.typingctx),
+                   id(self.targetctx), tuple(sorted(self.locals.items())))
+            hash(key)
+        except (AttributeError, TypeError):
+            memo = None
+        if memo is None:
+            return front_end(self, func, enable_ssa)
+        kept = memo.get(key)
+        if kept is None:
+            kept = memo[key] = front_end(self, func, enable_ssa)
+        else:
+            self.flags.enable_ssa = enable_ssa  # what the front end does to the caller's flags
+        out = kept.copy()
+        out.func_id = identity(func)  # fresh: unique inlined variable names, as before
+        return out
+
+    run_untyped_passes._flexjoint_memo = True
+    worker.run_untyped_passes = run_untyped_passes
+    up.InlineInlinables.run_pass = run_pass
     return True
