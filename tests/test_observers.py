@@ -388,3 +388,24 @@ def test_the_discretization_runs_blas_on_one_thread_and_gives_the_thread_count_b
     assert inside and set(inside) == {1}
     np.testing.assert_array_equal(E, original(M))
     assert [(i["filepath"], i["num_threads"]) for i in threadpool_info()] == before
+
+
+def test_numba_step_is_the_sums_in_their_order_for_every_order():
+    # the default order (N = 9) has its own unrolled copy of the loops: the same numbers as the
+    # generic one, bit for bit (the sums written out in Python in the same order)
+    rng = np.random.default_rng(7)
+    for m in (1, 3, 5, 6):
+        obs = GPIO(2, m, [30.0, 40.0], 1e-4)
+        N = obs.Ad.shape[1]
+        z = rng.normal(size=(2, N))
+        u, y = rng.normal(size=2), rng.normal(size=2)
+        out = np.empty_like(z)
+        gpio_step(obs.Ad, obs.Bd, z, u, y, out)
+        want = np.empty_like(z)
+        for j in range(2):
+            for a in range(N):
+                acc = obs.Bd[j, a, 0] * u[j] + obs.Bd[j, a, 1] * y[j]
+                for b in range(N):
+                    acc += obs.Ad[j, a, b] * z[j, b]
+                want[j, a] = acc
+        assert np.array_equal(out, want), m

@@ -234,14 +234,28 @@ def gpio_step(Ad: np.ndarray, Bd: np.ndarray, z: np.ndarray, u: np.ndarray, y: n
         Measured link positions (rad).
     out : float64 (n, N)
         Next state (must not alias ``z``).
+
+    Notes
+    -----
+    The default order m = 5 (N = 9) has its own copy of the loops with the trip count written
+    out, which LLVM unrolls (the same sums in the same order: the same numbers); the printed
+    plant's observer step 0.080 → 0.070 µs (medians of 20 alternations, 2-core EPYC).
     """
     n, N = Ad.shape[0], Ad.shape[1]
-    for j in range(n):
-        for a in range(N):
-            acc = Bd[j, a, 0] * u[j] + Bd[j, a, 1] * y[j]
-            for b in range(N):
-                acc += Ad[j, a, b] * z[j, b]
-            out[j, a] = acc
+    if N == 9:
+        for j in range(n):
+            for a in range(9):
+                acc = Bd[j, a, 0] * u[j] + Bd[j, a, 1] * y[j]
+                for b in range(9):
+                    acc += Ad[j, a, b] * z[j, b]
+                out[j, a] = acc
+    else:
+        for j in range(n):
+            for a in range(N):
+                acc = Bd[j, a, 0] * u[j] + Bd[j, a, 1] * y[j]
+                for b in range(N):
+                    acc += Ad[j, a, b] * z[j, b]
+                out[j, a] = acc
 
 
 class GPIO:
