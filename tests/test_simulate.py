@@ -666,3 +666,27 @@ def test_the_periods_written_out_steps_are_the_kernels(name):
     cmd = np.empty(2)
     K.alpha0_inv_mul_into(L, m.K0, m.J0, ws.v.copy(), cmd)
     np.testing.assert_array_equal(ws.tau_cmd, cmd)
+
+
+def test_the_phases_without_the_period_end_never_log_past_the_log():
+    """A caller of the loop's phases that runs PH_APPLY but not PH_END keeps the period counter,
+    so every period is a logged one: the rows stop at the log's end (the compiled code has no
+    bounds checks; before the bound this wrote past it)."""
+    from flexjoint.simulate import drivers, loop, prepare, structures
+
+    robot = flexjoint.load("paper-printed")
+    sc = scenarios.paper_scenario(robot, duration=0.01)
+    opts = prepare._options(1, 10, 0.0, 0.0, np.inf, None, "stop", 100, False, False)
+    run = prepare._prepare(robot, ctl.CSMC.from_bandwidth(2), sc, None, None, None, None, "rest", 0,
+                           opts)
+    rows = run.log.t.shape[0]
+    grid = drivers._grid(run, 100)
+    assert rows < 100  # the log holds every 10th of the 100 periods (and the end)
+    body = loop.body_for(run.model)
+    args = (run.model, run.state, run.log, grid, run.ws)
+    body(*args, np.int64(0), np.int64(1), np.int64(loop.PH_BEGIN))
+    status = body(*args, np.int64(0), np.int64(100),
+                  np.int64(loop.PH_COMMAND | loop.PH_APPLY | loop.PH_UPDATE))
+    assert status == structures.ST_OK
+    assert run.state.counters[structures.C_PERIOD] == 0  # no PH_END: period 0 throughout
+    assert run.state.counters[structures.C_ROW] == rows  # every row written once, none past

@@ -258,7 +258,7 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
     gamma, tmp, z_next = ws.gamma, ws.tmp, ws.z_next
     flat_in, flat_out, zero_d1, zero_d2 = ws.flat_in, ws.flat_out, ws.zero_d1, ws.zero_d2
     flat_K, flat_J, flat_s = model.flat_K, model.flat_J, model.flat_s
-    log_variation = log.variation
+    log_variation, log_rows = log.variation, log.t.shape[0]
     n, nz = y.shape[0], z.shape[1]
     h = dt / substeps  # RK4 step
     with_gravity = _k.plain(True)
@@ -323,8 +323,10 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
                 tau_cmd[j] = tmp[j] + gamma[j]
         if phases & PH_APPLY:  # 3–4: saturation, variation, u = α_0(τ − Γ̂), log
             k = counters[C_PERIOD]
-            logged = k % log_every == 0
+            # (the row bound: a caller of the phases that skips PH_END keeps k, and would log
+            # every period; the compiled code has no bounds checks)
             row = counters[C_ROW]
+            logged = k % log_every == 0 and row < log_rows
             for j in range(n):
                 if logged:  # V(t_k) = Σ_{i<k}: before this period's jump
                     log_variation[row, j] = variation[j]
