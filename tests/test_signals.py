@@ -54,6 +54,43 @@ def test_sinusoids_paper_reference_closed_form():
     assert ref(0.3).shape == (2,) and ref.jets(0.3, 2).shape == (3, 2)
 
 
+def _einsum_jets(sig, t, order):
+    """Sinusoids' jets as one einsum product per order into zeros, then the offset: the sums
+    the column-wise evaluation must reproduce bit for bit."""
+    keys = sig._distinct()[0]
+    out = np.zeros((order + 1, t.size) + sig.shape)
+    if keys.shape[0]:
+        flat = out.reshape((order + 1, t.size, -1))
+        arg = t[:, None] * keys[:, 0] + keys[:, 1]
+        trig = (np.sin(arg), np.cos(arg))
+        for k in range(order + 1):
+            np.einsum("nu,uc->nc", trig[k % 2], sig._weights(k), out=flat[k])
+    out[0] += sig.offset
+    return out
+
+
+@pytest.mark.parametrize("components", [1, 2, 3, 8, 9, 65])
+@pytest.mark.parametrize("terms", [1, 2, 4])
+def test_sinusoids_bits_are_einsums(components, terms):
+    """The column-wise (≤ 8 components) and row-wise sums equal the einsum formulation bit for
+    bit, zeros' signs included (a negative weight at t = 0 gives −0 before the sum's zero start;
+    a −0 offset), for shared and distinct (ω, φ), zero amplitudes and a 2-D signal shape."""
+    rng = np.random.default_rng(components * 10 + terms)
+    t = np.concatenate([[0.0], 1e-4 * np.arange(3001), rng.uniform(-50.0, 50.0, 500)])
+    a = rng.standard_normal((components, terms)) * (rng.random((components, terms)) < 0.7)
+    w = rng.choice([0.2, 0.5, 1.0, 1.5], (components, terms))
+    ph = rng.choice([0.0, 0.0, np.pi / 2, 1.0], (components, terms))
+    off = rng.choice([0.0, -0.0, 1.0], components)
+    shapes = [(components,)] + ([(components // 3, 3)] if components % 3 == 0 else [])
+    for shape in shapes:
+        sig = Sinusoids(a.reshape(shape + (terms,)), w.reshape(shape + (terms,)),
+                        ph.reshape(shape + (terms,)), off.reshape(shape))
+        for order in (0, 1, 4):
+            got, want = sig.jets(t, order), _einsum_jets(sig, t, order)
+            assert got.shape == want.shape
+            assert np.array_equal(got, want) and np.array_equal(np.signbit(got), np.signbit(want))
+
+
 @pytest.mark.parametrize(
     "sig",
     [

@@ -298,18 +298,31 @@ class Sinusoids(Signal):
     def _jets(self, t: np.ndarray, order: int) -> np.ndarray:
         # d^k/dt^k a sin(ωt + φ) = a ω^k sin(ωt + φ + kπ/2): the cycle sin, cos, −sin, −cos.
         # One sine and one cosine per distinct (ω, φ) of the nonzero terms (the paper's joints
-        # share theirs); each order is then one product (N, U) @ (U, C) with the signed a ω^k,
-        # by einsum's own loop: a BLAS product this size (N a chunk of periods) wakes OpenBLAS's
-        # second thread, which then spins on the core the simulator's loop and its sampling
-        # thread need (a quarter of a printed-plant run's time measured, 2 cores).
+        # share theirs); order k of component c is then Σ_u trig_u · W_k[u, c] with the signed
+        # a ω^k (:meth:`_weights`), summed from zero in the order of u: the sums of
+        # ``einsum("nu,uc->nc")``, bit for bit, written as whole-column products. einsum itself
+        # runs an inner loop of C (the components: 2 for the paper's arm) per time, which was
+        # half of a chunk's sampling; a BLAS product would wake OpenBLAS's second thread, which
+        # then spins on the core the simulator's loop and its sampling thread need.
         keys = self._distinct()[0]
-        out = np.zeros((order + 1, t.size) + self.shape)
-        if keys.shape[0]:
-            flat = out.reshape((order + 1, t.size, -1))
-            arg = t[:, None] * keys[:, 0] + keys[:, 1]  # (N, U)
+        n_t, n_keys = t.size, keys.shape[0]
+        out = np.empty((order + 1, n_t) + self.shape)
+        flat = out.reshape((order + 1, n_t, -1))
+        n_comp = flat.shape[2]
+        if n_keys == 0:
+            flat[...] = 0.0
+        elif n_comp == 1 and n_keys > 2:  # einsum's own order here is a SIMD dot's: keep it
+            arg = t[:, None] * keys[:, 0] + keys[:, 1]
             trig = (np.sin(arg), np.cos(arg) if order >= 1 else None)
             for k in range(order + 1):
                 np.einsum("nu,uc->nc", trig[k % 2], self._weights(k), out=flat[k])
+        else:
+            arg = keys[:, 0, None] * t + keys[:, 1, None]  # (U, N): a row per (ω, φ)
+            trig = (np.sin(arg), np.cos(arg) if order >= 1 else None)
+            offset = self.offset.reshape(-1)
+            for k in range(order + 1):
+                _weighted_rows(trig[k % 2], self._weights(k), flat[k], offset if k == 0 else None)
+            return out
         out[0] += self.offset
         return out
 
@@ -340,6 +353,40 @@ class Sinusoids(Signal):
             np.add.at(W, (key_of, comp), coef if k % 4 < 2 else -coef)
             weights[k] = W
         return W
+
+
+def _weighted_rows(rows: np.ndarray, weights: np.ndarray, out: np.ndarray,
+                   offset: np.ndarray | None) -> None:
+    """``out[:, c] = (0 + Σ_u rows[u] · weights[u, c]) + offset[c]`` (N, C), the terms added in
+    the order of u (``offset`` None: no offset term).
+
+    The sum starts from zero as einsum's does, so the bits are einsum's followed by the offset's
+    addition. The zero start is one addition of +0 at the end (it only turns a sum of negative
+    zeros into +0), merged with the offset's as ``offset + 0.0``: x + (o + 0) equals (x + 0) + o
+    for every x and o, zeros' signs included. Few components: one column at a time (each
+    operation runs over the N times); many: whole rows (each operation's inner loop runs over the
+    C components).
+    """
+    n_keys, n_comp = weights.shape
+    last = np.zeros(n_comp) if offset is None else offset + 0.0
+    if n_comp <= _COLUMNWISE_MAX:
+        tmp = np.empty(rows.shape[1])
+        for c in range(n_comp):
+            col = out[:, c]
+            np.multiply(rows[0], weights[0, c], out=col)
+            for u in range(1, n_keys):
+                col += np.multiply(rows[u], weights[u, c], out=tmp)
+            col += last[c]
+        return
+    tmp = np.empty(out.shape)
+    np.multiply(rows[0][:, None], weights[0], out=out)
+    for u in range(1, n_keys):
+        out += np.multiply(rows[u][:, None], weights[u], out=tmp)
+    out += last
+
+
+#: Up to this many components :func:`_weighted_rows` goes column by column.
+_COLUMNWISE_MAX = 8
 
 
 class PaperBump(Signal):
