@@ -409,3 +409,26 @@ def test_numba_step_is_the_sums_in_their_order_for_every_order():
                     acc += obs.Ad[j, a, b] * z[j, b]
                 want[j, a] = acc
         assert np.array_equal(out, want), m
+
+
+@pytest.mark.parametrize("method", ["matched", "zoh", "euler"])
+def test_discretize_is_computed_once_and_hands_out_copies(method):
+    """A second call with the same coefficients, order and period is the cached result: the same
+    bits as the computation itself, no second computation, and an array the caller may change
+    without changing what the next caller gets."""
+    from flexjoint import observers
+
+    L = ObserverGains.from_bandwidth(5, 37.0, 1).L[:, 0]
+    want = observers._discretize(L, 5, 1e-4, method, True)
+    before = observers._discretized.cache_info()
+    Ad, Bd = discretize(L, 5, 1e-4, method)
+    Ad2, Bd2 = discretize(L.copy(), 5, 1e-4, method)
+    after = observers._discretized.cache_info()
+    assert after.hits - before.hits >= 1 and after.misses - before.misses <= 1
+    for got in ((Ad, Bd), (Ad2, Bd2)):
+        assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+    Ad[0, 0] = 123.0
+    Bd[:] = 0.0
+    again = discretize(L, 5, 1e-4, method)
+    assert np.array_equal(again[0], want[0]) and np.array_equal(again[1], want[1])
+    assert again[0].flags.writeable and not np.shares_memory(again[0], Ad2)

@@ -163,6 +163,30 @@ def discretize(
         Columns: input ``u = (α_0 τ)_j`` and measurement ``y = q_j``.
     """
     L_joint = np.asarray(L_joint, dtype=float)
+    if method not in DISCRETIZATIONS:
+        raise ValueError(f"discretization must be one of {DISCRETIZATIONS}, got {method!r}")
+    Ad, Bd = _discretized(tuple(L_joint.tolist()), int(m), float(dt), method, bool(scaled))
+    return Ad.copy(), Bd.copy()
+
+
+@functools.lru_cache(maxsize=1024)
+def _discretized(L_joint: tuple, m: int, dt: float, method: str,
+                 scaled: bool) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`discretize`'s matrices, computed once per coefficients, order, period and method
+    (read-only; :func:`discretize` returns copies). Every joint of a GPIO with shared gains, and
+    every run of a sweep or of ``reproduce`` with the same observer, would otherwise take the
+    matrix exponential and the pole placement again: 0.9 ms a joint, a third of a run's
+    preparation."""
+    Ad, Bd = _discretize(np.array(L_joint), m, dt, method, scaled)
+    Ad, Bd = np.array(Ad), np.array(Bd)
+    for a in (Ad, Bd):
+        a.setflags(write=False)
+    return Ad, Bd
+
+
+def _discretize(L_joint: np.ndarray, m: int, dt: float, method: str,
+                scaled: bool) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`discretize` computed (no cache)."""
     N = m + 4
     F, G = continuous_matrices(L_joint, m)
     if method == "euler":
@@ -180,9 +204,7 @@ def discretize(
         E = _expm((d[:, None] * M / d[None, :]) * dt)
         E = E / d[:, None] * d[None, :]
         return E[:N, :N], E[:N, N:]
-    if method == "matched":
-        return _matched(L_joint, m, dt)
-    raise ValueError(f"discretization must be one of {DISCRETIZATIONS}, got {method!r}")
+    return _matched(L_joint, m, dt)
 
 
 def _matched(L_joint: np.ndarray, m: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
