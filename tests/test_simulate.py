@@ -284,6 +284,12 @@ def test_divergence_stops_with_time_signal_and_samples(two_link):
     assert res.t.size == k_bad and res.meta["steps_done"] == k_bad
     np.testing.assert_array_equal(res.q, full.q[:k_bad])  # what was computed is kept, unchanged
     assert np.all(np.isfinite(res.xi))  # ξ of the kept samples is computed too
+    # a run that stopped copies the rows it logged (a view would keep the log's unused tail
+    # alive); the state's columns are contiguous whether the log was filled or not
+    for a in (res.t, res.tau, res.tau_cmd, res.estimates, res.S, res.tau_v, res.torque_variation):
+        assert a.base is None and a.shape[0] == k_bad
+    for a in (res.q, res.dq, res.theta, res.dtheta, full.q, full.dq, full.theta, full.dtheta):
+        assert a.flags.c_contiguous
     with pytest.raises(SimulationDiverged, match="diverged at t ="):
         simulate(two_link, c, sc, state_bound=bound, on_divergence="raise")
 

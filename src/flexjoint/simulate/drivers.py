@@ -116,7 +116,7 @@ def _finish(run: _Run, wall: float) -> SimulationResult:
     n = robot.n
     rows = int(run.state.counters[C_ROW])
     sl = slice(0, rows)
-    t_log = log.t[sl].copy()
+    t_log = log.t if rows == log.t.shape[0] else log.t[sl].copy()  # (see the result below)
     X = log.x[sl]
     true_jets = np.full((rows, 5, n), np.nan)
     xi = np.full((rows, n), np.nan)
@@ -128,7 +128,8 @@ def _finish(run: _Run, wall: float) -> SimulationResult:
             smp = scenario.sample(t_log, robot, plant=False)
             ref_log = np.ascontiguousarray(np.moveaxis(smp.reference_jets, 0, 1))
         # rows with a non-finite state or torque (the last rows of a diverged run) keep NaN
-        fin = np.all(np.isfinite(X), axis=1) & np.all(np.isfinite(log.tau[sl]), axis=1)
+        fin = (np.all(np.isfinite(X), axis=1) & np.all(np.isfinite(log.tau[sl]), axis=1)
+               if run.opts.compute_xi else None)
         if run.opts.compute_xi and fin.any():
             _warmup.wait_for("reverse")  # a first run: the helper compiling the reverse map is ahead
             smp = scenario.sample(t_log, robot, reference=False, plant=False)  # d1's jets, d2
@@ -150,12 +151,21 @@ def _finish(run: _Run, wall: float) -> SimulationResult:
         "x0": run.x0.tolist(), "scenario": scenario.name or type(scenario).__name__,
         "tracking_bound": [None if not math.isfinite(b) else float(b) for b in run.model.tracking_bound],
     }
+    # A run that filled its log hands the log's arrays over (nothing else holds them once the run
+    # ends); one that stopped early copies its rows, so the result does not keep the unused
+    # tail. The state's columns are copied either way (contiguous arrays: a column view would be
+    # another type for compiled code that reads a result).
+    full = rows == log.t.shape[0]
+
+    def own(a: np.ndarray) -> np.ndarray:
+        return a if full else a[sl].copy()
+
     return SimulationResult(
         t=t_log, q=X[:, :n].copy(), dq=X[:, n:2 * n].copy(), theta=X[:, 2 * n:3 * n].copy(),
-        dtheta=X[:, 3 * n:].copy(), tau_cmd=log.tau_cmd[sl].copy(), tau=log.tau[sl].copy(),
-        ref=ref_log, estimates=log.z[sl].copy(), S=log.S[sl].copy(), tau_v=log.tau_v[sl].copy(),
+        dtheta=X[:, 3 * n:].copy(), tau_cmd=own(log.tau_cmd), tau=own(log.tau),
+        ref=ref_log, estimates=own(log.z), S=own(log.S), tau_v=own(log.tau_v),
         true_jets=true_jets, xi=xi, joint_names=tuple(robot.joint_names), status=run.status,
-        meta=meta, torque_variation=log.variation[sl].copy(),
+        meta=meta, torque_variation=own(log.variation),
         torque_variation_end=run.state.variation.copy(),
     )
 
