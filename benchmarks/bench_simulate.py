@@ -21,7 +21,8 @@ machine moves both sides together (absolute times are reported too, with the mac
   solve, GPIO sample, RK4 plant period, state check, logging every period) over a chunk of
   periods on a sampled nominal scenario; target ≤ 7 × ABA, on the two-link (physical, URDF), ur5,
   panda (fingers locked) and generated spatial chains (``chains.load_chain``); the step exponent
-  (log-log slope of the control period over the chains' n) ≤ 1.2. The split reports the time of
+  (least-squares log-log slope of the control period over the chains n = 16…64, ``STEP_FIT``)
+  ≤ 1.05, and the slope over every chain run beside it (``step_exponent_fit``). The split reports the time of
   each piece, the loop's own phases run alone over a chunk (``PIECES``: ``begin_us`` measurement,
   tracking check, CRBA + Cholesky of M0; ``law_us`` CSMC command through α0⁻¹, saturation,
   variation, the α0 τ solve, logging and the CSMC update; ``observer_us``; ``plant_rk4_us``) and
@@ -62,7 +63,7 @@ from pathlib import Path
 import numpy as np
 
 import flexjoint
-from flexjoint import chains, scenarios
+from flexjoint import bench, chains, scenarios
 from flexjoint import controllers as ctl
 from flexjoint import simulate as sim
 from flexjoint._io import versions, write_json
@@ -73,7 +74,9 @@ sys.path.insert(0, str(HERE))  # the whole-loop reference, a script beside this 
 import reference_loop  # noqa: E402
 ARM_SPRING = {"stiffness": 1000.0, "motor_inertia": 1.0, "motor_damping": 1.0}
 PANDA_FINGERS = ("panda_finger_joint1", "panda_finger_joint2")
-TARGETS = {"plant_rk4_over_aba": 4.5, "control_period_over_aba": 7.0, "step_exponent": 1.2,
+#: The chains' sizes the step exponent is fitted over (its target's range).
+STEP_FIT = (16, 64)
+TARGETS = {"plant_rk4_over_aba": 4.5, "control_period_over_aba": 7.0, "step_exponent": 1.05,
            "paper_50s_s": 1.5, "paper_speedup_over_plain": 40.0, "ensemble_throughput_ratio": 1.7,
            "simulate_over_whole_loop_reference": 2.5}
 
@@ -356,10 +359,15 @@ def main(argv=None) -> int:
     print("per state / per control period (ratios to Pinocchio's C++ ABA in the same run):")
     report["arms"] = arms(args.chains)
     ch = [r for r in report["arms"] if r["robot"].startswith("spatial-")]
-    if len(ch) >= 2:
-        slope = np.polyfit(np.log([r["n"] for r in ch]), np.log([r["control_period_us"] for r in ch]), 1)[0]
-        report["step_exponent"] = float(slope)
-        print(f"  step exponent over the spatial chains: {slope:.2f}")
+    ns, cost = [r["n"] for r in ch], [r["control_period_us"] for r in ch]
+    fit = bench.fit_exponent(ns, cost, n_range=STEP_FIT)
+    if fit is not None:
+        every = bench.fit_exponent(ns, cost, n_range=None)
+        report["step_exponent"] = fit["exponent"]
+        report["step_exponent_fit"] = {"n": fit["n"], "r2": fit["r2"],
+                                       "exponent_all_chains": every["exponent"], "n_all": every["n"]}
+        print(f"  step exponent over the spatial chains n = {STEP_FIT[0]}…{STEP_FIT[1]}: "
+              f"{fit['exponent']:.2f} (over n = {', '.join(map(str, every['n']))}: {every['exponent']:.2f})")
     print("paper scenario (CSMC, paper gains, from rest, log_every = 10):")
     report["paper"] = paper_runs(args.paper_duration, args.python_seconds, args.repeats)
     for name, row in report["paper"].items():
