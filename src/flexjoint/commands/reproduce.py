@@ -77,7 +77,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 
 def run(args: argparse.Namespace) -> int:
-    """Plan, compute (every run, then the analysis), find, render, write; returns the exit code
+    """Plan, compute (the analysis, then every run), find, render, write; returns the exit code
     (0, or 3 if a main run stopped early or raised)."""
     plants = ("printed", "physical") if args.plant == "both" else (args.plant,)
     if args.scheduler is not None:

@@ -385,9 +385,13 @@ class Reproduction:
 
 def compute(rp: ReproducePlan, executor: Executor | None = None, *, progress: bool | None = None,
             on_row=None, command: str = "flexjoint reproduce") -> Reproduction:
-    """Run every case of the plan (full results kept for the figures), then the analysis."""
+    """The analysis, then every case of the plan (full results kept for the figures).
+
+    The analysis needs no run and no compiled code, so it comes first: on a first run it takes
+    the time the runs would otherwise spend waiting for the compile helper (the flatness map of
+    the investigation's start on the reference)."""
     t0 = time.perf_counter()
-    runs = collect(rp.plan(), executor, keep=True, progress=progress, on_row=on_row)
     analysis = analyse(rp) if (rp.investigation or rp.physical_checks) else None
+    runs = collect(rp.plan(), executor, keep=True, progress=progress, on_row=on_row)
     wall = time.perf_counter() - t0
     return Reproduction(rp, runs, MappingProxyType(models(rp)), analysis, wall, command)
