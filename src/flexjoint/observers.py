@@ -165,19 +165,20 @@ def discretize(
     L_joint = np.asarray(L_joint, dtype=float)
     if method not in DISCRETIZATIONS:
         raise ValueError(f"discretization must be one of {DISCRETIZATIONS}, got {method!r}")
-    Ad, Bd = _discretized(tuple(L_joint.tolist()), int(m), float(dt), method, bool(scaled))
+    Ad, Bd = _discretized(L_joint.shape, L_joint.tobytes(), int(m), float(dt), method, bool(scaled))
     return Ad.copy(), Bd.copy()
 
 
 @functools.lru_cache(maxsize=1024)
-def _discretized(L_joint: tuple, m: int, dt: float, method: str,
+def _discretized(shape: tuple, L_bytes: bytes, m: int, dt: float, method: str,
                  scaled: bool) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`discretize`'s matrices, computed once per coefficients, order, period and method
-    (read-only; :func:`discretize` returns copies). Every joint of a GPIO with shared gains, and
-    every run of a sweep or of ``reproduce`` with the same observer, would otherwise take the
-    matrix exponential and the pole placement again: 0.9 ms a joint, a third of a run's
-    preparation."""
-    Ad, Bd = _discretize(np.array(L_joint), m, dt, method, scaled)
+    """:func:`discretize`'s matrices, computed once per coefficients (their exact bytes), order,
+    period and method (read-only; :func:`discretize` returns copies). Every joint of a GPIO with
+    shared gains, and every run of a sweep or of ``reproduce`` with the same observer, would
+    otherwise take the matrix exponential and the pole placement again: 0.9 ms a joint, a third
+    of a run's preparation."""
+    L_joint = np.frombuffer(L_bytes, dtype=float).reshape(shape).copy()
+    Ad, Bd = _discretize(L_joint, m, dt, method, scaled)
     Ad, Bd = np.array(Ad), np.array(Bd)
     for a in (Ad, Bd):
         a.setflags(write=False)

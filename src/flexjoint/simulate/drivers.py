@@ -116,7 +116,16 @@ def _finish(run: _Run, wall: float) -> SimulationResult:
     n = robot.n
     rows = int(run.state.counters[C_ROW])
     sl = slice(0, rows)
-    t_log = log.t if rows == log.t.shape[0] else log.t[sl].copy()  # (see the result below)
+    # A run that filled its log hands the log's arrays over (nothing else holds them once the run
+    # ends); one that stopped early copies its rows, so the result does not keep the unused
+    # tail. The state's columns are copied either way (contiguous arrays: a column view would be
+    # another type for compiled code that reads a result).
+    full = rows == log.t.shape[0]
+
+    def own(a: np.ndarray) -> np.ndarray:
+        return a if full else a[sl].copy()
+
+    t_log = own(log.t)
     X = log.x[sl]
     true_jets = np.full((rows, 5, n), np.nan)
     xi = np.full((rows, n), np.nan)
@@ -151,15 +160,6 @@ def _finish(run: _Run, wall: float) -> SimulationResult:
         "x0": run.x0.tolist(), "scenario": scenario.name or type(scenario).__name__,
         "tracking_bound": [None if not math.isfinite(b) else float(b) for b in run.model.tracking_bound],
     }
-    # A run that filled its log hands the log's arrays over (nothing else holds them once the run
-    # ends); one that stopped early copies its rows, so the result does not keep the unused
-    # tail. The state's columns are copied either way (contiguous arrays: a column view would be
-    # another type for compiled code that reads a result).
-    full = rows == log.t.shape[0]
-
-    def own(a: np.ndarray) -> np.ndarray:
-        return a if full else a[sl].copy()
-
     return SimulationResult(
         t=t_log, q=X[:, :n].copy(), dq=X[:, n:2 * n].copy(), theta=X[:, 2 * n:3 * n].copy(),
         dtheta=X[:, 3 * n:].copy(), tau_cmd=own(log.tau_cmd), tau=own(log.tau),
