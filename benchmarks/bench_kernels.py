@@ -57,6 +57,7 @@ from numba import njit
 import flexjoint
 from flexjoint import _kernels as _k
 from flexjoint import flatness
+from flexjoint._kernels import calls as _calls
 from flexjoint.simulate.loop import _plant_rk4
 
 HERE = Path(__file__).resolve().parent
@@ -91,13 +92,17 @@ def _loop_rnea(km, Q, V, A, s, out):
 
 
 @njit(cache=False)
-def _loop_rk4(plant, X, T, B, K, J, S, d1, d2, h, grav, st, q, v, s, spring, link_torque, qdd, ws):
+def _loop_rk4(plant, X, T, B, K, J, S, d1, d2, h, grav, st, q, v, s, spring, link_torque, qdd, ws, table):
     """The simulator's own plant period (:func:`flexjoint.simulate.loop._plant_rk4`, one RK4
-    step, inlined here as in the loop) from each state ``X[k]`` under the held torque ``T[k]``;
+    step, inlined here as in the loop; a chain's ABA through the loop's table of its arrays,
+    :mod:`flexjoint._kernels.calls`) from each state ``X[k]`` under the held torque ``T[k]``;
     the signal rows (K, J, S, d1, d2) are the grid of one period (start, middle, end)."""
+    if plant.kind == _k.CHAIN:
+        _calls.table_into(table, plant, q, v, link_torque, s, qdd, ws)
+    address = table.ctypes.data
     for k in range(X.shape[0]):
         _plant_rk4(plant, B, K, J, S, d1, d2, 0, 1, h, T[k], grav, X[k], st, q, v, s, spring,
-                   link_torque, qdd, ws)
+                   link_torque, qdd, address)
 
 
 @njit(cache=False)
@@ -189,11 +194,12 @@ def bench_robot(robot, batch: int, repeats: int) -> dict:
     scratch = tuple(np.empty(n) for _ in range(5))  # q, v, spring, link torque, q̈
     q_st, v_st, spring, link_torque, qdd = scratch
     Xw = X.copy()
+    table = np.zeros(_calls.SLOTS, np.int64)
 
     def rk4():
         Xw[:] = X
         _loop_rk4(km, Xw, T, B, K, J, S, d1, d2, 1e-4, True, st, q_st, v_st, s, spring,
-                  link_torque, qdd, ws)
+                  link_torque, qdd, ws, table)
 
     t_copy = _median_time(lambda: Xw.__setitem__(slice(None), X), repeats) / batch
     t_rk4 = _median_time(rk4, repeats) / batch - t_copy

@@ -444,3 +444,62 @@ def test_an_inlined_twin_is_the_same_function_inlined():
     assert twin.py_func is K.aba_into.py_func
     assert twin.targetoptions["inline"] == "always"
     assert {k: w for k, w in twin.targetoptions.items() if k != "inline"} == K.aba_into.targetoptions
+
+
+@njit(cache=False)
+def _chain_passes_inlined(km, q, v, tau, s, grav, ws, qdd, M):
+    """The chain's ABA and CRBA passes inlined into this function (as the loop body had them
+    before they became the C functions of ``flexjoint._kernels.calls``)."""
+    K.aba_chain_passes(km, q, v, tau, s, grav, ws, qdd)
+    K.crba_chain_passes(km, q, s, ws, M)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_the_chain_c_functions_are_the_passes_bit_for_bit(name, models):
+    """``aba_into`` and ``crba_into`` reach a chain's passes through a table of addresses and
+    shapes and a C function (``flexjoint._kernels.calls``): a wrong slot, shape or argument order
+    would give other numbers (or none), not the same bits as the passes compiled in place."""
+    km = K.pack_pinocchio(models[name])
+    n = km.parent.shape[0]
+    ws = K.aba_workspace(n)
+    for (q, v, tau, _, s), grav in zip(_states(n, 23), (True, False, True, False)):
+        qdd, M = np.full(n, np.nan), np.full((n, n), np.nan)
+        K.aba_into(km, q, v, tau, s, grav, ws, qdd)
+        K.crba_into(km, q, s, ws, M)
+        qdd_ref, M_ref = np.full(n, np.nan), np.full((n, n), np.nan)
+        _chain_passes_inlined(km, q, v, tau, s, grav, K.aba_workspace(n), qdd_ref, M_ref)
+        assert qdd.tobytes() == qdd_ref.tobytes() and M.tobytes() == M_ref.tobytes()
+
+
+def test_a_call_table_holds_each_arrays_address_and_shape(models):
+    from flexjoint._kernels import calls
+
+    km = K.pack_pinocchio(models["all-kinds"])
+    n = km.parent.shape[0]
+    q, v, tau, s, out, ws = np.zeros(n), np.ones(n), np.ones(n), np.ones(n), np.zeros((n, n)), K.aba_workspace(n)
+    tab = np.zeros(calls.SLOTS, np.int64)
+    calls.table_into(tab, km, q, v, tau, s, out, ws)
+    arrays = [getattr(km, f) for f in K.KernelModel._fields[1:]] + [q, v, tau, s, out, *ws]
+    assert tab[0] == km.kind and len(arrays) == (calls.SLOTS - 1) // 4
+    for k, a in enumerate(arrays):
+        o = 1 + 4 * k
+        shape = a.shape if a is not out else (n, n)
+        assert tab[o] == a.ctypes.data and tuple(tab[o + 1:o + 1 + len(shape)]) == shape, k
+
+
+def test_a_compiled_caller_resolves_the_c_functions_on_its_first_call():
+    """No driver resolved them: the first ``aba_into`` of a fresh process resolves the ABA's (and
+    only it) from compiled code, and gives this process's numbers."""
+    import subprocess
+    import sys
+
+    code = ("import numpy as np, flexjoint; from flexjoint import _kernels as K; "
+            "from flexjoint._kernels import calls; km = flexjoint.load('two-link').kernel_model; "
+            "assert not calls.resolved('aba') and not calls.resolved('crba'); "
+            "a = K.aba(km, np.array([0.3, -0.2]), np.array([0.1, 0.2]), np.array([1.0, 2.0]), np.ones(2)); "
+            "assert calls.resolved('aba') and not calls.resolved('crba'); print(a.tobytes().hex())")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    km = flexjoint.load("two-link").kernel_model
+    here = K.aba(km, np.array([0.3, -0.2]), np.array([0.1, 0.2]), np.array([1.0, 2.0]), np.ones(2))
+    assert out.stdout.strip() == here.tobytes().hex()

@@ -49,7 +49,8 @@ def _index_entries(f):
 
 
 def test_unknown_group_is_refused():
-    with pytest.raises(ValueError, match="unknown warm-up group.*valid: loop-calls, loop, flat-map, reverse, stepping"):
+    valid = "chain-aba, chain-crba, loop-calls, loop, flat-map, reverse, stepping"
+    with pytest.raises(ValueError, match=f"unknown warm-up group.*valid: {valid}"):
         _warmup.compile_groups(["loop-calls", "everything"])
 
 

@@ -24,6 +24,10 @@ waits for (its groups then only save the suite's later tests their compile).
 
 Groups (:data:`GROUPS`):
 
+``"chain-aba"``, ``"chain-crba"``
+    The chain's ABA and CRBA as the C functions every compiled caller reaches by address
+    (:func:`flexjoint._kernels.calls.resolve`): the loop's plant and ``M_0``, the reverse and
+    flatness maps' ABA. The run compiles what the helper does not, after its loop.
 ``"loop-calls"``
     ``alpha0_mul_recursive`` and ``alpha0_inv_mul_recursive`` with the loop's argument types
     (and the ABA and RNEA they call): the full loop body's calls (long chains).
@@ -49,10 +53,22 @@ import os
 import subprocess
 import sys
 
-__all__ = ["GROUPS", "compile_groups", "start", "wait_for", "main"]
+__all__ = ["GROUPS", "compile_groups", "start", "pending", "wait_for", "main"]
 
 #: The groups :func:`compile_groups` knows, in the order a run needs them.
-GROUPS = ("loop-calls", "loop", "flat-map", "reverse", "stepping")
+GROUPS = ("chain-aba", "chain-crba", "loop-calls", "loop", "flat-map", "reverse", "stepping")
+
+
+def _chain_aba() -> None:
+    from ._kernels import calls  # lazy: a group runs in the helper only
+
+    calls.resolve("aba")
+
+
+def _chain_crba() -> None:
+    from ._kernels import calls  # lazy: a group runs in the helper only
+
+    calls.resolve("crba")
 
 
 def _loop_calls() -> None:
@@ -135,8 +151,8 @@ def _stepping() -> None:
     simulate(robot, controller, scenario, plant=FlexjointPlant(robot, scenario), progress=False)
 
 
-_GROUP_FUNCTIONS = {"loop-calls": _loop_calls, "loop": _loop, "flat-map": _flat_map, "reverse": _reverse,
-                    "stepping": _stepping}
+_GROUP_FUNCTIONS = {"chain-aba": _chain_aba, "chain-crba": _chain_crba, "loop-calls": _loop_calls, "loop": _loop,
+                    "flat-map": _flat_map, "reverse": _reverse, "stepping": _stepping}
 
 
 def compile_groups(groups) -> None:
@@ -216,6 +232,12 @@ def _remove(folder: str) -> None:
     import shutil
 
     shutil.rmtree(folder, ignore_errors=True)
+
+
+def pending(group: str) -> bool:
+    """Whether a helper started with ``wait=True`` has ``group`` to compile and this process has
+    not waited for it yet (:func:`wait_for`)."""
+    return group in _PENDING
 
 
 def wait_for(group: str, timeout: float = 600.0) -> bool:

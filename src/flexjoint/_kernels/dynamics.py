@@ -16,13 +16,15 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .calls import call_chain_aba, call_chain_crba, fill_table, stack_table
 from .closed_forms import closed_fd, _closed_inputs, _cos, _sin, closed_form_terms
 from .model import CHAIN
-from .spatial import (_add_joint_motion, _bias_into, _body_inertia_into, _body_mul, _cross3,
-                      _force_to_parent, _inertia_times_s, _inertia_to_parent, _inv_motion,
-                      _placement_into, _s_dot, _sym)
+from .passes import aba_chain_passes, crba_chain_passes
+from .spatial import (_add_joint_motion, _bias_into, _body_mul, _cross3, _force_to_parent,
+                      _inv_motion, _placement_into, _s_dot)
 
-__all__ = ["aba_workspace", "aba", "aba_into", "aba_chain_passes", "crba", "crba_into", "rnea", "rnea_into"]
+__all__ = ["aba_workspace", "aba", "aba_into", "aba_chain_passes", "crba", "crba_into", "crba_chain_passes",
+           "crba_closed_into", "rnea", "rnea_into"]  # the passes: re-exported from .passes
 
 
 @njit(cache=True, error_model="numpy")
@@ -46,113 +48,6 @@ def aba(km, q, v, tau, s, grav=True):
     return out
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _aba_forward_pass(km, q, v, s, ws, vo=0):
-    """ABA pass 1: placements, velocities, bias accelerations, body inertias and bias forces
-    (``q̇_i = v[vo + i]``: ``v`` may be the whole state vector)."""
-    X, V, C, IA, P, U, Du, A = ws
-    for i in range(km.dof.shape[0]):
-        _placement_into(km, i, q[i], X)
-        pa = km.parent[i]
-        if pa >= 0:
-            _inv_motion(X, i, V, pa, V, i)
-        else:
-            for c in range(6):
-                V[i, c] = 0.0
-        _add_joint_motion(km, i, v[vo + i], V, i)
-        _bias_into(km, i, v[vo + i], V, C)
-        _body_inertia_into(km, i, s[i], IA)
-        v0, v1, v2, w0, w1, w2 = V[i, 0], V[i, 1], V[i, 2], V[i, 3], V[i, 4], V[i, 5]
-        f0, f1, f2, n0, n1, n2 = _body_mul(km, i, s[i], v0, v1, v2, w0, w1, w2)
-        # P = v ×* (I v) = (ω × f, ω × n + v × f)
-        a0, a1, a2 = _cross3(w0, w1, w2, f0, f1, f2)
-        b0, b1, b2 = _cross3(w0, w1, w2, n0, n1, n2)
-        c0, c1, c2 = _cross3(v0, v1, v2, f0, f1, f2)
-        P[i, 0] = a0
-        P[i, 1] = a1
-        P[i, 2] = a2
-        P[i, 3] = b0 + c0
-        P[i, 4] = b1 + c1
-        P[i, 5] = b2 + c2
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _aba_backward_pass(km, tau, ws):
-    """ABA pass 2: articulated inertias and bias forces, leaf to root."""
-    X, V, C, IA, P, U, Du, A = ws
-    for i in range(km.dof.shape[0] - 1, -1, -1):
-        _inertia_times_s(km, i, IA, U, i)
-        D = _s_dot(km, i, U, i)
-        u = tau[i] - _s_dot(km, i, P, i)
-        Dinv = 1.0 / D
-        Du[i, 0] = Dinv
-        Du[i, 1] = u
-        pa = km.parent[i]
-        if pa < 0:
-            continue
-        # Ia = IA − U Uᵀ / D (in place), pa = P + Ia c + U u / D
-        for r in range(6):
-            ur = U[i, r] * Dinv
-            for c in range(r, 6):
-                IA[i, r, c] -= ur * U[i, c]
-        t0 = P[i, 0] + U[i, 0] * u * Dinv
-        t1 = P[i, 1] + U[i, 1] * u * Dinv
-        t2 = P[i, 2] + U[i, 2] * u * Dinv
-        t3 = P[i, 3] + U[i, 3] * u * Dinv
-        t4 = P[i, 4] + U[i, 4] * u * Dinv
-        t5 = P[i, 5] + U[i, 5] * u * Dinv
-        for c in range(6):
-            cc = C[i, c]
-            t0 += _sym(IA, i, 0, c) * cc
-            t1 += _sym(IA, i, 1, c) * cc
-            t2 += _sym(IA, i, 2, c) * cc
-            t3 += _sym(IA, i, 3, c) * cc
-            t4 += _sym(IA, i, 4, c) * cc
-            t5 += _sym(IA, i, 5, c) * cc
-        _inertia_to_parent(X, IA, i, pa)
-        f0, f1, f2, n0, n1, n2 = _force_to_parent(X, i, t0, t1, t2, t3, t4, t5)
-        P[pa, 0] += f0
-        P[pa, 1] += f1
-        P[pa, 2] += f2
-        P[pa, 3] += n0
-        P[pa, 4] += n1
-        P[pa, 5] += n2
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _aba_acceleration_pass(km, grav, ws, qdd):
-    """ABA pass 3: accelerations, root to leaf (the base accelerates at ``−g`` with gravity)."""
-    X, V, C, IA, P, U, Du, A = ws
-    g0, g1, g2 = km.gravity[0], km.gravity[1], km.gravity[2]  # read outside any branch
-    for i in range(km.dof.shape[0]):
-        pa = km.parent[i]
-        if pa >= 0:
-            _inv_motion(X, i, A, pa, A, i)
-        else:  # X⁻¹ (−g, 0) = (−Rᵀ g, 0)
-            for c in range(6):
-                A[i, c] = 0.0
-            if grav:
-                A[i, 0] = -(X[i, 0] * g0 + X[i, 3] * g1 + X[i, 6] * g2)
-                A[i, 1] = -(X[i, 1] * g0 + X[i, 4] * g1 + X[i, 7] * g2)
-                A[i, 2] = -(X[i, 2] * g0 + X[i, 5] * g1 + X[i, 8] * g2)
-        acc = 0.0
-        for c in range(6):
-            A[i, c] += C[i, c]
-            acc += U[i, c] * A[i, c]
-        qdd[i] = (Du[i, 1] - acc) * Du[i, 0]
-        _add_joint_motion(km, i, qdd[i], A, i)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def aba_chain_passes(km, q, v, tau, s, grav, ws, qdd):
-    """:func:`aba_into`'s three passes alone: a chain's forward dynamics into ``qdd``, nothing
-    for a closed form (its ``dof`` is empty). For a caller that evaluates the closed forms
-    itself, on scalars (the closed loop's plant stage); arguments as in :func:`aba_into`."""
-    _aba_forward_pass(km, q, v, s, ws)
-    _aba_backward_pass(km, tau, ws)
-    _aba_acceleration_pass(km, grav, ws, qdd)
-
-
 @njit(cache=True, error_model="numpy")
 def aba_into(km, q, v, tau, s, grav, ws, qdd):
     """Forward dynamics ``q̈ = M(q)⁻¹ (τ − C(q, v) v − G(q))`` into ``qdd`` (n,), no allocation.
@@ -173,19 +68,34 @@ def aba_into(km, q, v, tau, s, grav, ws, qdd):
 
     Notes
     -----
-    Featherstone's articulated-body algorithm in three passes (O(n)) on 3-vector algebra; the
-    closed-form two-links solve their 2×2 system directly.
+    Featherstone's articulated-body algorithm in three passes (O(n)) on 3-vector algebra
+    (:func:`flexjoint._kernels.passes.aba_chain_passes`), compiled once per process into a C
+    function and called by address (:mod:`flexjoint._kernels.calls`: a caller's compile does not
+    include it); the closed-form two-links solve their 2×2 system directly, here.
     """
-    # Everything below is inlined and nothing branches around the passes: a call to another
-    # compiled function or an early return defeats numba's reference-count pruning (atomic
-    # increfs/decrefs at every array access, up to twice the run time). The passes do nothing
-    # for a closed form (its ``dof`` is empty); the closed form then writes ``qdd``.
-    aba_chain_passes(km, q, v, tau, s, grav, ws, qdd)
+    if km.kind == CHAIN:
+        tab = stack_table()
+        fill_table(tab, km, q, v, tau, s, qdd, ws)
+        call_chain_aba(tab.ctypes.data, np.intp(grav))
     kind, m1, m2, l1, l2, g, q0, q1, v0, v1, t0, t1 = _closed_inputs(km, q, v, tau, s)
     if kind != CHAIN:
         a0, a1 = closed_fd(kind, m1, m2, l1, l2, g, q0, q1, v0, v1, t0, t1, grav)
         qdd[0] = a0
         qdd[1] = a1
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def crba_closed_into(km, q, s, M):
+    """:func:`crba_into`'s closed-form part alone: a closed-form two-link's ``M(q)`` into ``M``,
+    nothing for a chain."""
+    kind, m1, m2, l1, l2, g, q0, q1, v0, v1, t0, t1 = _closed_inputs(km, q, q, q, s)
+    if kind != CHAIN:
+        M00, M01, M11, _, _, _, _, _, _, _, _ = closed_form_terms(
+            kind, m1, m2, l1, l2, g, q0, q1, 0.0, 0.0, False, _sin, _cos)
+        M[0, 0] = M00
+        M[0, 1] = M01
+        M[1, 0] = M01
+        M[1, 1] = M11
 
 
 @njit(cache=True, error_model="numpy")
@@ -195,44 +105,15 @@ def crba_into(km, q, s, ws, M):
     Composite rigid-body algorithm: composite inertias leaf to root (block transforms), then
     each column ``F = I^c_i S_i`` carried to the root by force transforms,
     ``M[j, i] = S_jᵀ F`` for every ancestor j. ``ws`` from :func:`aba_workspace`; ``s`` (nb,)
-    per-body mass scale.
+    per-body mass scale. A chain's passes (:func:`flexjoint._kernels.passes.crba_chain_passes`)
+    run in the C function of :mod:`flexjoint._kernels.calls`, as :func:`aba_into`'s do; the
+    closed-form two-links write their 2×2 ``M`` directly.
     """
-    X, V, C, IA, P, U, Du, A = ws
-    n = km.dof.shape[0]  # 0 for a closed form (see aba_into for why there is no early return)
-    for i in range(n):
-        _placement_into(km, i, q[i], X)
-        _body_inertia_into(km, i, s[i], IA)
-        for j in range(n):
-            M[i, j] = 0.0
-    for i in range(n - 1, -1, -1):
-        pa = km.parent[i]
-        if pa >= 0:
-            _inertia_to_parent(X, IA, i, pa)
-    for i in range(n):
-        _inertia_times_s(km, i, IA, U, i)
-        M[i, i] = _s_dot(km, i, U, i)
-        f0, f1, f2, n0, n1, n2 = U[i, 0], U[i, 1], U[i, 2], U[i, 3], U[i, 4], U[i, 5]
-        j = i
-        while km.parent[j] >= 0:
-            f0, f1, f2, n0, n1, n2 = _force_to_parent(X, j, f0, f1, f2, n0, n1, n2)
-            j = km.parent[j]
-            P[0, 0] = f0
-            P[0, 1] = f1
-            P[0, 2] = f2
-            P[0, 3] = n0
-            P[0, 4] = n1
-            P[0, 5] = n2
-            mji = _s_dot(km, j, P, 0)
-            M[i, j] = mji
-            M[j, i] = mji
-    kind, m1, m2, l1, l2, g, q0, q1, v0, v1, t0, t1 = _closed_inputs(km, q, q, q, s)
-    if kind != CHAIN:
-        M00, M01, M11, _, _, _, _, _, _, _, _ = closed_form_terms(
-            kind, m1, m2, l1, l2, g, q0, q1, 0.0, 0.0, False, _sin, _cos)
-        M[0, 0] = M00
-        M[0, 1] = M01
-        M[1, 0] = M01
-        M[1, 1] = M11
+    if km.kind == CHAIN:
+        tab = stack_table()
+        fill_table(tab, km, q, q, q, s, M, ws)
+        call_chain_crba(tab.ctypes.data, np.intp(0))
+    crba_closed_into(km, q, s, M)
 
 
 @njit(cache=True, error_model="numpy")

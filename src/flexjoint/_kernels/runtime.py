@@ -1,17 +1,42 @@
 """Small runtime helpers of the compiled code: one numba type for a constant flag (:func:`plain`),
 a compiled function's inlined twin (:func:`inlined`), Ctrl-C through a GIL-releasing call
-(:func:`interruptible`) and typed lists built without an in-process compile
-(:func:`typed_list`)."""
+(:func:`interruptible`), typed lists built without an in-process compile
+(:func:`typed_list`) and pointers at an address (:data:`f64_at`, :data:`i64_at`)."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from typing import Any
 
-from numba import njit
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 from numba.typed import List
 
-__all__ = ["inlined", "interruptible", "plain", "typed_list"]
+__all__ = ["inlined", "interruptible", "plain", "typed_list", "f64_at", "i64_at"]
+
+
+def _pointer_at(dtype):
+    """A compiled-code intrinsic ``at(base, offset)``: ``(dtype*) base + offset`` (``base`` an
+    address, ``offset`` in elements)."""
+
+    @intrinsic
+    def at(typingctx, base, offset):
+        sig = types.CPointer(dtype)(types.uintp, types.int64)
+
+        def codegen(context, builder, signature, args):
+            ptr = builder.inttoptr(args[0], context.get_value_type(signature.return_type))
+            return cgutils.gep(builder, ptr, args[1])
+
+        return sig, codegen
+
+    return at
+
+
+#: ``f64_at(address, offset)``, ``i64_at(address, offset)``: a float64 or int64 pointer into
+#: memory at an address (for ``numba.carray`` views, which carry no reference count).
+f64_at = _pointer_at(types.float64)
+i64_at = _pointer_at(types.int64)
 
 
 def inlined(fn):

@@ -43,8 +43,9 @@ def needs_compile(what: str = "simulator") -> bool:
 
 
 #: What the helper process (:mod:`flexjoint._warmup`) compiles on the second core meanwhile: the
-#: simulator's reverse map (the true ξ after the run).
-WARMUP_GROUPS = {"simulator": ("reverse",), "flatness map": ()}
+#: chain's CRBA (which the loop calls once it is compiled; the run compiles the ABA itself after
+#: its loop), then the simulator's reverse map (the true ξ after the run).
+WARMUP_GROUPS = {"simulator": ("chain-crba", "reverse"), "flatness map": ()}
 #: What the helper compiles first when a run starts on the reference (``start = "reference"``:
 #: the flatness map; a start at rest needs no compiled code, :func:`flexjoint.simulate.initial_state`).
 REFERENCE_START_GROUPS = ("flat-map",)

@@ -28,9 +28,8 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
-from numba import types
-from numba.core import cgutils
-from numba.extending import intrinsic
+
+from .. import _kernels as _k
 
 __all__ = ["Flat", "flatten", "source", "GENERATED"]
 
@@ -38,25 +37,8 @@ __all__ = ["Flat", "flatten", "source", "GENERATED"]
 GENERATED = Path(__file__).with_name("_flat_period.py")
 
 
-def _pointer_at(dtype):
-    """A compiled-code intrinsic ``at(base, offset)``: ``(dtype*) base + offset`` (``base`` an
-    address, ``offset`` in elements)."""
-
-    @intrinsic
-    def at(typingctx, base, offset):
-        sig = types.CPointer(dtype)(types.uintp, types.int64)
-
-        def codegen(context, builder, signature, args):
-            ptr = builder.inttoptr(args[0], context.get_value_type(signature.return_type))
-            return cgutils.gep(builder, ptr, args[1])
-
-        return sig, codegen
-
-    return at
-
-
-f64_at = _pointer_at(types.float64)
-i64_at = _pointer_at(types.int64)
+# the pointers the generated module's views are built on (its imports name them here)
+f64_at, i64_at = _k.f64_at, _k.i64_at
 
 
 class Flat(NamedTuple):

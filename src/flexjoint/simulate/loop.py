@@ -63,7 +63,9 @@ import numpy as np
 from numba import njit, prange
 
 from .. import _kernels as _k
+from .. import _warmup
 from .. import controllers as _ctl
+from .._kernels import calls as _calls
 from .. import flatness as _flat
 from .. import observers as _obs
 from ..errors import InvalidArgument
@@ -84,10 +86,10 @@ PH_ADVANCE = PH_OBSERVE | PH_PLANT | PH_END
 PH_CONTROL = PH_BEGIN | PH_COMMAND | PH_APPLY | PH_UPDATE | PH_OBSERVE
 PH_ALL = PH_CONTROL | PH_PLANT | PH_END
 
-# the leaf kernels the period calls, inlined (module docstring, "Cost")
-_aba_chain = _k.aba_chain_passes  # inline="always" itself (a closed form: _plant_rk4's own stage)
+# the leaf kernels the period calls, inlined (module docstring, "Cost"); a chain's ABA and CRBA
+# are calls by name instead (flexjoint._kernels.calls: compiled once, no reference counts)
 _closed_fd = _k.closed_fd  # inline="always" itself
-_crba = _k.inlined(_k.crba_into)
+_closed_mass = _k.crba_closed_into  # inline="always" itself
 _cholesky_sequential = _k.cholesky_sequential_into  # inline="always" itself
 _cho_solve = _k.inlined(_k.cho_solve_into)
 _law_virtual_input = _k.inlined(_ctl.law_virtual_input)
@@ -166,7 +168,7 @@ def _state_status(x, state_bound, counters):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _plant_rk4(plant, B, K, J, S, d1, d2, i, substeps, h, tau, with_gravity, x, st, q, v_st, s,
-               spring, link_torque, qdd, aba_ws):
+               spring, link_torque, qdd, aba_table):
     """Step 6: the true plant (eq. 1) over period ``i`` of the chunk under the held torque
     ``tau`` [N·m], ``substeps`` classical RK4 steps of ``h = dt/substeps`` [s], ``x`` in place.
 
@@ -213,7 +215,8 @@ def _plant_rk4(plant, B, K, J, S, d1, d2, i, substeps, h, tau, with_gravity, x, 
                     link_torque[j] = spring[j] + d1[g, j]
                 for b in range(nb):
                     s[b] = S[g, b]
-                _aba_chain(plant, q, v_st, link_torque, s, with_gravity, aba_ws, qdd)
+                # the chain's ABA on (plant, q, v_st, link_torque, s, qdd) of the table
+                _calls.call_chain_aba(aba_table, np.intp(with_gravity))
                 for j in range(n):
                     st[c, j] = st[src, n + j]
                     st[c, n + j] = qdd[j]
@@ -262,6 +265,15 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
     n, nz = y.shape[0], z.shape[1]
     h = dt / substeps  # RK4 step
     with_gravity = _k.plain(True)
+    # a chain's ABA (the plant's stages) and CRBA (M_0(y)) are calls of flexjoint._kernels.calls
+    # on tables of the arrays they use (the workspace's, so they outlive the calls), filled here
+    tables, chain_nominal = ws.calls, nominal.kind == _k.CHAIN
+    if plant.kind == _k.CHAIN:
+        _calls.table_into(tables[0], plant, q, v_st, link_torque, s, qdd, aba_ws)
+    if chain_nominal:
+        _calls.table_into(tables[1], nominal, y, y, y, ones, chol, aba_ws)
+    aba_table = tables.ctypes.data
+    crba_table = aba_table + 8 * _calls.SLOTS
     # the O(n) α_0 products (long chains) are two calls (_kernels.linalg), not code written in
     # this loop body: the body the dense path runs stays as small as it was
     recursive, zero_v = model.recursive_alpha0, zero_d2  # zero_d2: zeros nothing writes
@@ -288,7 +300,10 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
             if status != ST_OK:
                 break
             if not recursive:  # M_0(y) = L Lᵀ: the CRBA, then the factor
-                _crba(nominal, y, ones, aba_ws, chol)
+                if chain_nominal:
+                    _calls.call_chain_crba(crba_table, np.intp(0))
+                else:
+                    _closed_mass(nominal, y, ones, chol)
                 if n >= _k.CHOLESKY_REASSOC_MIN:  # a call (its reassociated sums): large n only
                     factored = _k.cholesky_reassociated_into(chol)
                 else:  # inlined, no call in the period (a call kept chol's reference count)
@@ -359,7 +374,7 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
                     z[j, a] = z_next[j, a]
         if phases & PH_PLANT:  # 6: the plant over the period with the held τ
             _plant_rk4(plant, B, K, J, S, d1, d2, i, substeps, h, tau, with_gravity, x, st, q,
-                       v_st, s, spring, link_torque, qdd, aba_ws)
+                       v_st, s, spring, link_torque, qdd, aba_table)
         if phases & PH_END:
             counters[C_PERIOD] += 1
             status = _state_status(x, state_bound, counters)
@@ -415,14 +430,32 @@ def body_for(model):
     return _run_periods if (model.recursive_alpha0 or model.compensate) else _run_periods_plain
 
 
+def _resolve_calls() -> None:
+    """The chain's C functions (:func:`flexjoint._kernels.calls.resolve`): first those no compile
+    helper is compiling, here, then those it is, from the cache once it has them
+    (:mod:`flexjoint._warmup`'s ``"chain-aba"`` and ``"chain-crba"``)."""
+    names = tuple(_calls.FUNCTIONS)
+    _calls.resolve(*[name for name in names if not _warmup.pending("chain-" + name)])
+    for name in names:
+        _warmup.wait_for("chain-" + name)
+        _calls.resolve(name)
+
+
 def _run_chunk(model, state, log, grid, ws):
     """All periods of one chunk with a built-in law; returns the status (``ST_*``).
 
     A Python function, not a compiled wrapper: a compiled caller links the loop body's machine
     code into its own and LLVM optimizes it all again (≈ 4 s of every first compile). The
     ``np.int64`` bounds and phases are the types the Python-law path passes too (a literal would
-    be typed ``Literal[int]``: a second copy of the loop)."""
-    return _k.interruptible(body_for(model), model, state, log, grid, ws, np.int64(0),
+    be typed ``Literal[int]``: a second copy of the loop). A process's first run calls the body
+    over no period first, which compiles it (or loads it), and then resolves the chain's ABA
+    and CRBA (:func:`_resolve_calls`), so that a first run compiles the body while a compile
+    helper compiles some of those."""
+    body = body_for(model)
+    if not _calls.resolved():  # this process's first run: the body's compile before the calls'
+        _k.interruptible(body, model, state, log, grid, ws, np.int64(0), np.int64(0), np.int64(PH_ALL))
+        _resolve_calls()
+    return _k.interruptible(body, model, state, log, grid, ws, np.int64(0),
                             np.int64(grid.reference.shape[0]), np.int64(PH_ALL))
 
 

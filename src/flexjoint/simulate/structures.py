@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit
 
 from .. import _kernels as _k
+from .._kernels import calls as _calls
 
 __all__ = ["LoopModel", "LoopState", "LoopLog", "SignalGrid", "LoopWorkspace", "ST_OK",
            "ST_NONFINITE", "ST_BOUND", "ST_TRACKING", "ST_NOMINAL_MASS", "C_PERIOD", "C_ROW",
@@ -209,6 +210,9 @@ class LoopWorkspace(NamedTuple):
         Jets (y, Λ̂_1, Λ̂_2, Λ̂_3, 0) into and (θ, θ̇, θ̈, τ, Γ) out of the nominal flatness map.
     zero_d1, zero_d2 : (3, n), (n,)
         Zero disturbances for the nominal map.
+    calls : (2, :data:`flexjoint._kernels.calls.SLOTS`) int64
+        The tables of the chain's ABA (the plant's stages) and CRBA (``M_0(y)``) calls
+        (:func:`flexjoint._kernels.calls.table_into`), filled by the loop body on each call.
     """
 
     aba: Any
@@ -234,6 +238,7 @@ class LoopWorkspace(NamedTuple):
     flat_out: np.ndarray
     zero_d1: np.ndarray
     zero_d2: np.ndarray
+    calls: np.ndarray
 
 
 @njit(cache=True)
@@ -243,4 +248,5 @@ def workspace(n, nb, nz):
                          np.zeros(n), np.zeros(n), np.zeros(n), np.ones(nb), np.zeros((5, n)),
                          np.zeros(n), np.zeros((n, n)), np.ones(nb), np.zeros(n), np.zeros(n),
                          np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((n, nz)),
-                         np.zeros((5, n)), np.zeros((5, n)), np.zeros((3, n)), np.zeros(n))
+                         np.zeros((5, n)), np.zeros((5, n)), np.zeros((3, n)), np.zeros(n),
+                         np.zeros((2, _calls.SLOTS), np.int64))

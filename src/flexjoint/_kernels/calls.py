@@ -1,0 +1,296 @@
+r"""The chain's ABA and CRBA compiled once each, as C functions every compiled caller reaches by
+address.
+
+Why
+    numba compiles an ``inline="always"`` callee again inside every caller, and a compiled callee
+    is linked into its caller's module and optimized again there. The closed loop's body inlined
+    the chain's articulated-body and composite-body passes (a call that binds the kernel model
+    and the ABA workspace costs more reference counting than a two-link's ABA): they were 11 000
+    of its 16 400 IR statements, and the reverse and flatness maps compiled the ABA once more
+    inside :func:`~flexjoint._kernels.aba_into`. Compiled once, on their own, they are cached
+    once, the callers' compiles shrink (the loop body's to 6 100 statements), and a first run can
+    compile them on the other core (:mod:`flexjoint._warmup`) while it compiles its loop.
+
+How
+    The two functions are ``numba.cfunc`` s of two machine words, ``void f(table, flag)``: the
+    address of a *table* (int64, :data:`SLOTS`: the kernel model's kind and, for each of its 15
+    arrays and of the call's own arrays, the address and the shape; :func:`fill_table`) and a
+    flag. They rebuild the arrays from the table as ``numba.carray`` views, which carry no
+    reference count, and run :mod:`flexjoint._kernels.passes` (the same source as before, so the
+    same arithmetic in the same order: the same bits; ``tests/test_kernels.py`` holds them to the
+    passes compiled in place). Compiled code calls them with :func:`call_chain_aba` and
+    :func:`call_chain_crba`: a load of the function's address from an int64 array of this module
+    that LLVM knows by the name :data:`SLOTS_SYMBOL` (registered when the module is imported;
+    the JIT linker resolves it when a caller's machine code is loaded, so cached code holds no
+    address of another process) and an indirect call. An address still 0 is resolved on the spot
+    (:func:`resolve`, called back with the GIL); drivers resolve before they run
+    (:func:`flexjoint.simulate.loop._run_chunk`). A caller fills a table once, from arrays that
+    outlive the calls (the loop: :func:`table_into` into its workspace on each entry;
+    :func:`~flexjoint._kernels.aba_into`: on its stack) and then calls as often as it likes.
+
+The module must be imported before code that calls the two functions is compiled or loaded from
+the cache (the kernels' package imports it).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import sys
+import threading
+
+import llvmlite.binding as ll
+import numpy as np
+from llvmlite import ir
+from numba import carray, cfunc, njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+from .passes import aba_chain_passes, crba_chain_passes
+from .model import KernelModel
+from .runtime import f64_at, i64_at
+
+__all__ = ["SLOTS", "SLOTS_SYMBOL", "FUNCTIONS", "fill_table", "table_into", "stack_table", "call_chain_aba",
+           "call_chain_crba", "resolve", "resolved"]
+
+#: Table slots per array: its address and up to three dimensions.
+_PER_ARRAY = 4
+#: Arrays in a table: the kernel model's 15, then the call's ``q, v, tau, s, out`` and the ABA
+#: workspace's 8 (:func:`flexjoint._kernels.aba_workspace`).
+_ARRAYS = 15 + 5 + 8
+#: Length of one table (int64): the kernel model's kind, then the arrays.
+SLOTS = 1 + _PER_ARRAY * _ARRAYS
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _put1(tab, k, a):
+    """The 1-d array ``a`` (C-contiguous) into slot ``k`` of the table ``tab``: its address and
+    length."""
+    o = 1 + _PER_ARRAY * k
+    tab[o] = a.ctypes.data
+    tab[o + 1] = a.shape[0]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _put2(tab, k, a):
+    o = 1 + _PER_ARRAY * k
+    tab[o] = a.ctypes.data
+    tab[o + 1] = a.shape[0]
+    tab[o + 2] = a.shape[1]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _put3(tab, k, a):
+    o = 1 + _PER_ARRAY * k
+    tab[o] = a.ctypes.data
+    tab[o + 1] = a.shape[0]
+    tab[o + 2] = a.shape[1]
+    tab[o + 3] = a.shape[2]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def fill_table(tab, km, q, v, tau, s, out, ws):
+    """Fill ``tab`` (:data:`SLOTS`,) int64 with the kernel model ``km``, the call's arrays and the
+    ABA workspace ``ws``; a call then reads and writes these arrays, which must outlive it.
+
+    ``q, v, tau`` (n,) link position, velocity, joint torque; ``s`` (nb,) body mass scales;
+    ``out``: ``q̈`` (n,) for :func:`call_chain_aba`, ``M`` (n, n) for :func:`call_chain_crba`
+    (which reads neither ``v`` nor ``tau``). Inlined: :func:`table_into` is the same as a call."""
+    tab[0] = km.kind
+    _put1(tab, 0, km.parent)
+    _put1(tab, 1, km.jtype)
+    _put2(tab, 2, km.S)
+    _put3(tab, 3, km.plac_R)
+    _put2(tab, 4, km.plac_p)
+    _put1(tab, 5, km.mass)
+    _put2(tab, 6, km.lever)
+    _put3(tab, 7, km.inertia)
+    _put1(tab, 8, km.gravity)
+    _put1(tab, 9, km.cf)
+    _put1(tab, 10, km.dof)
+    _put2(tab, 11, km.axis)
+    _put1(tab, 12, km.jsign)
+    _put2(tab, 13, km.hcom)
+    _put2(tab, 14, km.inertia_o)
+    _put1(tab, 15, q)
+    _put1(tab, 16, v)
+    _put1(tab, 17, tau)
+    _put1(tab, 18, s)
+    o = 1 + _PER_ARRAY * 19  # q̈ (n,) or M (n, n): both n rows, M's n columns
+    tab[o] = out.ctypes.data
+    tab[o + 1] = out.shape[0]
+    tab[o + 2] = out.shape[-1]
+    _put2(tab, 20, ws[0])
+    _put2(tab, 21, ws[1])
+    _put2(tab, 22, ws[2])
+    _put3(tab, 23, ws[3])
+    _put2(tab, 24, ws[4])
+    _put2(tab, 25, ws[5])
+    _put2(tab, 26, ws[6])
+    _put2(tab, 27, ws[7])
+
+
+@njit(cache=True, error_model="numpy")
+def table_into(tab, km, q, v, tau, s, out, ws):
+    """:func:`fill_table` as a call: for a caller that fills its tables once, before its loop
+    (its own code then stays small)."""
+    fill_table(tab, km, q, v, tau, s, out, ws)
+
+
+@intrinsic
+def _stack_slots(typingctx):
+    """A pointer to :data:`SLOTS` int64 on the caller's stack (its entry block)."""
+    sig = types.CPointer(types.int64)()
+
+    def codegen(context, builder, signature, args):
+        return cgutils.alloca_once(builder, ir.IntType(64), size=SLOTS)
+
+    return sig, codegen
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def stack_table():
+    """A table (:data:`SLOTS`,) int64 on the caller's stack, for a one-off call."""
+    return carray(_stack_slots(), (SLOTS,))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _f1(t, k):
+    o = 1 + _PER_ARRAY * k
+    return carray(f64_at(t[o], 0), (t[o + 1],))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _f2(t, k):
+    o = 1 + _PER_ARRAY * k
+    return carray(f64_at(t[o], 0), (t[o + 1], t[o + 2]))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _f3(t, k):
+    o = 1 + _PER_ARRAY * k
+    return carray(f64_at(t[o], 0), (t[o + 1], t[o + 2], t[o + 3]))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _i1(t, k):
+    o = 1 + _PER_ARRAY * k
+    return carray(i64_at(t[o], 0), (t[o + 1],))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _model_and_workspace(table):
+    """The table at address ``table`` as (table, kernel model, ABA workspace), views."""
+    t = carray(i64_at(table, 0), (SLOTS,))
+    km = KernelModel(t[0], _i1(t, 0), _i1(t, 1), _f2(t, 2), _f3(t, 3), _f2(t, 4), _f1(t, 5),
+                     _f2(t, 6), _f3(t, 7), _f1(t, 8), _f1(t, 9), _i1(t, 10), _f2(t, 11),
+                     _f1(t, 12), _f2(t, 13), _f2(t, 14))
+    ws = (_f2(t, 20), _f2(t, 21), _f2(t, 22), _f3(t, 23), _f2(t, 24), _f2(t, 25), _f2(t, 26),
+          _f2(t, 27))
+    return t, km, ws
+
+
+def _chain_aba(table, grav):
+    """``q̈ = M(q)⁻¹ (τ − C(q, v) v − G(q))`` of a chain (gravity when ``grav`` ≠ 0) on the
+    arrays of the table at address ``table`` (:func:`table_into`; ``out`` the (n,) q̈)."""
+    t, km, ws = _model_and_workspace(table)
+    aba_chain_passes(km, _f1(t, 15), _f1(t, 16), _f1(t, 17), _f1(t, 18), grav != 0, ws, _f1(t, 19))
+
+
+def _chain_crba(table, unused):
+    """``M(q)`` of a chain into the (n, n) ``out`` of the table at address ``table``."""
+    t, km, ws = _model_and_workspace(table)
+    crba_chain_passes(km, _f1(t, 15), _f1(t, 18), ws, _f2(t, 19))
+
+
+#: The functions' addresses in this process (``[ABA, CRBA]``, 0 until :func:`resolve`) and, in
+#: slot 2, the address of :data:`_RESOLVE`; compiled callers read them through the linker name
+#: :data:`SLOTS_SYMBOL`.
+_ADDRESSES = np.zeros(4, np.int64)
+SLOTS_SYMBOL = "flexjoint_chain_calls"
+_lock = threading.Lock()
+_compiled: list = []  # the cfuncs, kept alive with their code
+
+
+#: The two functions by name: slot in :data:`_ADDRESSES` and Python function.
+FUNCTIONS = {"aba": (0, _chain_aba), "crba": (1, _chain_crba)}
+
+
+def resolve(*names: str) -> None:
+    """Compile (or load from the cache) the C functions ``names`` (``"aba"``, ``"crba"``; both
+    when none is given) and publish their addresses, once per process; from then on a call from
+    compiled code is a load and an indirect call.
+
+    Compiled callers resolve a function themselves on its first call (through
+    :data:`_RESOLVE`, with the GIL), so calling this is never needed for correctness; a driver
+    calls it *after* compiling its own code and before running it (a first run then compiles its
+    loop first, and a compile helper may have compiled some of these meanwhile; Ctrl-C lands in
+    Python, not in a callback from compiled code)."""
+    for name in names or tuple(FUNCTIONS):
+        slot, fn = FUNCTIONS[name]  # KeyError: a programming error, not a user's
+        if _ADDRESSES[slot]:
+            continue
+        with _lock:
+            if not _ADDRESSES[slot]:
+                compiled = cfunc(types.void(types.intp, types.intp), cache=True, error_model="numpy")(fn)
+                _compiled.append(compiled)
+                _ADDRESSES[slot] = compiled.address
+
+
+def resolved(*names: str) -> bool:
+    """Whether the functions ``names`` (both when none is given) are resolved in this process."""
+    return all(_ADDRESSES[FUNCTIONS[name][0]] for name in names or tuple(FUNCTIONS))
+
+
+def _resolve_from_compiled_code(which: int) -> int:
+    try:
+        resolve(("aba", "crba")[which])
+    except BaseException:  # noqa: BLE001 - a callback cannot raise into compiled code
+        import traceback
+
+        traceback.print_exc()
+        sys.stderr.write("flexjoint: the chain's ABA/CRBA could not be compiled; exiting\n")
+        sys.stderr.flush()
+        os._exit(70)
+    return int(_ADDRESSES[which])
+
+
+_RESOLVE = ctypes.CFUNCTYPE(ctypes.c_int64, ctypes.c_int64)(_resolve_from_compiled_code)
+_ADDRESSES[2] = ctypes.cast(_RESOLVE, ctypes.c_void_p).value
+ll.add_symbol(SLOTS_SYMBOL, _ADDRESSES.ctypes.data)
+
+
+def _caller(which: int):
+    """A compiled-code intrinsic ``call(table, flag)``: an indirect call of the C function
+    ``void f(intptr_t, intptr_t)`` whose address is slot ``which`` of :data:`SLOTS_SYMBOL`
+    (resolved by name when the caller's code is loaded; its first call resolves the address)."""
+
+    @intrinsic
+    def call(typingctx, table, flag):
+        sig = types.void(types.intp, types.intp)
+
+        def codegen(context, builder, signature, args):
+            word = ir.IntType(64)
+            mod = builder.module
+            slots = mod.globals.get(SLOTS_SYMBOL)
+            if slots is None:
+                slots = ir.GlobalVariable(mod, ir.ArrayType(word, 4), SLOTS_SYMBOL)  # a declaration
+            zero, at = ir.Constant(ir.IntType(32), 0), ir.Constant(ir.IntType(32), which)
+            slot = builder.gep(slots, [zero, at], inbounds=True)
+            with builder.if_then(builder.icmp_unsigned("==", builder.load(slot), word(0)), likely=False):
+                cb_slot = builder.gep(slots, [zero, ir.Constant(ir.IntType(32), 2)], inbounds=True)
+                cb = builder.inttoptr(builder.load(cb_slot), ir.FunctionType(word, [word]).as_pointer())
+                builder.call(cb, [word(which)])
+            fn = builder.inttoptr(builder.load(slot), ir.FunctionType(ir.VoidType(), [word, word]).as_pointer())
+            builder.call(fn, [args[0], args[1]])
+            return context.get_dummy_value()
+
+        return sig, codegen
+
+    return call
+
+
+#: ``call_chain_aba(table, grav)``: the chain's ABA from compiled code.
+call_chain_aba = _caller(0)
+#: ``call_chain_crba(table, 0)``: the chain's CRBA from compiled code.
+call_chain_crba = _caller(1)
