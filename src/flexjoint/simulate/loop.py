@@ -37,8 +37,11 @@ Cost
     :func:`_run_periods` takes every array out of the structures once per call, addresses rows
     of the grid and of the RK4 table by index (or copies one small row into the workspace, e.g.
     the period's reference jets), inlines the small steps and the plant's RK4 (``inline=
-    "always"``), and inlines the leaf kernels too (CRBA, Cholesky, ABA, the law, the GPIO: their
-    twins of :func:`flexjoint._kernels.inlined`; elsewhere they stay calls). An inlined body's
+    "always"``), and inlines the small leaf kernels too (Cholesky, the law, the GPIO, the closed
+    forms: their twins of :func:`flexjoint._kernels.inlined`; elsewhere they stay calls). A
+    chain's ABA and CRBA, two thirds of the body's code when they were inlined, are calls of
+    the C functions of :mod:`flexjoint._kernels.calls` instead: two integers (a table of the
+    arrays, filled on entry into the workspace's ``calls``) and no reference count. An inlined body's
     parameters are still new variables, and numba's reference-count pruning removes their
     increfs and decrefs for most bodies but not all: it kept them for the measurement step's
     eight arrays, the dense α0⁻¹ product's five and the Cholesky factor (whose body held a call),
