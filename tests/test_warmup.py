@@ -114,3 +114,16 @@ def test_a_run_waits_for_a_group_the_helper_holds_and_not_for_a_dead_helper(monk
     proc.wait(timeout=30)
     t = time.monotonic()
     assert _warmup.wait_for("stepping") is True and time.monotonic() - t < 1
+
+
+def test_the_helper_takes_the_crba_unless_it_also_compiles_the_flatness_map():
+    """The run compiles its loop and then the chain's ABA; the helper the CRBA and the reverse map
+    — or, when a run starts on the reference, the reverse and flatness maps and the run the CRBA
+    (the map is what a run waits for)."""
+    from flexjoint.commands._compile import helper_groups
+
+    assert helper_groups("simulator", ["rest", "rest"]) == ("chain-crba", "reverse")
+    assert helper_groups("simulator", ["rest", "reference"]) == ("reverse", "flat-map")
+    assert helper_groups("simulator", ["reference", "rest"]) == ("flat-map", "reverse")
+    assert helper_groups("flatness map", ["reference"]) == ()
+    assert set(helper_groups("simulator", ["rest"])) <= set(_warmup.GROUPS)

@@ -16,7 +16,7 @@ from collections.abc import Sequence
 
 from .. import _numba_cache, _warmup, flatness
 
-__all__ = ["FIRST_COMPILE_S", "needs_compile", "say_if_compiling"]
+__all__ = ["FIRST_COMPILE_S", "needs_compile", "helper_groups", "say_if_compiling"]
 
 #: What a command compiles → its first compile [s], measured on the 2-core development machine in
 #: fresh clones: the simulator, 28.9–37.0 s for ``flexjoint simulate --duration 1`` (the compile
@@ -46,12 +46,32 @@ def needs_compile(what: str = "simulator") -> bool:
 #: chain's CRBA (which the loop calls once it is compiled; the run compiles the ABA itself after
 #: its loop), then the simulator's reverse map (the true ξ after the run).
 WARMUP_GROUPS = {"simulator": ("chain-crba", "reverse"), "flatness map": ()}
+#: What the helper leaves to the run when it also compiles the flatness map (a run starts on the
+#: reference): the run compiles the CRBA after its loop and the ABA, and the map, which a run
+#: waits for, is ready that much sooner (cold ``reproduce``, 2026-12-25 14:22–14:27 UTC: with the
+#: CRBA in the helper, 57.3 / 49.6 / 59.3 s against 49.0 / 53.1 / 46.6 s for the code before).
+RUN_COMPILES_WITH_MAPS = ("chain-crba",)
 #: What the helper compiles first when a run starts on the reference (``start = "reference"``:
 #: the flatness map; a start at rest needs no compiled code, :func:`flexjoint.simulate.initial_state`).
 REFERENCE_START_GROUPS = ("flat-map",)
 #: What the command's own process compiles first, before its run needs it: the loop, the longest
 #: compile, on structures built without the flatness map, while the helper compiles the maps.
 FIRST_GROUPS = {"simulator": ("loop",), "flatness map": ()}
+
+
+def helper_groups(what: str = "simulator", starts: Sequence[str] = ("rest",)) -> tuple[str, ...]:
+    """The groups the helper compiles for runs of ``what`` with these ``starts``, in its order:
+    :data:`WARMUP_GROUPS`, and :data:`REFERENCE_START_GROUPS` (without
+    :data:`RUN_COMPILES_WITH_MAPS`) when a run starts on the reference, first when the first run
+    does."""
+    starts = list(starts)
+    groups = WARMUP_GROUPS[what]
+    if what == "simulator" and "reference" in starts:
+        # the flatness map is the helper's longest group: the run compiles the CRBA itself then
+        groups = tuple(g for g in groups if g not in RUN_COMPILES_WITH_MAPS)
+        groups = (REFERENCE_START_GROUPS + groups if starts[0] == "reference"
+                  else groups + REFERENCE_START_GROUPS)
+    return groups
 
 
 def say_if_compiling(what: str = "simulator", starts: Sequence[str] = ("rest",)) -> bool:
@@ -63,12 +83,7 @@ def say_if_compiling(what: str = "simulator", starts: Sequence[str] = ("rest",))
     meanwhile; returns whether it did."""
     if not needs_compile(what):
         return False
-    starts = list(starts)
-    groups = WARMUP_GROUPS[what]
-    if what == "simulator" and "reference" in starts:
-        groups = (REFERENCE_START_GROUPS + groups if starts[0] == "reference"
-                  else groups + REFERENCE_START_GROUPS)
-    _warmup.start(groups, wait=True)
+    _warmup.start(helper_groups(what, starts), wait=True)
     print(f"flexjoint: compiling the {what} (first run only, about {FIRST_COMPILE_S[what]} s)", file=sys.stderr,
           flush=True)
     _warmup.compile_groups(FIRST_GROUPS[what])
