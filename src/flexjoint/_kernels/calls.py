@@ -244,7 +244,7 @@ def resolved(*names: str) -> bool:
 
 def _resolve_from_compiled_code(which: int) -> int:
     try:
-        resolve(("aba", "crba")[which])
+        resolve(next(name for name, (slot, _) in FUNCTIONS.items() if slot == which))
     except BaseException:  # noqa: BLE001 - a callback cannot raise into compiled code
         import traceback
 

@@ -275,8 +275,7 @@ def _run_periods(model, state, log, grid, ws, i0, i1, phases):
         _calls.table_into(tables[0], plant, q, v_st, link_torque, s, qdd, aba_ws)
     if chain_nominal:
         _calls.table_into(tables[1], nominal, y, y, y, ones, chol, aba_ws)
-    aba_table = tables.ctypes.data
-    crba_table = aba_table + 8 * _calls.SLOTS
+    aba_table, crba_table = tables[0].ctypes.data, tables[1].ctypes.data
     # the O(n) α_0 products (long chains) are two calls (_kernels.linalg), not code written in
     # this loop body: the body the dense path runs stays as small as it was
     recursive, zero_v = model.recursive_alpha0, zero_d2  # zero_d2: zeros nothing writes
