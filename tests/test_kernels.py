@@ -26,7 +26,8 @@ from numba import njit
 
 import flexjoint
 from flexjoint import _kernels as K
-from flexjoint._kernels import linalg
+from flexjoint._kernels import calls as calls_mod
+from flexjoint._kernels import jets, linalg, passes
 from flexjoint import chains
 from flexjoint.links import TABLE1_LINK_PARAMS, ClosedFormLinks
 
@@ -447,28 +448,78 @@ def test_an_inlined_twin_is_the_same_function_inlined():
 
 
 @njit(cache=False)
-def _chain_passes_inlined(km, q, v, tau, s, grav, ws, qdd, M):
-    """The chain's ABA and CRBA passes inlined into this function (as the loop body had them
-    before they became the C functions of ``flexjoint._kernels.calls``)."""
+def _chain_passes_inlined(km, q, v, tau, s, grav, ws, qdd, M, rnea_out):
+    """The chain's ABA, CRBA and RNEA passes inlined into this function (as the loop body had
+    them before they became the C functions of ``flexjoint._kernels.calls``)."""
     K.aba_chain_passes(km, q, v, tau, s, grav, ws, qdd)
     K.crba_chain_passes(km, q, s, ws, M)
+    passes.rnea_chain_passes(km, q, v, tau, s, grav, ws, rnea_out)
+
+
+@njit(cache=False)
+def _jets_in_place(km, qj, sj, grav, out):
+    """The jets of ID compiled into this function (not through a C function)."""
+    if km.kind == K.CHAIN:
+        jets.chain_id_jets(km, qj, sj, grav, out)
+    else:
+        jets.closed_id_jets(km, qj, sj, grav, out)
 
 
 @pytest.mark.parametrize("name", NAMES)
 def test_the_chain_c_functions_are_the_passes_bit_for_bit(name, models):
-    """``aba_into`` and ``crba_into`` reach a chain's passes through a table of addresses and
-    shapes and a C function (``flexjoint._kernels.calls``): a wrong slot, shape or argument order
-    would give other numbers (or none), not the same bits as the passes compiled in place."""
+    """``aba_into``, ``crba_into``, ``rnea_into`` and ``id_jets`` reach a chain's passes through a
+    table of addresses and shapes and a C function (``flexjoint._kernels.calls``): a wrong slot,
+    shape or argument order would give other numbers (or none), not the same bits as the passes
+    compiled in place."""
     km = K.pack_pinocchio(models[name])
-    n = km.parent.shape[0]
+    n, nb = km.parent.shape[0], km.mass.shape[0]
     ws = K.aba_workspace(n)
+    rng = np.random.default_rng(29)
     for (q, v, tau, _, s), grav in zip(_states(n, 23), (True, False, True, False)):
-        qdd, M = np.full(n, np.nan), np.full((n, n), np.nan)
+        qdd, M, t = np.full(n, np.nan), np.full((n, n), np.nan), np.full(n, np.nan)
         K.aba_into(km, q, v, tau, s, grav, ws, qdd)
         K.crba_into(km, q, s, ws, M)
-        qdd_ref, M_ref = np.full(n, np.nan), np.full((n, n), np.nan)
-        _chain_passes_inlined(km, q, v, tau, s, grav, K.aba_workspace(n), qdd_ref, M_ref)
+        K.rnea_into(km, q, v, tau, s, grav, ws, t)
+        qdd_ref, M_ref, t_ref = np.full(n, np.nan), np.full((n, n), np.nan), np.full(n, np.nan)
+        _chain_passes_inlined(km, q, v, tau, s, grav, K.aba_workspace(n), qdd_ref, M_ref, t_ref)
         assert qdd.tobytes() == qdd_ref.tobytes() and M.tobytes() == M_ref.tobytes()
+        assert t.tobytes() == t_ref.tobytes()
+        for order in (4, 5):  # the forward map's (3, n) jets of ID and the reverse map's (2, n)
+            qj, sj = rng.normal(0, 0.8, (order, n)), rng.uniform(0.5, 1.5, (order - 2, nb))
+            ref = np.full((order - 2, n), np.nan)
+            _jets_in_place(km, qj, sj, grav, ref)
+            assert K.id_jets(km, qj, sj, grav).tobytes() == ref.tobytes()
+
+
+@pytest.mark.parametrize("kind", ["paper-printed", "two-link-physical"])
+def test_the_closed_forms_jets_c_function_is_the_jets_bit_for_bit(kind):
+    """A closed-form two-link's jets of ID through their C function, and compiled in place."""
+    km = K.closed_form_model(kind, dict(TABLE1_LINK_PARAMS))
+    rng = np.random.default_rng(31)
+    for grav in (True, False):
+        for order in (4, 5, 7):
+            qj, sj = rng.normal(0, 0.8, (order, 2)), rng.uniform(0.5, 1.5, (order - 2, 2))
+            ref = np.full((order - 2, 2), np.nan)
+            _jets_in_place(km, qj, sj, grav, ref)
+            assert K.id_jets(km, qj, sj, grav).tobytes() == ref.tobytes()
+            # a view that is not C-contiguous is copied first, not read past its rows
+            wide = np.zeros((order, 3))
+            wide[:, ::2] = qj
+            assert K.id_jets(km, wide[:, ::2], sj, grav).tobytes() == ref.tobytes()
+
+
+def test_each_use_names_the_c_functions_it_calls():
+    """A chain's loop calls its ABA and CRBA, the flatness maps its jets (and the ABA or the
+    RNEA); a closed form calls only its jets' function."""
+    from flexjoint._kernels import calls
+
+    assert calls.needed(K.CHAIN, "loop") == ("aba", "crba")
+    assert calls.needed(K.CHAIN, "loop", "alpha0-recursive") == ("aba", "crba", "rnea")
+    assert calls.needed((K.CHAIN, K.PRINTED), "reverse") == ("aba", "jets", "closed-jets")
+    assert calls.needed(K.PRINTED, "loop") == ()
+    assert calls.needed([K.PHYSICAL], "forward", "reverse") == ("closed-jets",)
+    every = calls.needed(K.CHAIN, "loop", "alpha0-recursive", "forward", "reverse") + calls.needed(K.PRINTED, "reverse")
+    assert sorted(every) == sorted(calls.FUNCTIONS)  # each function has a use
 
 
 def test_a_call_table_holds_each_arrays_address_and_shape(models):
@@ -485,6 +536,24 @@ def test_a_call_table_holds_each_arrays_address_and_shape(models):
         o = 1 + 4 * k
         shape = a.shape if a is not out else (n, n)
         assert tab[o] == a.ctypes.data and tuple(tab[o + 1:o + 1 + len(shape)]) == shape, k
+
+
+@njit(cache=False)
+def _jets_table(tab, km, qj, sj, out):
+    calls_mod.fill_jets_table(tab, km, qj, sj, out)
+
+
+def test_a_jets_table_holds_the_model_the_jets_and_the_output(models):
+    km = K.pack_pinocchio(models["all-kinds"])
+    n, nb = km.parent.shape[0], km.mass.shape[0]
+    qj, sj, out = np.zeros((5, n)), np.ones((3, nb)), np.zeros((3, n))
+    tab = np.zeros(calls_mod.SLOTS, np.int64)
+    _jets_table(tab, km, qj, sj, out)
+    slots = {k: getattr(km, f) for k, f in enumerate(K.KernelModel._fields[1:])} | {15: qj, 16: sj, 19: out}
+    assert tab[0] == km.kind
+    for k, a in slots.items():
+        o = 1 + 4 * k
+        assert tab[o] == a.ctypes.data and tuple(tab[o + 1:o + 1 + a.ndim]) == a.shape, k
 
 
 def test_a_compiled_caller_resolves_the_c_functions_on_its_first_call():

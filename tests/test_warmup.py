@@ -49,7 +49,7 @@ def _index_entries(f):
 
 
 def test_unknown_group_is_refused():
-    valid = "chain-aba, chain-crba, loop-calls, loop, flat-map, reverse, stepping"
+    valid = "chain-aba, chain-crba, chain-rnea, chain-jets, closed-jets, loop-calls, loop, flat-map, reverse, stepping"
     with pytest.raises(ValueError, match=f"unknown warm-up group.*valid: {valid}"):
         _warmup.compile_groups(["loop-calls", "everything"])
 
@@ -116,14 +116,53 @@ def test_a_run_waits_for_a_group_the_helper_holds_and_not_for_a_dead_helper(monk
     assert _warmup.wait_for("stepping") is True and time.monotonic() - t < 1
 
 
-def test_the_helper_takes_the_crba_unless_it_also_compiles_the_flatness_map():
-    """The run compiles its loop and then the chain's ABA; the helper the CRBA and the reverse map
-    — or, when a run starts on the reference, the reverse and flatness maps and the run the CRBA
-    (the map is what a run waits for)."""
-    from flexjoint.commands._compile import helper_groups
+def test_the_compile_plan_shares_what_a_run_needs_between_the_two_cores():
+    """This process compiles the loop and a chain's CRBA (and its RNEA when a chain's run starts
+    on the reference); the helper first what the first run needs (a chain's ABA, the reverse map
+    and that kind's jets, the forward map before them for a start on the reference), then the
+    rest. Nothing a run does not need: no chain function for closed forms, no forward map without
+    a start on the reference, no jets of a kind no run has."""
+    from flexjoint._kernels import CHAIN, PRINTED
+    from flexjoint.commands._compile import compile_plan
 
-    assert helper_groups("simulator", ["rest", "rest"]) == ("chain-crba", "reverse")
-    assert helper_groups("simulator", ["rest", "reference"]) == ("reverse", "flat-map")
-    assert helper_groups("simulator", ["reference", "rest"]) == ("flat-map", "reverse")
-    assert helper_groups("flatness map", ["reference"]) == ()
-    assert set(helper_groups("simulator", ["rest"])) <= set(_warmup.GROUPS)
+    assert compile_plan("simulator", ["rest"], [CHAIN]) == (("loop", "chain-crba"), ("chain-aba", "reverse", "chain-jets"))
+    assert compile_plan("simulator", ["rest"], [PRINTED]) == (("loop",), ("reverse", "closed-jets"))
+    assert compile_plan("simulator", ["reference"], [PRINTED]) == (("loop",), ("flat-map", "reverse", "closed-jets"))
+    # reproduce's order: the printed plant first, the two-link later, a printed start on the reference
+    here, helper = compile_plan("simulator", ["rest", "rest", "reference"], [PRINTED, CHAIN, PRINTED])
+    assert here == ("loop", "chain-crba")
+    assert helper == ("reverse", "closed-jets", "chain-aba", "chain-jets", "flat-map")
+    assert compile_plan("simulator", ["rest", "reference"], [PRINTED, CHAIN])[0] == ("loop", "chain-crba", "chain-rnea")
+    assert compile_plan("flatness map", (), [CHAIN]) == ((), ("chain-jets", "chain-rnea"))
+    assert compile_plan("flatness map", (), [PRINTED]) == ((), ("closed-jets",))
+    for starts in (["rest"], ["reference", "rest"]):
+        here, helper = compile_plan("simulator", starts)
+        assert not set(here) & set(helper) and set(here) | set(helper) <= set(_warmup.GROUPS)
+
+
+def test_the_helpers_maps_are_the_runs_and_call_no_c_function():
+    """The helper's reverse and forward maps (and this process's loop) are compiled with the types
+    a run calls them with (one compiled version each after both) on batches of no sample (no
+    period), so that no C function is resolved by them, in a fresh process: a run resolves the
+    ones its robot needs."""
+    import numpy as np
+
+    from flexjoint import flatness, load, scenarios
+    from flexjoint._kernels import calls
+    from flexjoint.simulate import initial_state
+
+    code = ("from flexjoint import _warmup; from flexjoint._kernels import calls; "
+            "_warmup.compile_groups(['loop', 'reverse', 'flat-map']); "
+            "print(sorted(name for name in calls.FUNCTIONS if calls.resolved(name)))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0 and out.stdout.strip() == "[]", out.stdout + out.stderr
+    _warmup.compile_groups(["reverse", "flat-map"])
+    robot = load("paper-printed")
+    scenario = scenarios.paper_scenario(robot, duration=0.01)
+    x0 = initial_state(robot, scenario, "reference")  # the forward map, as a run's start
+    t = np.arange(3) * 1e-3
+    smp = scenario.sample(t, robot, plant=False)
+    flatness.reverse(robot, np.tile(x0, (3, 1)), np.ones((3, 2)), np.moveaxis(smp.d1_jets, 0, 1), smp.d2,
+                     plant=scenario.true_plant(robot), t=t)  # the reverse map, as a run's ξ
+    assert len(flatness._reverse_batch.signatures) == 1 and len(flatness._forward_serial.signatures) == 1
+    assert calls.resolved("closed-jets")  # the run's resolve, before its maps ran

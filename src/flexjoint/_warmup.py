@@ -24,22 +24,26 @@ waits for (its groups then only save the suite's later tests their compile).
 
 Groups (:data:`GROUPS`):
 
-``"chain-aba"``, ``"chain-crba"``
-    The chain's ABA and CRBA as the C functions every compiled caller reaches by address
-    (:func:`flexjoint._kernels.calls.resolve`): the loop's plant and ``M_0``, the reverse and
-    flatness maps' ABA. The run compiles what the helper does not, after its loop.
+``"chain-aba"``, ``"chain-crba"``, ``"chain-rnea"``, ``"chain-jets"``, ``"closed-jets"``
+    The C functions every compiled caller reaches by address
+    (:func:`flexjoint._kernels.calls.resolve`, :data:`CALL_GROUPS`): the chain's ABA (the
+    loop's plant, the reverse map), CRBA (the loop's ``M_0``), RNEA (the forward map, the O(n)
+    α0 products), the jets of a chain's and of a closed form's ID (both flatness maps). A run
+    compiles those it needs and the helper does not have (:func:`resolve_calls`), after the
+    compiled code that calls them.
 ``"loop-calls"``
     ``alpha0_mul_recursive`` and ``alpha0_inv_mul_recursive`` with the loop's argument types
     (and the ABA and RNEA they call): the full loop body's calls (long chains).
 ``"loop"``
     The plain loop body (:data:`flexjoint.simulate.loop._run_periods_plain`), what a run without
     the O(n) α0 products or the model compensation takes, on a run's structures built from a given
-    state (nothing evaluates the flatness map).
+    state (nothing evaluates the flatness map), called over no period (no C function is called).
 ``"flat-map"``
     The forward flatness map of a run's start on the reference
-    (:func:`flexjoint.simulate.initial_state` ``"reference"``).
+    (:func:`flexjoint.simulate.initial_state` ``"reference"``), on a batch of no sample.
 ``"reverse"``
-    The batched reverse flatness map (:func:`flexjoint.flatness.reverse`), what a run's ξ uses.
+    The batched reverse flatness map (:func:`flexjoint.flatness.reverse`), what a run's ξ uses,
+    on a batch of no sample.
 ``"stepping"``
     A period-at-a-time :class:`flexjoint.control_loop.ControlLoop` on the printed plant, driven
     both by flexjoint's own plant and by a plant outside the compiled loop (the test suite's
@@ -53,22 +57,22 @@ import os
 import subprocess
 import sys
 
-__all__ = ["GROUPS", "compile_groups", "start", "pending", "wait_for", "main"]
+__all__ = ["GROUPS", "CALL_GROUPS", "compile_groups", "start", "pending", "wait_for", "resolve_calls", "main"]
 
+#: The C functions' groups: :data:`flexjoint._kernels.calls.FUNCTIONS`' name → group.
+CALL_GROUPS = {"aba": "chain-aba", "crba": "chain-crba", "rnea": "chain-rnea", "jets": "chain-jets",
+               "closed-jets": "closed-jets"}
 #: The groups :func:`compile_groups` knows, in the order a run needs them.
-GROUPS = ("chain-aba", "chain-crba", "loop-calls", "loop", "flat-map", "reverse", "stepping")
+GROUPS = (*CALL_GROUPS.values(), "loop-calls", "loop", "flat-map", "reverse", "stepping")
 
 
-def _chain_aba() -> None:
-    from ._kernels import calls  # lazy: a group runs in the helper only
+def _call_group(name: str):
+    def group() -> None:
+        from ._kernels import calls  # lazy: a group runs in the helper only
 
-    calls.resolve("aba")
+        calls.resolve(name)
 
-
-def _chain_crba() -> None:
-    from ._kernels import calls  # lazy: a group runs in the helper only
-
-    calls.resolve("crba")
+    return group
 
 
 def _loop_calls() -> None:
@@ -104,15 +108,18 @@ def _loop() -> None:
     opts = prepare._options(1, 1, 0.0, 0.0, np.inf, None, "stop", 1, False, False)
     run = prepare._prepare(robot, controller, scenario, None, None, None, np.zeros(4 * robot.n),
                            "rest", 0, opts)
-    loop._run_chunk(run.model, run.state, run.log, drivers._grid(run, 1), run.ws)
+    loop.compile_body(run.model, run.state, run.log, drivers._grid(run, 1), run.ws)
 
 
 def _flat_map() -> None:
-    from . import load, scenarios  # lazy: a group runs in the helper only
-    from .simulate import initial_state  # lazy: a group runs in the helper only
+    import numpy as np  # lazy: a group runs in the helper only
 
+    from . import flatness, load  # lazy: a group runs in the helper only
+
+    # the map a start on the reference evaluates (flexjoint.simulate.initial_state; "rest" needs
+    # none), with explicit parameters as there, on no sample: no C function is called
     robot = load("two-link")
-    initial_state(robot, scenarios.paper_scenario(robot, duration=1e-3), "reference")  # "rest" needs no map
+    flatness.forward(robot, np.zeros((0, 5, robot.n)), params=flatness.parameters_of(robot))
 
 
 def _reverse() -> None:
@@ -126,10 +133,12 @@ def _reverse() -> None:
     t = np.arange(rows) * 1e-3
     smp = scenario.sample(t, robot, plant=False)
     x = np.zeros((rows, 4 * n))
-    x[:, 2 * n:3 * n] = 0.1
     tau = np.ones((rows, n))
     d1j = np.moveaxis(smp.d1_jets, 0, 1)
-    flatness.reverse(robot, x, tau, d1j, smp.d2, plant=scenario.true_plant(robot), t=t)
+    p = flatness.parameters_of(scenario.true_plant(robot), t)  # what a run's reverse(plant=, t=) evaluates
+    # on no sample: no C function is called (a run resolves those it needs)
+    params = flatness.FlatParameters(K=p.K[:0], J=p.J[:0], B=p.B, s=p.s[:0])
+    flatness.reverse(robot, x[:0], tau[:0], d1j[:0], smp.d2[:0], params=params)
 
 
 def _stepping() -> None:
@@ -151,8 +160,8 @@ def _stepping() -> None:
     simulate(robot, controller, scenario, plant=FlexjointPlant(robot, scenario), progress=False)
 
 
-_GROUP_FUNCTIONS = {"chain-aba": _chain_aba, "chain-crba": _chain_crba, "loop-calls": _loop_calls, "loop": _loop,
-                    "flat-map": _flat_map, "reverse": _reverse, "stepping": _stepping}
+_GROUP_FUNCTIONS = {**{g: _call_group(name) for name, g in CALL_GROUPS.items()}, "loop-calls": _loop_calls,
+                    "loop": _loop, "flat-map": _flat_map, "reverse": _reverse, "stepping": _stepping}
 
 
 def compile_groups(groups) -> None:
@@ -267,6 +276,23 @@ def wait_for(group: str, timeout: float = 600.0) -> bool:
                 time.sleep(0.05)
     finally:
         os.close(fd)
+
+
+def resolve_calls(*names: str) -> None:
+    """The C functions ``names`` (:data:`flexjoint._kernels.calls.FUNCTIONS`) before this process
+    calls them: first, here, those no helper has pending, then each of the helper's once it has
+    compiled it (:func:`wait_for`; loaded from the cache). A caller compiles its own code first
+    (a call over no sample or period), so that this process and the helper share the work."""
+    from ._kernels import calls  # lazy: the kernels are not needed at CLI start-up
+
+    if not names or calls.resolved(*names):
+        return
+    here = [name for name in names if not pending(CALL_GROUPS[name])]
+    if here:
+        calls.resolve(*here)
+    for name in names:
+        wait_for(CALL_GROUPS[name])
+        calls.resolve(name)
 
 
 def _stop(proc: subprocess.Popen) -> None:

@@ -32,6 +32,8 @@ import numpy as np
 from numba import njit, prange
 
 from . import _kernels as _k
+from . import _warmup
+from ._kernels import calls as _calls
 from .errors import InvalidArgument
 
 __all__ = ["FlatParameters", "ForwardResult", "ReverseResult", "alpha", "forward", "reverse",
@@ -397,8 +399,9 @@ def _fast_arrays(robot):
         z1, z2 = np.zeros((3, n)), np.zeros(n)  # writable for the reason in _pack_buffers
         cache = (n, fbuf, ibuf, z1, z2, (5, n))
         if _forward_nominal0.signatures == []:  # compile (or load) the one signature, then close
-            _forward_nominal0(fbuf, ibuf, np.zeros((5, n)), np.empty((5, n)))
+            _forward_nominal0(fbuf, ibuf, np.zeros((4, n)), np.empty((5, n)))  # _NOT_5N: no call
             _forward_nominal0.disable_compile()
+        _warmup.resolve_calls(*_calls.needed(robot.kernel_model.kind, "forward"))
         _FAST[id(robot)] = cache
         weakref.finalize(robot, _FAST.pop, id(robot), None)
     return cache
@@ -572,7 +575,12 @@ def forward(robot, jets, d1_jets=None, d2=None, *, params: FlatParameters | None
     single, N, qj, d1j, d2a, Kj, Jj, B, sj = _prepare(robot, "jets", jets, (5, n), d1_jets, d2,
                                                       params)
     kernel = _forward_batch if N >= PARALLEL_MIN_BATCH else _forward_serial
-    out = kernel(robot.kernel_model, qj, d1j, d2a, Kj, Jj, B, sj)
+    km = robot.kernel_model
+    needs = _calls.needed(km.kind, "forward")
+    if N and not _calls.resolved(*needs):  # the map's compile (no sample: no call), then its calls'
+        kernel(km, qj[:0], d1j[:0], d2a[:0], Kj[:0], Jj[:0], B, sj[:0])
+        _warmup.resolve_calls(*needs)
+    out = kernel(km, qj, d1j, d2a, Kj, Jj, B, sj)
     if single:
         out = out[0]
         return ForwardResult(*(out[k].copy() for k in range(5)))
@@ -616,6 +624,10 @@ def reverse(robot, x, tau, d1_jets=None, d2=None, *, plant=None, t=None,
     km = robot.kernel_model if plant is None else plant.nominal.kernel_model
     K0 = np.array(robot.K, float)  # copies: the robot's arrays are read-only (another numba type)
     J0 = np.array(robot.J, float)
+    needs = _calls.needed((km.kind, robot.kernel_model.kind), "reverse")
+    if N and not _calls.resolved(*needs):  # the map's compile (no sample: no call), then its calls'
+        _reverse_rows(km, robot.kernel_model, xa[:0], ta[:0], d1j[:0], d2a[:0], Kj[:0], Jj[:0], B, sj[:0], K0, J0)
+        _warmup.resolve_calls(*needs)
     jets, xi = _reverse_rows(km, robot.kernel_model, xa, ta, d1j, d2a, Kj, Jj, B, sj, K0, J0)
     if single:
         return ReverseResult(jets[0], xi[0])

@@ -1,5 +1,5 @@
-r"""The chain's ABA and CRBA compiled once each, as C functions every compiled caller reaches by
-address.
+r"""The chain's ABA, CRBA and RNEA and the inverse dynamics' jets compiled once each, as C
+functions every compiled caller reaches by address.
 
 Why
     numba compiles an ``inline="always"`` callee again inside every caller, and a compiled callee
@@ -12,14 +12,16 @@ Why
     compile them on the other core (:mod:`flexjoint._warmup`) while it compiles its loop.
 
 How
-    The two functions are ``numba.cfunc`` s of two machine words, ``void f(table, flag)``: the
-    address of a *table* (int64, :data:`SLOTS`: the kernel model's kind and, for each of its 15
-    arrays and of the call's own arrays, the address and the shape; :func:`fill_table`) and a
-    flag. They rebuild the arrays from the table as ``numba.carray`` views, which carry no
-    reference count, and run :mod:`flexjoint._kernels.passes` (the same source as before, so the
-    same arithmetic in the same order: the same bits; ``tests/test_kernels.py`` holds them to the
-    passes compiled in place). Compiled code calls them with :func:`call_chain_aba` and
-    :func:`call_chain_crba`: a load of the function's address from an int64 array of this module
+    The functions (:data:`FUNCTIONS`) are ``numba.cfunc`` s of two machine words,
+    ``void f(table, flag)``: the address of a *table* (int64, :data:`SLOTS`: the kernel model's
+    kind and, for each of its 15 arrays and of the call's own arrays, the address and the shape;
+    :func:`fill_table`, :func:`fill_jets_table`) and a flag. They rebuild the arrays from the
+    table as ``numba.carray`` views, which carry no reference count, and run
+    :mod:`flexjoint._kernels.passes` or :mod:`flexjoint._kernels.jets` (the same source as
+    before, so the same arithmetic in the same order: the same bits; ``tests/test_kernels.py`` holds them to the
+    passes compiled in place). Compiled code calls them with :func:`call_chain_aba`,
+    :func:`call_chain_crba`, :func:`call_chain_rnea`, :func:`call_chain_jets` and
+    :func:`call_closed_jets`: a load of the function's address from an int64 array of this module
     that LLVM knows by the name :data:`SLOTS_SYMBOL` (registered when the module is imported;
     the JIT linker resolves it when a caller's machine code is loaded, so cached code holds no
     address of another process) and an indirect call. An address still 0 is resolved on the spot
@@ -28,7 +30,12 @@ How
     outlive the calls (the loop: :func:`table_into` into its workspace on each entry;
     :func:`~flexjoint._kernels.aba_into`: on its stack) and then calls as often as it likes.
 
-The module must be imported before code that calls the two functions is compiled or loaded from
+The jets (:func:`flexjoint._kernels.jets.chain_id_jets`, :func:`~flexjoint._kernels.jets.closed_id_jets`)
+are two functions so that a run compiles only the one its robot needs: the chain's recursion is
+4–5 s of compile, the closed forms' 2–2.5 s, and as part of every flatness map (forward and
+reverse) they were compiled, and optimized again, in each.
+
+The module must be imported before code that calls the functions is compiled or loaded from
 the cache (the kernels' package imports it).
 """
 
@@ -46,12 +53,14 @@ from numba import carray, cfunc, njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from .passes import aba_chain_passes, crba_chain_passes
-from .model import KernelModel
+from .jets import chain_id_jets, closed_id_jets
+from .passes import aba_chain_passes, crba_chain_passes, rnea_chain_passes
+from .model import CHAIN, KernelModel
 from .runtime import f64_at, i64_at
 
-__all__ = ["SLOTS", "SLOTS_SYMBOL", "FUNCTIONS", "fill_table", "table_into", "stack_table", "call_chain_aba",
-           "call_chain_crba", "resolve", "resolved"]
+__all__ = ["SLOTS", "SLOTS_SYMBOL", "FUNCTIONS", "fill_table", "fill_jets_table", "table_into", "stack_table",
+           "call_chain_aba", "call_chain_crba", "call_chain_rnea", "call_chain_jets", "call_closed_jets",
+           "needed", "resolve", "resolved"]
 
 #: Table slots per array: its address and up to three dimensions.
 _PER_ARRAY = 4
@@ -89,13 +98,8 @@ def _put3(tab, k, a):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def fill_table(tab, km, q, v, tau, s, out, ws):
-    """Fill ``tab`` (:data:`SLOTS`,) int64 with the kernel model ``km``, the call's arrays and the
-    ABA workspace ``ws``; a call then reads and writes these arrays, which must outlive it.
-
-    ``q, v, tau`` (n,) link position, velocity, joint torque; ``s`` (nb,) body mass scales;
-    ``out``: ``q̈`` (n,) for :func:`call_chain_aba`, ``M`` (n, n) for :func:`call_chain_crba`
-    (which reads neither ``v`` nor ``tau``). Inlined: :func:`table_into` is the same as a call."""
+def _put_model(tab, km):
+    """The kernel model ``km`` into slots 0–14 of the table ``tab`` (its kind into ``tab[0]``)."""
     tab[0] = km.kind
     _put1(tab, 0, km.parent)
     _put1(tab, 1, km.jtype)
@@ -112,14 +116,33 @@ def fill_table(tab, km, q, v, tau, s, out, ws):
     _put1(tab, 12, km.jsign)
     _put2(tab, 13, km.hcom)
     _put2(tab, 14, km.inertia_o)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _put_out(tab, out):
+    """``out`` (n,) or (n, n) into slot 19: its address, its rows and its last dimension."""
+    o = 1 + _PER_ARRAY * 19
+    tab[o] = out.ctypes.data
+    tab[o + 1] = out.shape[0]
+    tab[o + 2] = out.shape[-1]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def fill_table(tab, km, q, v, tau, s, out, ws):
+    """Fill ``tab`` (:data:`SLOTS`,) int64 with the kernel model ``km``, the call's arrays and the
+    ABA workspace ``ws``; a call then reads and writes these arrays, which must outlive it.
+
+    ``q, v, tau`` (n,) link position, velocity, joint torque (:func:`call_chain_rnea`: the
+    acceleration); ``s`` (nb,) body mass scales; ``out``: ``q̈`` (n,) for
+    :func:`call_chain_aba`, ``M`` (n, n) for :func:`call_chain_crba` (which reads neither ``v``
+    nor ``tau``), the torque (n,) for :func:`call_chain_rnea`. Inlined: :func:`table_into` is
+    the same as a call."""
+    _put_model(tab, km)
     _put1(tab, 15, q)
     _put1(tab, 16, v)
     _put1(tab, 17, tau)
     _put1(tab, 18, s)
-    o = 1 + _PER_ARRAY * 19  # q̈ (n,) or M (n, n): both n rows, M's n columns
-    tab[o] = out.ctypes.data
-    tab[o + 1] = out.shape[0]
-    tab[o + 2] = out.shape[-1]
+    _put_out(tab, out)  # q̈ (n,) or M (n, n): both n rows, M's n columns
     _put2(tab, 20, ws[0])
     _put2(tab, 21, ws[1])
     _put2(tab, 22, ws[2])
@@ -128,6 +151,17 @@ def fill_table(tab, km, q, v, tau, s, out, ws):
     _put2(tab, 25, ws[5])
     _put2(tab, 26, ws[6])
     _put2(tab, 27, ws[7])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def fill_jets_table(tab, km, qj, sj, out):
+    """Fill ``tab`` (:data:`SLOTS`,) int64 for :func:`call_chain_jets` or :func:`call_closed_jets`:
+    the kernel model ``km``, the jets ``qj`` (K+3, n) of q and ``sj`` (K+1, nb) of the mass
+    scales, and ``out`` (K+1, n), the jets of ID; all C-contiguous, outliving the call."""
+    _put_model(tab, km)
+    _put2(tab, 15, qj)
+    _put2(tab, 16, sj)
+    _put_out(tab, out)
 
 
 @njit(cache=True, error_model="numpy")
@@ -179,12 +213,19 @@ def _i1(t, k):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _model_and_workspace(table):
-    """The table at address ``table`` as (table, kernel model, ABA workspace), views."""
+def _model(table):
+    """The table at address ``table`` as (table, kernel model), views."""
     t = carray(i64_at(table, 0), (SLOTS,))
     km = KernelModel(t[0], _i1(t, 0), _i1(t, 1), _f2(t, 2), _f3(t, 3), _f2(t, 4), _f1(t, 5),
                      _f2(t, 6), _f3(t, 7), _f1(t, 8), _f1(t, 9), _i1(t, 10), _f2(t, 11),
                      _f1(t, 12), _f2(t, 13), _f2(t, 14))
+    return t, km
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _model_and_workspace(table):
+    """The table at address ``table`` as (table, kernel model, ABA workspace), views."""
+    t, km = _model(table)
     ws = (_f2(t, 20), _f2(t, 21), _f2(t, 22), _f3(t, 23), _f2(t, 24), _f2(t, 25), _f2(t, 26),
           _f2(t, 27))
     return t, km, ws
@@ -203,22 +244,67 @@ def _chain_crba(table, unused):
     crba_chain_passes(km, _f1(t, 15), _f1(t, 18), ws, _f2(t, 19))
 
 
-#: The functions' addresses in this process (``[ABA, CRBA]``, 0 until :func:`resolve`) and, in
-#: slot 2, the address of :data:`_RESOLVE`; compiled callers read them through the linker name
-#: :data:`SLOTS_SYMBOL`.
-_ADDRESSES = np.zeros(4, np.int64)
+def _chain_rnea(table, grav):
+    """``τ = M(q) a + C(q, v) v + G(q)`` of a chain (gravity when ``grav`` ≠ 0) on the arrays of
+    the table at address ``table`` (:func:`table_into`: ``tau`` the acceleration, ``out`` τ)."""
+    t, km, ws = _model_and_workspace(table)
+    rnea_chain_passes(km, _f1(t, 15), _f1(t, 16), _f1(t, 17), _f1(t, 18), grav != 0, ws, _f1(t, 19))
+
+
+def _chain_jets(table, grav):
+    """The jets of a chain's ID (gravity when ``grav`` ≠ 0) on the table at address ``table``
+    (:func:`fill_jets_table`)."""
+    t, km = _model(table)
+    chain_id_jets(km, _f2(t, 15), _f2(t, 16), grav != 0, _f2(t, 19))
+
+
+def _closed_jets(table, grav):
+    """The jets of a closed-form two-link's ID on the table at address ``table``."""
+    t, km = _model(table)
+    closed_id_jets(km, _f2(t, 15), _f2(t, 16), grav != 0, _f2(t, 19))
+
+
+#: The functions' addresses in this process (by :data:`FUNCTIONS`' slots, 0 until
+#: :func:`resolve`) and, in slot :data:`_CALLBACK`, the address of :data:`_RESOLVE`; compiled
+#: callers read them through the linker name :data:`SLOTS_SYMBOL`.
+_N_ADDRESSES = 8
+_CALLBACK = _N_ADDRESSES - 1
+_ADDRESSES = np.zeros(_N_ADDRESSES, np.int64)
 SLOTS_SYMBOL = "flexjoint_chain_calls"
 _lock = threading.Lock()
 _compiled: list = []  # the cfuncs, kept alive with their code
 
 
-#: The two functions by name: slot in :data:`_ADDRESSES` and Python function.
-FUNCTIONS = {"aba": (0, _chain_aba), "crba": (1, _chain_crba)}
+#: The functions by name: slot in :data:`_ADDRESSES` and Python function.
+FUNCTIONS = {"aba": (0, _chain_aba), "crba": (1, _chain_crba), "rnea": (2, _chain_rnea),
+             "jets": (3, _chain_jets), "closed-jets": (4, _closed_jets)}
+
+
+#: What each use of the kernels calls, for a chain (the closed-form two-links: only their jets):
+#: the loop's plant and ``M_0`` (``"loop"``), its O(n) α0 products (``"alpha0-recursive"``), the
+#: reverse and the forward flatness maps.
+_NEEDS = {"loop": ("aba", "crba"), "alpha0-recursive": ("aba", "rnea"), "reverse": ("aba", "jets"),
+          "forward": ("jets", "rnea")}
+
+
+def needed(kinds, *uses: str) -> tuple[str, ...]:
+    """The functions (:data:`FUNCTIONS`' names, each once) that ``uses`` (``"loop"``,
+    ``"alpha0-recursive"``, ``"reverse"``, ``"forward"``) call on kernel models of these
+    ``kinds`` (an int or ints: :data:`flexjoint._kernels.model.CHAIN` or a closed form)."""
+    kinds = (kinds,) if np.ndim(kinds) == 0 else tuple(kinds)
+    out: list[str] = []
+    for use in uses:
+        for kind in kinds:
+            if kind == CHAIN:
+                out += _NEEDS[use]
+            elif use in ("reverse", "forward"):
+                out.append("closed-jets")
+    return tuple(dict.fromkeys(out))
 
 
 def resolve(*names: str) -> None:
-    """Compile (or load from the cache) the C functions ``names`` (``"aba"``, ``"crba"``; both
-    when none is given) and publish their addresses, once per process; from then on a call from
+    """Compile (or load from the cache) the C functions ``names`` (:data:`FUNCTIONS`; all when
+    none is given) and publish their addresses, once per process; from then on a call from
     compiled code is a load and an indirect call.
 
     Compiled callers resolve a function themselves on its first call (through
@@ -238,7 +324,7 @@ def resolve(*names: str) -> None:
 
 
 def resolved(*names: str) -> bool:
-    """Whether the functions ``names`` (both when none is given) are resolved in this process."""
+    """Whether the functions ``names`` (all when none is given) are resolved in this process."""
     return all(_ADDRESSES[FUNCTIONS[name][0]] for name in names or tuple(FUNCTIONS))
 
 
@@ -249,14 +335,14 @@ def _resolve_from_compiled_code(which: int) -> int:
         import traceback
 
         traceback.print_exc()
-        sys.stderr.write("flexjoint: the chain's ABA/CRBA could not be compiled; exiting\n")
+        sys.stderr.write("flexjoint: a compiled dynamics function could not be compiled; exiting\n")
         sys.stderr.flush()
         os._exit(70)
     return int(_ADDRESSES[which])
 
 
 _RESOLVE = ctypes.CFUNCTYPE(ctypes.c_int64, ctypes.c_int64)(_resolve_from_compiled_code)
-_ADDRESSES[2] = ctypes.cast(_RESOLVE, ctypes.c_void_p).value
+_ADDRESSES[_CALLBACK] = ctypes.cast(_RESOLVE, ctypes.c_void_p).value
 ll.add_symbol(SLOTS_SYMBOL, _ADDRESSES.ctypes.data)
 
 
@@ -274,11 +360,11 @@ def _caller(which: int):
             mod = builder.module
             slots = mod.globals.get(SLOTS_SYMBOL)
             if slots is None:
-                slots = ir.GlobalVariable(mod, ir.ArrayType(word, 4), SLOTS_SYMBOL)  # a declaration
+                slots = ir.GlobalVariable(mod, ir.ArrayType(word, _N_ADDRESSES), SLOTS_SYMBOL)  # a declaration
             zero, at = ir.Constant(ir.IntType(32), 0), ir.Constant(ir.IntType(32), which)
             slot = builder.gep(slots, [zero, at], inbounds=True)
             with builder.if_then(builder.icmp_unsigned("==", builder.load(slot), word(0)), likely=False):
-                cb_slot = builder.gep(slots, [zero, ir.Constant(ir.IntType(32), 2)], inbounds=True)
+                cb_slot = builder.gep(slots, [zero, ir.Constant(ir.IntType(32), _CALLBACK)], inbounds=True)
                 cb = builder.inttoptr(builder.load(cb_slot), ir.FunctionType(word, [word]).as_pointer())
                 builder.call(cb, [word(which)])
             fn = builder.inttoptr(builder.load(slot), ir.FunctionType(ir.VoidType(), [word, word]).as_pointer())
@@ -294,3 +380,9 @@ def _caller(which: int):
 call_chain_aba = _caller(0)
 #: ``call_chain_crba(table, 0)``: the chain's CRBA from compiled code.
 call_chain_crba = _caller(1)
+#: ``call_chain_rnea(table, grav)``: the chain's RNEA from compiled code.
+call_chain_rnea = _caller(2)
+#: ``call_chain_jets(table, grav)``: the jets of a chain's ID from compiled code.
+call_chain_jets = _caller(3)
+#: ``call_closed_jets(table, grav)``: the jets of a closed-form two-link's ID from compiled code.
+call_closed_jets = _caller(4)

@@ -16,15 +16,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .calls import call_chain_aba, call_chain_crba, fill_table, stack_table
+from .calls import (call_chain_aba, call_chain_crba, call_chain_jets, call_chain_rnea, call_closed_jets,
+                    fill_jets_table, fill_table, stack_table)
 from .closed_forms import closed_fd, _closed_inputs, _cos, _sin, closed_form_terms
 from .model import CHAIN
 from .passes import aba_chain_passes, crba_chain_passes
-from .spatial import (_add_joint_motion, _bias_into, _body_mul, _cross3, _force_to_parent,
-                      _inv_motion, _placement_into, _s_dot)
 
 __all__ = ["aba_workspace", "aba", "aba_into", "aba_chain_passes", "crba", "crba_into", "crba_chain_passes",
-           "crba_closed_into", "rnea", "rnea_into"]  # the passes: re-exported from .passes
+           "crba_closed_into", "rnea", "rnea_into", "id_jets"]  # the passes: re-exported from .passes
 
 
 @njit(cache=True, error_model="numpy")
@@ -125,71 +124,20 @@ def crba(km, q, s):
     return M
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _rnea_backward_pass(km, ws, tau):
-    """RNEA pass 2: joint torques ``S_iᵀ f_i`` and body forces carried to the parents."""
-    X, V, C, IA, F, U, Du, A = ws
-    for i in range(km.dof.shape[0] - 1, -1, -1):
-        tau[i] = _s_dot(km, i, F, i)
-        pa = km.parent[i]
-        if pa < 0:
-            continue
-        f0, f1, f2, n0, n1, n2 = _force_to_parent(X, i, F[i, 0], F[i, 1], F[i, 2], F[i, 3],
-                                                  F[i, 4], F[i, 5])
-        F[pa, 0] += f0
-        F[pa, 1] += f1
-        F[pa, 2] += f2
-        F[pa, 3] += n0
-        F[pa, 4] += n1
-        F[pa, 5] += n2
-
-
 @njit(cache=True, error_model="numpy")
 def rnea_into(km, q, v, a, s, grav, ws, tau):
     """Inverse dynamics ``M(q) a + C(q, v) v + G(q)`` into ``tau`` (n,), no allocation.
 
     Recursive Newton–Euler on 3-vector algebra: twists and accelerations root to leaf, body
     forces ``I a + v ×* I v`` leaf to root. ``s`` (nb,) per-body mass scale; ``grav`` includes
-    gravity; ``ws`` from :func:`aba_workspace`.
+    gravity; ``ws`` from :func:`aba_workspace`. A chain's passes
+    (:func:`flexjoint._kernels.passes.rnea_chain_passes`) run in a C function of
+    :mod:`flexjoint._kernels.calls`, as :func:`aba_into`'s do; the closed forms in place.
     """
-    X, V, C, IA, F, U, Du, A = ws
-    n = km.dof.shape[0]  # 0 for a closed form (see aba_into for why there is no early return)
-    # read outside any branch; named apart from the body-force locals below (sharing g0..g2
-    # gave every base joint after the first the previous body's force as its gravity)
-    gx, gy, gz = km.gravity[0], km.gravity[1], km.gravity[2]
-    for i in range(n):
-        _placement_into(km, i, q[i], X)
-        pa = km.parent[i]
-        if pa >= 0:
-            _inv_motion(X, i, V, pa, V, i)
-            _inv_motion(X, i, A, pa, A, i)
-        else:
-            for c in range(6):
-                V[i, c] = 0.0
-                A[i, c] = 0.0
-            if grav:
-                A[i, 0] = -(X[i, 0] * gx + X[i, 3] * gy + X[i, 6] * gz)
-                A[i, 1] = -(X[i, 1] * gx + X[i, 4] * gy + X[i, 7] * gz)
-                A[i, 2] = -(X[i, 2] * gx + X[i, 5] * gy + X[i, 8] * gz)
-        _add_joint_motion(km, i, v[i], V, i)
-        _bias_into(km, i, v[i], V, C)
-        for c in range(6):
-            A[i, c] += C[i, c]
-        _add_joint_motion(km, i, a[i], A, i)
-        v0, v1, v2, w0, w1, w2 = V[i, 0], V[i, 1], V[i, 2], V[i, 3], V[i, 4], V[i, 5]
-        f0, f1, f2, n0, n1, n2 = _body_mul(km, i, s[i], v0, v1, v2, w0, w1, w2)
-        a0, a1, a2 = _cross3(w0, w1, w2, f0, f1, f2)
-        b0, b1, b2 = _cross3(w0, w1, w2, n0, n1, n2)
-        c0, c1, c2 = _cross3(v0, v1, v2, f0, f1, f2)
-        g0, g1, g2, h0, h1, h2 = _body_mul(km, i, s[i], A[i, 0], A[i, 1], A[i, 2], A[i, 3],
-                                           A[i, 4], A[i, 5])
-        F[i, 0] = g0 + a0
-        F[i, 1] = g1 + a1
-        F[i, 2] = g2 + a2
-        F[i, 3] = h0 + b0 + c0
-        F[i, 4] = h1 + b1 + c1
-        F[i, 5] = h2 + b2 + c2
-    _rnea_backward_pass(km, ws, tau)
+    if km.kind == CHAIN:
+        tab = stack_table()
+        fill_table(tab, km, q, v, a, s, tau, ws)
+        call_chain_rnea(tab.ctypes.data, np.intp(grav))
     kind, m1, m2, l1, l2, g, q0, q1, v0, v1, a0, a1 = _closed_inputs(km, q, v, a, s)
     if kind != CHAIN:
         M00, M01, M11, _, _, _, _, _, _, b0, b1 = closed_form_terms(
@@ -204,4 +152,41 @@ def rnea(km, q, v, a, s, grav=True):
     n = q.shape[0]
     out = np.empty(n)
     rnea_into(km, q, v, a, s, grav, aba_workspace(n), out)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def id_jets(km, qj, sj, grav=True):
+    """Time derivatives of the link-side inverse dynamics along a trajectory.
+
+    Parameters
+    ----------
+    qj : (K+3, n)
+        Jets of q: ``q, q̇, …, q^(K+2)``.
+    sj : (K+1, nb)
+        Jets of the per-body mass scale.
+    grav : bool
+        Include gravity.
+
+    Returns
+    -------
+    (K+1, n)
+        ``ID, d/dt ID, …, d^K/dt^K ID`` [N·m or N], with ``ID = M q̈ + C q̇ + G``.
+
+    Notes
+    -----
+    A chain's higher-order Newton–Euler recursion and the closed forms' jet arithmetic
+    (:mod:`flexjoint._kernels.jets`) are each compiled once per machine into a C function of
+    :mod:`flexjoint._kernels.calls` (a caller's compile includes neither; a run compiles only
+    the one its robot uses).
+    """
+    qj = np.ascontiguousarray(qj)  # the C function reads rows by address: no copy when they are
+    sj = np.ascontiguousarray(sj)
+    out = np.zeros((qj.shape[0] - 2, qj.shape[1]))
+    tab = stack_table()
+    fill_jets_table(tab, km, qj, sj, out)
+    if km.kind == CHAIN:
+        call_chain_jets(tab.ctypes.data, np.intp(grav))
+    else:
+        call_closed_jets(tab.ctypes.data, np.intp(grav))
     return out

@@ -3,7 +3,7 @@ recursion of a chain and the derivative-jet arithmetic of the closed-form two-li
 
 Jets are *derivative-form*: ``jets[k]`` is the k-th time derivative at one instant.
 
-The recursion (:func:`id_jets`) propagates the time derivatives of the body twists through the
+The recursion (:func:`chain_id_jets`) propagates the time derivatives of the body twists through the
 chain with the identities (ω_p = X S q̇ is a constant direction in the parent frame for a 1-dof
 joint, ω = S q̇ in the child frame)::
 
@@ -25,11 +25,13 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .model import CHAIN, PRINTED
+from .model import PRINTED
 from .spatial import (_act_force_add, _act_inv_motion, _act_motion, _cross_force_add,
                       _cross_motion_add, _dot6, _inertia_mul, _joint_placement)
 
-__all__ = ["id_jets"]
+# compiled into C functions by :mod:`flexjoint._kernels.calls`; called through
+# :func:`flexjoint._kernels.id_jets`
+__all__ = ["chain_id_jets", "closed_id_jets"]
 
 
 @njit(cache=True, error_model="numpy")
@@ -45,7 +47,7 @@ def _binom(k, r):
 
 
 @njit(cache=True, error_model="numpy")
-def _chain_id_jets(km, qj, sj, grav, out):
+def chain_id_jets(km, qj, sj, grav, out):
     """Time derivatives 0..K of ID along the jets ``qj`` (K+3, n); ``sj`` (K+1, nb)."""
     n = km.parent.shape[0]
     K = qj.shape[0] - 3
@@ -144,7 +146,7 @@ def _chain_forces_to_root(km, qj, Rs, ps, F, w, out):
 # closed forms with derivative-jet arithmetic (the jets of closed_forms.closed_form_terms' ID)
 
 
-# _closed_id_jets keeps its jets in one scratch array and inlines the closed forms' terms and
+# closed_id_jets keeps its jets in one scratch array and inlines the closed forms' terms and
 # _jsincos: as calls and separate arrays they cost about 570 atomic reference counts and 34
 # allocations per sample of the reverse map, more than its arithmetic. _jmul stays a call: inlined
 # at its ten call sites it added 3 s to the reverse map's first compile (30.6 s against 27.6 s).
@@ -240,7 +242,7 @@ def _physical_terms(l1, l2, g, q1, q2, v1, v2, a1, a2, A1, A2, B1, B2, t1, t2, s
 
 
 @njit(cache=True, error_model="numpy")
-def _closed_id_jets(km, qj, sj, grav, out):
+def closed_id_jets(km, qj, sj, grav, out):
     """Time derivatives 0..K of a closed-form two-link's ID along ``qj`` (K+3, 2) into ``out``."""
     K = qj.shape[0] - 3
     m1, m2, l1, l2, g = km.cf[0], km.cf[1], km.cf[2], km.cf[3], km.cf[4]
@@ -275,29 +277,3 @@ def _closed_id_jets(km, qj, sj, grav, out):
     _jmul(s2j, B2, t2)
     for k in range(L):
         out[k, 1] = m1 * t1[k] + m2 * t2[k]
-
-
-@njit(cache=True, error_model="numpy")
-def id_jets(km, qj, sj, grav=True):
-    """Time derivatives of the link-side inverse dynamics along a trajectory.
-
-    Parameters
-    ----------
-    qj : (K+3, n)
-        Jets of q: ``q, q̇, …, q^(K+2)``.
-    sj : (K+1, nb)
-        Jets of the per-body mass scale.
-    grav : bool
-        Include gravity.
-
-    Returns
-    -------
-    (K+1, n)
-        ``ID, d/dt ID, …, d^K/dt^K ID`` [N·m or N], with ``ID = M q̈ + C q̇ + G``.
-    """
-    out = np.zeros((qj.shape[0] - 2, qj.shape[1]))
-    if km.kind == CHAIN:
-        _chain_id_jets(km, qj, sj, grav, out)
-    else:
-        _closed_id_jets(km, qj, sj, grav, out)
-    return out

@@ -1,11 +1,11 @@
-"""The chain's articulated-body (ABA) and composite-rigid-body (CRBA) passes on a packed
-:class:`~flexjoint._kernels.model.KernelModel` and a workspace from
+"""The chain's articulated-body (ABA), composite-rigid-body (CRBA) and Newton–Euler (RNEA)
+passes on a packed :class:`~flexjoint._kernels.model.KernelModel` and a workspace from
 :func:`flexjoint._kernels.aba_workspace`, inlined wherever they are used.
 
-They are compiled into the two C functions of :mod:`flexjoint._kernels.calls`, which every
-compiled caller of :func:`flexjoint._kernels.aba_into` and :func:`flexjoint._kernels.crba_into`
-(and the closed loop) reaches by address; the closed-form two-links do not use them (their
-``dof`` is empty: every pass does nothing).
+They are compiled into C functions of :mod:`flexjoint._kernels.calls`, which every compiled
+caller of :func:`flexjoint._kernels.aba_into`, :func:`flexjoint._kernels.crba_into` and
+:func:`flexjoint._kernels.rnea_into` (and the closed loop) reaches by address; the closed-form
+two-links do not use them (their ``dof`` is empty: every pass does nothing).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from .spatial import (_add_joint_motion, _bias_into, _body_inertia_into, _body_m
                       _force_to_parent, _inertia_times_s, _inertia_to_parent, _inv_motion,
                       _placement_into, _s_dot, _sym)
 
-__all__ = ["aba_chain_passes", "crba_chain_passes"]
+__all__ = ["aba_chain_passes", "crba_chain_passes", "rnea_chain_passes"]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -158,3 +158,67 @@ def crba_chain_passes(km, q, s, ws, M):
             mji = _s_dot(km, j, P, 0)
             M[i, j] = mji
             M[j, i] = mji
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _rnea_backward_pass(km, ws, tau):
+    """RNEA pass 2: joint torques ``S_iᵀ f_i`` and body forces carried to the parents."""
+    X, V, C, IA, F, U, Du, A = ws
+    for i in range(km.dof.shape[0] - 1, -1, -1):
+        tau[i] = _s_dot(km, i, F, i)
+        pa = km.parent[i]
+        if pa < 0:
+            continue
+        f0, f1, f2, n0, n1, n2 = _force_to_parent(X, i, F[i, 0], F[i, 1], F[i, 2], F[i, 3],
+                                                  F[i, 4], F[i, 5])
+        F[pa, 0] += f0
+        F[pa, 1] += f1
+        F[pa, 2] += f2
+        F[pa, 3] += n0
+        F[pa, 4] += n1
+        F[pa, 5] += n2
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def rnea_chain_passes(km, q, v, a, s, grav, ws, tau):
+    """:func:`~flexjoint._kernels.rnea_into`'s two passes alone: a chain's ``M(q) a + C(q, v) v
+    + G(q)`` (gravity when ``grav``) into ``tau``, nothing for a closed form (its ``dof`` is
+    empty); arguments as in :func:`~flexjoint._kernels.rnea_into`."""
+    X, V, C, IA, F, U, Du, A = ws
+    n = km.dof.shape[0]  # 0 for a closed form (see aba_into for why there is no early return)
+    # read outside any branch; named apart from the body-force locals below (sharing g0..g2
+    # gave every base joint after the first the previous body's force as its gravity)
+    gx, gy, gz = km.gravity[0], km.gravity[1], km.gravity[2]
+    for i in range(n):
+        _placement_into(km, i, q[i], X)
+        pa = km.parent[i]
+        if pa >= 0:
+            _inv_motion(X, i, V, pa, V, i)
+            _inv_motion(X, i, A, pa, A, i)
+        else:
+            for c in range(6):
+                V[i, c] = 0.0
+                A[i, c] = 0.0
+            if grav:
+                A[i, 0] = -(X[i, 0] * gx + X[i, 3] * gy + X[i, 6] * gz)
+                A[i, 1] = -(X[i, 1] * gx + X[i, 4] * gy + X[i, 7] * gz)
+                A[i, 2] = -(X[i, 2] * gx + X[i, 5] * gy + X[i, 8] * gz)
+        _add_joint_motion(km, i, v[i], V, i)
+        _bias_into(km, i, v[i], V, C)
+        for c in range(6):
+            A[i, c] += C[i, c]
+        _add_joint_motion(km, i, a[i], A, i)
+        v0, v1, v2, w0, w1, w2 = V[i, 0], V[i, 1], V[i, 2], V[i, 3], V[i, 4], V[i, 5]
+        f0, f1, f2, n0, n1, n2 = _body_mul(km, i, s[i], v0, v1, v2, w0, w1, w2)
+        a0, a1, a2 = _cross3(w0, w1, w2, f0, f1, f2)
+        b0, b1, b2 = _cross3(w0, w1, w2, n0, n1, n2)
+        c0, c1, c2 = _cross3(v0, v1, v2, f0, f1, f2)
+        g0, g1, g2, h0, h1, h2 = _body_mul(km, i, s[i], A[i, 0], A[i, 1], A[i, 2], A[i, 3],
+                                           A[i, 4], A[i, 5])
+        F[i, 0] = g0 + a0
+        F[i, 1] = g1 + a1
+        F[i, 2] = g2 + a2
+        F[i, 3] = h0 + b0 + c0
+        F[i, 4] = h1 + b1 + c1
+        F[i, 5] = h2 + b2 + c2
+    _rnea_backward_pass(km, ws, tau)

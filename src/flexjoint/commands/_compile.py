@@ -15,8 +15,9 @@ import sys
 from collections.abc import Sequence
 
 from .. import _numba_cache, _warmup, flatness
+from .._kernels import CHAIN
 
-__all__ = ["FIRST_COMPILE_S", "needs_compile", "helper_groups", "say_if_compiling"]
+__all__ = ["FIRST_COMPILE_S", "needs_compile", "compile_plan", "kinds_of", "say_if_compiling"]
 
 #: What a command compiles → its first compile [s], measured on the 2-core development machine in
 #: fresh clones: the simulator, 28.9–37.0 s for ``flexjoint simulate --duration 1`` (the compile
@@ -42,49 +43,77 @@ def needs_compile(what: str = "simulator") -> bool:
     return any(_numba_cache.cached_versions(f) == 0 for f in _kernels(what))
 
 
-#: What the helper process (:mod:`flexjoint._warmup`) compiles on the second core meanwhile: the
-#: chain's CRBA (which the loop calls once it is compiled; the run compiles the ABA itself after
-#: its loop), then the simulator's reverse map (the true ξ after the run).
-WARMUP_GROUPS = {"simulator": ("chain-crba", "reverse"), "flatness map": ()}
-#: What the helper leaves to the run when it also compiles the flatness map (a run starts on the
-#: reference): the run compiles the CRBA after its loop and the ABA, and the map, which a run
-#: waits for, is ready that much sooner (cold ``reproduce``, 2026-12-25 14:22–14:27 UTC: with the
-#: CRBA in the helper, 57.3 / 49.6 / 59.3 s against 49.0 / 53.1 / 46.6 s for the code before).
-RUN_COMPILES_WITH_MAPS = ("chain-crba",)
-#: What the helper compiles first when a run starts on the reference (``start = "reference"``:
-#: the flatness map; a start at rest needs no compiled code, :func:`flexjoint.simulate.initial_state`).
-REFERENCE_START_GROUPS = ("flat-map",)
-#: What the command's own process compiles first, before its run needs it: the loop, the longest
-#: compile, on structures built without the flatness map, while the helper compiles the maps.
-FIRST_GROUPS = {"simulator": ("loop",), "flatness map": ()}
+def compile_plan(what: str = "simulator", starts: Sequence[str] = ("rest",), kinds: Sequence[int] | None = None
+                 ) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """What a first run of ``what`` compiles where: ``(here, helper)``, the groups of
+    :mod:`flexjoint._warmup` this process compiles before its runs, and those the helper
+    compiles on the other core meanwhile, in order.
 
+    ``starts``: the runs' starts in run order (``"reference"`` needs the forward flatness map);
+    ``kinds``: the runs' kernel-model kinds, one per start (:data:`flexjoint._kernels.CHAIN` or
+    a closed form; ``None``: both, a chain first), which decide the C functions
+    (:mod:`flexjoint._kernels.calls`). A run compiles anything else it needs itself, after the
+    code that calls it.
 
-def helper_groups(what: str = "simulator", starts: Sequence[str] = ("rest",)) -> tuple[str, ...]:
-    """The groups the helper compiles for runs of ``what`` with these ``starts``, in its order:
-    :data:`WARMUP_GROUPS`, and :data:`REFERENCE_START_GROUPS` (without
-    :data:`RUN_COMPILES_WITH_MAPS`) when a run starts on the reference, first when the first run
-    does."""
+    The simulator: here the loop (the longest compile) and, for a chain, its CRBA (and its RNEA
+    when a chain's run starts on the reference: the forward map's); in the helper first what the first
+    run needs (the forward map when it starts on the reference, a chain's ABA before it, the
+    reverse map of its ξ and the jets of ID after it), then the rest (a chain's ABA, which its
+    loop needs first, the other kind's jets, the forward map for a later start on the
+    reference). Compiled alone on the
+    2-core EPYC (2026-12-25), the loop takes 11–19 s, the ABA 8–13 s, the CRBA 5–7 s, the
+    reverse map 5 s, the jets 5–6 s (chain) and 2–3 s (closed form), the forward map 4.5 s.
+    The flatness map (``flexjoint design``): the command compiles its maps; the helper the jets
+    and the chain's RNEA they call.
+    """
     starts = list(starts)
-    groups = WARMUP_GROUPS[what]
-    if what == "simulator" and "reference" in starts:
-        # the flatness map is the helper's longest group: the run compiles the CRBA itself then
-        groups = tuple(g for g in groups if g not in RUN_COMPILES_WITH_MAPS)
-        groups = (REFERENCE_START_GROUPS + groups if starts[0] == "reference"
-                  else groups + REFERENCE_START_GROUPS)
-    return groups
+    runs = list(zip(starts, [CHAIN] * len(starts) if kinds is None else kinds))
+    kinds = (CHAIN, -1) if kinds is None else tuple(dict.fromkeys(kinds))
+    chain = CHAIN in kinds
+
+    def jets(kind):
+        return "chain-jets" if kind == CHAIN else "closed-jets"
+
+    if what == "flatness map":
+        return (), tuple(dict.fromkeys(jets(k) for k in kinds)) + (("chain-rnea",) if chain else ())
+    first_ref, any_ref = starts[:1] == ["reference"], "reference" in starts
+    chain_ref = any(start == "reference" and kind == CHAIN for start, kind in runs)
+    first = kinds[0] if kinds else CHAIN
+    here = ("loop",) + (("chain-crba",) if chain else ()) + (("chain-rnea",) if chain_ref else ())
+    helper = ((("flat-map",) if first_ref else ()) + (("chain-aba",) if first == CHAIN else ())
+              + ("reverse", jets(first)) + (("chain-aba",) if chain else ()) + tuple(jets(k) for k in kinds)
+              + (("flat-map",) if any_ref else ()))
+    return here, tuple(dict.fromkeys(helper))
 
 
-def say_if_compiling(what: str = "simulator", starts: Sequence[str] = ("rest",)) -> bool:
+def kinds_of(cases) -> list[int] | None:
+    """The kernel-model kind of each case's robot, in run order (each robot loaded once, as the runs load it:
+    :func:`flexjoint.experiments.robot_for`); ``None`` (both kinds) when one does not load, which
+    its run then reports."""
+    from ..experiments import robot_for  # lazy: the simulator's modules: not at start-up
+
+    kinds: dict[str, int] = {}
+    try:
+        for case in cases:
+            if case.robot not in kinds:
+                kinds[case.robot] = robot_for(case).kernel_model.kind
+    except Exception:  # noqa: BLE001 - only the compile's plan depends on it; the run reports the error
+        return None
+    return [kinds[case.robot] for case in cases]
+
+
+def say_if_compiling(what: str = "simulator", starts: Sequence[str] = ("rest",), kinds: Sequence[int] | None = None
+                     ) -> bool:
     """Print ``flexjoint: compiling the <what> (first run only, about N s)`` on stderr when
-    :func:`needs_compile`, start the helper that compiles :data:`WARMUP_GROUPS` on the other core
-    (and :data:`REFERENCE_START_GROUPS` when ``"reference"`` is among the runs' ``starts``, in
-    run order: first when the first run starts there, else last; the run waits for those where
-    it needs them: :func:`flexjoint._warmup.wait_for`), and compile :data:`FIRST_GROUPS` here
-    meanwhile; returns whether it did."""
+    :func:`needs_compile`, start the helper that compiles its part of :func:`compile_plan` on
+    the other core (the run waits for those where it needs them:
+    :func:`flexjoint._warmup.wait_for`), and compile this process's part meanwhile; returns
+    whether it did."""
     if not needs_compile(what):
         return False
-    _warmup.start(helper_groups(what, starts), wait=True)
+    here, helper = compile_plan(what, starts, kinds)
+    _warmup.start(helper, wait=True)
     print(f"flexjoint: compiling the {what} (first run only, about {FIRST_COMPILE_S[what]} s)", file=sys.stderr,
           flush=True)
-    _warmup.compile_groups(FIRST_GROUPS[what])
+    _warmup.compile_groups(here)
     return True

@@ -75,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
     from ..design import design  # lazy: CLI start-up
 
     robot = robot_from_args(args)
-    say_if_compiling("flatness map")  # the reference torque through the compiled flatness map
+    say_if_compiling("flatness map", kinds=(robot.kernel_model.kind,))  # the reference torque: the compiled flatness map
     d = design(robot, scheme=args.scheme, order=args.order, dt=args.dt, omega_o=args.omega_o,
                omega_c=args.omega_c, lam=args.lam, samples=args.samples,
                compensation=None if args.compensation == "none" else args.compensation).to_dict()

@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from ._compile import say_if_compiling
+from ._compile import kinds_of, say_if_compiling
 from ._robot_args import positive_int
 from .._io import OutputLock, check_output_dir
 from ..errors import EXIT_OK, EXIT_RUN_FAILED
@@ -125,7 +125,7 @@ def _run(args: argparse.Namespace, plants: tuple[str, ...]) -> int:
                   f"in {row['wall_time_s']:5.1f} s  IAE/window {iae}"
                   + ("" if row["status"] == "ok" else f"  ({row['status']} {row.get('error', '')})"),
                   file=sys.stderr, flush=True)
-    say_if_compiling(starts=[c.start for c in rp.plan()])
+    say_if_compiling(starts=[c.start for c in rp.plan()], kinds=kinds_of(rp.plan()))
     jobs = DEFAULT_JOBS if (args.jobs, args.scheduler, args.dask_local) == (None, None, None) else args.jobs
     with make_executor(jobs, args.scheduler, args.dask_local) as ex:
         rep = compute(rp, ex, progress=False, on_row=echo, command=command)

@@ -277,7 +277,8 @@ def prepare(args: argparse.Namespace):
     out = output_folder(args, case, robot)
     rules.check_log_memory(robot.n, case.order + 4, case.steps, case.log_every, duration_arg="--duration",
                            log_every_arg="--log-every")
-    say_if_compiling(starts=(case.start,))  # checks done: the build and the run may compile the kernels
+    # checks done: the build and the run may compile the kernels
+    say_if_compiling(starts=(case.start,), kinds=(robot.kernel_model.kind,))
     try:
         setup = build(case)
     except InvalidArgument as exc:  # a field the builder refuses: named as the option

@@ -31,7 +31,7 @@ import sys
 import time
 from pathlib import Path
 
-from ._compile import say_if_compiling
+from ._compile import kinds_of, say_if_compiling
 from ._robot_args import positive_int
 from .._io import OutputLock, ResultSet, atomic_write, check_output_dir
 from ..errors import EXIT_INTERRUPTED, EXIT_OK, EXIT_RUN_FAILED, InvalidArgument, OutputPathError, ResultFileError
@@ -144,7 +144,8 @@ def _locked(args, spec, text, plan, cols, out: Path, t0: float) -> int:
     _check_resume(args, out, text)
     open_store(out / "results", cols, resume=args.resume)  # its columns, nothing foreign, empty unless --resume
     say = (lambda s: None) if args.quiet else (lambda s: print(s, file=sys.stderr, flush=True))
-    say_if_compiling(starts=[c.start for c in plan])  # the warm-up run compiles the kernels the workers then load
+    # the warm-up run compiles the kernels the workers then load
+    say_if_compiling(starts=[c.start for c in plan], kinds=kinds_of(plan))
     executor = make_executor(args.workers, args.scheduler, args.dask_local)
     try:
         say(f"flexjoint sweep: {len(plan)} cases on {executor.describe()} → {out}/results/")

@@ -432,15 +432,17 @@ def body_for(model):
     return _run_periods if (model.recursive_alpha0 or model.compensate) else _run_periods_plain
 
 
-def _resolve_calls() -> None:
-    """The chain's C functions (:func:`flexjoint._kernels.calls.resolve`): first those no compile
-    helper is compiling, here, then those it is, from the cache once it has them
-    (:mod:`flexjoint._warmup`'s ``"chain-aba"`` and ``"chain-crba"``)."""
-    names = tuple(_calls.FUNCTIONS)
-    _calls.resolve(*[name for name in names if not _warmup.pending("chain-" + name)])
-    for name in names:
-        _warmup.wait_for("chain-" + name)
-        _calls.resolve(name)
+def loop_calls(model) -> tuple[str, ...]:
+    """The C functions (:data:`flexjoint._kernels.calls.FUNCTIONS`) a run with this model calls:
+    a chain's ABA and CRBA (and, with the O(n) α0 products, its RNEA); none for a closed form."""
+    uses = ("loop", "alpha0-recursive") if model.recursive_alpha0 else ("loop",)
+    return _calls.needed((model.plant.kind, model.nominal.kind), *uses)
+
+
+def compile_body(model, state, log, grid, ws) -> None:
+    """Compile (or load) the loop body a run with this model takes (:func:`body_for`), by a call
+    over no period: nothing runs, no C function is called."""
+    _k.interruptible(body_for(model), model, state, log, grid, ws, np.int64(0), np.int64(0), np.int64(PH_ALL))
 
 
 def _run_chunk(model, state, log, grid, ws):
@@ -450,13 +452,14 @@ def _run_chunk(model, state, log, grid, ws):
     code into its own and LLVM optimizes it all again (≈ 4 s of every first compile). The
     ``np.int64`` bounds and phases are the types the Python-law path passes too (a literal would
     be typed ``Literal[int]``: a second copy of the loop). A process's first run calls the body
-    over no period first, which compiles it (or loads it), and then resolves the chain's ABA
-    and CRBA (:func:`_resolve_calls`), so that a first run compiles the body while a compile
-    helper compiles some of those."""
+    over no period first, which compiles it (or loads it), and then resolves the C functions it
+    calls (:func:`loop_calls`: a chain's ABA and CRBA; :func:`flexjoint._warmup.resolve_calls`),
+    so that a first run compiles the body while a compile helper compiles some of those."""
     body = body_for(model)
-    if not _calls.resolved():  # this process's first run: the body's compile before the calls'
-        _k.interruptible(body, model, state, log, grid, ws, np.int64(0), np.int64(0), np.int64(PH_ALL))
-        _resolve_calls()
+    needs = loop_calls(model)
+    if needs and not _calls.resolved(*needs):  # the body's compile before the calls'
+        compile_body(model, state, log, grid, ws)
+        _warmup.resolve_calls(*needs)
     return _k.interruptible(body, model, state, log, grid, ws, np.int64(0),
                             np.int64(grid.reference.shape[0]), np.int64(PH_ALL))
 
@@ -478,6 +481,7 @@ def _run_chunk_python(controller, model, state, log, grid, ws):
     n = ws.y.shape[0]
     name = type(controller).__name__
     body = body_for(model)
+    _warmup.resolve_calls(*loop_calls(model))
     for i in range(grid.reference.shape[0]):
         status = _k.interruptible(body, model, state, log, grid, ws, i, i + 1, PH_BEGIN)
         if status != ST_OK:
