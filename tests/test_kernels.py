@@ -508,6 +508,35 @@ def test_the_closed_forms_jets_c_function_is_the_jets_bit_for_bit(kind):
             assert K.id_jets(km, wide[:, ::2], sj, grav).tobytes() == ref.tobytes()
 
 
+def test_the_arrays_a_c_function_reads_are_alive_until_it_returns():
+    """A temporary array given to a C function (a contiguous copy of a strided view, the scratch
+    ``rnea`` allocates) lives until the call has returned: with glibc filling freed memory
+    (``MALLOC_PERTURB_``), a call that read a freed copy would give other numbers (it did when
+    the table was filled in one statement and the function called in the next)."""
+    import os
+    import subprocess
+    import sys
+
+    code = """if True:
+        import numpy as np, flexjoint
+        from flexjoint import _kernels as K
+        for name in ("two-link", "paper-printed"):
+            km = flexjoint.load(name).kernel_model
+            rng = np.random.default_rng(3)
+            qj, sj = rng.normal(0, 0.8, (5, 2)), rng.uniform(0.5, 1.5, (3, 2))
+            wide = np.zeros((5, 3)); wide[:, ::2] = qj
+            swide = np.zeros((3, 4)); swide[:, ::2] = sj
+            assert K.id_jets(km, wide[:, ::2], swide[:, ::2], True).tobytes() == K.id_jets(km, qj, sj, True).tobytes()
+            ws, tau = K.aba_workspace(2), np.empty(2)
+            K.rnea_into(km, qj[0], qj[1], qj[2], sj[0], True, ws, tau)
+            assert K.rnea(km, qj[0], qj[1], qj[2], sj[0], True).tobytes() == tau.tobytes()
+        print("ok")
+    """
+    env = dict(os.environ, MALLOC_PERTURB_="165")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, env=env)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stdout + out.stderr
+
+
 def test_each_use_names_the_c_functions_it_calls():
     """A chain's loop calls its ABA and CRBA, the flatness maps its jets (and the ABA or the
     RNEA); a closed form calls only its jets' function."""

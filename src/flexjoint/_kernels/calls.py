@@ -58,9 +58,10 @@ from .passes import aba_chain_passes, crba_chain_passes, rnea_chain_passes
 from .model import CHAIN, KernelModel
 from .runtime import f64_at, i64_at
 
-__all__ = ["SLOTS", "SLOTS_SYMBOL", "FUNCTIONS", "fill_table", "fill_jets_table", "table_into", "stack_table",
+__all__ = ["SLOTS", "SLOTS_SYMBOL", "FUNCTIONS", "fill_table", "fill_jets_table", "table_into",
            "call_chain_aba", "call_chain_crba", "call_chain_rnea", "call_chain_jets", "call_closed_jets",
-           "needed", "resolve", "resolved"]
+           "aba_call", "crba_call", "rnea_call", "chain_jets_call", "closed_jets_call", "needed", "resolve",
+           "resolved"]
 
 #: Table slots per array: its address and up to three dimensions.
 _PER_ARRAY = 4
@@ -71,97 +72,95 @@ _ARRAYS = 15 + 5 + 8
 SLOTS = 1 + _PER_ARRAY * _ARRAYS
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _put1(tab, k, a):
-    """The 1-d array ``a`` (C-contiguous) into slot ``k`` of the table ``tab``: its address and
-    length."""
-    o = 1 + _PER_ARRAY * k
-    tab[o] = a.ctypes.data
-    tab[o + 1] = a.shape[0]
+def _store_arrays(context, builder, base, arrays):
+    """Store ``arrays`` (``(slot, numba type, value, dims)``: ``dims`` the dimensions to store, by
+    index) into the table at ``base`` (an ``i64*``): each one's address and those dimensions.
+    Reads the arrays' structures in place: no reference is taken (a numba-level fill binds each
+    array to a variable, an incref and a decref each)."""
+    word = ir.IntType(64)
+
+    def store(index, value):
+        builder.store(value, cgutils.gep(builder, base, index))
+
+    for slot, ty, value, dims in arrays:
+        ary = context.make_array(ty)(context, builder, value)
+        o = 1 + _PER_ARRAY * slot
+        store(o, builder.ptrtoint(ary.data, word))
+        shape = cgutils.unpack_tuple(builder, ary.shape, ty.ndim)
+        for j, d in enumerate(dims):
+            store(o + 1 + j, shape[d])
+    return store
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _put2(tab, k, a):
-    o = 1 + _PER_ARRAY * k
-    tab[o] = a.ctypes.data
-    tab[o + 1] = a.shape[0]
-    tab[o + 2] = a.shape[1]
+def _model_arrays(builder, km_type, km):
+    """The kernel model's arrays as :func:`_store_arrays` entries (slots 0–14, field order)."""
+    return [(k - 1, km_type[k], builder.extract_value(km, k), tuple(range(km_type[k].ndim)))
+            for k in range(1, len(km_type))]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _put3(tab, k, a):
-    o = 1 + _PER_ARRAY * k
-    tab[o] = a.ctypes.data
-    tab[o + 1] = a.shape[0]
-    tab[o + 2] = a.shape[1]
-    tab[o + 3] = a.shape[2]
+def _store_kind(context, builder, store, km_type, km):
+    store(0, context.cast(builder, builder.extract_value(km, 0), km_type[0], types.int64))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _put_model(tab, km):
-    """The kernel model ``km`` into slots 0–14 of the table ``tab`` (its kind into ``tab[0]``)."""
-    tab[0] = km.kind
-    _put1(tab, 0, km.parent)
-    _put1(tab, 1, km.jtype)
-    _put2(tab, 2, km.S)
-    _put3(tab, 3, km.plac_R)
-    _put2(tab, 4, km.plac_p)
-    _put1(tab, 5, km.mass)
-    _put2(tab, 6, km.lever)
-    _put3(tab, 7, km.inertia)
-    _put1(tab, 8, km.gravity)
-    _put1(tab, 9, km.cf)
-    _put1(tab, 10, km.dof)
-    _put2(tab, 11, km.axis)
-    _put1(tab, 12, km.jsign)
-    _put2(tab, 13, km.hcom)
-    _put2(tab, 14, km.inertia_o)
+def _table_arrays(builder, types_, values):
+    """:func:`_store_arrays` entries of ``(km, q, v, tau, s, out, ws)``."""
+    km_t, q_t, v_t, tau_t, s_t, out_t, ws_t = types_
+    km_v, q_v, v_v, tau_v, s_v, out_v, ws_v = values
+    arrays = _model_arrays(builder, km_t, km_v)
+    arrays += [(15, q_t, q_v, (0,)), (16, v_t, v_v, (0,)), (17, tau_t, tau_v, (0,)), (18, s_t, s_v, (0,)),
+               (19, out_t, out_v, (0, out_t.ndim - 1))]
+    arrays += [(20 + j, ws_t[j], builder.extract_value(ws_v, j), tuple(range(ws_t[j].ndim)))
+               for j in range(len(ws_t))]
+    return arrays
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _put_out(tab, out):
-    """``out`` (n,) or (n, n) into slot 19: its address, its rows and its last dimension."""
-    o = 1 + _PER_ARRAY * 19
-    tab[o] = out.ctypes.data
-    tab[o + 1] = out.shape[0]
-    tab[o + 2] = out.shape[-1]
+def _jets_arrays(builder, types_, values):
+    """:func:`_store_arrays` entries of ``(km, qj, sj, out)``."""
+    km_t, qj_t, sj_t, out_t = types_
+    km_v, qj_v, sj_v, out_v = values
+    return _model_arrays(builder, km_t, km_v) + [(15, qj_t, qj_v, (0, 1)), (16, sj_t, sj_v, (0, 1)),
+                                                  (19, out_t, out_v, (0, 1))]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def fill_table(tab, km, q, v, tau, s, out, ws):
+def _fill(context, builder, base, entries, km_t, km_v):
+    _store_kind(context, builder, _store_arrays(context, builder, base, entries), km_t, km_v)
+
+
+@intrinsic
+def fill_table(typingctx, tab, km, q, v, tau, s, out, ws):
     """Fill ``tab`` (:data:`SLOTS`,) int64 with the kernel model ``km``, the call's arrays and the
     ABA workspace ``ws``; a call then reads and writes these arrays, which must outlive it.
 
     ``q, v, tau`` (n,) link position, velocity, joint torque (:func:`call_chain_rnea`: the
     acceleration); ``s`` (nb,) body mass scales; ``out``: ``q̈`` (n,) for
     :func:`call_chain_aba`, ``M`` (n, n) for :func:`call_chain_crba` (which reads neither ``v``
-    nor ``tau``), the torque (n,) for :func:`call_chain_rnea`. Inlined: :func:`table_into` is
-    the same as a call."""
-    _put_model(tab, km)
-    _put1(tab, 15, q)
-    _put1(tab, 16, v)
-    _put1(tab, 17, tau)
-    _put1(tab, 18, s)
-    _put_out(tab, out)  # q̈ (n,) or M (n, n): both n rows, M's n columns
-    _put2(tab, 20, ws[0])
-    _put2(tab, 21, ws[1])
-    _put2(tab, 22, ws[2])
-    _put3(tab, 23, ws[3])
-    _put2(tab, 24, ws[4])
-    _put2(tab, 25, ws[5])
-    _put2(tab, 26, ws[6])
-    _put2(tab, 27, ws[7])
+    nor ``tau``), the torque (n,) for :func:`call_chain_rnea`: its rows and last dimension (slot
+    19). An intrinsic: loads and stores, no reference counting, one IR statement for its
+    caller's compile."""
+    sig = types.void(tab, km, q, v, tau, s, out, ws)
+
+    def codegen(context, builder, signature, args):
+        base = context.make_array(signature.args[0])(context, builder, args[0]).data
+        _fill(context, builder, base, _table_arrays(builder, signature.args[1:], args[1:]), signature.args[1], args[1])
+        return context.get_dummy_value()
+
+    return sig, codegen
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def fill_jets_table(tab, km, qj, sj, out):
+@intrinsic
+def fill_jets_table(typingctx, tab, km, qj, sj, out):
     """Fill ``tab`` (:data:`SLOTS`,) int64 for :func:`call_chain_jets` or :func:`call_closed_jets`:
     the kernel model ``km``, the jets ``qj`` (K+3, n) of q and ``sj`` (K+1, nb) of the mass
-    scales, and ``out`` (K+1, n), the jets of ID; all C-contiguous, outliving the call."""
-    _put_model(tab, km)
-    _put2(tab, 15, qj)
-    _put2(tab, 16, sj)
-    _put_out(tab, out)
+    scales, and ``out`` (K+1, n), the jets of ID (slots 15, 16, 19); all C-contiguous, outliving
+    the call. An intrinsic, as :func:`fill_table`."""
+    sig = types.void(tab, km, qj, sj, out)
+
+    def codegen(context, builder, signature, args):
+        base = context.make_array(signature.args[0])(context, builder, args[0]).data
+        _fill(context, builder, base, _jets_arrays(builder, signature.args[1:], args[1:]), signature.args[1], args[1])
+        return context.get_dummy_value()
+
+    return sig, codegen
 
 
 @njit(cache=True, error_model="numpy")
@@ -169,23 +168,6 @@ def table_into(tab, km, q, v, tau, s, out, ws):
     """:func:`fill_table` as a call: for a caller that fills its tables once, before its loop
     (its own code then stays small)."""
     fill_table(tab, km, q, v, tau, s, out, ws)
-
-
-@intrinsic
-def _stack_slots(typingctx):
-    """A pointer to :data:`SLOTS` int64 on the caller's stack (its entry block)."""
-    sig = types.CPointer(types.int64)()
-
-    def codegen(context, builder, signature, args):
-        return cgutils.alloca_once(builder, ir.IntType(64), size=SLOTS)
-
-    return sig, codegen
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def stack_table():
-    """A table (:data:`SLOTS`,) int64 on the caller's stack, for a one-off call."""
-    return carray(_stack_slots(), (SLOTS,))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -346,32 +328,67 @@ _ADDRESSES[_CALLBACK] = ctypes.cast(_RESOLVE, ctypes.c_void_p).value
 ll.add_symbol(SLOTS_SYMBOL, _ADDRESSES.ctypes.data)
 
 
+def _emit_call(builder, which, table, flag):
+    """An indirect call of the C function ``void f(intptr_t, intptr_t)`` whose address is slot
+    ``which`` of :data:`SLOTS_SYMBOL` (resolved by name when the caller's code is loaded; an
+    address still 0 is resolved first, through the callback)."""
+    word = ir.IntType(64)
+    mod = builder.module
+    slots = mod.globals.get(SLOTS_SYMBOL)
+    if slots is None:
+        slots = ir.GlobalVariable(mod, ir.ArrayType(word, _N_ADDRESSES), SLOTS_SYMBOL)  # a declaration
+    zero, at = ir.Constant(ir.IntType(32), 0), ir.Constant(ir.IntType(32), which)
+    slot = builder.gep(slots, [zero, at], inbounds=True)
+    with builder.if_then(builder.icmp_unsigned("==", builder.load(slot), word(0)), likely=False):
+        cb_slot = builder.gep(slots, [zero, ir.Constant(ir.IntType(32), _CALLBACK)], inbounds=True)
+        cb = builder.inttoptr(builder.load(cb_slot), ir.FunctionType(word, [word]).as_pointer())
+        builder.call(cb, [word(which)])
+    fn = builder.inttoptr(builder.load(slot), ir.FunctionType(ir.VoidType(), [word, word]).as_pointer())
+    builder.call(fn, [table, flag])
+
+
 def _caller(which: int):
-    """A compiled-code intrinsic ``call(table, flag)``: an indirect call of the C function
-    ``void f(intptr_t, intptr_t)`` whose address is slot ``which`` of :data:`SLOTS_SYMBOL`
-    (resolved by name when the caller's code is loaded; its first call resolves the address)."""
+    """A compiled-code intrinsic ``call(table, flag)``: :func:`_emit_call` of the function in slot
+    ``which`` on a table filled before (:func:`fill_table`, :func:`table_into`)."""
 
     @intrinsic
     def call(typingctx, table, flag):
         sig = types.void(types.intp, types.intp)
 
         def codegen(context, builder, signature, args):
-            word = ir.IntType(64)
-            mod = builder.module
-            slots = mod.globals.get(SLOTS_SYMBOL)
-            if slots is None:
-                slots = ir.GlobalVariable(mod, ir.ArrayType(word, _N_ADDRESSES), SLOTS_SYMBOL)  # a declaration
-            zero, at = ir.Constant(ir.IntType(32), 0), ir.Constant(ir.IntType(32), which)
-            slot = builder.gep(slots, [zero, at], inbounds=True)
-            with builder.if_then(builder.icmp_unsigned("==", builder.load(slot), word(0)), likely=False):
-                cb_slot = builder.gep(slots, [zero, ir.Constant(ir.IntType(32), _CALLBACK)], inbounds=True)
-                cb = builder.inttoptr(builder.load(cb_slot), ir.FunctionType(word, [word]).as_pointer())
-                builder.call(cb, [word(which)])
-            fn = builder.inttoptr(builder.load(slot), ir.FunctionType(ir.VoidType(), [word, word]).as_pointer())
-            builder.call(fn, [args[0], args[1]])
+            _emit_call(builder, which, args[0], args[1])
             return context.get_dummy_value()
 
         return sig, codegen
+
+    return call
+
+
+def _filling_caller(which: int, jets: bool):
+    """A compiled-code intrinsic ``call(km, q, v, tau, s, out, ws, flag)`` (``jets``:
+    ``call(km, qj, sj, out, flag)``): a table on the caller's stack filled with ``km`` and the
+    arrays (:func:`fill_table`, :func:`fill_jets_table`), then :func:`_emit_call` of the function
+    in slot ``which``. One statement of the caller's IR, so the arrays it is given are alive
+    until the call has returned (a fill and a call as two statements let numba free a temporary
+    array between them: its last use was the fill)."""
+
+    def codegen(context, builder, signature, args):
+        table = cgutils.alloca_once(builder, ir.IntType(64), size=SLOTS)
+        entries = (_jets_arrays if jets else _table_arrays)(builder, signature.args[:-1], args[:-1])
+        _fill(context, builder, table, entries, signature.args[0], args[0])
+        _emit_call(builder, which, builder.ptrtoint(table, ir.IntType(64)), args[-1])
+        return context.get_dummy_value()
+
+    if jets:
+        @intrinsic
+        def call_jets(typingctx, km, qj, sj, out, flag):
+            return types.void(km, qj, sj, out, flag), codegen
+
+        return call_jets
+
+    @intrinsic
+    def call(typingctx, km, q, v, tau, s, out, ws, flag):
+        return types.void(km, q, v, tau, s, out, ws, flag), codegen
 
     return call
 
@@ -386,3 +403,14 @@ call_chain_rnea = _caller(2)
 call_chain_jets = _caller(3)
 #: ``call_closed_jets(table, grav)``: the jets of a closed-form two-link's ID from compiled code.
 call_closed_jets = _caller(4)
+
+#: ``aba_call(km, q, v, tau, s, qdd, ws, grav)``, ``crba_call(km, q, q, q, s, M, ws, 0)``,
+#: ``rnea_call(km, q, v, a, s, tau, ws, grav)``: fill a table on the stack and call the chain's
+#: ABA, CRBA or RNEA (the arguments of :func:`fill_table` and the flag).
+aba_call = _filling_caller(0, jets=False)
+crba_call = _filling_caller(1, jets=False)
+rnea_call = _filling_caller(2, jets=False)
+#: ``chain_jets_call(km, qj, sj, out, grav)``, ``closed_jets_call(…)``: the same for the jets of
+#: ID (the arguments of :func:`fill_jets_table` and the flag).
+chain_jets_call = _filling_caller(3, jets=True)
+closed_jets_call = _filling_caller(4, jets=True)

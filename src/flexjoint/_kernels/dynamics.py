@@ -16,8 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .calls import (call_chain_aba, call_chain_crba, call_chain_jets, call_chain_rnea, call_closed_jets,
-                    fill_jets_table, fill_table, stack_table)
+from .calls import aba_call, chain_jets_call, closed_jets_call, crba_call, rnea_call
 from .closed_forms import closed_fd, _closed_inputs, _cos, _sin, closed_form_terms
 from .model import CHAIN
 from .passes import aba_chain_passes, crba_chain_passes
@@ -73,9 +72,7 @@ def aba_into(km, q, v, tau, s, grav, ws, qdd):
     include it); the closed-form two-links solve their 2×2 system directly, here.
     """
     if km.kind == CHAIN:
-        tab = stack_table()
-        fill_table(tab, km, q, v, tau, s, qdd, ws)
-        call_chain_aba(tab.ctypes.data, np.intp(grav))
+        aba_call(km, q, v, tau, s, qdd, ws, np.intp(grav))
     kind, m1, m2, l1, l2, g, q0, q1, v0, v1, t0, t1 = _closed_inputs(km, q, v, tau, s)
     if kind != CHAIN:
         a0, a1 = closed_fd(kind, m1, m2, l1, l2, g, q0, q1, v0, v1, t0, t1, grav)
@@ -109,9 +106,7 @@ def crba_into(km, q, s, ws, M):
     closed-form two-links write their 2×2 ``M`` directly.
     """
     if km.kind == CHAIN:
-        tab = stack_table()
-        fill_table(tab, km, q, q, q, s, M, ws)
-        call_chain_crba(tab.ctypes.data, np.intp(0))
+        crba_call(km, q, q, q, s, M, ws, np.intp(0))
     crba_closed_into(km, q, s, M)
 
 
@@ -124,7 +119,7 @@ def crba(km, q, s):
     return M
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def rnea_into(km, q, v, a, s, grav, ws, tau):
     """Inverse dynamics ``M(q) a + C(q, v) v + G(q)`` into ``tau`` (n,), no allocation.
 
@@ -135,9 +130,7 @@ def rnea_into(km, q, v, a, s, grav, ws, tau):
     :mod:`flexjoint._kernels.calls`, as :func:`aba_into`'s do; the closed forms in place.
     """
     if km.kind == CHAIN:
-        tab = stack_table()
-        fill_table(tab, km, q, v, a, s, tau, ws)
-        call_chain_rnea(tab.ctypes.data, np.intp(grav))
+        rnea_call(km, q, v, a, s, tau, ws, np.intp(grav))
     kind, m1, m2, l1, l2, g, q0, q1, v0, v1, a0, a1 = _closed_inputs(km, q, v, a, s)
     if kind != CHAIN:
         M00, M01, M11, _, _, _, _, _, _, b0, b1 = closed_form_terms(
@@ -155,7 +148,7 @@ def rnea(km, q, v, a, s, grav=True):
     return out
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def id_jets(km, qj, sj, grav=True):
     """Time derivatives of the link-side inverse dynamics along a trajectory.
 
@@ -183,10 +176,8 @@ def id_jets(km, qj, sj, grav=True):
     qj = np.ascontiguousarray(qj)  # the C function reads rows by address: no copy when they are
     sj = np.ascontiguousarray(sj)
     out = np.zeros((qj.shape[0] - 2, qj.shape[1]))
-    tab = stack_table()
-    fill_jets_table(tab, km, qj, sj, out)
     if km.kind == CHAIN:
-        call_chain_jets(tab.ctypes.data, np.intp(grav))
+        chain_jets_call(km, qj, sj, out, np.intp(grav))
     else:
-        call_closed_jets(tab.ctypes.data, np.intp(grav))
+        closed_jets_call(km, qj, sj, out, np.intp(grav))
     return out
