@@ -16,12 +16,13 @@ How
     ``void f(table, flag)``: the address of a *table* (int64, :data:`SLOTS`: the kernel model's
     kind and, for each of its 15 arrays and of the call's own arrays, the address and the shape;
     :func:`fill_table`, :func:`fill_jets_table`) and a flag. They rebuild the arrays from the
-    table as ``numba.carray`` views, which carry no reference count, and run
+    table as views, which carry no reference count (an intrinsic, :func:`_unpacker`), and run
     :mod:`flexjoint._kernels.passes` or :mod:`flexjoint._kernels.jets` (the same source as
-    before, so the same arithmetic in the same order: the same bits; ``tests/test_kernels.py`` holds them to the
-    passes compiled in place). Compiled code calls them with :func:`call_chain_aba`,
-    :func:`call_chain_crba`, :func:`call_chain_rnea`, :func:`call_chain_jets` and
-    :func:`call_closed_jets`: a load of the function's address from an int64 array of this module
+    before, so the same arithmetic in the same order: the same bits; ``tests/test_kernels.py``
+    holds them to the passes compiled in place). Compiled code calls them with
+    :func:`aba_call` … :func:`closed_jets_call` (a table on the stack, filled, and the call: one
+    intrinsic) or, on a table filled before, :func:`call_chain_aba`, :func:`call_chain_crba`, …:
+    a load of the function's address from an int64 array of this module
     that LLVM knows by the name :data:`SLOTS_SYMBOL` (registered when the module is imported;
     the JIT linker resolves it when a caller's machine code is loaded, so cached code holds no
     address of another process) and an indirect call. An address still 0 is resolved on the spot
@@ -49,14 +50,14 @@ import threading
 import llvmlite.binding as ll
 import numpy as np
 from llvmlite import ir
-from numba import carray, cfunc, njit, types
+from numba import cfunc, njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
+from numba.np.arrayobj import populate_array
 
 from .jets import chain_id_jets, closed_id_jets
 from .passes import aba_chain_passes, crba_chain_passes, rnea_chain_passes
-from .model import CHAIN, KernelModel
-from .runtime import f64_at, i64_at
+from .model import CHAIN, LAYOUT, KernelModel
 
 __all__ = ["SLOTS", "SLOTS_SYMBOL", "FUNCTIONS", "fill_table", "fill_jets_table", "table_into",
            "call_chain_aba", "call_chain_crba", "call_chain_rnea", "call_chain_jets", "call_closed_jets",
@@ -170,80 +171,101 @@ def table_into(tab, km, q, v, tau, s, out, ws):
     fill_table(tab, km, q, v, tau, s, out, ws)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _f1(t, k):
-    o = 1 + _PER_ARRAY * k
-    return carray(f64_at(t[o], 0), (t[o + 1],))
+def _km_type():
+    """The numba type of a :class:`~flexjoint._kernels.model.KernelModel` of C-ordered views."""
+    dtypes = {"i": types.int64, "f": types.float64}
+    fields = [types.int64] + [types.Array(dtypes[f.buffer], f.ndim, "C") for f in LAYOUT[1:]]
+    return types.NamedTuple(fields, KernelModel)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _f2(t, k):
-    o = 1 + _PER_ARRAY * k
-    return carray(f64_at(t[o], 0), (t[o + 1], t[o + 2]))
+_F1, _F2, _F3 = (types.Array(types.float64, d, "C") for d in (1, 2, 3))
+#: The ABA workspace's arrays (:func:`flexjoint._kernels.aba_workspace`), slots 20–27.
+_WS = types.Tuple((_F2, _F2, _F2, _F3, _F2, _F2, _F2, _F2))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _f3(t, k):
-    o = 1 + _PER_ARRAY * k
-    return carray(f64_at(t[o], 0), (t[o + 1], t[o + 2], t[o + 3]))
+def _unpacker(arrays, workspace: bool):
+    """A compiled-code intrinsic ``unpack(table)``: the table at address ``table`` as views (no
+    reference counts), ``(km, *arrays, ws)``: the kernel model (slots 0–14), the arrays
+    ``arrays`` (``(slot, ndim)``, float64) and, with ``workspace``, the ABA workspace. One
+    statement of the C function's IR, where ``numba.carray`` views were 850–1 300."""
+    km_t = _km_type()
+    out_t = [km_t] + [types.Array(types.float64, ndim, "C") for _, ndim in arrays] + ([_WS] if workspace else [])
+
+    @intrinsic
+    def unpack(typingctx, table):
+        sig = types.Tuple(out_t)(types.intp)
+
+        def codegen(context, builder, signature, args):
+            word = ir.IntType(64)
+            base = builder.inttoptr(args[0], word.as_pointer())
+
+            def load(index):
+                return builder.load(cgutils.gep(builder, base, index))
+
+            def view(slot, ty):
+                o = 1 + _PER_ARRAY * slot
+                ary = context.make_array(ty)(context, builder)
+                item = context.get_data_type(ty.dtype)
+                itemsize = context.get_constant(types.intp, context.get_abi_sizeof(item))
+                shape = [load(o + 1 + j) for j in range(ty.ndim)]
+                strides, step = [None] * ty.ndim, itemsize
+                for j in reversed(range(ty.ndim)):  # C order
+                    strides[j] = step
+                    step = builder.mul(step, shape[j])
+                populate_array(ary, data=builder.inttoptr(load(o), item.as_pointer()), shape=shape,
+                               strides=strides, itemsize=itemsize, meminfo=None)
+                return ary._getvalue()
+
+            km = context.make_tuple(builder, km_t, [load(0)] + [view(k, t) for k, t in enumerate(km_t[1:])])
+            values = [km] + [view(slot, ty) for (slot, _), ty in zip(arrays, out_t[1:])]
+            if workspace:
+                values.append(context.make_tuple(builder, _WS, [view(20 + j, t) for j, t in enumerate(_WS)]))
+            return context.make_tuple(builder, signature.return_type, values)
+
+        return sig, codegen
+
+    return unpack
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _i1(t, k):
-    o = 1 + _PER_ARRAY * k
-    return carray(i64_at(t[o], 0), (t[o + 1],))
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _model(table):
-    """The table at address ``table`` as (table, kernel model), views."""
-    t = carray(i64_at(table, 0), (SLOTS,))
-    km = KernelModel(t[0], _i1(t, 0), _i1(t, 1), _f2(t, 2), _f3(t, 3), _f2(t, 4), _f1(t, 5),
-                     _f2(t, 6), _f3(t, 7), _f1(t, 8), _f1(t, 9), _i1(t, 10), _f2(t, 11),
-                     _f1(t, 12), _f2(t, 13), _f2(t, 14))
-    return t, km
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _model_and_workspace(table):
-    """The table at address ``table`` as (table, kernel model, ABA workspace), views."""
-    t, km = _model(table)
-    ws = (_f2(t, 20), _f2(t, 21), _f2(t, 22), _f3(t, 23), _f2(t, 24), _f2(t, 25), _f2(t, 26),
-          _f2(t, 27))
-    return t, km, ws
+#: ``(km, q, v, tau, s, out (n,), ws)``: the ABA's and the RNEA's table (:func:`fill_table`).
+_unpack_vector = _unpacker([(15, 1), (16, 1), (17, 1), (18, 1), (19, 1)], workspace=True)
+#: ``(km, q, s, M (n, n), ws)``: the CRBA's table.
+_unpack_matrix = _unpacker([(15, 1), (18, 1), (19, 2)], workspace=True)
+#: ``(km, qj, sj, out)``: the jets' table (:func:`fill_jets_table`).
+_unpack_jets = _unpacker([(15, 2), (16, 2), (19, 2)], workspace=False)
 
 
 def _chain_aba(table, grav):
     """``q̈ = M(q)⁻¹ (τ − C(q, v) v − G(q))`` of a chain (gravity when ``grav`` ≠ 0) on the
     arrays of the table at address ``table`` (:func:`table_into`; ``out`` the (n,) q̈)."""
-    t, km, ws = _model_and_workspace(table)
-    aba_chain_passes(km, _f1(t, 15), _f1(t, 16), _f1(t, 17), _f1(t, 18), grav != 0, ws, _f1(t, 19))
+    km, q, v, tau, s, qdd, ws = _unpack_vector(table)
+    aba_chain_passes(km, q, v, tau, s, grav != 0, ws, qdd)
 
 
 def _chain_crba(table, unused):
     """``M(q)`` of a chain into the (n, n) ``out`` of the table at address ``table``."""
-    t, km, ws = _model_and_workspace(table)
-    crba_chain_passes(km, _f1(t, 15), _f1(t, 18), ws, _f2(t, 19))
+    km, q, s, M, ws = _unpack_matrix(table)
+    crba_chain_passes(km, q, s, ws, M)
 
 
 def _chain_rnea(table, grav):
     """``τ = M(q) a + C(q, v) v + G(q)`` of a chain (gravity when ``grav`` ≠ 0) on the arrays of
     the table at address ``table`` (:func:`table_into`: ``tau`` the acceleration, ``out`` τ)."""
-    t, km, ws = _model_and_workspace(table)
-    rnea_chain_passes(km, _f1(t, 15), _f1(t, 16), _f1(t, 17), _f1(t, 18), grav != 0, ws, _f1(t, 19))
+    km, q, v, a, s, tau, ws = _unpack_vector(table)
+    rnea_chain_passes(km, q, v, a, s, grav != 0, ws, tau)
 
 
 def _chain_jets(table, grav):
     """The jets of a chain's ID (gravity when ``grav`` ≠ 0) on the table at address ``table``
     (:func:`fill_jets_table`)."""
-    t, km = _model(table)
-    chain_id_jets(km, _f2(t, 15), _f2(t, 16), grav != 0, _f2(t, 19))
+    km, qj, sj, out = _unpack_jets(table)
+    chain_id_jets(km, qj, sj, grav != 0, out)
 
 
 def _closed_jets(table, grav):
     """The jets of a closed-form two-link's ID on the table at address ``table``."""
-    t, km = _model(table)
-    closed_id_jets(km, _f2(t, 15), _f2(t, 16), grav != 0, _f2(t, 19))
+    km, qj, sj, out = _unpack_jets(table)
+    closed_id_jets(km, qj, sj, grav != 0, out)
 
 
 #: The functions' addresses in this process (by :data:`FUNCTIONS`' slots, 0 until

@@ -13,7 +13,6 @@ from __future__ import annotations
 from typing import Any, NamedTuple
 
 import numpy as np
-from numba import njit
 
 from .. import _kernels as _k
 from .._kernels import calls as _calls
@@ -241,10 +240,13 @@ class LoopWorkspace(NamedTuple):
     calls: np.ndarray
 
 
-@njit(cache=True)
 def workspace(n, nb, nz):
-    """A :class:`LoopWorkspace` for n joints, nb bodies, N = nz observer states."""
-    return LoopWorkspace(_k.aba_workspace(n), np.zeros((6, 4 * n)), np.zeros(n), np.zeros(n),
+    """A :class:`LoopWorkspace` for n joints, nb bodies, N = nz observer states.
+
+    Built by NumPy (the arrays' numba types are those of compiled code's own: C-ordered,
+    writable, aligned): compiled, this constructor of 24 arrays was 1.9–2.2 s of a first run's
+    compile, on the command's critical path."""
+    return LoopWorkspace(_k.aba_workspace.py_func(n), np.zeros((6, 4 * n)), np.zeros(n), np.zeros(n),
                          np.zeros(n), np.zeros(n), np.zeros(n), np.ones(nb), np.zeros((5, n)),
                          np.zeros(n), np.zeros((n, n)), np.ones(nb), np.zeros(n), np.zeros(n),
                          np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((n, nz)),
