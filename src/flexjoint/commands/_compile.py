@@ -19,11 +19,12 @@ from .._kernels import CHAIN
 
 __all__ = ["FIRST_COMPILE_S", "needs_compile", "compile_plan", "kinds_of", "say_if_compiling"]
 
-#: What a command compiles → its first compile [s], measured on the 2-core development machine in
-#: fresh clones: the simulator, 28.9–37.0 s for ``flexjoint simulate --duration 1`` (the compile
-#: helper on, 2026-12-25; the machine's speed varies by up to 1.5× within the hour); the
-#: flatness map, 32 s of CPU for ``flexjoint design ur5 …``. Wall time grows with the load.
-FIRST_COMPILE_S = {"simulator": 40, "flatness map": 30}
+#: What a command compiles → its first compile [s], measured on the 2-core development machine
+#: (2026-12-25, 16:37–16:51 UTC, load 1.4–1.9, an empty cache): the simulator, 19.0–24.8 s for
+#: ``flexjoint simulate --duration 1`` (a fresh clone and the work tree; the machine's speed varies
+#: by up to 1.5× within the hour), 31–33 s for the whole ``flexjoint reproduce``; the flatness
+#: map, 19.1 s for ``flexjoint design ur5 …``. Wall time grows with the load.
+FIRST_COMPILE_S = {"simulator": 30, "flatness map": 20}
 
 
 def _kernels(what: str) -> tuple:
