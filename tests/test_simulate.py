@@ -576,6 +576,9 @@ opts = prepare._options(1, 1, 0.0, 0.0, 1e6, "auto", "stop", 1000, False, False)
 run = prepare._prepare(robot, ctl.CSMC.from_bandwidth(2), sc, None, None, None, None, "rest", 0,
                        opts)
 grid = drivers._grid(run, 1000)
+# the body over no period first: it compiles (or loads) the body and starts numba's runtime,
+# whose statistics are read below (nothing before it ran compiled code: the workspace is NumPy's)
+loop._run_periods(run.model, run.state, run.log, grid, run.ws, np.int64(0), np.int64(0), np.int64(loop.PH_ALL))
 counts = []
 for periods in (1, 10, 1000):  # the loop itself, all phases, from period 0 of the chunk
     run.state.counters[structures.C_PERIOD] = 0
