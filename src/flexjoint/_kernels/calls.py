@@ -21,8 +21,8 @@ How
     before, so the same arithmetic in the same order: the same bits; ``tests/test_kernels.py``
     holds them to the passes compiled in place). Compiled code calls them with
     :func:`aba_call` … :func:`closed_jets_call` (a table on the stack, filled, and the call: one
-    intrinsic) or, on a table filled before, :func:`call_chain_aba`, :func:`call_chain_crba`, …:
-    a load of the function's address from an int64 array of this module
+    intrinsic) or, on a table filled before (the loop's), :func:`call_chain_aba` and
+    :func:`call_chain_crba`: a load of the function's address from an int64 array of this module
     that LLVM knows by the name :data:`SLOTS_SYMBOL` (registered when the module is imported;
     the JIT linker resolves it when a caller's machine code is loaded, so cached code holds no
     address of another process) and an indirect call. An address still 0 is resolved on the spot
@@ -60,9 +60,8 @@ from .passes import aba_chain_passes, crba_chain_passes, rnea_chain_passes
 from .model import CHAIN, LAYOUT, KernelModel
 
 __all__ = ["SLOTS", "SLOTS_SYMBOL", "FUNCTIONS", "fill_table", "fill_jets_table", "table_into",
-           "call_chain_aba", "call_chain_crba", "call_chain_rnea", "call_chain_jets", "call_closed_jets",
-           "aba_call", "crba_call", "rnea_call", "chain_jets_call", "closed_jets_call", "needed", "resolve",
-           "resolved"]
+           "call_chain_aba", "call_chain_crba", "aba_call", "crba_call", "rnea_call", "chain_jets_call",
+           "closed_jets_call", "needed", "resolve", "resolved"]
 
 #: Table slots per array: its address and up to three dimensions.
 _PER_ARRAY = 4
@@ -419,12 +418,6 @@ def _filling_caller(which: int, jets: bool):
 call_chain_aba = _caller(0)
 #: ``call_chain_crba(table, 0)``: the chain's CRBA from compiled code.
 call_chain_crba = _caller(1)
-#: ``call_chain_rnea(table, grav)``: the chain's RNEA from compiled code.
-call_chain_rnea = _caller(2)
-#: ``call_chain_jets(table, grav)``: the jets of a chain's ID from compiled code.
-call_chain_jets = _caller(3)
-#: ``call_closed_jets(table, grav)``: the jets of a closed-form two-link's ID from compiled code.
-call_closed_jets = _caller(4)
 
 #: ``aba_call(km, q, v, tau, s, qdd, ws, grav)``, ``crba_call(km, q, q, q, s, M, ws, 0)``,
 #: ``rnea_call(km, q, v, a, s, tau, ws, grav)``: fill a table on the stack and call the chain's

@@ -1,8 +1,7 @@
 """Small runtime helpers of the compiled code: one numba type for a constant flag (:func:`plain`),
 a compiled function's inlined twin (:func:`inlined`), Ctrl-C through a GIL-releasing call
 (:func:`interruptible`), typed lists built without an in-process compile
-(:func:`typed_list`), pointers at an address (:data:`f64_at`, :data:`i64_at`) and an array's
-address (:func:`address_of`)."""
+(:func:`typed_list`) and pointers at an address (:data:`f64_at`, :data:`i64_at`)."""
 
 from __future__ import annotations
 
@@ -14,7 +13,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 from numba.typed import List
 
-__all__ = ["inlined", "interruptible", "plain", "typed_list", "f64_at", "i64_at", "address_of"]
+__all__ = ["inlined", "interruptible", "plain", "typed_list", "f64_at", "i64_at"]
 
 
 def _pointer_at(dtype):
@@ -39,22 +38,6 @@ def _pointer_at(dtype):
 f64_at = _pointer_at(types.float64)
 i64_at = _pointer_at(types.int64)
 
-
-@intrinsic
-def address_of(typingctx, a):
-    """``address_of(a)``: the address of an array's first element, as an ``intp``. What
-    ``a.ctypes.data`` gives, without the ``ctypes`` object, which holds (increfs, then decrefs) a
-    reference to the array: two atomic operations per array, ≈ 12 ns each here, 0.35 µs for a
-    call table's 28 arrays."""
-    if not isinstance(a, types.Array):
-        return None
-    sig = types.intp(a)
-
-    def codegen(context, builder, signature, args):
-        ary = context.make_array(signature.args[0])(context, builder, args[0])
-        return builder.ptrtoint(ary.data, context.get_value_type(types.intp))
-
-    return sig, codegen
 
 
 def inlined(fn):
