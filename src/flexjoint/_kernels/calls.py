@@ -131,12 +131,11 @@ def fill_table(typingctx, tab, km, q, v, tau, s, out, ws):
     """Fill ``tab`` (:data:`SLOTS`,) int64 with the kernel model ``km``, the call's arrays and the
     ABA workspace ``ws``; a call then reads and writes these arrays, which must outlive it.
 
-    ``q, v, tau`` (n,) link position, velocity, joint torque (:func:`call_chain_rnea`: the
-    acceleration); ``s`` (nb,) body mass scales; ``out``: ``q̈`` (n,) for
-    :func:`call_chain_aba`, ``M`` (n, n) for :func:`call_chain_crba` (which reads neither ``v``
-    nor ``tau``), the torque (n,) for :func:`call_chain_rnea`: its rows and last dimension (slot
-    19). An intrinsic: loads and stores, no reference counting, one IR statement for its
-    caller's compile."""
+    ``q, v, tau`` (n,) link position, velocity, joint torque (the RNEA: the acceleration);
+    ``s`` (nb,) body mass scales; ``out``: ``q̈`` (n,) for the ABA, ``M`` (n, n) for the CRBA
+    (which reads neither ``v`` nor ``tau``), the torque (n,) for the RNEA: its rows and last
+    dimension (slot 19). An intrinsic: loads and stores, no reference counting, one IR statement
+    for its caller's compile."""
     sig = types.void(tab, km, q, v, tau, s, out, ws)
 
     def codegen(context, builder, signature, args):
@@ -149,10 +148,11 @@ def fill_table(typingctx, tab, km, q, v, tau, s, out, ws):
 
 @intrinsic
 def fill_jets_table(typingctx, tab, km, qj, sj, out):
-    """Fill ``tab`` (:data:`SLOTS`,) int64 for :func:`call_chain_jets` or :func:`call_closed_jets`:
-    the kernel model ``km``, the jets ``qj`` (K+3, n) of q and ``sj`` (K+1, nb) of the mass
-    scales, and ``out`` (K+1, n), the jets of ID (slots 15, 16, 19); all C-contiguous, outliving
-    the call. An intrinsic, as :func:`fill_table`."""
+    """Fill ``tab`` (:data:`SLOTS`,) int64 for the jets' C functions (what :func:`chain_jets_call`
+    and :func:`closed_jets_call` fill on the stack): the kernel model ``km``, the jets ``qj``
+    (K+3, n) of q and ``sj`` (K+1, nb) of the mass scales, and ``out`` (K+1, n), the jets of ID
+    (slots 15, 16, 19); all C-contiguous, outliving the call. An intrinsic, as
+    :func:`fill_table`."""
     sig = types.void(tab, km, qj, sj, out)
 
     def codegen(context, builder, signature, args):
@@ -177,7 +177,7 @@ def _km_type():
     return types.NamedTuple(fields, KernelModel)
 
 
-_F1, _F2, _F3 = (types.Array(types.float64, d, "C") for d in (1, 2, 3))
+_F2, _F3 = (types.Array(types.float64, d, "C") for d in (2, 3))
 #: The ABA workspace's arrays (:func:`flexjoint._kernels.aba_workspace`), slots 20–27.
 _WS = types.Tuple((_F2, _F2, _F2, _F3, _F2, _F2, _F2, _F2))
 
